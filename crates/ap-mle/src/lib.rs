@@ -1,0 +1,1 @@
+//! ap-mle (placeholder)

@@ -1,0 +1,26 @@
+//! # fim-crb
+//!
+//! Fisher information and position error bounds for near-field wideband localisation with a
+//! hybrid array (MODEL.md §7). Two bounds, always named:
+//! - [`Bound::KnownPilot`]: the paper's CRB (eqs. fim-block1…4): pilots, amplitudes and carrier
+//!   phase known; it carries carrier-phase ranging information far below what Algorithm 1 reaches;
+//! - [`Bound::Conditional`]: the deterministic (Stoica–Nehorai) bound with an unknown complex
+//!   amplitude per user, subcarrier and snapshot, the one Algorithm 1 is compared with.
+//!
+//! Both in the expected form (`P = L·I`) or from a realized pilot sequence; the Cartesian FIM
+//! `F_E = Jᵀ F J`; total, per-user and user-averaged PEB; polar standard deviations; and a
+//! `K = 1` fast path for PEB maps ([`single_user_peb_map`]).
+//!
+//! A "paper-style CRB" (KnownPilot, `L = 1`, user-averaged; MODEL §7) is
+//! [`Bound::KnownPilot`] with [`PilotModel::Expected`]`{ snapshots: 1 }` and
+//! [`PositionErrorBound::user_mean_m`].
+
+mod error;
+mod fim;
+mod map;
+mod peb;
+
+pub use error::CrbError;
+pub use fim::{Bound, FimWorkspace, FisherInfo, PilotModel, expected_fim, fisher_information};
+pub use map::{NoiseReference, SingleUserPeb, single_user_peb_map};
+pub use peb::{MAX_CONDITION, PositionErrorBound};

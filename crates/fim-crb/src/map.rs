@@ -1,0 +1,196 @@
+//! The single-user (`K = 1`) fast path: a PEB map over many candidate positions (the paper's
+//! heatmap), allocation-free per point and parallel over points.
+
+use faer::c64;
+use hybrid_array::{CombineScratch, CombinedSteering, Combiner, RangeColumn};
+use nf_channel::steering::{path_gain, wavenumber};
+use nf_channel::{Cartesian, Polar, Snr, Ula, UserGeometry};
+use rayon::prelude::*;
+
+use crate::{Bound, CrbError, MAX_CONDITION};
+
+/// Which noise level a map uses at each point.
+#[derive(Debug, Clone, PartialEq)]
+pub enum NoiseReference {
+    /// `σ_m² = α_m(p)² / SNR` at each point `p` (MODEL §5 with K = 1): the SNR per antenna is the
+    /// same everywhere, so the map shows geometry and analog design, not path loss.
+    PerPoint(Snr),
+    /// Fixed `σ_m²` (one per subcarrier) for every point: the map then includes path loss.
+    Fixed(Vec<f64>),
+}
+
+/// Single-user PEB evaluator: reusable buffers, `2×2` closed forms.
+#[derive(Debug, Clone, Default)]
+pub struct SingleUserPeb {
+    geom: UserGeometry,
+    steer: CombinedSteering,
+    scratch: CombineScratch,
+}
+
+impl SingleUserPeb {
+    /// An evaluator with empty buffers (they grow on first use).
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The `2×2` polar FIM `[[F_dd, F_dθ], [F_dθ, F_θθ]]` of one user (expected pilots, `L`
+    /// snapshots): the `K = 1` case of [`crate::FimWorkspace::fim_into`].
+    ///
+    /// # Panics
+    /// If `comb` and `ula` disagree on `N` or the noise reference has the wrong length.
+    #[track_caller]
+    pub fn fim(
+        &mut self,
+        ula: &Ula,
+        comb: &Combiner,
+        user: Polar,
+        bound: Bound,
+        snapshots: usize,
+        noise: &NoiseReference,
+    ) -> [f64; 3] {
+        let col = match bound {
+            Bound::KnownPilot => RangeColumn::Full,
+            Bound::Conditional => RangeColumn::Curvature,
+        };
+        self.geom.update(ula, user);
+        comb.combine_user(&self.geom, col, &mut self.steer, &mut self.scratch);
+        let d = user.range_m;
+        let nd = comb.partition().rf_chains();
+        let (mut fdd, mut fdt, mut ftt) = (0.0, 0.0, 0.0);
+        for (m, &f) in comb.frequencies_hz().iter().enumerate() {
+            let alpha2 = path_gain(f, d).powi(2);
+            let var = match noise {
+                NoiseReference::PerPoint(snr) => alpha2 / snr.linear(),
+                NoiseReference::Fixed(v) => v[m],
+            };
+            let km = wavenumber(f);
+            // Both bounds carry α² (KnownPilot in the columns, Conditional in Π = L α²).
+            let cm = 2.0 * snapshots as f64 * alpha2 / (comb.gain() * var);
+            let (q0, q1, q2) =
+                (self.steer.phasor(m), self.steer.range_weighted(m), self.steer.angle_weighted(m));
+            let (mut gdd, mut gtt, mut gdt) = (0.0, 0.0, c64::new(0.0, 0.0));
+            match bound {
+                Bound::KnownPilot => {
+                    // y_d = −q0/d − j k q1, y_θ = −j k q2 (common factor αρ taken out).
+                    for i in 0..nd {
+                        let yd = q0[i] * (-1.0 / d) + c64::new(0.0, -km) * q1[i];
+                        let yt = c64::new(0.0, -km) * q2[i];
+                        gdd += yd.norm_sqr();
+                        gtt += yt.norm_sqr();
+                        gdt += yd.conj() * yt;
+                    }
+                }
+                Bound::Conditional => {
+                    // P⊥ of q0, applied twice to k·q1, k·q2 (the −j factor cancels in the Gram).
+                    let n0: f64 = q0[..nd].iter().map(|z| z.norm_sqr()).sum();
+                    if n0 <= 0.0 {
+                        continue;
+                    }
+                    let inv = 1.0 / n0.sqrt();
+                    let mut p1 = c64::new(0.0, 0.0);
+                    let mut p2 = c64::new(0.0, 0.0);
+                    for i in 0..nd {
+                        let u = q0[i] * inv;
+                        p1 += u.conj() * q1[i];
+                        p2 += u.conj() * q2[i];
+                    }
+                    let (mut r1, mut r2) = (c64::new(0.0, 0.0), c64::new(0.0, 0.0));
+                    for i in 0..nd {
+                        let u = q0[i] * inv;
+                        let z1 = q1[i] - p1 * u;
+                        let z2 = q2[i] - p2 * u;
+                        r1 += u.conj() * z1;
+                        r2 += u.conj() * z2;
+                    }
+                    for i in 0..nd {
+                        let u = q0[i] * inv;
+                        let z1 = (q1[i] - p1 * u - r1 * u) * km;
+                        let z2 = (q2[i] - p2 * u - r2 * u) * km;
+                        gdd += z1.norm_sqr();
+                        gtt += z2.norm_sqr();
+                        gdt += z1.conj() * z2;
+                    }
+                }
+            }
+            fdd += cm * gdd;
+            ftt += cm * gtt;
+            fdt += cm * gdt.re;
+        }
+        [fdd, fdt, ftt]
+    }
+
+    /// The PEB of one user, metres: `sqrt(tr(T F⁻¹ Tᵀ))`, `T = ∂p/∂η`, with the `2×2` inverse in
+    /// closed form. Errors if the FIM is singular or its equilibrated condition number exceeds
+    /// [`MAX_CONDITION`].
+    pub fn peb(
+        &mut self,
+        ula: &Ula,
+        comb: &Combiner,
+        user: Polar,
+        bound: Bound,
+        snapshots: usize,
+        noise: &NoiseReference,
+    ) -> Result<f64, CrbError> {
+        let [a, b, c] = self.fim(ula, comb, user, bound, snapshots, noise);
+        if !(a > 0.0 && c > 0.0 && a.is_finite() && c.is_finite() && b.is_finite()) {
+            return Err(CrbError::SingularFim {
+                cond: f64::INFINITY,
+                reason: "a parameter carries no information",
+            });
+        }
+        // Equilibrated 2×2: [[1, r], [r, 1]], r = b / sqrt(ac); cond = (1+|r|)/(1−|r|).
+        let r = b / (a * c).sqrt();
+        let one_minus = 1.0 - r * r;
+        let cond = (1.0 + r.abs()) / (1.0 - r.abs());
+        if !(one_minus > 0.0) || cond > MAX_CONDITION {
+            return Err(CrbError::SingularFim { cond, reason: "range and angle are nearly unidentifiable" });
+        }
+        // F⁻¹ = [[1/(a(1−r²)), −r/(sqrt(ac)(1−r²))], [·, 1/(c(1−r²))]].
+        let (idd, itt, idt) =
+            (1.0 / (a * one_minus), 1.0 / (c * one_minus), -r / ((a * c).sqrt() * one_minus));
+        let t = user.jacobian_cartesian_wrt_polar();
+        // tr(T C Tᵀ) = Σ_rows t C tᵀ.
+        let quad = |x: f64, y: f64| x * x * idd + 2.0 * x * y * idt + y * y * itt;
+        Ok((quad(t[0][0], t[0][1]) + quad(t[1][0], t[1][1])).sqrt())
+    }
+}
+
+/// PEB of a single user at each of `points` (metres), parallel over points with rayon; the
+/// result is independent of the thread count. A point that is not a valid user position
+/// (behind the array, on an element) or whose FIM is singular gives `+∞`.
+pub fn single_user_peb_map(
+    ula: &Ula,
+    comb: &Combiner,
+    points: &[Cartesian],
+    bound: Bound,
+    snapshots: usize,
+    noise: &NoiseReference,
+) -> Result<Vec<f64>, CrbError> {
+    if comb.partition().elements() != ula.elements() {
+        return Err(CrbError::Mismatch {
+            what: "combiner elements vs array elements",
+            expected: ula.elements(),
+            got: comb.partition().elements(),
+        });
+    }
+    if let NoiseReference::Fixed(v) = noise
+        && v.len() != comb.subcarriers()
+    {
+        return Err(CrbError::Mismatch {
+            what: "noise variances vs subcarriers",
+            expected: comb.subcarriers(),
+            got: v.len(),
+        });
+    }
+    Ok(points
+        .par_iter()
+        .with_min_len(64)
+        .map_init(SingleUserPeb::new, |ev, p| {
+            let user = p.to_polar();
+            if user.validate(0, ula).is_err() {
+                return f64::INFINITY;
+            }
+            ev.peb(ula, comb, user, bound, snapshots, noise).unwrap_or(f64::INFINITY)
+        })
+        .collect())
+}

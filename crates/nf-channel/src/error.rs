@@ -1,0 +1,79 @@
+//! The error type of the channel layer.
+
+use thiserror::Error;
+
+/// Everything a user can get wrong when describing a near-field scenario.
+///
+/// Each variant names the offending quantity and the constraint it violates, so that a CLI can
+/// print it as is.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum ChannelError {
+    /// A parameter that must be a finite number is NaN or infinite.
+    #[error("{name} must be finite, got {value}")]
+    NonFinite {
+        /// Name of the parameter.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// A parameter that must be strictly positive is not.
+    #[error("{name} must be > 0, got {value}")]
+    NotPositive {
+        /// Name of the parameter.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// A count that must be at least `min` is smaller.
+    #[error("{name} must be at least {min}, got {value}")]
+    CountTooSmall {
+        /// Name of the count.
+        name: &'static str,
+        /// The minimum accepted.
+        min: usize,
+        /// The value given.
+        value: usize,
+    },
+    /// A user is not in front of the array (`d > 0`, `|θ| < π/2`, MODEL §1).
+    #[error(
+        "user {user}: position (range {range_m} m, angle {angle_rad} rad) is not in front of the array: need range > 0 and |angle| < pi/2"
+    )]
+    UserNotInFront {
+        /// 0-based user index.
+        user: usize,
+        /// Range in metres.
+        range_m: f64,
+        /// Angle from broadside in radians.
+        angle_rad: f64,
+    },
+    /// A user sits on (or numerically on) an array element.
+    #[error("user {user} is within {distance_m} m of element {element}: a user may not sit on an element")]
+    UserOnElement {
+        /// 0-based user index.
+        user: usize,
+        /// 0-based element index.
+        element: usize,
+        /// Distance to that element in metres.
+        distance_m: f64,
+    },
+    /// The lowest subcarrier would be at or below 0 Hz.
+    #[error(
+        "bandwidth {bandwidth_hz} Hz is too large for carrier {carrier_hz} Hz: the lowest subcarrier must be above 0 Hz"
+    )]
+    BandTooWide {
+        /// Carrier frequency in hertz.
+        carrier_hz: f64,
+        /// Bandwidth in hertz.
+        bandwidth_hz: f64,
+    },
+    /// A linear SNR must be positive and finite.
+    #[error("linear SNR must be > 0 and finite, got {value}")]
+    InvalidSnr {
+        /// The value given.
+        value: f64,
+    },
+    /// A scenario with no users.
+    #[error("a scenario needs at least one user")]
+    NoUsers,
+}

@@ -1,0 +1,137 @@
+//! Steering vectors of MODEL.md §3 and their exact derivatives.
+//!
+//! `s_{m,k,n} = α_{m,k} exp(−j v_{m,k,n})`, `v_{m,k,n} = 2π f_m d_{k,n} / c`,
+//! `α_{m,k} = c / (4π f_m d_k)`. For accuracy the phase is split as
+//! `exp(−j2π f_m d_k / c) · exp(−j2π f_m (d_{k,n} − d_k) / c)`: the first factor is common to
+//! the whole array, the second is computed from the cancellation-free excess distance.
+
+#![allow(non_snake_case)]
+
+use std::f64::consts::PI;
+
+use faer::{Col, c64};
+
+use crate::{Cartesian, Polar, SPEED_OF_LIGHT_M_PER_S, Ula, geometry};
+
+/// Per-element geometry of one user, precomputed once and reused for every subcarrier.
+///
+/// All slices have length `N`. Buffers are reused by [`UserGeometry::update`], so a map over many
+/// candidate positions allocates nothing per point.
+#[derive(Debug, Clone, Default)]
+pub struct UserGeometry {
+    user: Option<Polar>,
+    /// `d_{k,n}`, metres.
+    pub dist_m: Vec<f64>,
+    /// `d_{k,n} − d_k` (cancellation-free, MODEL §7), metres.
+    pub excess_m: Vec<f64>,
+    /// `∂d_{k,n}/∂d_k = (d_k − r_n sin θ_k)/d_{k,n}` (dimensionless).
+    pub ddist_drange: Vec<f64>,
+    /// `∂d_{k,n}/∂d_k − 1`, the wavefront-curvature part, computed without cancellation as
+    /// `−r_n (r_n + sin θ_k (d_{k,n} − d_k)) / (d_{k,n} (d_{k,n} + d_k))`.
+    pub ddist_drange_curvature: Vec<f64>,
+    /// `∂d_{k,n}/∂θ_k = −d_k r_n cos θ_k / d_{k,n}`, metres per radian.
+    pub ddist_dangle_m: Vec<f64>,
+}
+
+impl UserGeometry {
+    /// Geometry of `user` seen from `ula`.
+    pub fn new(ula: &Ula, user: Polar) -> Self {
+        let mut g = Self::default();
+        g.update(ula, user);
+        g
+    }
+
+    /// Recomputes the geometry for `user`, reusing the buffers.
+    pub fn update(&mut self, ula: &Ula, user: Polar) {
+        let n = ula.elements();
+        for v in [
+            &mut self.dist_m,
+            &mut self.excess_m,
+            &mut self.ddist_drange,
+            &mut self.ddist_drange_curvature,
+            &mut self.ddist_dangle_m,
+        ] {
+            v.resize(n, 0.0);
+        }
+        let d = user.range_m;
+        let (s, c) = user.angle_rad.sin_cos();
+        for i in 0..n {
+            let r = ula.position_m(i);
+            let dn = geometry::element_distance_m(user, r);
+            let e = geometry::element_distance_excess_m(user, r, dn);
+            self.dist_m[i] = dn;
+            self.excess_m[i] = e;
+            self.ddist_drange[i] = (d - r * s) / dn;
+            self.ddist_drange_curvature[i] = -r * (r + s * e) / (dn * (dn + d));
+            self.ddist_dangle_m[i] = -d * r * c / dn;
+        }
+        self.user = Some(user);
+    }
+
+    /// The user this geometry describes.
+    ///
+    /// # Panics
+    /// If the geometry was default-constructed and never updated.
+    #[track_caller]
+    pub fn user(&self) -> Polar {
+        self.user.expect("UserGeometry used before update()")
+    }
+
+    /// Number of elements.
+    pub fn elements(&self) -> usize {
+        self.dist_m.len()
+    }
+}
+
+/// Path gain `α_{m,k} = c / (4π f_m d_k)` (MODEL §3), one for the whole array.
+pub fn path_gain(freq_hz: f64, range_m: f64) -> f64 {
+    SPEED_OF_LIGHT_M_PER_S / (4.0 * PI * freq_hz * range_m)
+}
+
+/// Wavenumber `2π f / c`, rad/m.
+pub fn wavenumber(freq_hz: f64) -> f64 {
+    2.0 * PI * freq_hz / SPEED_OF_LIGHT_M_PER_S
+}
+
+/// The common phase factor `exp(−j 2π f_m d_k / c)` of a user's steering vector.
+pub fn common_phase(freq_hz: f64, range_m: f64) -> c64 {
+    let (s, c) = (wavenumber(freq_hz) * range_m).sin_cos();
+    c64::new(c, -s)
+}
+
+/// Steering vector `s_{m,k}` (MODEL §3), length `N`.
+pub fn steering(geom: &UserGeometry, freq_hz: f64) -> Col<c64> {
+    let u = geom.user();
+    let scale = common_phase(freq_hz, u.range_m) * path_gain(freq_hz, u.range_m);
+    let kw = wavenumber(freq_hz);
+    Col::from_fn(geom.elements(), |n| {
+        let (s, c) = (kw * geom.excess_m[n]).sin_cos();
+        scale * c64::new(c, -s)
+    })
+}
+
+/// Steering vector and its exact polar derivatives `(s, ∂s/∂d, ∂s/∂θ)` (MODEL §3):
+/// `∂s/∂d = s·(−1/d − j(2πf/c) ∂d_{k,n}/∂d)`, `∂s/∂θ = s·(−j(2πf/c) ∂d_{k,n}/∂θ)`.
+pub fn steering_polar_derivatives(geom: &UserGeometry, freq_hz: f64) -> [Col<c64>; 3] {
+    let s = steering(geom, freq_hz);
+    let d = geom.user().range_m;
+    let kw = wavenumber(freq_hz);
+    let ds_dd = Col::from_fn(s.nrows(), |n| s[n] * c64::new(-1.0 / d, -kw * geom.ddist_drange[n]));
+    let ds_dt = Col::from_fn(s.nrows(), |n| s[n] * c64::new(0.0, -kw * geom.ddist_dangle_m[n]));
+    [s, ds_dd, ds_dt]
+}
+
+/// Steering vector and its Cartesian derivatives `(s, ∂s/∂x, ∂s/∂y)` by the chain rule
+/// `∂/∂x = cos θ ∂/∂d − (sin θ/d) ∂/∂θ`, `∂/∂y = sin θ ∂/∂d + (cos θ/d) ∂/∂θ` (MODEL §3).
+pub fn steering_cartesian_derivatives(geom: &UserGeometry, freq_hz: f64) -> [Col<c64>; 3] {
+    let [s, sd, st] = steering_polar_derivatives(geom, freq_hz);
+    let J = geom.user().jacobian_polar_wrt_cartesian();
+    let dx = Col::from_fn(s.nrows(), |n| sd[n] * J[0][0] + st[n] * J[1][0]);
+    let dy = Col::from_fn(s.nrows(), |n| sd[n] * J[0][1] + st[n] * J[1][1]);
+    [s, dx, dy]
+}
+
+/// Steering vector of a Cartesian position (convenience for finite-difference checks).
+pub fn steering_at(ula: &Ula, p: Cartesian, freq_hz: f64) -> Col<c64> {
+    steering(&UserGeometry::new(ula, p.to_polar()), freq_hz)
+}

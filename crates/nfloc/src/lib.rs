@@ -1,0 +1,1 @@
+//! nfloc (placeholder)

@@ -1,0 +1,1 @@
+//! Shared oracles for the integration tests and benches.
