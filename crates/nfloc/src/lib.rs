@@ -1,1 +1,29 @@
-//! nfloc (placeholder)
+//! # nfloc
+//!
+//! Near-field wideband localisation with terahertz extremely large arrays whose hybrid front end
+//! uses true-time delayers and phase shifters. This facade re-exports the layers
+//! ([`nf_channel`], [`hybrid_array`], [`fim_crb`], [`ap_mle`], [`manifold_opt`], [`beamfocus`]) and
+//! holds what the `nfloc` CLI is made of: the TOML scenario configuration (defaults: the paper's
+//! Table I), analog presets and files, and the commands.
+//!
+//! ```
+//! use nfloc::{Config, crb::{BoundSeries, crb_rows}, analog::{AnalogPreset, preset}};
+//! let setup = Config::default().setup().unwrap();
+//! let a = preset(&setup, AnalogPreset::Unit, 0, 1).unwrap();
+//! let rows = crb_rows(&setup, &a, &[BoundSeries::KnownPilot], &[-20.0]).unwrap();
+//! assert!((rows[0].peb.total_m - 0.0385).abs() < 0.001);
+//! ```
+
+pub mod analog;
+mod config;
+pub mod crb;
+mod error;
+
+pub use ap_mle;
+pub use beamfocus;
+pub use config::{ArrayConfig, BandConfig, Config, HybridConfig, Setup, SignalConfig, UserConfig};
+pub use error::NflocError;
+pub use fim_crb;
+pub use hybrid_array;
+pub use manifold_opt;
+pub use nf_channel;

@@ -1,0 +1,145 @@
+//! Analog settings for the CLI: named presets and the analog JSON file.
+
+use serde::{Deserialize, Serialize};
+
+use hybrid_array::{AnalogConfig, Partition, presets};
+use nf_channel::trial_rng;
+
+use crate::{NflocError, Setup};
+
+/// The random stream reserved for drawing a `random` analog preset from a seed, so that it never
+/// coincides with a Monte Carlo trial's stream (trials use streams `0, 1, 2, …`).
+pub const ANALOG_STREAM: u64 = 1 << 63;
+
+/// Named analog presets (`--analog`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum AnalogPreset {
+    /// `a = 1`, `t = 0`.
+    Unit,
+    /// Uniform random phases and delays from `--seed`.
+    Random,
+    /// `Q_m = I` (`N_d = N`).
+    FullyDigital,
+    /// `t = 0`, `a_n = exp(+j2π f_c d_{k,n}/c)` on the focus user.
+    PsFocus,
+    /// True-time-delay focus on the focus user (hybrid_array::presets::ttd_focus).
+    TtdFocus,
+}
+
+/// Builds a preset for a validated setup; `focus_user` is 0-based.
+pub fn preset(
+    setup: &Setup,
+    which: AnalogPreset,
+    focus_user: usize,
+    seed: u64,
+) -> Result<AnalogConfig, NflocError> {
+    let sc = &setup.scenario;
+    let users = sc.users();
+    let focus = || {
+        users.get(focus_user).copied().ok_or_else(|| NflocError::InvalidArgument {
+            name: "--focus-user",
+            message: format!(
+                "user {focus_user} does not exist (the scenario has {} users, 0-based)",
+                users.len()
+            ),
+        })
+    };
+    let (p, t) = (setup.partition, setup.max_delay_s);
+    Ok(match which {
+        AnalogPreset::Unit => AnalogConfig::unit(p, t)?,
+        AnalogPreset::Random => AnalogConfig::random(p, t, &mut trial_rng(seed, ANALOG_STREAM))?,
+        AnalogPreset::FullyDigital => AnalogConfig::fully_digital(sc.ula().elements())?,
+        AnalogPreset::PsFocus => presets::ps_focus(sc.ula(), sc.band(), p, t, focus()?)?,
+        AnalogPreset::TtdFocus => presets::ttd_focus(sc.ula(), sc.band(), p, t, focus()?)?,
+    })
+}
+
+/// The analog file (JSON): the partition, `N` phases and `N_d` rows of `N_t` delays, plus free
+/// metadata.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AnalogFile {
+    /// `N_d`.
+    pub rf_chains: usize,
+    /// `N_t`.
+    pub ttds_per_chain: usize,
+    /// `N_s`.
+    pub elements_per_ttd: usize,
+    /// `φ_n`, radians, `N` values.
+    pub phases_rad: Vec<f64>,
+    /// `t_{i,l}`, seconds: `N_d` rows of `N_t`.
+    pub delays_s: Vec<Vec<f64>>,
+    /// Anything else (objective, design time, positions used, …).
+    #[serde(default, skip_serializing_if = "serde_json::Map::is_empty")]
+    pub metadata: serde_json::Map<String, serde_json::Value>,
+}
+
+impl AnalogFile {
+    /// The file form of an analog configuration.
+    pub fn from_config(a: &AnalogConfig) -> Self {
+        let p = a.partition();
+        Self {
+            rf_chains: p.rf_chains(),
+            ttds_per_chain: p.ttds_per_chain(),
+            elements_per_ttd: p.elements_per_ttd(),
+            phases_rad: a.phases_rad().to_vec(),
+            delays_s: a.delays_s().chunks(p.ttds_per_chain()).map(<[f64]>::to_vec).collect(),
+            metadata: serde_json::Map::new(),
+        }
+    }
+
+    /// Reads and validates a file against `setup`, reporting every mismatch at once.
+    pub fn load(path: &std::path::Path, setup: &Setup) -> Result<AnalogConfig, NflocError> {
+        let name = path.display().to_string();
+        let err = |message: String| NflocError::AnalogFile { path: name.clone(), message };
+        let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
+        let f: AnalogFile = serde_json::from_str(&text).map_err(|e| err(e.to_string()))?;
+        f.to_config(setup).map_err(err)
+    }
+
+    /// Validates against `setup` (every mismatch, one per line) and builds the configuration.
+    /// A fully digital file (`N_d = N`, `N_t = N_s = 1`) is accepted for any hybrid setup.
+    pub fn to_config(&self, setup: &Setup) -> Result<AnalogConfig, String> {
+        let n = setup.scenario.ula().elements();
+        let digital = self.rf_chains == n && self.ttds_per_chain == 1 && self.elements_per_ttd == 1;
+        let want =
+            if digital { Partition::fully_digital(n).map_err(|e| e.to_string())? } else { setup.partition };
+        let mut problems = Vec::new();
+        let mut check = |what: &str, got: usize, expected: usize| {
+            if got != expected {
+                problems.push(format!("{what} is {got}, the scenario has {expected}"));
+            }
+        };
+        check("rf_chains", self.rf_chains, want.rf_chains());
+        check("ttds_per_chain", self.ttds_per_chain, want.ttds_per_chain());
+        check("elements_per_ttd", self.elements_per_ttd, want.elements_per_ttd());
+        check("phases_rad length", self.phases_rad.len(), n);
+        check("delays_s rows", self.delays_s.len(), want.rf_chains());
+        for (i, row) in self.delays_s.iter().enumerate() {
+            if row.len() != want.ttds_per_chain() {
+                problems.push(format!(
+                    "delays_s[{i}] has {} values, expected {}",
+                    row.len(),
+                    want.ttds_per_chain()
+                ));
+            }
+        }
+        let t_max = if digital { 0.0 } else { setup.max_delay_s };
+        for (i, row) in self.delays_s.iter().enumerate() {
+            for (l, &t) in row.iter().enumerate() {
+                if !(t.is_finite() && (0.0..=t_max).contains(&t)) {
+                    problems.push(format!("delays_s[{i}][{l}] = {t} is outside [0, {t_max}] s"));
+                }
+            }
+        }
+        for (n, &p) in self.phases_rad.iter().enumerate() {
+            if !p.is_finite() {
+                problems.push(format!("phases_rad[{n}] = {p} is not finite"));
+            }
+        }
+        if !problems.is_empty() {
+            return Err(problems.join("\n"));
+        }
+        AnalogConfig::new(want, self.phases_rad.clone(), self.delays_s.concat(), t_max)
+            .map_err(|e| e.to_string())
+    }
+}

@@ -1,0 +1,109 @@
+//! The `nfloc` command-line interface.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand};
+use nfloc::analog::{AnalogFile, AnalogPreset, preset};
+use nfloc::crb::{BoundSeries, crb_rows, crb_table};
+use nfloc::{Config, NflocError};
+
+#[derive(Parser)]
+#[command(
+    name = "nfloc",
+    version,
+    about = "Near-field wideband localisation with TTD + phase-shifter extremely large arrays"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Position error bounds (KnownPilot, Conditional, paper-style) of a scenario.
+    Crb(CrbArgs),
+}
+
+/// Options shared by the commands that need a scenario and an analog setting.
+#[derive(Args)]
+struct ScenarioArgs {
+    /// TOML scenario file; every missing field defaults to the paper's Table I.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Analog preset.
+    #[arg(long, value_enum, default_value = "unit", conflicts_with = "analog_file")]
+    analog: AnalogPreset,
+    /// Analog settings from a JSON file (as written by `nfloc design`).
+    #[arg(long, value_name = "FILE")]
+    analog_file: Option<PathBuf>,
+    /// The user the focus presets aim at (0-based).
+    #[arg(long, default_value_t = 0)]
+    focus_user: usize,
+    /// Seed of the random preset (and of any randomness of the command).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// SNRs in dB (overrides signal.snr_db of the config).
+    #[arg(long, num_args = 1.., allow_negative_numbers = true, value_name = "X")]
+    snr_db: Vec<f64>,
+}
+
+#[derive(Args)]
+struct CrbArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// Comma-separated bounds: known-pilot, conditional, paper-style.
+    #[arg(long, default_value = "known-pilot,conditional")]
+    bound: String,
+    /// One JSON object per line for each (SNR, bound).
+    #[arg(long)]
+    json: bool,
+    /// Print the full configuration (defaults merged with --config) as TOML and exit.
+    #[arg(long)]
+    print_config: bool,
+}
+
+fn load_config(path: &Option<PathBuf>) -> Result<Config, NflocError> {
+    match path {
+        Some(p) => Config::from_file(p),
+        None => Ok(Config::default()),
+    }
+}
+
+fn run_crb(args: &CrbArgs) -> Result<String, NflocError> {
+    let s = &args.scenario;
+    let config = load_config(&s.config)?;
+    if args.print_config {
+        return Ok(config.to_toml());
+    }
+    let setup = config.setup()?;
+    let bounds = BoundSeries::parse_list(&args.bound)?;
+    let analog = match &s.analog_file {
+        Some(path) => AnalogFile::load(path, &setup)?,
+        None => preset(&setup, s.analog, s.focus_user, s.seed)?,
+    };
+    let snrs = if s.snr_db.is_empty() { vec![config.signal.snr_db] } else { s.snr_db.clone() };
+    let rows = crb_rows(&setup, &analog, &bounds, &snrs)?;
+    Ok(if args.json {
+        rows.iter().map(|r| r.to_json().to_string() + "\n").collect()
+    } else {
+        crb_table(&rows)
+    })
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Crb(args) => run_crb(args),
+    };
+    match result {
+        Ok(out) => {
+            print!("{out}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(if e.is_usage() { 2 } else { 1 })
+        }
+    }
+}
