@@ -1,1 +1,7 @@
-//! Shared oracles for the integration tests and benches.
+//! # nfloc-suite
+//!
+//! Shared by the workspace-level integration tests, the criterion benches and
+//! `cargo xtask verify`: slow oracles ([`oracle`]) and the validation checks ([`checks`]).
+
+pub mod checks;
+pub mod oracle;

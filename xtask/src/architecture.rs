@@ -1,0 +1,91 @@
+//! The dependency edges declared in docs/ARCHITECTURE.md against `cargo metadata`.
+//!
+//! The document holds a block between `<!-- edges -->` and `<!-- /edges -->` with one line per
+//! crate: `` `crate` -> `dep`, `dep` `` (or `-> (none)`). Every internal edge (normal, dev and build
+//! dependencies between workspace crates) must be declared, and every declared edge must exist.
+
+use std::collections::BTreeSet;
+use std::process::Command;
+
+use anyhow::{Context, bail};
+use nfloc_suite::checks::Check;
+
+const LAYERS: [&str; 7] =
+    ["nf-channel", "hybrid-array", "fim-crb", "ap-mle", "manifold-opt", "beamfocus", "nfloc"];
+
+fn declared(doc: &str) -> anyhow::Result<BTreeSet<(String, String)>> {
+    let start = doc.find("<!-- edges -->").context("no <!-- edges --> block in docs/ARCHITECTURE.md")?;
+    let end = doc.find("<!-- /edges -->").context("no <!-- /edges --> in docs/ARCHITECTURE.md")?;
+    let mut set = BTreeSet::new();
+    for line in doc[start..end].lines().skip(1) {
+        let line = line.trim().trim_start_matches('-').trim();
+        if line.is_empty() || line.starts_with("```") {
+            continue;
+        }
+        let Some((from, to)) = line.split_once("->") else { bail!("cannot parse edge line {line:?}") };
+        let from = from.trim().trim_matches('`').to_string();
+        for dep in to.split(',') {
+            let dep = dep.trim().trim_matches('`');
+            if !dep.is_empty() && dep != "(none)" {
+                set.insert((from.clone(), dep.to_string()));
+            }
+        }
+    }
+    Ok(set)
+}
+
+fn actual() -> anyhow::Result<BTreeSet<(String, String)>> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out =
+        Command::new(cargo).args(["metadata", "--format-version", "1", "--no-deps", "--offline"]).output()?;
+    if !out.status.success() {
+        bail!("cargo metadata failed: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout)?;
+    let mut set = BTreeSet::new();
+    for pkg in v["packages"].as_array().context("packages")? {
+        let name = pkg["name"].as_str().unwrap_or_default();
+        if !LAYERS.contains(&name) {
+            continue;
+        }
+        for dep in pkg["dependencies"].as_array().context("dependencies")? {
+            let d = dep["name"].as_str().unwrap_or_default();
+            if LAYERS.contains(&d) {
+                set.insert((name.to_string(), d.to_string()));
+            }
+        }
+    }
+    Ok(set)
+}
+
+pub fn check() -> anyhow::Result<Vec<Check>> {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let doc =
+        std::fs::read_to_string(root.join("docs/ARCHITECTURE.md")).context("read docs/ARCHITECTURE.md")?;
+    let want = declared(&doc)?;
+    let got = actual()?;
+    let undeclared: Vec<_> = got.difference(&want).map(|(a, b)| format!("{a}->{b}")).collect();
+    let missing: Vec<_> = want.difference(&got).map(|(a, b)| format!("{a}->{b}")).collect();
+    // Strictly upward: no crate may depend on a crate later in LAYERS order, except that
+    // manifold-opt is independent (it must name no layer at all).
+    let rank = |n: &str| LAYERS.iter().position(|l| *l == n).unwrap_or(usize::MAX);
+    let downward: Vec<_> = got
+        .iter()
+        .filter(|(a, b)| rank(b) >= rank(a) || (a == "manifold-opt"))
+        .map(|(a, b)| format!("{a}->{b}"))
+        .collect();
+    Ok(vec![
+        Check {
+            name: "ARCHITECTURE.md edges = cargo metadata".into(),
+            measured: (undeclared.len() + missing.len()) as f64,
+            tolerance: 0.0,
+            detail: format!("{} edges; undeclared {:?}, missing {:?}", got.len(), undeclared, missing),
+        },
+        Check {
+            name: "dependencies point strictly upward".into(),
+            measured: downward.len() as f64,
+            tolerance: 0.0,
+            detail: format!("violations {downward:?}"),
+        },
+    ])
+}

@@ -1,0 +1,32 @@
+//! `cargo xtask verify`: the validation table.
+
+use nfloc_suite::checks::{Check, all_numeric_checks};
+
+pub fn run() -> anyhow::Result<()> {
+    let t0 = std::time::Instant::now();
+    let mut checks = all_numeric_checks();
+    checks.extend(crate::architecture::check()?);
+    let width = checks.iter().map(|c| c.name.len()).max().unwrap_or(10);
+    println!("{:<width$}  {:>12}  {:>10}  result  detail", "check", "measured", "tolerance");
+    let mut failed = 0;
+    for c in &checks {
+        let ok = c.pass();
+        failed += usize::from(!ok);
+        println!(
+            "{:<width$}  {:>12.3e}  {:>10.1e}  {}  {}",
+            c.name,
+            c.measured,
+            c.tolerance,
+            if ok { "PASS  " } else { "FAIL  " },
+            c.detail
+        );
+    }
+    println!("{} passed, {} failed ({:.1} s)", checks.len() - failed, failed, t0.elapsed().as_secs_f64());
+    if failed > 0 {
+        anyhow::bail!("{failed} check(s) failed");
+    }
+    Ok(())
+}
+
+#[allow(dead_code)]
+fn _assert_check_is_used(_: Check) {}
