@@ -1,0 +1,150 @@
+//! The `nfloc` binary end to end: outputs, exit codes, configs and analog files.
+
+use std::process::{Command, Output};
+
+use nfloc::Config;
+use nfloc::analog::{AnalogFile, AnalogPreset, preset};
+
+fn nfloc(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_nfloc")).args(args).output().expect("run nfloc")
+}
+
+fn tmp(name: &str, text: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("nfloc-cli-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn json_lines(out: &Output) -> Vec<serde_json::Value> {
+    String::from_utf8(out.stdout.clone()).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+}
+
+#[test]
+fn crb_json_has_one_line_per_snr_and_bound() {
+    let out = nfloc(&[
+        "crb",
+        "--snr-db",
+        "-20",
+        "-10",
+        "0",
+        "10",
+        "--json",
+        "--bound",
+        "known-pilot,conditional,paper-style",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows = json_lines(&out);
+    assert_eq!(rows.len(), 12);
+    let keys =
+        ["snr_db", "bound", "peb_m", "peb_per_user_m", "peb_user_mean_m", "std_range_m", "std_angle_rad"];
+    for r in &rows {
+        for k in keys {
+            assert!(r.get(k).is_some(), "missing {k} in {r}");
+        }
+        assert_eq!(r["peb_per_user_m"].as_array().unwrap().len(), 2);
+    }
+    // MODEL §7 reference: unit, -20 dB, KnownPilot ≈ 0.038 m, Conditional ≈ 34 m.
+    let kp = rows[0]["peb_m"].as_f64().unwrap();
+    let co = rows[1]["peb_m"].as_f64().unwrap();
+    assert!((kp / 0.038 - 1.0).abs() < 0.1 && (co / 34.0 - 1.0).abs() < 0.1, "{kp} {co}");
+    // PEB ∝ 1/sqrt(SNR): 10 dB apart is a factor sqrt(10).
+    let kp10 = rows[3]["peb_m"].as_f64().unwrap();
+    assert!((kp / kp10 - 10f64.sqrt()).abs() < 1e-9);
+}
+
+#[test]
+fn human_table_is_aligned() {
+    let out = nfloc(&["crb", "--analog", "ps-focus"]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 3, "{text}");
+    assert!(lines.iter().all(|l| l.len() == lines[0].len()), "{text}");
+}
+
+#[test]
+fn print_config_round_trips_to_table_i() {
+    let out = nfloc(&["crb", "--print-config"]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(Config::from_toml(&text, "stdout").unwrap(), Config::default());
+    // A partial config keeps every other default.
+    let p = tmp("partial.toml", "[signal]\nsnr_db = 3.0\n");
+    let out = nfloc(&["crb", "--config", p.to_str().unwrap(), "--print-config"]);
+    let c = Config::from_toml(&String::from_utf8(out.stdout).unwrap(), "x").unwrap();
+    assert_eq!(c.signal.snr_db, 3.0);
+    assert_eq!(c.array, Config::default().array);
+}
+
+fn assert_usage_error(out: &Output, needle: &str) {
+    assert_eq!(out.status.code(), Some(2), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(out.stdout.is_empty(), "partial output: {}", String::from_utf8_lossy(&out.stdout));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(needle), "{needle:?} not in {err}");
+}
+
+#[test]
+fn bad_configs_exit_2_naming_the_key() {
+    let cases = [
+        ("unknown.toml", "[array]\nelemnts = 3\n", "elemnts"),
+        ("type.toml", "[array]\nelements = \"many\"\n", "elements"),
+        ("range.toml", "[[users]]\nrange_m = -1.0\nangle_rad = 0.1\n", "user 0"),
+        ("angle.toml", "[[users]]\nrange_m = 5.0\nangle_rad = 2.0\n", "angle"),
+        ("divide.toml", "[hybrid]\nrf_chains = 3\n", "partition does not divide"),
+        ("spacing.toml", "[array]\nspacing_m = -5e-4\n", "array.spacing_m"),
+        ("snapshots.toml", "[signal]\nsnapshots = 0\n", "signal.snapshots"),
+        ("delay.toml", "[hybrid]\nmax_delay_s = -1e-9\n", "hybrid.max_delay_s"),
+        ("syntax.toml", "[array\n", "invalid config"),
+        ("nan.toml", "[band]\ncarrier_hz = nan\n", "band.carrier_hz"),
+    ];
+    for (name, text, needle) in cases {
+        let p = tmp(name, text);
+        assert_usage_error(&nfloc(&["crb", "--config", p.to_str().unwrap()]), needle);
+    }
+    assert_usage_error(&nfloc(&["crb", "--config", "/nonexistent/x.toml"]), "cannot read config");
+    assert_usage_error(&nfloc(&["crb", "--bound", "known-pilot,bogus"]), "bogus");
+    assert_usage_error(&nfloc(&["crb", "--analog", "ps-focus", "--focus-user", "5"]), "--focus-user");
+    assert_usage_error(&nfloc(&["crb", "--snr-db", "inf"]), "snr_db");
+}
+
+#[test]
+fn analog_file_round_trip_and_mismatch_report() {
+    let setup = Config::default().setup().unwrap();
+    let a = preset(&setup, AnalogPreset::TtdFocus, 1, 1).unwrap();
+    let mut f = AnalogFile::from_config(&a);
+    f.metadata.insert("objective".into(), "ttd-focus".into());
+    let p = tmp("analog.json", &serde_json::to_string(&f).unwrap());
+    let from_file = nfloc(&["crb", "--analog-file", p.to_str().unwrap(), "--json"]);
+    let from_preset = nfloc(&["crb", "--analog", "ttd-focus", "--focus-user", "1", "--json"]);
+    assert!(from_file.status.success(), "{}", String::from_utf8_lossy(&from_file.stderr));
+    assert_eq!(from_file.stdout, from_preset.stdout);
+    // Every mismatch is reported at once.
+    let mut bad = f.clone();
+    bad.rf_chains = 4;
+    bad.phases_rad.pop();
+    bad.delays_s[0][0] = 1.0;
+    let p = tmp("bad.json", &serde_json::to_string(&bad).unwrap());
+    let out = nfloc(&["crb", "--analog-file", p.to_str().unwrap()]);
+    assert_usage_error(&out, "rf_chains is 4");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("phases_rad length is 255") && err.contains("delays_s[0][0]"), "{err}");
+}
+
+#[test]
+fn fully_digital_and_random_presets_run() {
+    for a in ["fully-digital", "random", "ttd-focus", "unit", "ps-focus"] {
+        let out = nfloc(&["crb", "--analog", a, "--json", "--seed", "3"]);
+        assert!(out.status.success(), "{a}: {}", String::from_utf8_lossy(&out.stderr));
+        for r in json_lines(&out) {
+            assert!(r["peb_m"].as_f64().unwrap().is_finite());
+        }
+    }
+    // The random preset is a function of the seed.
+    let a = nfloc(&["crb", "--analog", "random", "--json", "--seed", "3"]).stdout;
+    let b = nfloc(&["crb", "--analog", "random", "--json", "--seed", "3"]).stdout;
+    let c = nfloc(&["crb", "--analog", "random", "--json", "--seed", "4"]).stdout;
+    assert_eq!(a, b);
+    assert_ne!(a, c);
+}
