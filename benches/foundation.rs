@@ -8,7 +8,7 @@
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use faer::{Mat, c64};
 use fim_crb::{Bound, NoiseReference, expected_fim, single_user_peb_map};
-use hybrid_array::{AnalogConfig, Combiner, Partition, presets};
+use hybrid_array::{Combiner, Partition, presets};
 use nf_channel::{Cartesian, Polar, Scenario};
 use nfloc_suite::oracle::naive_single_user_peb;
 

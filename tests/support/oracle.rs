@@ -183,6 +183,7 @@ pub fn brute_force_conditional_fim(
 /// The straightforward single-user PEB map: dense `Q_m` (built once, as a numpy user would),
 /// full steering vectors allocated per point, `2×2` FIM, inverse, `J⁻¹`. The speed baseline of
 /// the `K = 1` fast path, and its oracle.
+#[allow(clippy::too_many_arguments)]
 pub fn naive_single_user_peb(
     ula: &Ula,
     dense_q: &[Mat<c64>],

@@ -142,7 +142,7 @@ impl SingleUserPeb {
         let r = b / (a * c).sqrt();
         let one_minus = 1.0 - r * r;
         let cond = (1.0 + r.abs()) / (1.0 - r.abs());
-        if !(one_minus > 0.0) || cond > MAX_CONDITION {
+        if one_minus.is_nan() || one_minus <= 0.0 || cond > MAX_CONDITION {
             return Err(CrbError::SingularFim { cond, reason: "range and angle are nearly unidentifiable" });
         }
         // F⁻¹ = [[1/(a(1−r²)), −r/(sqrt(ac)(1−r²))], [·, 1/(c(1−r²))]].

@@ -36,7 +36,7 @@ impl Partition {
             return Err(HybridError::ZeroCount { name: "hybrid.ttds_per_chain" });
         }
         let groups = rf_chains * ttds_per_chain;
-        if elements % groups != 0 {
+        if !elements.is_multiple_of(groups) {
             return Err(HybridError::PartitionDoesNotDivide { elements, rf_chains, ttds_per_chain });
         }
         Ok(Self { rf_chains, ttds_per_chain, elements_per_ttd: elements / groups })
