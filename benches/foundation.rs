@@ -38,7 +38,9 @@ fn benches(c: &mut Criterion) {
     g.finish();
 
     // The heatmap analog setting of the numpy peer: ps-focus on (8 m, π/4).
-    let heat = presets::ps_focus(sc.ula(), sc.band(), part, 5e-9, Polar::new(8.0, std::f64::consts::FRAC_PI_4)).unwrap();
+    let heat =
+        presets::ps_focus(sc.ula(), sc.band(), part, 5e-9, Polar::new(8.0, std::f64::consts::FRAC_PI_4))
+            .unwrap();
     let qh = Combiner::new(&heat, sc.band());
     let noise = NoiseReference::PerPoint(sc.snr());
     let mut g = c.benchmark_group("peb_map");
@@ -56,15 +58,27 @@ fn benches(c: &mut Criterion) {
     g.bench_with_input(BenchmarkId::new("naive", "20x20"), &sub, |b, pts| {
         b.iter(|| {
             pts.iter()
-                .map(|p| naive_single_user_peb(sc.ula(), &dense, &freqs, qh.gain(), p.to_polar(), Bound::KnownPilot, 256, 0.1))
+                .map(|p| {
+                    naive_single_user_peb(
+                        sc.ula(),
+                        &dense,
+                        &freqs,
+                        qh.gain(),
+                        p.to_polar(),
+                        Bound::KnownPilot,
+                        256,
+                        0.1,
+                    )
+                })
                 .collect::<Vec<f64>>()
         })
     });
     g.finish();
 
     let mut g = c.benchmark_group("combiner");
-    let x: Vec<Mat<c64>> =
-        (0..12).map(|m| Mat::from_fn(256, 256, |i, l| c64::new(((i * l + m) as f64).sin(), (i as f64).cos()))).collect();
+    let x: Vec<Mat<c64>> = (0..12)
+        .map(|m| Mat::from_fn(256, 256, |i, l| c64::new(((i * l + m) as f64).sin(), (i as f64).cos())))
+        .collect();
     let mut y = Mat::<c64>::zeros(8, 256);
     g.bench_function("apply_L256_M12", |b| {
         b.iter(|| {
