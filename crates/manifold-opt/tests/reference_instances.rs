@@ -1,0 +1,86 @@
+//! Every solver on every instance of `../shared/ref/manifold` against Pymanopt's recorded
+//! results (skipped, with a message, only when the folder is absent).
+
+use manifold_opt::instance::UqpInstance;
+use manifold_opt::{
+    Armijo, BetaRule, ComplexCircle, ConjugateGradient, InitialStep, PhasePowerIteration, PowerThenCg,
+    QuadraticForm, Solution, Solver, SteepestDescent, StoppingCriteria,
+};
+
+fn dir() -> Option<std::path::PathBuf> {
+    let d = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/ref/manifold");
+    if d.exists() {
+        Some(d)
+    } else {
+        eprintln!("skipping: {} is absent", d.display());
+        None
+    }
+}
+
+fn solve<V: Solver<ComplexCircle>>(v: &V, inst: &UqpInstance) -> Solution<faer::c64> {
+    v.solve(&ComplexCircle::new(inst.dim()), &mut QuadraticForm::maximize_dense(inst.r.as_ref()), &inst.a0)
+        .unwrap()
+}
+
+#[test]
+fn every_solver_reaches_pymanopt_on_every_instance() {
+    let Some(d) = dir() else { return };
+    let peer: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("peer_results.json")).unwrap()).unwrap();
+    let instances = peer["instances"].as_object().unwrap();
+    assert_eq!(instances.len(), 7);
+    for (name, rec) in instances {
+        let inst = UqpInstance::from_file(&d.join(format!("{name}.json"))).unwrap();
+        let py = rec["pymanopt_cg"]["objective"].as_f64().unwrap();
+        let py_evals = rec["pymanopt_cg"]["cost_evaluations"].as_u64().unwrap() as usize;
+        let sdr = rec["sdr_certified_upper_bound"].as_f64().unwrap();
+        let power_peer = rec["phase_power_iteration"]["objective"].as_f64().unwrap();
+        let mut report = Vec::new();
+        for beta in [
+            BetaRule::FletcherReeves,
+            BetaRule::PolakRibiere,
+            BetaRule::HestenesStiefel,
+            BetaRule::HagerZhang,
+        ] {
+            for init in [InitialStep::Quadratic, InitialStep::Adaptive] {
+                let cg = ConjugateGradient::new(beta)
+                    .line_search(Armijo::default().initial(init).unwrap())
+                    .stopping(StoppingCriteria::default().max_iterations(5000).unwrap());
+                let s = solve(&cg, &inst);
+                let f = -s.cost;
+                report.push(format!(
+                    "{name} cg-{}/{init:?}: {f} ({} evals)",
+                    beta.name(),
+                    s.info.cost_evaluations
+                ));
+                assert!(
+                    f >= py * (1.0 - 1e-9),
+                    "{name} cg-{}/{init:?}: {f} below Pymanopt {py}",
+                    beta.name()
+                );
+                assert!(f <= sdr * (1.0 + 1e-12), "{name}: {f} above the certified bound {sdr}");
+            }
+        }
+        let sd = SteepestDescent {
+            stop: StoppingCriteria::default().max_iterations(20_000).unwrap(),
+            ..Default::default()
+        };
+        let f = -solve(&sd, &inst).cost;
+        assert!(f >= py * (1.0 - 1e-8), "{name} sd: {f} vs {py}");
+        let f = -solve(&PhasePowerIteration::default(), &inst).cost;
+        assert!(
+            f >= power_peer * (1.0 - 1e-9),
+            "{name} power: {f} vs the peer's power iteration {power_peer}"
+        );
+        // The shipped default reaches Pymanopt's objective in fewer evaluations, counting every
+        // product with R (cost, gradient and Hessian-vector alike).
+        let s = solve(&PowerThenCg::default(), &inst);
+        let products = s.info.cost_evaluations + s.info.hessian_evaluations;
+        assert!(-s.cost >= py * (1.0 - 1e-9), "{name} default: {} vs {py}", -s.cost);
+        assert!(
+            products < py_evals,
+            "{name} default: {products} products vs Pymanopt's {py_evals} cost evaluations"
+        );
+        eprintln!("{}", report.join("\n"));
+    }
+}

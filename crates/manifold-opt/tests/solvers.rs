@@ -1,0 +1,252 @@
+//! manifold-opt against closed forms, finite differences, Taylor slopes and invariants.
+
+use faer::{Mat, Side, c64};
+use manifold_opt::{
+    Armijo, BetaRule, ComplexCircle, ConjugateGradient, InitialStep, Manifold, MultiStart, OptError,
+    PhasePowerIteration, PowerThenCg, Problem, QuadraticForm, Solver, Sphere, SteepestDescent,
+    StoppingCriteria, Trace,
+};
+use proptest::prelude::*;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+fn rng(seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed)
+}
+
+fn gauss(r: &mut ChaCha8Rng) -> c64 {
+    let a: f64 = StandardNormal.sample(r);
+    let b: f64 = StandardNormal.sample(r);
+    c64::new(a, b)
+}
+
+/// R = U Uᴴ, U N × k complex Gaussian (the rank4 family).
+fn low_rank_psd(n: usize, k: usize, seed: u64) -> Mat<c64> {
+    let mut r = rng(seed);
+    let u = Mat::from_fn(n, k, |_, _| gauss(&mut r));
+    &u * u.adjoint()
+}
+
+fn tangent(m: &ComplexCircle, x: &[c64], seed: u64) -> Vec<c64> {
+    let mut r = rng(seed);
+    let v: Vec<c64> = (0..x.len()).map(|_| gauss(&mut r)).collect();
+    let mut u = vec![c64::new(0.0, 0.0); x.len()];
+    m.project(x, &v, &mut u);
+    u
+}
+
+fn cost(p: &mut QuadraticForm<'_>, x: &[c64]) -> f64 {
+    let mut g = vec![c64::new(0.0, 0.0); x.len()];
+    p.cost_and_egrad(x, &mut g)
+}
+
+#[test]
+fn riemannian_gradient_matches_central_differences() {
+    let r = low_rank_psd(16, 4, 1);
+    let m = ComplexCircle::new(16);
+    let mut p = QuadraticForm::maximize_dense(r.as_ref());
+    for s in 0..5 {
+        let x = m.random_point(&mut rng(10 + s));
+        let u = tangent(&m, &x, 20 + s);
+        let mut eg = vec![c64::new(0.0, 0.0); 16];
+        p.cost_and_egrad(&x, &mut eg);
+        let mut g = vec![c64::new(0.0, 0.0); 16];
+        m.egrad_to_rgrad(&x, &eg, &mut g);
+        let analytic = m.inner(&x, &g, &u);
+        // h = 1e-5: truncation O(h²·f''') ≈ 1e-10 relative; rounding ε·f/h ≈ 1e-11 relative.
+        let h = 1e-5;
+        let (mut xp, mut xm) = (x.clone(), x.clone());
+        m.retract(&x, &u, h, &mut xp);
+        m.retract(&x, &u, -h, &mut xm);
+        let fd = (cost(&mut p, &xp) - cost(&mut p, &xm)) / (2.0 * h);
+        assert!((fd - analytic).abs() <= 1e-7 * analytic.abs().max(1.0), "{fd} vs {analytic}");
+    }
+}
+
+/// Manopt's `checkgradient`: `E(t) = |f(R(x, tu)) − f(x) − t⟨g, u⟩|` has slope 2 on a log-log
+/// plot, and 3 once the Hessian term is added (`checkhessian`), over at least two decades.
+#[test]
+fn taylor_slopes_are_two_and_three() {
+    let r = low_rank_psd(24, 4, 2);
+    let m = ComplexCircle::new(24);
+    let mut p = QuadraticForm::maximize_dense(r.as_ref());
+    let x = m.random_point(&mut rng(3));
+    let u = tangent(&m, &x, 4);
+    let mut eg = vec![c64::new(0.0, 0.0); 24];
+    let f0 = p.cost_and_egrad(&x, &mut eg);
+    let mut g = vec![c64::new(0.0, 0.0); 24];
+    m.egrad_to_rgrad(&x, &eg, &mut g);
+    let gu = m.inner(&x, &g, &u);
+    let mut ehu = vec![c64::new(0.0, 0.0); 24];
+    assert!(p.ehess(&x, &u, &mut ehu));
+    let mut hu = vec![c64::new(0.0, 0.0); 24];
+    m.ehess_to_rhess(&x, &eg, &ehu, &u, &mut hu);
+    let uhu = m.inner(&x, &u, &hu);
+    let ts = [1e-2, 1e-3, 1e-4];
+    let mut e1 = Vec::new();
+    let mut e2 = Vec::new();
+    for &t in &ts {
+        let mut xt = x.clone();
+        m.retract(&x, &u, t, &mut xt);
+        let ft = cost(&mut p, &xt);
+        e1.push((ft - f0 - t * gu).abs());
+        // The retraction (x + tu)/|x + tu| is second order, so the model is exact to O(t³).
+        e2.push((ft - f0 - t * gu - 0.5 * t * t * uhu).abs());
+    }
+    for w in 0..2 {
+        let s1 = (e1[w] / e1[w + 1]).log10();
+        let s2 = (e2[w] / e2[w + 1]).log10();
+        assert!((s1 - 2.0).abs() < 0.05, "gradient slope {s1}");
+        assert!((s2 - 3.0).abs() < 0.1, "hessian slope {s2}");
+    }
+}
+
+/// Records the worst constraint violation of every point the solver evaluates.
+#[derive(Clone)]
+struct Watch<'a> {
+    inner: QuadraticForm<'a>,
+    worst: f64,
+}
+
+impl Problem<c64> for Watch<'_> {
+    fn cost_and_egrad(&mut self, x: &[c64], egrad: &mut [c64]) -> f64 {
+        let v = x.iter().map(|z| (z.norm() - 1.0).abs()).fold(0.0, f64::max);
+        self.worst = self.worst.max(v);
+        self.inner.cost_and_egrad(x, egrad)
+    }
+    fn ehess(&mut self, x: &[c64], u: &[c64], out: &mut [c64]) -> bool {
+        self.inner.ehess(x, u, out)
+    }
+}
+
+#[test]
+fn every_iterate_is_unimodular_and_armijo_holds_every_step() {
+    let r = low_rank_psd(64, 4, 5);
+    let m = ComplexCircle::new(64);
+    for beta in
+        [BetaRule::FletcherReeves, BetaRule::PolakRibiere, BetaRule::HestenesStiefel, BetaRule::HagerZhang]
+    {
+        for init in [InitialStep::Quadratic, InitialStep::Adaptive, InitialStep::Fixed(0.01)] {
+            let cg = ConjugateGradient::new(beta).line_search(Armijo::default().initial(init).unwrap());
+            let mut p = Watch { inner: QuadraticForm::maximize_dense(r.as_ref()), worst: 0.0 };
+            let mut tr = Trace::default();
+            let x0 = m.random_point(&mut rng(6));
+            let sol = cg.solve_observed(&m, &mut p, &x0, &mut tr).unwrap();
+            assert!(p.worst <= 1e-14, "{beta:?}/{init:?}: |a| violation {}", p.worst);
+            for w in tr.0.windows(2) {
+                assert!(w[1].armijo_margin >= 0.0, "{beta:?}: Armijo violated at {}", w[1].iteration);
+                assert!(w[1].cost <= w[0].cost, "{beta:?}: cost increased");
+            }
+            assert_eq!(tr.0.len(), sol.info.iterations + 1);
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+    /// Rank one `R = u uᴴ`: the maximum is `(Σ|u_n|)²` at `a_n = u_n/|u_n|` (up to a common phase).
+    #[test]
+    fn rank_one_closed_form(seed in 0u64..100_000, n in 2usize..40) {
+        let mut r = rng(seed);
+        let u: Vec<c64> = (0..n).map(|_| gauss(&mut r)).collect();
+        let rm = Mat::from_fn(n, n, |i, j| u[i] * u[j].conj());
+        let best: f64 = u.iter().map(|z| z.norm()).sum::<f64>().powi(2);
+        let m = ComplexCircle::new(n);
+        let x0 = m.random_point(&mut rng(seed + 1));
+        for sol in [
+            ConjugateGradient::default().solve(&m, &mut QuadraticForm::maximize_dense(rm.as_ref()), &x0).unwrap(),
+            PowerThenCg::default().solve(&m, &mut QuadraticForm::maximize_dense(rm.as_ref()), &x0).unwrap(),
+            PhasePowerIteration::default().solve(&m, &mut QuadraticForm::maximize_dense(rm.as_ref()), &x0).unwrap(),
+        ] {
+            prop_assert!((-sol.cost / best - 1.0).abs() < 1e-10, "{} vs {}", -sol.cost, best);
+            let c = sol.point[0] / (u[0] / u[0].norm());
+            for (a, z) in sol.point.iter().zip(&u) {
+                prop_assert!((a - c * z / z.norm()).norm() < 1e-5);
+            }
+        }
+    }
+}
+
+/// The sphere needs no solver change: `min xᴴAx` on the unit sphere is `λ_min(A)`.
+#[test]
+fn sphere_gives_the_smallest_eigenvalue() {
+    let a = low_rank_psd(20, 20, 7);
+    let lam = a.self_adjoint_eigenvalues(Side::Lower).unwrap()[0];
+    let m = Sphere::<c64>::new(20);
+    let mut x0: Vec<c64> = (0..20).map(|i| c64::new(1.0, i as f64 * 0.1)).collect();
+    let nrm = manifold_opt::norm(&x0);
+    x0.iter_mut().for_each(|z| *z /= nrm);
+    let cg = ConjugateGradient::default().stopping(StoppingCriteria::default().max_iterations(5000).unwrap());
+    let sol = cg.solve(&m, &mut QuadraticForm::minimize_dense(a.as_ref()), &x0).unwrap();
+    assert!((sol.cost - lam).abs() < 1e-8 * lam.abs().max(1.0), "{} vs {lam}", sol.cost);
+    // Real sphere through a real problem.
+    struct RealQuad(Mat<f64>);
+    impl Problem<f64> for RealQuad {
+        fn cost_and_egrad(&mut self, x: &[f64], g: &mut [f64]) -> f64 {
+            let n = x.len();
+            for i in 0..n {
+                g[i] = 2.0 * (0..n).map(|j| self.0[(i, j)] * x[j]).sum::<f64>();
+            }
+            0.5 * x.iter().zip(g.iter()).map(|(a, b)| a * b).sum::<f64>()
+        }
+    }
+    let b = Mat::from_fn(12, 12, |i, j| if i == j { 1.0 + i as f64 } else { 0.1 / (1.0 + (i + j) as f64) });
+    let lam = b.self_adjoint_eigenvalues(Side::Lower).unwrap()[0];
+    let x0 = vec![1.0 / 12f64.sqrt(); 12];
+    let sol = SteepestDescent::default().solve(&Sphere::<f64>::new(12), &mut RealQuad(b), &x0).unwrap();
+    assert!((sol.cost - lam).abs() < 1e-8, "{} vs {lam}", sol.cost);
+}
+
+#[test]
+fn low_rank_equals_dense() {
+    let mut r = rng(9);
+    let v = Mat::from_fn(30, 3, |_, _| gauss(&mut r));
+    let w = vec![0.5, 2.0, 1.5];
+    let dense = Mat::from_fn(30, 30, |i, j| (0..3).map(|k| v[(i, k)] * v[(j, k)].conj() * w[k]).sum::<c64>());
+    let m = ComplexCircle::new(30);
+    let x = m.random_point(&mut rng(10));
+    let mut a = QuadraticForm::maximize_dense(dense.as_ref());
+    let mut b = QuadraticForm::maximize_low_rank(v.as_ref(), w);
+    let (mut ga, mut gb) = (vec![c64::new(0.0, 0.0); 30], vec![c64::new(0.0, 0.0); 30]);
+    let (fa, fb) = (a.cost_and_egrad(&x, &mut ga), b.cost_and_egrad(&x, &mut gb));
+    assert!((fa - fb).abs() < 1e-12 * fa.abs());
+    assert!(ga.iter().zip(&gb).all(|(p, q)| (p - q).norm() < 1e-11 * (1.0 + p.norm())));
+}
+
+#[test]
+fn multistart_keeps_the_best_and_is_deterministic() {
+    let r = low_rank_psd(32, 4, 11);
+    let m = ComplexCircle::new(32);
+    let p = QuadraticForm::maximize_dense(r.as_ref());
+    let ms = MultiStart::random_phases(32, 8, 42).unwrap();
+    let a = ms.run(&m, &p, &PowerThenCg::default()).unwrap();
+    let b = ms.run(&m, &p, &PowerThenCg::default()).unwrap();
+    assert_eq!(a.costs, b.costs);
+    assert!(a.costs.iter().all(|&c| a.best.cost <= c));
+    assert_eq!(a.best.cost, a.costs[a.best_index]);
+}
+
+#[test]
+fn invalid_parameters_and_starts_are_errors() {
+    assert!(Armijo::default().c1(1.5).is_err());
+    assert!(Armijo::default().contraction(0.0).is_err());
+    assert!(Armijo::default().initial(InitialStep::Fixed(-1.0)).is_err());
+    assert!(StoppingCriteria::default().grad_norm_rel(f64::NAN).is_err());
+    assert!(StoppingCriteria::default().max_iterations(0).is_err());
+    assert!(PhasePowerIteration::default().shift(-1.0).is_err());
+    assert!(matches!(MultiStart::<c64>::new(vec![]), Err(OptError::NoStarts)));
+    let r = low_rank_psd(4, 2, 1);
+    let m = ComplexCircle::new(4);
+    let bad = vec![c64::new(2.0, 0.0); 4];
+    assert!(matches!(
+        ConjugateGradient::default().solve(&m, &mut QuadraticForm::maximize_dense(r.as_ref()), &bad),
+        Err(OptError::InvalidStart(_))
+    ));
+    let short = vec![c64::new(1.0, 0.0); 3];
+    assert!(
+        ConjugateGradient::default()
+            .solve(&m, &mut QuadraticForm::maximize_dense(r.as_ref()), &short)
+            .is_err()
+    );
+}
