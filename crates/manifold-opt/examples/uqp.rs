@@ -1,6 +1,6 @@
 //! Solve a unimodular quadratic program instance (`shared/ref/manifold` format):
 //!
-//! `cargo run --release -p manifold-opt --example uqp -- --instance FILE [--solver cg-pr|cg-hs|cg-fr|cg-hz|sd|power|power+cg] [--initial quadratic|adaptive] [--starts K] --json`
+//! `cargo run --release -p manifold-opt --example uqp -- --instance FILE [--solver cg-pr|cg-hs|cg-fr|cg-hz|sd|power|power+cg] [--initial quadratic|adaptive] [--switch REL] [--starts K] --json`
 //!
 //! Starts from the stored `a0` (or from the first `K` stored multi-start phases with
 //! `--starts K`, keeping the best) and prints one JSON line; `seconds` is the median of 7 solves
@@ -77,7 +77,15 @@ fn main() {
         "sd" => Choice::Sd(SteepestDescent { line_search: ls, ..Default::default() }),
         "power" => Choice::Power(PhasePowerIteration::default()),
         "power+cg" => {
-            Choice::PowerCg(PowerThenCg { cg: cg(BetaRule::HestenesStiefel), ..Default::default() })
+            let mut v = PowerThenCg { cg: cg(BetaRule::HestenesStiefel), ..Default::default() };
+            if let Some(sw) = get("--switch").and_then(|s| s.parse::<f64>().ok()) {
+                v.power = PhasePowerIteration::default()
+                    .rel_tol(sw)
+                    .expect("valid switch")
+                    .max_iterations(500)
+                    .expect("valid");
+            }
+            Choice::PowerCg(v)
         }
         o => {
             eprintln!("error: unknown --solver {o}");

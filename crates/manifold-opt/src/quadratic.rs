@@ -290,9 +290,9 @@ impl Default for PowerThenCg {
     fn default() -> Self {
         Self {
             power: PhasePowerIteration::default()
-                .rel_tol(1e-3)
+                .rel_tol(1e-4)
                 .expect("valid")
-                .max_iterations(50)
+                .max_iterations(200)
                 .expect("valid"),
             cg: ConjugateGradient::default(),
         }
