@@ -1,7 +1,27 @@
 //! # ap-mle
 //!
 //! Maximum-likelihood localisation by alternating projection (the paper's Algorithm 1,
-//! MODEL.md §6): sample covariances from combined snapshots, the concentrated log-likelihood
-//! `J(η) = Σ_m tr(P[S_m(η)] R_m)` through the structured combiner, a coarse-to-fine search in
-//! `(1/d, sin θ)` with local refinement, the AP sweeps, and a Monte Carlo harness with per-trial
-//! random streams. (Filled by the ap-mle issue; this crate currently holds no items.)
+//! MODEL.md §6) on top of the channel, combiner and bound layers:
+//! - [`Observation`]: sample covariances `R_m` from combined snapshots, synthesised with noise
+//!   drawn directly in `N_d` dimensions ([`synthesize`]) or exactly per element
+//!   ([`synthesize_exact`]);
+//! - the concentrated log-likelihood and its per-user AP form with analytic gradient
+//!   ([`UserLikelihood`], [`concentrated_log_likelihood`], [`Projector`]);
+//! - the coarse-to-fine search ([`search`]): Fresnel + FFT over `sin θ` per range ring, then
+//!   Newton on the exact model;
+//! - Algorithm 1 ([`Localizer`]) and the Monte Carlo harness ([`montecarlo`]).
+
+mod ap;
+mod error;
+pub mod likelihood;
+pub mod montecarlo;
+mod observe;
+mod region;
+pub mod search;
+
+pub use ap::{ApInfo, ApParams, ApStep, Localizer};
+pub use error::MleError;
+pub use likelihood::{Projector, UserLikelihood, concentrated_log_likelihood};
+pub use observe::{Observation, combined_channels, synthesize, synthesize_exact, synthesize_with_pilots};
+pub use region::SearchRegion;
+pub use search::SearchParams;

@@ -1,0 +1,237 @@
+//! The concentrated log-likelihood of MODEL.md §6 and its per-user alternating-projection form,
+//! with the analytic gradient, evaluated through the fused combined-steering kernel.
+//!
+//! `J(η) = Σ_m tr(P[S_m(η)] R_m)`. For user `k` with the others fixed,
+//! `J = J(η_{−k}) + Σ_m s̄ᴴ R_m s̄ / s̄ᴴ s̄`, `s̄ = P⊥_{m,−k} Q_m s_{m,k}` (paper eq. logp_d2). The
+//! common phase and amplitude of `s_{m,k}` drop out, so the kernel's phasor
+//! `b_n = exp(−jk_m(d_{k,n} − d_k))` is used, with `∂b/∂d = −jk_m (∂d_{k,n}/∂d − 1) b` and
+//! `∂b/∂θ = −jk_m (∂d_{k,n}/∂θ) b`.
+
+use faer::{Mat, c64};
+use hybrid_array::{CombineScratch, CombinedSteering, Combiner, RangeColumn};
+use nf_channel::steering::wavenumber;
+use nf_channel::{Polar, Ula, UserGeometry};
+
+use crate::{MleError, Observation};
+
+/// `Re(xᴴ R x)` for Hermitian `R`.
+pub(crate) fn herm_form(r: &Mat<c64>, x: &[c64]) -> f64 {
+    let n = x.len();
+    let mut acc = 0.0;
+    for j in 0..n {
+        let col = r.col(j);
+        let mut s = c64::new(0.0, 0.0);
+        for i in 0..n {
+            s += x[i].conj() * col[i];
+        }
+        acc += (s * x[j]).re;
+    }
+    acc
+}
+
+/// `xᴴ R y`.
+pub(crate) fn bilinear(r: &Mat<c64>, x: &[c64], y: &[c64]) -> c64 {
+    let n = x.len();
+    let mut acc = c64::new(0.0, 0.0);
+    for j in 0..n {
+        let col = r.col(j);
+        let mut s = c64::new(0.0, 0.0);
+        for i in 0..n {
+            s += x[i].conj() * col[i];
+        }
+        acc += s * y[j];
+    }
+    acc
+}
+
+fn dot(x: &[c64], y: &[c64]) -> c64 {
+    x.iter().zip(y).map(|(a, b)| a.conj() * b).sum()
+}
+
+/// Orthonormal bases, per subcarrier, of some users' combined steering vectors: the projector
+/// `P⊥_{m,−k}` of the AP step.
+#[derive(Debug, Clone, Default)]
+pub struct Projector {
+    rf_chains: usize,
+    rank: usize,
+    /// `[m][r][i]`.
+    basis: Vec<c64>,
+}
+
+impl Projector {
+    /// The identity (`P⊥ = I`, no other user).
+    pub fn identity(rf_chains: usize) -> Self {
+        Self { rf_chains, rank: 0, basis: Vec::new() }
+    }
+
+    /// The orthogonal complement of the users' combined steering vectors, per subcarrier.
+    /// Errors if they are linearly dependent on some subcarrier.
+    pub fn complement_of(ula: &Ula, comb: &Combiner, users: &[Polar]) -> Result<Self, MleError> {
+        let nd = comb.partition().rf_chains();
+        let mm = comb.subcarriers();
+        let r = users.len();
+        if r >= nd {
+            return Err(MleError::TooManyUsers { users: r + 1, rf_chains: nd });
+        }
+        let mut basis = vec![c64::new(0.0, 0.0); mm * r * nd];
+        let mut steer = CombinedSteering::default();
+        let mut scratch = CombineScratch::default();
+        for (j, &u) in users.iter().enumerate() {
+            comb.combine_user(&UserGeometry::new(ula, u), RangeColumn::None, &mut steer, &mut scratch);
+            for m in 0..mm {
+                let lo = (m * r + j) * nd;
+                basis[lo..lo + nd].copy_from_slice(steer.phasor(m));
+            }
+        }
+        for m in 0..mm {
+            let blk = &mut basis[m * r * nd..(m + 1) * r * nd];
+            for j in 0..r {
+                let (done, rest) = blk.split_at_mut(j * nd);
+                let v = &mut rest[..nd];
+                let n0 = v.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
+                for _ in 0..2 {
+                    for i in 0..j {
+                        let ui = &done[i * nd..(i + 1) * nd];
+                        let p = dot(ui, v);
+                        for (vv, uu) in v.iter_mut().zip(ui) {
+                            *vv -= p * uu;
+                        }
+                    }
+                }
+                let n1 = v.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
+                if !(n1 > 1e-10 * n0) {
+                    return Err(MleError::EmptyRegion(format!(
+                        "users' combined steering vectors are dependent on subcarrier {m}"
+                    )));
+                }
+                v.iter_mut().for_each(|z| *z /= n1);
+            }
+        }
+        Ok(Self { rf_chains: nd, rank: r, basis })
+    }
+
+    /// Number of users projected out.
+    pub fn rank(&self) -> usize {
+        self.rank
+    }
+
+    /// `x ← P⊥_m x` (twice, for orthogonality to working precision).
+    pub fn apply(&self, m: usize, x: &mut [c64]) {
+        let nd = self.rf_chains;
+        for _ in 0..2 {
+            for j in 0..self.rank {
+                let lo = (m * self.rank + j) * nd;
+                let u = &self.basis[lo..lo + nd];
+                let p = dot(u, x);
+                for (xv, uv) in x.iter_mut().zip(u) {
+                    *xv -= p * uv;
+                }
+            }
+            if self.rank == 0 {
+                break;
+            }
+        }
+    }
+}
+
+/// Reusable evaluator of the per-user likelihood `Σ_m s̄ᴴ R_m s̄ / s̄ᴴ s̄` and its gradient.
+#[derive(Debug, Clone, Default)]
+pub struct UserLikelihood {
+    geom: UserGeometry,
+    steer: CombinedSteering,
+    scratch: CombineScratch,
+    a: Vec<c64>,
+    ad: Vec<c64>,
+    at: Vec<c64>,
+}
+
+impl UserLikelihood {
+    /// An evaluator with empty buffers.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// `Σ_m s̄ᴴ R_m s̄ / s̄ᴴ s̄` at `user` with the other users projected out by `proj`.
+    pub fn value(
+        &mut self,
+        ula: &Ula,
+        comb: &Combiner,
+        obs: &Observation,
+        user: Polar,
+        proj: &Projector,
+    ) -> f64 {
+        self.geom.update(ula, user);
+        comb.combine_user(&self.geom, RangeColumn::None, &mut self.steer, &mut self.scratch);
+        let mut total = 0.0;
+        for m in 0..comb.subcarriers() {
+            self.a.clear();
+            self.a.extend_from_slice(self.steer.phasor(m));
+            proj.apply(m, &mut self.a);
+            let n: f64 = self.a.iter().map(|z| z.norm_sqr()).sum();
+            if n > 0.0 {
+                total += herm_form(obs.covariance(m), &self.a) / n;
+            }
+        }
+        total
+    }
+
+    /// The value and its gradient `[∂/∂d, ∂/∂θ]` (per metre, per radian):
+    /// `∂f_m = (2Re(∂s̄ᴴ R s̄) − f_m · 2Re(∂s̄ᴴ s̄)) / s̄ᴴ s̄`.
+    pub fn value_grad(
+        &mut self,
+        ula: &Ula,
+        comb: &Combiner,
+        obs: &Observation,
+        user: Polar,
+        proj: &Projector,
+    ) -> (f64, [f64; 2]) {
+        self.geom.update(ula, user);
+        comb.combine_user(&self.geom, RangeColumn::Curvature, &mut self.steer, &mut self.scratch);
+        let (mut total, mut gd, mut gt) = (0.0, 0.0, 0.0);
+        for (m, &f) in comb.frequencies_hz().iter().enumerate() {
+            let k = c64::new(0.0, -wavenumber(f));
+            self.a.clear();
+            self.a.extend_from_slice(self.steer.phasor(m));
+            self.ad.clear();
+            self.ad.extend(self.steer.range_weighted(m).iter().map(|z| z * k));
+            self.at.clear();
+            self.at.extend(self.steer.angle_weighted(m).iter().map(|z| z * k));
+            proj.apply(m, &mut self.a);
+            proj.apply(m, &mut self.ad);
+            proj.apply(m, &mut self.at);
+            let n: f64 = self.a.iter().map(|z| z.norm_sqr()).sum();
+            if !(n > 0.0) {
+                continue;
+            }
+            let r = obs.covariance(m);
+            let fm = herm_form(r, &self.a) / n;
+            total += fm;
+            let d1 = |x: &[c64], a: &[c64]| 2.0 * (bilinear(r, x, a).re - fm * dot(x, a).re) / n;
+            gd += d1(&self.ad, &self.a);
+            gt += d1(&self.at, &self.a);
+        }
+        (total, [gd, gt])
+    }
+}
+
+/// `J(η) = Σ_m tr(P[S_m(η)] R_m)` for all users at once (MODEL §6).
+pub fn concentrated_log_likelihood(
+    ula: &Ula,
+    comb: &Combiner,
+    obs: &Observation,
+    users: &[Polar],
+) -> Result<f64, MleError> {
+    // tr(P[S] R) = Σ_j u_jᴴ R u_j over an orthonormal basis of span(S): the basis of all users
+    // is built incrementally by the projector itself.
+    let nd = comb.partition().rf_chains();
+    if users.len() > nd {
+        return Err(MleError::TooManyUsers { users: users.len(), rf_chains: nd });
+    }
+    let mut total = 0.0;
+    let mut ev = UserLikelihood::new();
+    for k in 0..users.len() {
+        let proj = Projector::complement_of(ula, comb, &users[..k])?;
+        total += ev.value(ula, comb, obs, users[k], &proj);
+    }
+    Ok(total)
+}

@@ -1,0 +1,213 @@
+//! The Monte Carlo harness: independent trials of synthesis + Algorithm 1 in parallel, each on
+//! its own random stream `trial_rng(seed, trial)`, collected in trial order so that every number
+//! is bit-identical whatever the thread count; RMSE, per-user RMSE, bias and outliers
+//! (MODEL.md §9) against both bounds.
+
+use std::time::Instant;
+
+use fim_crb::{Bound, expected_fim};
+use hybrid_array::{AnalogConfig, Combiner};
+use nf_channel::{Polar, Scenario, trial_rng};
+use rayon::prelude::*;
+
+use crate::{ApParams, Localizer, MleError, SearchRegion, synthesize};
+
+/// A Monte Carlo run's settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct McParams {
+    /// Number of trials.
+    pub trials: usize,
+    /// Master seed: trial `t` uses `trial_rng(seed, t)`.
+    pub seed: u64,
+    /// Worker threads (`None`: rayon's global pool).
+    pub threads: Option<usize>,
+    /// Algorithm 1 settings.
+    pub ap: ApParams,
+    /// Search region (`None`: [`SearchRegion::default_for`]).
+    pub region: Option<SearchRegion>,
+    /// A trial's user error above this multiple of its Conditional PEB is an outlier.
+    pub outlier_factor: f64,
+}
+
+impl Default for McParams {
+    fn default() -> Self {
+        Self {
+            trials: 100,
+            seed: 1,
+            threads: None,
+            ap: ApParams::default(),
+            region: None,
+            outlier_factor: 10.0,
+        }
+    }
+}
+
+/// One trial's outcome.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialOutcome {
+    /// Trial index.
+    pub trial: usize,
+    /// Estimates, matched to the true users (`estimates[k]` goes with user `k`).
+    pub estimates: Vec<Polar>,
+    /// Cartesian errors `p̂_k − p_k`, metres.
+    pub errors_xy_m: Vec<[f64; 2]>,
+    /// Wall time of the trial (synthesis + Algorithm 1), seconds. Not part of any
+    /// reproducibility comparison.
+    pub seconds: f64,
+}
+
+/// Summary statistics of a run (MODEL §9).
+#[derive(Debug, Clone, PartialEq)]
+pub struct McSummary {
+    /// Number of trials.
+    pub trials: usize,
+    /// `(1/K) Σ_k sqrt(mean_t |p_k − p̂_k|²)`, metres.
+    pub rmse_m: f64,
+    /// `sqrt(mean_t |p_k − p̂_k|²)` per user.
+    pub rmse_per_user_m: Vec<f64>,
+    /// Mean Cartesian error per user, metres.
+    pub bias_xy_m: Vec<[f64; 2]>,
+    /// Fraction of (trial, user) pairs whose error exceeds `outlier_factor` × that user's
+    /// Conditional PEB.
+    pub outlier_fraction: f64,
+    /// User-averaged Conditional PEB (expected form), metres.
+    pub peb_conditional_m: f64,
+    /// Conditional PEB per user, metres.
+    pub peb_conditional_per_user_m: Vec<f64>,
+    /// User-averaged KnownPilot PEB (expected form), metres.
+    pub peb_known_pilot_m: f64,
+    /// `rmse_m / peb_conditional_m`.
+    pub efficiency: f64,
+    /// Per user `RMSE_k / PEB_k` (Conditional).
+    pub efficiency_per_user: Vec<f64>,
+    /// Median wall time of one trial, seconds.
+    pub seconds_per_trial: f64,
+    /// Every trial, in order.
+    pub outcomes: Vec<TrialOutcome>,
+}
+
+/// Matches estimates to users by the permutation with the smallest total squared error.
+pub fn match_users(truth: &[Polar], est: &[Polar]) -> Vec<Polar> {
+    let k = truth.len();
+    let mut perm: Vec<usize> = (0..k).collect();
+    let mut best = perm.clone();
+    let mut best_cost = f64::INFINITY;
+    let cost = |p: &[usize]| -> f64 {
+        (0..k).map(|i| est[p[i]].to_cartesian().distance_m(truth[i].to_cartesian()).powi(2)).sum()
+    };
+    // Heap's algorithm over all permutations (K ≤ N_d − 1 is small).
+    fn heap(n: usize, p: &mut Vec<usize>, visit: &mut dyn FnMut(&[usize])) {
+        if n <= 1 {
+            visit(p);
+            return;
+        }
+        for i in 0..n - 1 {
+            heap(n - 1, p, visit);
+            if n % 2 == 0 { p.swap(i, n - 1) } else { p.swap(0, n - 1) }
+        }
+        heap(n - 1, p, visit);
+    }
+    heap(k, &mut perm, &mut |p: &[usize]| {
+        let c = cost(p);
+        if c < best_cost {
+            best_cost = c;
+            best = p.to_vec();
+        }
+    });
+    best.iter().map(|&j| est[j]).collect()
+}
+
+/// Runs `params.trials` trials of synthesis + Algorithm 1 for `sc` through `analog`.
+pub fn run(sc: &Scenario, analog: &AnalogConfig, params: &McParams) -> Result<McSummary, MleError> {
+    let comb = Combiner::new(analog, sc.band());
+    let region = params.region.unwrap_or_else(|| SearchRegion::default_for(sc.ula(), sc.band()));
+    region.validate()?;
+    let k = sc.users().len();
+    if params.trials == 0 {
+        return Err(MleError::InvalidParameter { name: "trials", value: 0.0, constraint: "must be >= 1" });
+    }
+    // Validate once (errors here, not inside the parallel loop).
+    let _ = Localizer::new(sc.ula(), &comb, params.ap.clone())?;
+    if k >= comb.partition().rf_chains() {
+        return Err(MleError::TooManyUsers { users: k, rf_chains: comb.partition().rf_chains() });
+    }
+    let cond = expected_fim(sc, &comb, Bound::Conditional)?.peb()?;
+    let known = expected_fim(sc, &comb, Bound::KnownPilot)?.peb()?;
+    let one = |loc: &mut Localizer, t: usize| -> Result<TrialOutcome, MleError> {
+        let t0 = Instant::now();
+        let mut rng = trial_rng(params.seed, t as u64);
+        let obs = synthesize(sc, &comb, &mut rng);
+        let (est, _) = loc.localize(sc.ula(), &comb, &obs, k, &region)?;
+        let est = match_users(sc.users(), &est);
+        let errors_xy_m = est
+            .iter()
+            .zip(sc.users())
+            .map(|(e, u)| {
+                let (a, b) = (e.to_cartesian(), u.to_cartesian());
+                [a.x_m - b.x_m, a.y_m - b.y_m]
+            })
+            .collect();
+        Ok(TrialOutcome { trial: t, estimates: est, errors_xy_m, seconds: t0.elapsed().as_secs_f64() })
+    };
+    let work = || -> Result<Vec<TrialOutcome>, MleError> {
+        (0..params.trials)
+            .into_par_iter()
+            .map_init(
+                || Localizer::new(sc.ula(), &comb, params.ap.clone()).expect("validated above"),
+                |loc, t| one(loc, t),
+            )
+            .collect()
+    };
+    let outcomes = match params.threads {
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n.max(1))
+            .build()
+            .map_err(|e| MleError::EmptyRegion(format!("cannot build a thread pool: {e}")))?
+            .install(work)?,
+        None => work()?,
+    };
+    Ok(summarize(outcomes, &cond.per_user_m, cond.user_mean_m, known.user_mean_m, params.outlier_factor))
+}
+
+fn summarize(
+    outcomes: Vec<TrialOutcome>,
+    peb_k: &[f64],
+    peb_cond: f64,
+    peb_known: f64,
+    outlier_factor: f64,
+) -> McSummary {
+    let t = outcomes.len() as f64;
+    let k = peb_k.len();
+    let mut ms = vec![0.0; k];
+    let mut bias = vec![[0.0; 2]; k];
+    let mut outliers = 0usize;
+    for o in &outcomes {
+        for (u, e) in o.errors_xy_m.iter().enumerate() {
+            let e2 = e[0] * e[0] + e[1] * e[1];
+            ms[u] += e2;
+            bias[u][0] += e[0];
+            bias[u][1] += e[1];
+            if e2.sqrt() > outlier_factor * peb_k[u] {
+                outliers += 1;
+            }
+        }
+    }
+    let rmse_per_user_m: Vec<f64> = ms.iter().map(|s| (s / t).sqrt()).collect();
+    let rmse_m = rmse_per_user_m.iter().sum::<f64>() / k as f64;
+    let mut secs: Vec<f64> = outcomes.iter().map(|o| o.seconds).collect();
+    secs.sort_by(f64::total_cmp);
+    McSummary {
+        trials: outcomes.len(),
+        rmse_m,
+        efficiency: rmse_m / peb_cond,
+        efficiency_per_user: rmse_per_user_m.iter().zip(peb_k).map(|(r, p)| r / p).collect(),
+        rmse_per_user_m,
+        bias_xy_m: bias.iter().map(|b| [b[0] / t, b[1] / t]).collect(),
+        outlier_fraction: outliers as f64 / (t * k as f64),
+        peb_conditional_m: peb_cond,
+        peb_conditional_per_user_m: peb_k.to_vec(),
+        peb_known_pilot_m: peb_known,
+        seconds_per_trial: secs[secs.len() / 2],
+        outcomes,
+    }
+}
