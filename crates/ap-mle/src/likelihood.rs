@@ -14,34 +14,16 @@ use nf_channel::{Polar, Ula, UserGeometry};
 
 use crate::{MleError, Observation};
 
-/// `Re(xᴴ R x)` for Hermitian `R`.
-pub(crate) fn herm_form(r: &Mat<c64>, x: &[c64]) -> f64 {
-    let n = x.len();
-    let mut acc = 0.0;
-    for j in 0..n {
-        let col = r.col(j);
-        let mut s = c64::new(0.0, 0.0);
-        for i in 0..n {
-            s += x[i].conj() * col[i];
-        }
-        acc += (s * x[j]).re;
-    }
-    acc
-}
-
-/// `xᴴ R y`.
-pub(crate) fn bilinear(r: &Mat<c64>, x: &[c64], y: &[c64]) -> c64 {
-    let n = x.len();
-    let mut acc = c64::new(0.0, 0.0);
-    for j in 0..n {
-        let col = r.col(j);
-        let mut s = c64::new(0.0, 0.0);
-        for i in 0..n {
-            s += x[i].conj() * col[i];
-        }
-        acc += s * y[j];
-    }
-    acc
+/// `y ← R x` (faer GEMV, sequential: trials are the parallel unit).
+fn matvec(r: &Mat<c64>, x: &[c64], y: &mut [c64]) {
+    faer::linalg::matmul::matmul(
+        faer::ColMut::from_slice_mut(y).as_mat_mut(),
+        faer::Accum::Replace,
+        r.as_ref(),
+        faer::ColRef::from_slice(x).as_mat(),
+        c64::new(1.0, 0.0),
+        faer::Par::Seq,
+    );
 }
 
 fn dot(x: &[c64], y: &[c64]) -> c64 {
@@ -115,6 +97,12 @@ impl Projector {
         self.rank
     }
 
+    /// Basis vector `j` of subcarrier `m`.
+    pub fn basis_vector(&self, m: usize, j: usize) -> &[c64] {
+        let lo = (m * self.rank + j) * self.rf_chains;
+        &self.basis[lo..lo + self.rf_chains]
+    }
+
     /// `x ← P⊥_m x` (twice, for orthogonality to working precision).
     pub fn apply(&self, m: usize, x: &mut [c64]) {
         let nd = self.rf_chains;
@@ -143,6 +131,7 @@ pub struct UserLikelihood {
     a: Vec<c64>,
     ad: Vec<c64>,
     at: Vec<c64>,
+    ra: Vec<c64>,
 }
 
 impl UserLikelihood {
@@ -169,7 +158,9 @@ impl UserLikelihood {
             proj.apply(m, &mut self.a);
             let n: f64 = self.a.iter().map(|z| z.norm_sqr()).sum();
             if n > 0.0 {
-                total += herm_form(obs.covariance(m), &self.a) / n;
+                self.ra.resize(self.a.len(), c64::new(0.0, 0.0));
+                matvec(obs.covariance(m), &self.a, &mut self.ra);
+                total += dot(&self.a, &self.ra).re / n;
             }
         }
         total
@@ -203,12 +194,15 @@ impl UserLikelihood {
             if !(n > 0.0) {
                 continue;
             }
-            let r = obs.covariance(m);
-            let fm = herm_form(r, &self.a) / n;
+            self.ra.resize(self.a.len(), c64::new(0.0, 0.0));
+            matvec(obs.covariance(m), &self.a, &mut self.ra);
+            let fm = dot(&self.a, &self.ra).re / n;
             total += fm;
-            let d1 = |x: &[c64], a: &[c64]| 2.0 * (bilinear(r, x, a).re - fm * dot(x, a).re) / n;
-            gd += d1(&self.ad, &self.a);
-            gt += d1(&self.at, &self.a);
+            // ∂f = 2Re(∂s̄ᴴ R s̄)/n − f·2Re(∂s̄ᴴ s̄)/n, with R s̄ shared.
+            let (ra, a) = (&self.ra, &self.a);
+            let d1 = |x: &[c64]| 2.0 * (dot(x, ra).re - fm * dot(x, a).re) / n;
+            gd += d1(&self.ad);
+            gt += d1(&self.at);
         }
         (total, [gd, gt])
     }

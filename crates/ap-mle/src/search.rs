@@ -24,7 +24,7 @@ use nf_channel::steering::wavenumber;
 use nf_channel::{Polar, SPEED_OF_LIGHT_M_PER_S, Ula};
 use rustfft::{Fft, FftPlanner};
 
-use crate::likelihood::{Projector, UserLikelihood, herm_form};
+use crate::likelihood::{Projector, UserLikelihood};
 use crate::{MleError, Observation, SearchRegion};
 
 /// Knobs of the coarse-to-fine search.
@@ -42,7 +42,8 @@ pub struct SearchParams {
     pub candidates: usize,
     /// Newton iterations at most.
     pub max_newton: usize,
-    /// Convergence: angle step below this, rad.
+    /// Convergence: angle step below this, rad (default 1e-9, ~1e-4 of the smallest angle
+    /// standard deviation of interest).
     pub angle_tol_rad: f64,
     /// Convergence: range step below this fraction of the range.
     pub range_tol_rel: f64,
@@ -56,8 +57,8 @@ impl Default for SearchParams {
             coarse_subcarriers: 4,
             candidates: 3,
             max_newton: 40,
-            angle_tol_rad: 1e-10,
-            range_tol_rel: 1e-9,
+            angle_tol_rad: 1e-9,
+            range_tol_rel: 1e-8,
         }
     }
 }
@@ -79,6 +80,150 @@ impl SearchParams {
             return bad("fft_len", self.fft_len as f64, "must be 0 or a power of two");
         }
         Ok(())
+    }
+}
+
+/// Largest `N_d` for which the coarse stage evaluates the exact quadratic form per grid point;
+/// beyond it, the signal-subspace form (few FFTs over the whole array) is used.
+pub const EXACT_FORM_MAX_CHAINS: usize = 16;
+
+enum Mode {
+    Exact(PackedHermitian),
+    Subspace(Subspace),
+}
+
+/// A Hermitian matrix as its diagonal and strict upper triangle, for `Re(aᴴRa)` in
+/// `N + N(N−1)/2` complex products.
+struct PackedHermitian {
+    n: usize,
+    diag: Vec<f64>,
+    upper: Vec<c64>,
+}
+
+impl PackedHermitian {
+    fn new(r: &faer::Mat<c64>) -> Self {
+        let n = r.nrows();
+        let diag = (0..n).map(|i| r[(i, i)].re).collect();
+        let mut upper = Vec::with_capacity(n * (n - 1) / 2);
+        for i in 0..n {
+            for j in i + 1..n {
+                upper.push(0.5 * (r[(i, j)] + r[(j, i)].conj()));
+            }
+        }
+        Self { n, diag, upper }
+    }
+
+    /// `Re(aᴴRa) = Σ_i R_ii|a_i|² + 2 Σ_{i<j} Re(conj(a_i) R_ij a_j)`.
+    fn form(&self, a: &[c64]) -> f64 {
+        let mut acc = 0.0;
+        let mut k = 0;
+        for i in 0..self.n {
+            acc += self.diag[i] * a[i].norm_sqr();
+            let ai = a[i].conj();
+            let mut s = c64::new(0.0, 0.0);
+            for j in i + 1..self.n {
+                s += self.upper[k] * a[j];
+                k += 1;
+            }
+            acc += 2.0 * (ai * s).re;
+        }
+        acc
+    }
+}
+
+/// Signal-subspace form of `P⊥RP⊥` for large `N_d`: a few dominant eigenpairs (subspace
+/// iteration from the largest columns, Rayleigh–Ritz), a white floor for the rest, and the
+/// element-domain weights `Qᴴv` of each eigenvector and of each projected-out basis vector.
+struct Subspace {
+    /// Element-domain weights `(Qᴴ v)` (length N): eigenvectors first, then the basis.
+    weights: Vec<Vec<c64>>,
+    /// `Some(λ)` for an eigenvector, `None` for a projected-out basis vector.
+    lambdas: Vec<Option<f64>>,
+    /// Mean of the remaining eigenvalues.
+    floor: f64,
+}
+
+impl Subspace {
+    const RANK: usize = 3;
+    const ITERATIONS: usize = 8;
+
+    fn new(r: &faer::Mat<c64>, proj: &Projector, m: usize, comb: &Combiner) -> Self {
+        use faer::Mat;
+        let nd = r.nrows();
+        // R̃ = P⊥ R P⊥, column by column.
+        let mut rt = Mat::<c64>::zeros(nd, nd);
+        let mut col = vec![c64::new(0.0, 0.0); nd];
+        for j in 0..nd {
+            for i in 0..nd {
+                col[i] = r[(i, j)];
+            }
+            proj.apply(m, &mut col);
+            for i in 0..nd {
+                rt[(i, j)] = col[i];
+            }
+        }
+        for i in 0..nd {
+            for j in 0..nd {
+                col[j] = rt[(i, j)].conj();
+            }
+            proj.apply(m, &mut col);
+            for j in 0..nd {
+                rt[(i, j)] = col[j].conj();
+            }
+        }
+        let kr = Self::RANK.min(nd.saturating_sub(proj.rank() + 1)).max(1);
+        // Start: the kr columns of largest norm.
+        let mut idx: Vec<usize> = (0..nd).collect();
+        idx.sort_by(|&a, &b| rt.col(b).squared_norm_l2().total_cmp(&rt.col(a).squared_norm_l2()));
+        let mut x = Mat::from_fn(nd, kr, |i, j| rt[(i, idx[j])]);
+        let orth = |x: &mut Mat<c64>| {
+            for j in 0..x.ncols() {
+                for _ in 0..2 {
+                    for i in 0..j {
+                        let p: c64 = (0..x.nrows()).map(|t| x[(t, i)].conj() * x[(t, j)]).sum();
+                        for t in 0..x.nrows() {
+                            let v = x[(t, i)];
+                            x[(t, j)] -= p * v;
+                        }
+                    }
+                }
+                let nrm = x.col(j).norm_l2();
+                for t in 0..x.nrows() {
+                    x[(t, j)] = if nrm > 0.0 { x[(t, j)] / nrm } else { c64::new(0.0, 0.0) };
+                }
+            }
+        };
+        orth(&mut x);
+        for _ in 0..Self::ITERATIONS {
+            x = &rt * &x;
+            orth(&mut x);
+        }
+        let b = x.adjoint() * &rt * &x;
+        let (mut weights, mut lambdas) = (Vec::new(), Vec::new());
+        let mut sum_top = 0.0;
+        if let Ok(evd) = b.self_adjoint_eigen(faer::Side::Lower) {
+            let e = &x * evd.U();
+            for j in 0..kr {
+                let lam = evd.S()[j].re;
+                sum_top += lam;
+                let v: Vec<c64> = (0..nd).map(|i| e[(i, j)]).collect();
+                let mut w = vec![c64::new(0.0, 0.0); comb.partition().elements()];
+                comb.apply_adjoint_into(m, &v, &mut w);
+                weights.push(w);
+                lambdas.push(Some(lam));
+            }
+        }
+        let trace: f64 = (0..nd).map(|i| rt[(i, i)].re).sum();
+        let rest = nd.saturating_sub(proj.rank() + kr).max(1);
+        let floor = ((trace - sum_top) / rest as f64).max(0.0);
+        for j in 0..proj.rank() {
+            let v = proj.basis_vector(m, j).to_vec();
+            let mut w = vec![c64::new(0.0, 0.0); comb.partition().elements()];
+            comb.apply_adjoint_into(m, &v, &mut w);
+            weights.push(w);
+            lambdas.push(None);
+        }
+        Self { weights, lambdas, floor }
     }
 }
 
@@ -176,21 +321,66 @@ impl CoarseSearch {
             let lam_over = SPEED_OF_LIGHT_M_PER_S / f / delta; // u period of this subcarrier
             let du = lam_over / p as f64;
             let r_m = obs.covariance(m);
+            let mode = if nd <= EXACT_FORM_MAX_CHAINS {
+                Mode::Exact(PackedHermitian::new(r_m))
+            } else {
+                Mode::Subspace(Subspace::new(r_m, proj, m, comb))
+            };
             for q in 0..rings {
-                for i in 0..nd {
-                    self.buf.fill(c64::new(0.0, 0.0));
-                    let lo = i * per_chain;
-                    self.buf[..per_chain].copy_from_slice(&z[lo..lo + per_chain]);
-                    self.fft.process_with_scratch(&mut self.buf, &mut self.scratch);
-                    for (pp, v) in self.buf.iter().enumerate() {
-                        chains[pp * nd + i] = v * shift[i * p + pp];
+                match &mode {
+                    Mode::Exact(rp) => {
+                        for i in 0..nd {
+                            self.buf.fill(c64::new(0.0, 0.0));
+                            let lo = i * per_chain;
+                            self.buf[..per_chain].copy_from_slice(&z[lo..lo + per_chain]);
+                            self.fft.process_with_scratch(&mut self.buf, &mut self.scratch);
+                            for (pp, v) in self.buf.iter().enumerate() {
+                                chains[pp * nd + i] = v * shift[i * p + pp];
+                            }
+                        }
+                        for pp in 0..p {
+                            a.copy_from_slice(&chains[pp * nd..(pp + 1) * nd]);
+                            proj.apply(m, &mut a);
+                            let nrm: f64 = a.iter().map(|v| v.norm_sqr()).sum();
+                            stat[pp] = if nrm > 0.0 { rp.form(&a) / nrm } else { 0.0 };
+                        }
                     }
-                }
-                for pp in 0..p {
-                    a.copy_from_slice(&chains[pp * nd..(pp + 1) * nd]);
-                    proj.apply(m, &mut a);
-                    let nrm: f64 = a.iter().map(|v| v.norm_sqr()).sum();
-                    stat[pp] = if nrm > 0.0 { herm_form(r_m, &a) / nrm } else { 0.0 };
+                    Mode::Subspace(sub) => {
+                        // |ā|²: N for one element per chain, else per-chain FFTs.
+                        let mut norm2 = vec![if per_chain == 1 { nd as f64 } else { 0.0 }; p];
+                        if per_chain > 1 {
+                            for i in 0..nd {
+                                self.buf.fill(c64::new(0.0, 0.0));
+                                let lo = i * per_chain;
+                                self.buf[..per_chain].copy_from_slice(&z[lo..lo + per_chain]);
+                                self.fft.process_with_scratch(&mut self.buf, &mut self.scratch);
+                                for (pp, v) in self.buf.iter().enumerate() {
+                                    norm2[pp] += v.norm_sqr();
+                                }
+                            }
+                        }
+                        // Inner products with the projected-out basis and the signal eigenvectors:
+                        // vᴴā = Σ_n conj((Qᴴv)_n) b_n, one FFT over the whole array each.
+                        let mut num = vec![0.0; p];
+                        for (w, lam) in sub.weights.iter().zip(&sub.lambdas) {
+                            self.buf.fill(c64::new(0.0, 0.0));
+                            for i in 0..n {
+                                self.buf[i] =
+                                    w[i].conj() * z[i] * ps[i].conj() * t[i / part.elements_per_ttd()].conj();
+                            }
+                            self.fft.process_with_scratch(&mut self.buf, &mut self.scratch);
+                            for (pp, v) in self.buf.iter().enumerate() {
+                                let c2 = v.norm_sqr();
+                                match lam {
+                                    Some(l) => num[pp] += (l - sub.floor) * c2,
+                                    None => norm2[pp] -= c2,
+                                }
+                            }
+                        }
+                        for pp in 0..p {
+                            stat[pp] = if norm2[pp] > 0.0 { sub.floor + num[pp] / norm2[pp] } else { 0.0 };
+                        }
+                    }
                 }
                 // Interpolate onto the common grid (u_p = p·du, periodic with period P·du).
                 let row = &mut map[q * g_count..(q + 1) * g_count];
@@ -249,7 +439,12 @@ pub struct Refined {
     pub iterations: usize,
 }
 
-/// Damped Newton on the exact per-user likelihood from `start`, kept inside `region`.
+/// Damped Newton on the exact per-user likelihood from `start`, kept inside `region`, in the
+/// coordinates `(w, θ)` with `w = 1/d`: range rings are about uniform in `1/d` (MODEL §6), so the
+/// likelihood is far closer to quadratic in `w` than in `d` and Newton takes few steps from a
+/// coarse ring. The Hessian is a central difference of the analytic gradient
+/// (`∂f/∂w = −d² ∂f/∂d`) at every iterate; a step is limited to a quarter beamwidth in angle and a
+/// factor 2 in range, and halved until the likelihood does not decrease.
 #[allow(clippy::too_many_arguments)]
 pub fn refine(
     ev: &mut UserLikelihood,
@@ -264,36 +459,45 @@ pub fn refine(
     let lam = SPEED_OF_LIGHT_M_PER_S / comb.frequencies_hz()[comb.subcarriers() / 2];
     let beam = lam / ula.aperture_m().max(ula.spacing_m());
     let mut x = region.clamp(start);
-    let (mut f, mut g) = ev.value_grad(ula, comb, obs, x, proj);
+    let grad_wt = |ev: &mut UserLikelihood, p: Polar| -> (f64, [f64; 2]) {
+        let (f, g) = ev.value_grad(ula, comb, obs, p, proj);
+        (f, [-p.range_m * p.range_m * g[0], g[1]])
+    };
+    let (mut f, mut g) = grad_wt(ev, x);
     let mut it = 0;
     while it < params.max_newton {
         it += 1;
-        let hd = 1e-4 * x.range_m;
+        let w = 1.0 / x.range_m;
+        let hw = 1e-4 * w;
         let ht = 1e-3 * beam;
-        let gp = |ev: &mut UserLikelihood, p: Polar| ev.value_grad(ula, comb, obs, region.clamp(p), proj).1;
-        let gdp = gp(ev, Polar::new(x.range_m + hd, x.angle_rad));
-        let gdm = gp(ev, Polar::new(x.range_m - hd, x.angle_rad));
-        let gtp = gp(ev, Polar::new(x.range_m, x.angle_rad + ht));
-        let gtm = gp(ev, Polar::new(x.range_m, x.angle_rad - ht));
-        let hdd = (gdp[0] - gdm[0]) / (2.0 * hd);
+        let at = |w: f64, t: f64| region.clamp(Polar::new(1.0 / w, t));
+        let gwp = grad_wt(ev, at(w + hw, x.angle_rad)).1;
+        let gwm = grad_wt(ev, at(w - hw, x.angle_rad)).1;
+        let gtp = grad_wt(ev, at(w, x.angle_rad + ht)).1;
+        let gtm = grad_wt(ev, at(w, x.angle_rad - ht)).1;
+        let hww = (gwp[0] - gwm[0]) / (2.0 * hw);
         let htt = (gtp[1] - gtm[1]) / (2.0 * ht);
-        let hdt = 0.5 * ((gdp[1] - gdm[1]) / (2.0 * hd) + (gtp[0] - gtm[0]) / (2.0 * ht));
-        let det = hdd * htt - hdt * hdt;
+        let hwt = 0.5 * ((gwp[1] - gwm[1]) / (2.0 * hw) + (gtp[0] - gtm[0]) / (2.0 * ht));
+        let det = hww * htt - hwt * hwt;
         // Maximisation: Newton needs H negative definite.
-        let (mut sd, mut st) = if hdd < 0.0 && htt < 0.0 && det > 0.0 {
-            (-(htt * g[0] - hdt * g[1]) / det, -(-hdt * g[0] + hdd * g[1]) / det)
+        let (mut sw, mut st) = if hww < 0.0 && htt < 0.0 && det > 0.0 {
+            (-(htt * g[0] - hwt * g[1]) / det, -(-hwt * g[0] + hww * g[1]) / det)
         } else {
             // Gradient ascent scaled by the diagonal curvature magnitudes.
-            (g[0] / hdd.abs().max(1e-300), g[1] / htt.abs().max(1e-300))
+            (g[0] / hww.abs().max(1e-300), g[1] / htt.abs().max(1e-300))
         };
-        let (max_t, max_d) = (0.25 * beam / x.angle_rad.cos().max(0.05), 0.25 * x.range_m);
-        let s = (sd.abs() / max_d).max(st.abs() / max_t).max(1.0);
-        sd /= s;
+        let (max_t, max_w) = (0.25 * beam / x.angle_rad.cos().max(0.05), 0.5 * w);
+        let s = (sw.abs() / max_w).max(st.abs() / max_t).max(1.0);
+        sw /= s;
         st /= s;
         let mut accepted = false;
         for _ in 0..30 {
-            let cand = region.clamp(Polar::new(x.range_m + sd, x.angle_rad + st));
-            let (fc, gc) = ev.value_grad(ula, comb, obs, cand, proj);
+            if (sw / w).abs() < params.range_tol_rel && st.abs() < params.angle_tol_rad {
+                // Below the tolerances: converged (backtracking further would compare rounding).
+                return Refined { position: x, value: f, iterations: it };
+            }
+            let cand = at(w + sw, x.angle_rad + st);
+            let (fc, gc) = grad_wt(ev, cand);
             if fc >= f {
                 let moved_t = (cand.angle_rad - x.angle_rad).abs();
                 let moved_d = (cand.range_m - x.range_m).abs();
@@ -306,7 +510,7 @@ pub fn refine(
                 }
                 break;
             }
-            sd *= 0.5;
+            sw *= 0.5;
             st *= 0.5;
         }
         if !accepted {
