@@ -21,7 +21,7 @@ pub mod search;
 
 pub use ap::{ApInfo, ApParams, ApStep, Localizer};
 pub use error::MleError;
-pub use likelihood::{Projector, UserLikelihood, concentrated_log_likelihood};
+pub use likelihood::{Projector, UserLikelihood, concentrated_log_likelihood, likelihood_map};
 pub use observe::{Observation, combined_channels, synthesize, synthesize_exact, synthesize_with_pilots};
 pub use region::SearchRegion;
 pub use search::SearchParams;

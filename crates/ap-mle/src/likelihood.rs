@@ -229,3 +229,16 @@ pub fn concentrated_log_likelihood(
     }
     Ok(total)
 }
+
+/// The single-user concentrated log-likelihood `Σ_m āᴴR_mā/āᴴā` (no other user) at each of
+/// `points`, parallel over points with rayon (order-preserving, so independent of the thread
+/// count). The surface the paper's likelihood figures and the numpy peer's `loglik_grid` show.
+pub fn likelihood_map(ula: &Ula, comb: &Combiner, obs: &Observation, points: &[Polar]) -> Vec<f64> {
+    use rayon::prelude::*;
+    let proj = Projector::identity(comb.partition().rf_chains());
+    points
+        .par_iter()
+        .with_min_len(64)
+        .map_init(UserLikelihood::new, |ev, &p| ev.value(ula, comb, obs, p, &proj))
+        .collect()
+}

@@ -103,7 +103,7 @@ pub fn match_users(truth: &[Polar], est: &[Polar]) -> Vec<Polar> {
         }
         for i in 0..n - 1 {
             heap(n - 1, p, visit);
-            if n % 2 == 0 { p.swap(i, n - 1) } else { p.swap(0, n - 1) }
+            if n.is_multiple_of(2) { p.swap(i, n - 1) } else { p.swap(0, n - 1) }
         }
         heap(n - 1, p, visit);
     }

@@ -50,12 +50,25 @@ pub enum NflocError {
     /// An error of the bound layer.
     #[error(transparent)]
     Crb(#[from] fim_crb::CrbError),
+    /// An error of the estimation layer.
+    #[error(transparent)]
+    Mle(#[from] ap_mle::MleError),
 }
 
 impl NflocError {
     /// True for errors in what the user typed or supplied (exit status 2), false for errors
     /// found while computing (exit status 1).
+    /// `K ≥ N_d` and invalid search settings are input errors too.
     pub fn is_usage(&self) -> bool {
-        !matches!(self, NflocError::Crb(_))
+        use ap_mle::MleError as M;
+        use fim_crb::CrbError as C;
+        match self {
+            NflocError::Crb(C::NotIdentifiable { .. }) => true,
+            NflocError::Mle(
+                M::TooManyUsers { .. } | M::NoUsers | M::EmptyRegion(_) | M::InvalidParameter { .. },
+            ) => true,
+            NflocError::Crb(_) | NflocError::Mle(_) => false,
+            _ => true,
+        }
     }
 }

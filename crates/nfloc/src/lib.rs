@@ -18,6 +18,7 @@ pub mod analog;
 mod config;
 pub mod crb;
 mod error;
+pub mod locate;
 
 pub use ap_mle;
 pub use beamfocus;

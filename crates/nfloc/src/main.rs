@@ -23,6 +23,23 @@ struct Cli {
 enum Command {
     /// Position error bounds (KnownPilot, Conditional, paper-style) of a scenario.
     Crb(CrbArgs),
+    /// Monte Carlo of maximum-likelihood localisation (Algorithm 1) against both bounds.
+    Locate(LocateArgs),
+}
+
+#[derive(Args)]
+struct LocateArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// Monte Carlo trials per SNR.
+    #[arg(long, default_value_t = 100)]
+    trials: usize,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// One JSON object per line for each SNR.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Options shared by the commands that need a scenario and an analog setting.
@@ -91,10 +108,53 @@ fn run_crb(args: &CrbArgs) -> Result<String, NflocError> {
     })
 }
 
+fn run_locate(args: &LocateArgs) -> Result<String, NflocError> {
+    let s = &args.scenario;
+    let config = load_config(&s.config)?;
+    let setup = config.setup()?;
+    let analog = match &s.analog_file {
+        Some(path) => AnalogFile::load(path, &setup)?,
+        None => preset(&setup, s.analog, s.focus_user, s.seed)?,
+    };
+    if args.trials == 0 {
+        return Err(NflocError::InvalidArgument { name: "--trials", message: "must be at least 1".into() });
+    }
+    if args.threads == Some(0) {
+        return Err(NflocError::InvalidArgument { name: "--threads", message: "must be at least 1".into() });
+    }
+    let snrs = if s.snr_db.is_empty() { vec![config.signal.snr_db] } else { s.snr_db.clone() };
+    for &x in &snrs {
+        nf_channel::Snr::from_db(x)?;
+    }
+    let (k, nd) = (setup.scenario.users().len(), analog.partition().rf_chains());
+    if k >= nd {
+        return Err(ap_mle::MleError::TooManyUsers { users: k, rf_chains: nd }.into());
+    }
+    let params = ap_mle::montecarlo::McParams {
+        trials: args.trials,
+        seed: s.seed,
+        threads: args.threads,
+        ..Default::default()
+    };
+    // Rows are printed as soon as each SNR finishes.
+    use std::io::Write;
+    let json = args.json;
+    if !json {
+        println!("{}", nfloc::locate::locate_header());
+    }
+    nfloc::locate::locate_rows(&setup, &analog, &snrs, &params, |row| {
+        let line = if json { row.to_json().to_string() } else { nfloc::locate::locate_line(row) };
+        println!("{line}");
+        let _ = std::io::stdout().flush();
+    })?;
+    Ok(String::new())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Crb(args) => run_crb(args),
+        Command::Locate(args) => run_locate(args),
     };
     match result {
         Ok(out) => {

@@ -148,3 +148,50 @@ fn fully_digital_and_random_presets_run() {
     assert_eq!(a, b);
     assert_ne!(a, c);
 }
+
+#[test]
+fn locate_json_reports_every_field_and_is_reproducible() {
+    let args = ["locate", "--analog", "ps-focus", "--snr-db", "20", "--trials", "4", "--json", "--seed", "7"];
+    let out = nfloc(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows = json_lines(&out);
+    assert_eq!(rows.len(), 1);
+    for k in [
+        "snr_db",
+        "trials",
+        "rmse_m",
+        "rmse_per_user_m",
+        "peb_conditional_m",
+        "peb_known_pilot_m",
+        "efficiency",
+        "outlier_fraction",
+        "seconds_per_trial",
+    ] {
+        assert!(rows[0].get(k).is_some(), "missing {k}");
+    }
+    let r = &rows[0];
+    let eff = r["rmse_m"].as_f64().unwrap() / r["peb_conditional_m"].as_f64().unwrap();
+    assert!((eff - r["efficiency"].as_f64().unwrap()).abs() < 1e-12);
+    // Same seed, other thread count: the same numbers (timings aside).
+    let mut args2 = args.to_vec();
+    args2.extend(["--threads", "1"]);
+    let again = json_lines(&nfloc(&args2));
+    assert_eq!(again[0]["rmse_m"], r["rmse_m"]);
+    assert_eq!(again[0]["rmse_per_user_m"], r["rmse_per_user_m"]);
+}
+
+#[test]
+fn locate_rejects_bad_arguments() {
+    assert_usage_error(&nfloc(&["locate", "--trials", "0"]), "--trials");
+    assert_usage_error(&nfloc(&["locate", "--threads", "0"]), "--threads");
+    let p = tmp("one.toml", "[[users]]\nrange_m = 5.0\nangle_rad = 0.1\n");
+    let out =
+        nfloc(&["locate", "--config", p.to_str().unwrap(), "--trials", "1", "--analog", "unit", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let many: String = (0..8)
+        .map(|k| format!("[[users]]\nrange_m = {}\nangle_rad = {}\n", 4.0 + k as f64, -0.7 + 0.2 * k as f64))
+        .collect();
+    let p = tmp("eight.toml", &many);
+    let out = nfloc(&["locate", "--config", p.to_str().unwrap(), "--trials", "1"]);
+    assert_usage_error(&out, "N_d");
+}

@@ -1,0 +1,50 @@
+//! Criterion benches of ap-mle at Table I:
+//! - `trial/ps-focus_k2`: one Monte Carlo trial (synthesis + Algorithm 1, K = 2, default region);
+//! - `loglik_grid/200x200`: the single-user likelihood on the numpy peer's 200 × 200 grid
+//!   (`d ∈ [6, 10] m`, `θ ∈ [π/6, π/2.5]`, ps-focus on user 0, R from one synthesis at −10 dB).
+
+use ap_mle::{ApParams, Localizer, SearchRegion, likelihood_map, synthesize};
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use hybrid_array::{Combiner, Partition, presets};
+use nf_channel::{Polar, Scenario, trial_rng};
+
+fn benches(c: &mut Criterion) {
+    let sc = Scenario::table_i();
+    let part = Partition::new(256, 8, 16).unwrap();
+    let a = presets::ps_focus(sc.ula(), sc.band(), part, 5e-9, sc.users()[0]).unwrap();
+    let q = Combiner::new(&a, sc.band());
+    let region = SearchRegion::default_for(sc.ula(), sc.band());
+    let mut g = c.benchmark_group("trial");
+    g.sample_size(20);
+    let mut loc = Localizer::new(sc.ula(), &q, ApParams::default()).unwrap();
+    let mut t = 0u64;
+    g.bench_function(BenchmarkId::new("ps-focus_k2", "table_i"), |b| {
+        b.iter(|| {
+            t += 1;
+            let obs = synthesize(&sc, &q, &mut trial_rng(1, t));
+            loc.localize(sc.ula(), &q, &obs, 2, &region).unwrap().0
+        })
+    });
+    g.finish();
+
+    let obs = synthesize(&sc, &q, &mut trial_rng(1, 0));
+    let pts: Vec<Polar> = (0..200)
+        .flat_map(|i| {
+            let d = 6.0 + 4.0 * i as f64 / 199.0;
+            (0..200).map(move |j| {
+                let th = std::f64::consts::PI / 6.0
+                    + (std::f64::consts::PI / 2.5 - std::f64::consts::PI / 6.0) * j as f64 / 199.0;
+                Polar::new(d, th)
+            })
+        })
+        .collect();
+    let mut g = c.benchmark_group("loglik_grid");
+    g.sample_size(10);
+    g.bench_with_input(BenchmarkId::new("exact", "200x200"), &pts, |b, p| {
+        b.iter(|| likelihood_map(sc.ula(), &q, &obs, p))
+    });
+    g.finish();
+}
+
+criterion_group!(estimation, benches);
+criterion_main!(estimation);
