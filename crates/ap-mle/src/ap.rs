@@ -12,6 +12,9 @@ use crate::likelihood::{Projector, UserLikelihood, concentrated_log_likelihood};
 use crate::search::{CoarseSearch, SearchParams, refine};
 use crate::{MleError, Observation, SearchRegion};
 
+/// Newton steps given to each coarse candidate before the best one is refined to convergence.
+pub const SCREEN_NEWTON: usize = 3;
+
 /// Knobs of Algorithm 1.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ApParams {
@@ -88,14 +91,21 @@ impl Localizer {
         region: &SearchRegion,
     ) -> Polar {
         let cands = self.coarse.candidates(ula, comb, obs, proj, region, self.params.search.candidates);
+        // Screen every candidate with a few Newton steps, then refine the best to convergence.
+        let screen = SearchParams { max_newton: SCREEN_NEWTON, ..self.params.search.clone() };
         let mut best: Option<(f64, Polar)> = None;
         for c in cands {
-            let r = refine(&mut self.ev, ula, comb, obs, proj, region, c, &self.params.search);
+            let r = refine(&mut self.ev, ula, comb, obs, proj, region, c, &screen);
             if best.is_none_or(|(v, _)| r.value > v) {
                 best = Some((r.value, r.position));
             }
         }
-        best.map(|b| b.1).unwrap_or_else(|| region.clamp(Polar::new(1.0, 0.0)))
+        match best {
+            Some((_, p)) => {
+                refine(&mut self.ev, ula, comb, obs, proj, region, p, &self.params.search).position
+            }
+            None => region.clamp(Polar::new(1.0, 0.0)),
+        }
     }
 
     /// Localises `k_users` users from `obs` within `region` (Algorithm 1).
