@@ -14,8 +14,20 @@ use nf_channel::{Polar, Ula, UserGeometry};
 
 use crate::{MleError, Observation};
 
-/// `y ← R x` (faer GEMV, sequential: trials are the parallel unit).
+/// `y ← R x`: a plain loop for small `N_d` (a GEMV call costs more than the product there),
+/// faer's GEMV beyond (sequential: trials are the parallel unit).
 fn matvec(r: &Mat<c64>, x: &[c64], y: &mut [c64]) {
+    let n = x.len();
+    if n <= 16 {
+        y.fill(c64::new(0.0, 0.0));
+        for (j, &xj) in x.iter().enumerate() {
+            let col = r.col(j);
+            for (i, yi) in y.iter_mut().enumerate() {
+                *yi += col[i] * xj;
+            }
+        }
+        return;
+    }
     faer::linalg::matmul::matmul(
         faer::ColMut::from_slice_mut(y).as_mat_mut(),
         faer::Accum::Replace,
@@ -149,7 +161,7 @@ impl UserLikelihood {
         user: Polar,
         proj: &Projector,
     ) -> f64 {
-        self.geom.update(ula, user);
+        self.geom.update_distances(ula, user);
         comb.combine_user(&self.geom, RangeColumn::None, &mut self.steer, &mut self.scratch);
         let mut total = 0.0;
         for m in 0..comb.subcarriers() {

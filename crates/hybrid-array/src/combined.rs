@@ -80,20 +80,46 @@ impl CombinedSteering {
     }
 }
 
-/// Reusable buffers for [`Combiner::combine_user`].
+/// Reusable buffers for [`Combiner::combine_user`] (structure of arrays, so that the loops over
+/// elements vectorise).
 #[derive(Debug, Clone, Default)]
 pub struct CombineScratch {
-    u: Vec<c64>,
-    w: Vec<c64>,
-    groups: Vec<c64>,
+    vr: Vec<f64>,
+    vi: Vec<f64>,
+    mr: Vec<f64>,
+    mi: Vec<f64>,
+    phase: Vec<f64>,
 }
 
 impl Combiner {
+    /// `v_n ← Q_m[i(n), n] · exp(−j k_m e_n)` exactly, for subcarrier `m`.
+    fn seed(&self, m: usize, excess: &[f64], phase: &mut [f64], vr: &mut [f64], vi: &mut [f64]) {
+        let k = std::f64::consts::TAU * self.frequencies_hz()[m] / SPEED_OF_LIGHT_M_PER_S;
+        for (p, &e) in phase.iter_mut().zip(excess) {
+            *p = k * e;
+        }
+        let ns = self.partition().elements_per_ttd();
+        let t = self.ttd_phasors(m);
+        let ps = self.phase_shifters();
+        for (n, ((p, r), i)) in phase.iter().zip(vr.iter_mut()).zip(vi.iter_mut()).enumerate() {
+            let q = ps[n] * t[n / ns];
+            let (s, c) = nf_channel::phasor::sin_cos(*p);
+            *r = q.re * c + q.im * s;
+            *i = q.im * c - q.re * s;
+        }
+    }
+
     /// Fills `out` with `(q0, q1, q2)` of every subcarrier for the user of `geom` (see the module
     /// docs). O(N M) and allocation-free once `out` and `scratch` have grown.
     ///
+    /// Implementation: `v_n(m) = Q_m[i(n), n] b_{m,n}` obeys one recurrence over `m` with the
+    /// per-element multiplier `exp(−j2π(B/M)(d_{k,n} − d_k)/c) · exp(+j2π(B/M) t_{i(n),l(n)})`
+    /// (both factors are geometric in `m`), so each subcarrier costs one complex multiply per
+    /// element and the chain outputs are plain sums over contiguous element ranges.
+    ///
     /// # Panics
-    /// If `geom` has a different number of elements than the partition.
+    /// If `geom` has a different number of elements than the partition, or derivative columns
+    /// are asked of a geometry built by `update_distances`.
     #[track_caller]
     pub fn combine_user(
         &self,
@@ -104,80 +130,61 @@ impl Combiner {
     ) {
         let p = self.partition();
         let n = p.elements();
-        assert_eq!(geom.elements(), n, "geometry and partition disagree on N");
-        let (nd, nt, ns, ng) = (p.rf_chains(), p.ttds_per_chain(), p.elements_per_ttd(), p.ttds());
+        assert_eq!(geom.excess_m.len(), n, "geometry and partition disagree on N");
+        let (nd, per_chain) = (p.rf_chains(), p.elements_per_chain());
         let mm = self.subcarriers();
         out.reset(nd, mm);
-        let ps = self.phase_shifters();
         let e = &geom.excess_m;
-        let k0 = std::f64::consts::TAU / SPEED_OF_LIGHT_M_PER_S;
-        let dk = k0 * self.spacing_hz();
-        scratch.u.resize(n, c64::new(0.0, 0.0));
-        scratch.w.resize(n, c64::new(0.0, 0.0));
-        scratch.groups.resize(3 * ng, c64::new(0.0, 0.0));
-        let (u, w) = (&mut scratch.u, &mut scratch.w);
-        let seed = |u: &mut [c64], f: f64| {
-            for ((un, &en), a) in u.iter_mut().zip(e).zip(ps) {
-                let (s, c) = (k0 * f * en).sin_cos();
-                *un = a * c64::new(c, -s);
-            }
-        };
-        seed(u, self.first_freq_hz());
-        if mm > 1 {
-            for (wn, &en) in w.iter_mut().zip(e) {
-                let (s, c) = (dk * en).sin_cos();
-                *wn = c64::new(c, -s);
-            }
-        }
-        let wr: &[f64] = match range {
+        let derivs = range != RangeColumn::None;
+        assert!(!derivs || geom.has_derivatives(), "derivative columns need UserGeometry::update");
+        let wrng: &[f64] = match range {
             RangeColumn::Full => &geom.ddist_drange,
             RangeColumn::Curvature => &geom.ddist_drange_curvature,
             RangeColumn::None => &[],
         };
-        let wt = &geom.ddist_dangle_m;
-        let derivs = range != RangeColumn::None;
-        let (g0, rest) = scratch.groups.split_at_mut(ng);
-        let (g1, g2) = rest.split_at_mut(ng);
+        let wt: &[f64] = if derivs { &geom.ddist_dangle_m } else { &[] };
+        let CombineScratch { vr, vi, mr, mi, phase } = scratch;
+        for v in [&mut *vr, &mut *vi, &mut *mr, &mut *mi, &mut *phase] {
+            v.resize(n, 0.0);
+        }
+        self.seed(0, e, phase, vr, vi);
+        if mm > 1 {
+            // Multiplier: exp(−jΔk e_n) · exp(+j2πΔf t_{g(n)}).
+            let dk = std::f64::consts::TAU * self.spacing_hz() / SPEED_OF_LIGHT_M_PER_S;
+            for (p, &en) in phase.iter_mut().zip(e) {
+                *p = dk * en;
+            }
+            nf_channel::phasor::phasors_neg(phase, mr, mi);
+            let step = self.ttd_steps();
+            for ((r, i), t) in mr.iter_mut().zip(mi.iter_mut()).zip(step) {
+                let (a, b) = (*r, *i);
+                *r = a * t.re - b * t.im;
+                *i = a * t.im + b * t.re;
+            }
+        }
         for m in 0..mm {
             if m > 0 {
                 if m % RESYNC_EVERY == 0 {
-                    seed(u, self.frequencies_hz()[m]);
+                    self.seed(m, e, phase, vr, vi);
                 } else {
-                    for (un, wn) in u.iter_mut().zip(w.iter()) {
-                        *un *= wn;
+                    for (((r, i), &a), &b) in vr.iter_mut().zip(vi.iter_mut()).zip(mr.iter()).zip(mi.iter()) {
+                        let (x, y) = (*r, *i);
+                        *r = x * a - y * b;
+                        *i = x * b + y * a;
                     }
                 }
             }
-            if derivs {
-                for g in 0..ng {
-                    let lo = g * ns;
-                    let (mut s0, mut s1, mut s2) =
-                        (c64::new(0.0, 0.0), c64::new(0.0, 0.0), c64::new(0.0, 0.0));
-                    for j in lo..lo + ns {
-                        let un = u[j];
-                        s0 += un;
-                        s1 += un * wr[j];
-                        s2 += un * wt[j];
-                    }
-                    g0[g] = s0;
-                    g1[g] = s1;
-                    g2[g] = s2;
-                }
-            } else {
-                for (g, gs) in g0.iter_mut().enumerate() {
-                    *gs = u[g * ns..(g + 1) * ns].iter().sum();
-                }
-            }
-            let t = self.ttd_phasors(m);
             let base = 3 * m * nd;
             for i in 0..nd {
-                let r = i * nt..(i + 1) * nt;
-                let dot =
-                    |gs: &[c64]| t[r.clone()].iter().zip(&gs[r.clone()]).map(|(a, b)| a * b).sum::<c64>();
-                out.data[base + i] = dot(g0);
+                let lo = i * per_chain;
+                let (cr, ci) = (&vr[lo..lo + per_chain], &vi[lo..lo + per_chain]);
+                let (sr, si): (f64, f64) = (cr.iter().sum(), ci.iter().sum());
+                out.data[base + i] = c64::new(sr, si);
                 if derivs {
-                    out.data[base + nd + i] = dot(g1);
-                    out.data[base + 2 * nd + i] = dot(g2);
+                    let (w1, w2) = (&wrng[lo..lo + per_chain], &wt[lo..lo + per_chain]);
+                    let dot = |x: &[f64], w: &[f64]| x.iter().zip(w).map(|(a, b)| a * b).sum::<f64>();
+                    out.data[base + nd + i] = c64::new(dot(cr, w1), dot(ci, w1));
+                    out.data[base + 2 * nd + i] = c64::new(dot(cr, w2), dot(ci, w2));
                 }
             }
         }

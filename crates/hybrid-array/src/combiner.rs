@@ -33,6 +33,9 @@ pub struct Combiner {
     ps: Vec<c64>,
     /// `ttd[m * N_d N_t + g] = exp(+j2π f_m t_g)`.
     ttd: Vec<c64>,
+    /// Per element, `exp(+j2π (B/M) t_{g(n)})`: the TTD phasor's step from one subcarrier to the
+    /// next.
+    ttd_step: Vec<c64>,
 }
 
 impl Combiner {
@@ -44,6 +47,10 @@ impl Combiner {
             .iter()
             .flat_map(|&f| analog.delays_s().iter().map(move |&t| c64::from_polar(1.0, TAU * f * t)))
             .collect();
+        let ns = partition.elements_per_ttd();
+        let ttd_step = (0..partition.elements())
+            .map(|n| c64::from_polar(1.0, TAU * band.spacing_hz() * analog.delays_s()[n / ns]))
+            .collect();
         Self {
             partition,
             first_freq_hz: freqs_hz[0],
@@ -51,6 +58,7 @@ impl Combiner {
             freqs_hz,
             ps: analog.phase_shifters().to_vec(),
             ttd,
+            ttd_step,
         }
     }
 
@@ -185,8 +193,13 @@ impl Combiner {
         })
     }
 
+    #[allow(dead_code)]
     pub(crate) fn first_freq_hz(&self) -> f64 {
         self.first_freq_hz
+    }
+
+    pub(crate) fn ttd_steps(&self) -> &[c64] {
+        &self.ttd_step
     }
 
     pub(crate) fn spacing_hz(&self) -> f64 {

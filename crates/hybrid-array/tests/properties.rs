@@ -93,7 +93,11 @@ fn fused_kernel_equals_explicit_products() {
                 worst = worst.max(num / want.norm_l2());
             }
         }
-        assert!(worst < 1e-12, "{col:?}: {worst}");
+        // Tolerance: the oracle's own TTD phases 2π f_m t reach 2π · 3.1e11 Hz · 5 ns ≈ 1e4 rad, so
+        // each carries ≈ 1e4 · ε ≈ 1.1e-12 rad of rounding; the kernel reaches the same phasors
+        // through a recurrence with a different rounding. 5e-12 is that floor with margin; a wrong
+        // phase step (e.g. a sign or one subcarrier off) gives errors of order 1.
+        assert!(worst < 5e-12, "{col:?}: {worst}");
     }
 }
 

@@ -20,6 +20,7 @@ use crate::{Cartesian, Polar, SPEED_OF_LIGHT_M_PER_S, Ula, geometry};
 #[derive(Debug, Clone, Default)]
 pub struct UserGeometry {
     user: Option<Polar>,
+    derivatives: bool,
     /// `d_{k,n}`, metres.
     pub dist_m: Vec<f64>,
     /// `d_{k,n} − d_k` (cancellation-free, MODEL §7), metres.
@@ -66,6 +67,32 @@ impl UserGeometry {
             self.ddist_dangle_m[i] = -d * r * c / dn;
         }
         self.user = Some(user);
+        self.derivatives = true;
+    }
+
+    /// Recomputes only `dist_m` and `excess_m` (what a steering vector needs); the derivative
+    /// arrays are marked stale until the next [`UserGeometry::update`].
+    pub fn update_distances(&mut self, ula: &Ula, user: Polar) {
+        let n = ula.elements();
+        self.dist_m.resize(n, 0.0);
+        self.excess_m.resize(n, 0.0);
+        let d = user.range_m;
+        let (s, c) = user.angle_rad.sin_cos();
+        for i in 0..n {
+            let r = ula.position_m(i);
+            // Plain sqrt: lengths here are metres, far from overflow, and hypot's scaling costs 4×.
+            let (a, b) = (d - r * s, r * c);
+            let dn = (a * a + b * b).sqrt();
+            self.dist_m[i] = dn;
+            self.excess_m[i] = r * (r - 2.0 * d * s) / (dn + d);
+        }
+        self.user = Some(user);
+        self.derivatives = false;
+    }
+
+    /// Whether the derivative arrays describe the current user.
+    pub fn has_derivatives(&self) -> bool {
+        self.derivatives
     }
 
     /// The user this geometry describes.
