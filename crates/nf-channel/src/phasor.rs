@@ -6,24 +6,25 @@
 //! `__kernel_sin`/`__kernel_cos` on `r`, and the quadrant selected arithmetically.
 
 const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
-// π/2 = P1 + P2 + P3 (fdlibm's pio2_1, pio2_2, pio2_3 up to their tails).
-const P1: f64 = 1.570_796_326_734_125_6e0; // 33 bits
-const P2: f64 = 6.077_100_506_506_192e-11; // next 33 bits
-const P3: f64 = 2.022_266_248_795_950_6e-21;
+// fdlibm's constants, bit-exact: π/2 = P1 + P2 + P3 (33 + 33 + 53 bits), and the minimax
+// coefficients of __kernel_sin (S1..S6) and __kernel_cos (C1..C6) on [−π/4, π/4].
+const P1: f64 = f64::from_bits(0x3FF9_21FB_5440_0000);
+const P2: f64 = f64::from_bits(0x3DD0_B461_1A60_0000);
+const P3: f64 = f64::from_bits(0x3BA3_198A_2E03_7073);
 
-const S1: f64 = -1.666_666_666_666_663_2e-1;
-const S2: f64 = 8.333_333_333_322_49e-3;
-const S3: f64 = -1.984_126_982_985_795e-4;
-const S4: f64 = 2.755_731_370_707_007e-6;
-const S5: f64 = -2.505_076_025_340_686_3e-8;
-const S6: f64 = 1.589_690_995_211_55e-10;
+const S1: f64 = f64::from_bits(0xBFC5_5555_5555_5549);
+const S2: f64 = f64::from_bits(0x3F81_1111_1110_F8A6);
+const S3: f64 = f64::from_bits(0xBF2A_01A0_19C1_61D5);
+const S4: f64 = f64::from_bits(0x3EC7_1DE3_57B1_FE7D);
+const S5: f64 = f64::from_bits(0xBE5A_E5E6_8A2B_9CEB);
+const S6: f64 = f64::from_bits(0x3DE5_D93A_5ACF_D57C);
 
-const C1: f64 = 4.166_666_666_666_660_2e-2;
-const C2: f64 = -1.388_888_888_887_411e-3;
-const C3: f64 = 2.480_158_728_947_673e-5;
-const C4: f64 = -2.755_731_435_139_066_3e-7;
-const C5: f64 = 2.087_572_321_298_175e-9;
-const C6: f64 = -1.135_964_755_778_819_5e-11;
+const C1: f64 = f64::from_bits(0x3FA5_5555_5555_554C);
+const C2: f64 = f64::from_bits(0xBF56_C16C_16C1_5177);
+const C3: f64 = f64::from_bits(0x3EFA_01A0_19CB_1590);
+const C4: f64 = f64::from_bits(0xBE92_7E4F_809C_52AD);
+const C5: f64 = f64::from_bits(0x3E21_EE9E_BDB4_B1C4);
+const C6: f64 = f64::from_bits(0xBDA8_FAE9_BE88_38D4);
 
 /// `1.5·2⁵²`: adding and subtracting it rounds an `f64` below `2⁵¹` to the nearest integer
 /// with plain additions (no `round` call, so loops vectorise on baseline x86-64).
