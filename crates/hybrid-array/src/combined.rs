@@ -91,6 +91,35 @@ pub struct CombineScratch {
     phase: Vec<f64>,
 }
 
+/// `Σ x` with four independent accumulators (so that the loop vectorises; the order of the
+/// additions is fixed, so the result is deterministic).
+#[inline]
+fn sum_lanes(x: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let chunks = x.chunks_exact(4);
+    let tail: f64 = chunks.remainder().iter().sum();
+    for c in chunks {
+        for k in 0..4 {
+            acc[k] += c[k];
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+/// `Σ x_n w_n`, four accumulators.
+#[inline]
+fn dot_lanes(x: &[f64], w: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let (cx, cw) = (x.chunks_exact(4), w.chunks_exact(4));
+    let tail: f64 = cx.remainder().iter().zip(cw.remainder()).map(|(a, b)| a * b).sum();
+    for (a, b) in cx.zip(cw) {
+        for k in 0..4 {
+            acc[k] += a[k] * b[k];
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
 impl Combiner {
     /// `v_n ← Q_m[i(n), n] · exp(−j k_m e_n)` exactly, for subcarrier `m`.
     fn seed(&self, m: usize, excess: &[f64], phase: &mut [f64], vr: &mut [f64], vi: &mut [f64]) {
@@ -98,14 +127,13 @@ impl Combiner {
         for (p, &e) in phase.iter_mut().zip(excess) {
             *p = k * e;
         }
-        let ns = self.partition().elements_per_ttd();
-        let t = self.ttd_phasors(m);
-        let ps = self.phase_shifters();
-        for (n, ((p, r), i)) in phase.iter().zip(vr.iter_mut()).zip(vi.iter_mut()).enumerate() {
-            let q = ps[n] * t[n / ns];
+        let (qr, qi) = self.element_weights(m);
+        for ((((p, r), i), &a), &b) in
+            phase.iter().zip(vr.iter_mut()).zip(vi.iter_mut()).zip(&qr[..]).zip(&qi[..])
+        {
             let (s, c) = nf_channel::phasor::sin_cos(*p);
-            *r = q.re * c + q.im * s;
-            *i = q.im * c - q.re * s;
+            *r = a * c + b * s;
+            *i = b * c - a * s;
         }
     }
 
@@ -178,13 +206,11 @@ impl Combiner {
             for i in 0..nd {
                 let lo = i * per_chain;
                 let (cr, ci) = (&vr[lo..lo + per_chain], &vi[lo..lo + per_chain]);
-                let (sr, si): (f64, f64) = (cr.iter().sum(), ci.iter().sum());
-                out.data[base + i] = c64::new(sr, si);
+                out.data[base + i] = c64::new(sum_lanes(cr), sum_lanes(ci));
                 if derivs {
                     let (w1, w2) = (&wrng[lo..lo + per_chain], &wt[lo..lo + per_chain]);
-                    let dot = |x: &[f64], w: &[f64]| x.iter().zip(w).map(|(a, b)| a * b).sum::<f64>();
-                    out.data[base + nd + i] = c64::new(dot(cr, w1), dot(ci, w1));
-                    out.data[base + 2 * nd + i] = c64::new(dot(cr, w2), dot(ci, w2));
+                    out.data[base + nd + i] = c64::new(dot_lanes(cr, w1), dot_lanes(ci, w1));
+                    out.data[base + 2 * nd + i] = c64::new(dot_lanes(cr, w2), dot_lanes(ci, w2));
                 }
             }
         }

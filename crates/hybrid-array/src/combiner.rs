@@ -36,6 +36,9 @@ pub struct Combiner {
     /// Per element, `exp(+j2π (B/M) t_{g(n)})`: the TTD phasor's step from one subcarrier to the
     /// next.
     ttd_step: Vec<c64>,
+    /// `Q_0[i(n), n]` per element, split into real and imaginary parts.
+    q0_re: Vec<f64>,
+    q0_im: Vec<f64>,
 }
 
 impl Combiner {
@@ -43,7 +46,7 @@ impl Combiner {
     pub fn new(analog: &AnalogConfig, band: &Band) -> Self {
         let partition = analog.partition();
         let freqs_hz = band.frequencies_hz();
-        let ttd = freqs_hz
+        let ttd: Vec<c64> = freqs_hz
             .iter()
             .flat_map(|&f| analog.delays_s().iter().map(move |&t| c64::from_polar(1.0, TAU * f * t)))
             .collect();
@@ -51,6 +54,9 @@ impl Combiner {
         let ttd_step = (0..partition.elements())
             .map(|n| c64::from_polar(1.0, TAU * band.spacing_hz() * analog.delays_s()[n / ns]))
             .collect();
+        let g = partition.ttds();
+        let q0: Vec<c64> =
+            (0..partition.elements()).map(|n| analog.phase_shifters()[n] * ttd[n / ns % g]).collect();
         Self {
             partition,
             first_freq_hz: freqs_hz[0],
@@ -59,6 +65,8 @@ impl Combiner {
             ps: analog.phase_shifters().to_vec(),
             ttd,
             ttd_step,
+            q0_re: q0.iter().map(|z| z.re).collect(),
+            q0_im: q0.iter().map(|z| z.im).collect(),
         }
     }
 
@@ -200,6 +208,21 @@ impl Combiner {
 
     pub(crate) fn ttd_steps(&self) -> &[c64] {
         &self.ttd_step
+    }
+
+    /// `Q_m[i(n), n]` per element as (re, im) planes: stored for `m = 0`, computed otherwise.
+    pub(crate) fn element_weights(
+        &self,
+        m: usize,
+    ) -> (std::borrow::Cow<'_, [f64]>, std::borrow::Cow<'_, [f64]>) {
+        use std::borrow::Cow;
+        if m == 0 {
+            return (Cow::Borrowed(&self.q0_re), Cow::Borrowed(&self.q0_im));
+        }
+        let ns = self.partition.elements_per_ttd();
+        let t = self.ttd_phasors(m);
+        let q: Vec<c64> = self.ps.iter().enumerate().map(|(n, a)| a * t[n / ns]).collect();
+        (Cow::Owned(q.iter().map(|z| z.re).collect()), Cow::Owned(q.iter().map(|z| z.im).collect()))
     }
 
     pub(crate) fn spacing_hz(&self) -> f64 {

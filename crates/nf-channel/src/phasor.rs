@@ -59,11 +59,18 @@ pub fn sin_cos(phi: f64) -> (f64, f64) {
 #[track_caller]
 pub fn phasors_neg(phi: &[f64], re: &mut [f64], im: &mut [f64]) {
     assert!(phi.len() == re.len() && phi.len() == im.len(), "equal lengths");
-    for ((p, r), i) in phi.iter().zip(re.iter_mut()).zip(im.iter_mut()) {
-        let (s, c) = sin_cos(*p);
-        *r = c;
-        *i = -s;
-    }
+    // Compiled for the best instruction set found at run time (pulp), so the branch-free
+    // kernel runs 4-wide with FMA where the CPU has AVX2.
+    pulp::Arch::new().dispatch(
+        #[inline(always)]
+        || {
+            for ((p, r), i) in phi.iter().zip(re.iter_mut()).zip(im.iter_mut()) {
+                let (s, c) = sin_cos(*p);
+                *r = c;
+                *i = -s;
+            }
+        },
+    )
 }
 
 #[cfg(test)]
