@@ -275,9 +275,10 @@ impl Solver<ComplexCircle> for PhasePowerIteration {
 }
 
 /// Phase power iterations as a warm start, then conjugate gradient: the power method makes fast
-/// progress far from the optimum at one product per iteration and CG converges superlinearly
-/// near it. The switch happens when one power iteration gains less than `switch_rel` of the
-/// cost's scale (or after `max_power` iterations). Counts add up over both stages.
+/// progress at one product per iteration and CG converges superlinearly near the optimum. The
+/// default switches when one power iteration gains less than `1e-8` of the cost's scale (at most
+/// 500 iterations): on the shared reference instances this minimises the total number of
+/// products with `R` (measured over switch points 1e-2…1e-12). Counts add up over both stages.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PowerThenCg {
     /// Power stage (its `rel_tol` is the switch criterion).
@@ -290,9 +291,9 @@ impl Default for PowerThenCg {
     fn default() -> Self {
         Self {
             power: PhasePowerIteration::default()
-                .rel_tol(1e-4)
+                .rel_tol(1e-8)
                 .expect("valid")
-                .max_iterations(200)
+                .max_iterations(500)
                 .expect("valid"),
             cg: ConjugateGradient::default(),
         }
