@@ -7,7 +7,9 @@ use std::time::Instant;
 use faer::linalg::matmul::matmul;
 use faer::{Accum, ColMut, ColRef, MatRef, Par, c64};
 
-use crate::solver::{IterationRecord, Observer, Solution, SolveInfo, Solver, StopReason, check_start};
+use crate::solver::{
+    IterationRecord, Observer, Solution, SolveInfo, Solver, StopReason, check_start, nonneg,
+};
 use crate::{ComplexCircle, ConjugateGradient, Manifold, OptError, Problem};
 
 #[derive(Debug, Clone)]
@@ -171,27 +173,13 @@ impl PhasePowerIteration {
     }
     /// Relative-improvement tolerance (≥ 0).
     pub fn rel_tol(mut self, v: f64) -> Result<Self, OptError> {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(OptError::InvalidParameter {
-                name: "rel_tol",
-                value: v,
-                constraint: "must be finite and >= 0",
-            });
-        }
-        self.rel_tol = v;
+        self.rel_tol = nonneg("rel_tol", v)?;
         Ok(self)
     }
     /// Diagonal shift `μ ≥ 0` that makes `R + μI ⪰ 0` (it leaves the optimiser unchanged since
     /// `aᴴ(R + μI)a = aᴴRa + μN` on the circle).
     pub fn shift(mut self, mu: f64) -> Result<Self, OptError> {
-        if !(mu.is_finite() && mu >= 0.0) {
-            return Err(OptError::InvalidParameter {
-                name: "shift",
-                value: mu,
-                constraint: "must be finite and >= 0",
-            });
-        }
-        self.shift = mu;
+        self.shift = nonneg("shift", mu)?;
         Ok(self)
     }
 }
@@ -213,16 +201,7 @@ impl Solver<ComplexCircle> for PhasePowerIteration {
         if !f.is_finite() {
             return Err(OptError::NonFiniteStart);
         }
-        let mut info = SolveInfo {
-            iterations: 0,
-            cost_evaluations: 1,
-            gradient_evaluations: 1,
-            hessian_evaluations: 0,
-            restarts: 0,
-            grad_norm: 0.0,
-            stop: StopReason::MaxIterations,
-            seconds: 0.0,
-        };
+        let mut info = SolveInfo::after_start();
         let mut g = vec![c64::new(0.0, 0.0); n];
         let grad_norm = |x: &[c64], eg: &[c64], g: &mut [c64]| {
             m.egrad_to_rgrad(x, eg, g);

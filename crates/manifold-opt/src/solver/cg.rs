@@ -160,16 +160,7 @@ fn descend<M: Manifold, P: Problem<M::Scalar>>(
     let mut x = x0.to_vec();
     let mut eg = vec![z; n];
     let mut f = p.cost_and_egrad(&x, &mut eg);
-    let mut info = SolveInfo {
-        iterations: 0,
-        cost_evaluations: 1,
-        gradient_evaluations: 1,
-        hessian_evaluations: 0,
-        restarts: 0,
-        grad_norm: 0.0,
-        stop: StopReason::MaxIterations,
-        seconds: 0.0,
-    };
+    let mut info = SolveInfo::after_start();
     let mut g = vec![z; n];
     m.egrad_to_rgrad(&x, &eg, &mut g);
     let mut gsq = m.inner(&x, &g, &g);

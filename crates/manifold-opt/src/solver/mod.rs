@@ -73,7 +73,7 @@ impl Default for StoppingCriteria {
     }
 }
 
-fn nonneg(name: &'static str, v: f64) -> Result<f64, OptError> {
+pub(crate) fn nonneg(name: &'static str, v: f64) -> Result<f64, OptError> {
     if v.is_finite() && v >= 0.0 {
         Ok(v)
     } else {
@@ -175,6 +175,22 @@ pub struct SolveInfo {
     pub stop: StopReason,
     /// Wall time, seconds.
     pub seconds: f64,
+}
+
+impl SolveInfo {
+    /// The counts after evaluating the start point once (cost and gradient).
+    pub(crate) fn after_start() -> Self {
+        Self {
+            iterations: 0,
+            cost_evaluations: 1,
+            gradient_evaluations: 1,
+            hessian_evaluations: 0,
+            restarts: 0,
+            grad_norm: 0.0,
+            stop: StopReason::MaxIterations,
+            seconds: 0.0,
+        }
+    }
 }
 
 /// A solver's answer.
