@@ -117,6 +117,9 @@ impl Projector {
 
     /// `x ← P⊥_m x` (twice, for orthogonality to working precision).
     pub fn apply(&self, m: usize, x: &mut [c64]) {
+        if self.rank == 0 {
+            return;
+        }
         let nd = self.rf_chains;
         for _ in 0..2 {
             for j in 0..self.rank {

@@ -306,6 +306,20 @@ impl CoarseSearch {
                 c64::from_polar(1.0, std::f64::consts::TAU * ((i * per_chain * pp) % p) as f64 / p as f64)
             })
             .collect();
+        // Cells of the common grid inside the region (independent of the subcarrier).
+        let to_polar = |q: usize, g: usize| -> Option<Polar> {
+            let u = ug(g);
+            let c = q as f64 * self.dc;
+            if c <= 0.0 || u.abs() >= 1.0 {
+                return None;
+            }
+            let p = Polar::new((1.0 - u * u) / (2.0 * c), u.asin());
+            region.contains(p).then_some(p)
+        };
+        let valid: Vec<bool> =
+            (0..rings * g_count).map(|qg| to_polar(qg / g_count, qg % g_count).is_some()).collect();
+        let mut interp = vec![(0usize, 0.0f64); g_count];
+        let mut need = vec![false; p];
         for &m in &self.subcarriers {
             let f = comb.frequencies_hz()[m];
             let k = wavenumber(f);
@@ -320,6 +334,11 @@ impl CoarseSearch {
             }
             let lam_over = SPEED_OF_LIGHT_M_PER_S / f / delta; // u period of this subcarrier
             let du = lam_over / p as f64;
+            // Linear interpolation from this subcarrier's grid u_p = p·du (periodic) to the common one.
+            for (g, it) in interp.iter_mut().enumerate() {
+                let x = (ug(g) / du).rem_euclid(p as f64);
+                *it = (x.floor() as usize % p, x - x.floor());
+            }
             let r_m = obs.covariance(m);
             let mode = if nd <= EXACT_FORM_MAX_CHAINS {
                 Mode::Exact(PackedHermitian::new(r_m))
@@ -327,6 +346,13 @@ impl CoarseSearch {
                 Mode::Subspace(Subspace::new(r_m, proj, m, comb))
             };
             for q in 0..rings {
+                need.fill(false);
+                for (g, &(i0, _)) in interp.iter().enumerate() {
+                    if valid[q * g_count + g] {
+                        need[i0] = true;
+                        need[(i0 + 1) % p] = true;
+                    }
+                }
                 match &mode {
                     Mode::Exact(rp) => {
                         for i in 0..nd {
@@ -339,6 +365,9 @@ impl CoarseSearch {
                             }
                         }
                         for pp in 0..p {
+                            if !need[pp] {
+                                continue;
+                            }
                             a.copy_from_slice(&chains[pp * nd..(pp + 1) * nd]);
                             proj.apply(m, &mut a);
                             let nrm: f64 = a.iter().map(|v| v.norm_sqr()).sum();
@@ -384,10 +413,7 @@ impl CoarseSearch {
                 }
                 // Interpolate onto the common grid (u_p = p·du, periodic with period P·du).
                 let row = &mut map[q * g_count..(q + 1) * g_count];
-                for (g, cell) in row.iter_mut().enumerate() {
-                    let x = (ug(g) / du).rem_euclid(p as f64);
-                    let i0 = x.floor() as usize % p;
-                    let w = x - x.floor();
+                for (cell, &(i0, w)) in row.iter_mut().zip(&interp) {
                     *cell += (1.0 - w) * stat[i0] + w * stat[(i0 + 1) % p];
                 }
                 for (zi, si) in z.iter_mut().zip(&step) {
@@ -395,33 +421,29 @@ impl CoarseSearch {
                 }
             }
         }
-        // Mask to the region and pick separated maxima.
-        let to_polar = |q: usize, g: usize| -> Option<Polar> {
-            let u = ug(g);
-            let c = q as f64 * self.dc;
-            if c <= 0.0 || u.abs() >= 1.0 {
-                return None;
-            }
-            let p = Polar::new((1.0 - u * u) / (2.0 * c), u.asin());
-            region.contains(p).then_some(p)
-        };
-        let mut order: Vec<(f64, usize, usize)> = (0..rings)
-            .flat_map(|q| (0..g_count).map(move |g| (q, g)))
-            .filter(|&(q, g)| to_polar(q, g).is_some())
-            .map(|(q, g)| (map[q * g_count + g], q, g))
-            .collect();
-        order.sort_by(|a, b| b.0.total_cmp(&a.0));
+        // Separated maxima: the best valid cell, then the best outside the neighbourhoods of those
+        // already picked (±3 u-cells or ±2 rings), `count` times.
         let mut picked: Vec<(usize, usize)> = Vec::new();
-        for &(_, q, g) in &order {
-            if picked.len() >= count {
-                break;
+        for _ in 0..count {
+            let mut best: Option<(f64, usize, usize)> = None;
+            for q in 0..rings {
+                for g in 0..g_count {
+                    let v = map[q * g_count + g];
+                    if !valid[q * g_count + g] || best.is_some_and(|b| v <= b.0) {
+                        continue;
+                    }
+                    let far = picked.iter().all(|&(pq, pg)| {
+                        let dg = (pg as isize - g as isize).unsigned_abs();
+                        dg.min(g_count - dg) > 3 || (pq as isize - q as isize).unsigned_abs() > 2
+                    });
+                    if far {
+                        best = Some((v, q, g));
+                    }
+                }
             }
-            let far = picked.iter().all(|&(pq, pg)| {
-                let dg = (pg as isize - g as isize).unsigned_abs();
-                dg.min(g_count - dg) > 3 || (pq as isize - q as isize).unsigned_abs() > 2
-            });
-            if far {
-                picked.push((q, g));
+            match best {
+                Some((_, q, g)) => picked.push((q, g)),
+                None => break,
             }
         }
         picked.into_iter().filter_map(|(q, g)| to_polar(q, g)).collect()
