@@ -115,6 +115,20 @@ impl Projector {
         &self.basis[lo..lo + self.rf_chains]
     }
 
+    /// `x ← P⊥_m x` with a single Gram–Schmidt pass (enough for heuristics; exact evaluations use
+    /// [`Projector::apply`]).
+    pub fn apply_once(&self, m: usize, x: &mut [c64]) {
+        let nd = self.rf_chains;
+        for j in 0..self.rank {
+            let lo = (m * self.rank + j) * nd;
+            let u = &self.basis[lo..lo + nd];
+            let p = dot(u, x);
+            for (xv, uv) in x.iter_mut().zip(u) {
+                *xv -= p * uv;
+            }
+        }
+    }
+
     /// `x ← P⊥_m x` (twice, for orthogonality to working precision).
     pub fn apply(&self, m: usize, x: &mut [c64]) {
         if self.rank == 0 {

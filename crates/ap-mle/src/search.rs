@@ -230,6 +230,7 @@ impl Subspace {
 /// The coarse-search machinery for one (array, combiner): FFT plan and tables, reused across
 /// users and trials.
 pub struct CoarseSearch {
+    valid: Option<((SearchRegion, usize, usize), Vec<bool>)>,
     fft: Arc<dyn Fft<f64>>,
     p: usize,
     subcarriers: Vec<usize>,
@@ -268,7 +269,7 @@ impl CoarseSearch {
         let d = ula.aperture_m().max(ula.spacing_m());
         let dc = params.ring_phase_rad / (wavenumber(fc) * d * d);
         let scratch = vec![c64::new(0.0, 0.0); fft.get_inplace_scratch_len()];
-        Ok(Self { fft, p, subcarriers, dc, scratch, buf: vec![c64::new(0.0, 0.0); p] })
+        Ok(Self { valid: None, fft, p, subcarriers, dc, scratch, buf: vec![c64::new(0.0, 0.0); p] })
     }
 
     /// The coarse map's best separated maxima within `region`, best first.
@@ -316,8 +317,14 @@ impl CoarseSearch {
             let p = Polar::new((1.0 - u * u) / (2.0 * c), u.asin());
             region.contains(p).then_some(p)
         };
-        let valid: Vec<bool> =
-            (0..rings * g_count).map(|qg| to_polar(qg / g_count, qg % g_count).is_some()).collect();
+        // The mask depends only on the region and the grid: cache it across calls.
+        let key = (*region, rings, g_count);
+        if self.valid.as_ref().is_none_or(|(k, _)| *k != key) {
+            let mask =
+                (0..rings * g_count).map(|qg| to_polar(qg / g_count, qg % g_count).is_some()).collect();
+            self.valid = Some((key, mask));
+        }
+        let valid = std::mem::take(&mut self.valid.as_mut().expect("just set").1);
         let mut interp = vec![(0usize, 0.0f64); g_count];
         let mut need = vec![false; p];
         for &m in &self.subcarriers {
@@ -369,7 +376,8 @@ impl CoarseSearch {
                                 continue;
                             }
                             a.copy_from_slice(&chains[pp * nd..(pp + 1) * nd]);
-                            proj.apply(m, &mut a);
+                            // One projection pass is enough for a coarse statistic.
+                            proj.apply_once(m, &mut a);
                             let nrm: f64 = a.iter().map(|v| v.norm_sqr()).sum();
                             stat[pp] = if nrm > 0.0 { rp.form(&a) / nrm } else { 0.0 };
                         }
@@ -445,6 +453,9 @@ impl CoarseSearch {
                 Some((_, q, g)) => picked.push((q, g)),
                 None => break,
             }
+        }
+        if let Some((_, m)) = self.valid.as_mut() {
+            *m = valid;
         }
         picked.into_iter().filter_map(|(q, g)| to_polar(q, g)).collect()
     }
