@@ -1,5 +1,5 @@
 //! Quick Monte Carlo of Algorithm 1 at Table I:
-//! `cargo run --release -p ap-mle --example mc -- [ps-focus|unit|fully-digital|random] SNR_DB TRIALS`.
+//! `cargo run --release -p ap-mle --example mc -- [ps-focus|unit|fully-digital|random] SNR_DB TRIALS [COARSE_SUBCARRIERS]`.
 
 use ap_mle::montecarlo::{McParams, run};
 use hybrid_array::{AnalogConfig, Partition, presets};
@@ -19,7 +19,12 @@ fn main() {
         _ => presets::ps_focus(sc.ula(), sc.band(), p, 5e-9, sc.users()[0]).unwrap(),
     };
     let t = std::time::Instant::now();
-    let s = run(&sc, &analog, &McParams { trials, ..Default::default() }).unwrap();
+    // Optional 4th argument: subcarriers used by the coarse stage (default: SearchParams's).
+    let mut params = McParams { trials, ..Default::default() };
+    if let Some(c) = a.get(3).and_then(|s| s.parse().ok()) {
+        params.ap.search.coarse_subcarriers = c;
+    }
+    let s = run(&sc, &analog, &params).unwrap();
     println!(
         "{preset} {snr} dB: rmse {:.4e} peb_cond {:.4e} eff {:.3} per-user {:?} outliers {:.3} median trial {:.2} ms, wall {:.2} s",
         s.rmse_m,
