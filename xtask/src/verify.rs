@@ -1,6 +1,6 @@
 //! `cargo xtask verify`: the validation table.
 
-use nfloc_suite::checks::{Check, all_numeric_checks};
+use nfloc_suite::checks::all_numeric_checks;
 
 pub fn run() -> anyhow::Result<()> {
     let t0 = std::time::Instant::now();
@@ -27,6 +27,3 @@ pub fn run() -> anyhow::Result<()> {
     }
     Ok(())
 }
-
-#[allow(dead_code)]
-fn _assert_check_is_used(_: Check) {}

@@ -28,7 +28,6 @@ use crate::{AnalogConfig, Partition};
 pub struct Combiner {
     partition: Partition,
     freqs_hz: Vec<f64>,
-    first_freq_hz: f64,
     spacing_hz: f64,
     ps: Vec<c64>,
     /// `ttd[m * N_d N_t + g] = exp(+j2π f_m t_g)`.
@@ -59,7 +58,6 @@ impl Combiner {
             (0..partition.elements()).map(|n| analog.phase_shifters()[n] * ttd[n / ns % g]).collect();
         Self {
             partition,
-            first_freq_hz: freqs_hz[0],
             spacing_hz: band.spacing_hz(),
             freqs_hz,
             ps: analog.phase_shifters().to_vec(),
@@ -199,11 +197,6 @@ impl Combiner {
         Mat::from_fn(p.rf_chains(), p.elements(), |i, n| {
             if p.chain_of(n) == i { t[n / p.elements_per_ttd()] * self.ps[n] } else { c64::new(0.0, 0.0) }
         })
-    }
-
-    #[allow(dead_code)]
-    pub(crate) fn first_freq_hz(&self) -> f64 {
-        self.first_freq_hz
     }
 
     pub(crate) fn ttd_steps(&self) -> &[c64] {
