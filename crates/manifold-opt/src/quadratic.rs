@@ -8,7 +8,7 @@ use faer::linalg::matmul::matmul;
 use faer::{Accum, ColMut, ColRef, MatRef, Par, c64};
 
 use crate::solver::{
-    IterationRecord, Observer, Solution, SolveInfo, Solver, StopReason, check_start, nonneg,
+    IterationRecord, Observer, Solution, SolveInfo, Solver, StopReason, at_least_one, check_start, nonneg,
 };
 use crate::{ComplexCircle, ConjugateGradient, Manifold, OptError, Problem};
 
@@ -161,14 +161,7 @@ impl Default for PhasePowerIteration {
 impl PhasePowerIteration {
     /// Iteration cap (≥ 1).
     pub fn max_iterations(mut self, n: usize) -> Result<Self, OptError> {
-        if n == 0 {
-            return Err(OptError::InvalidParameter {
-                name: "max_iterations",
-                value: 0.0,
-                constraint: "must be >= 1",
-            });
-        }
-        self.max_iterations = n;
+        self.max_iterations = at_least_one("max_iterations", n)?;
         Ok(self)
     }
     /// Relative-improvement tolerance (≥ 0).

@@ -60,14 +60,7 @@ impl Armijo {
     }
     /// Maximum trials per search (≥ 1).
     pub fn max_trials(mut self, n: usize) -> Result<Self, OptError> {
-        if n == 0 {
-            return Err(OptError::InvalidParameter {
-                name: "max_trials",
-                value: 0.0,
-                constraint: "must be >= 1",
-            });
-        }
-        self.max_trials = n;
+        self.max_trials = super::at_least_one("max_trials", n)?;
         Ok(self)
     }
     /// Initial-step rule; a fixed step must be finite and > 0.

@@ -73,6 +73,14 @@ impl Default for StoppingCriteria {
     }
 }
 
+pub(crate) fn at_least_one(name: &'static str, n: usize) -> Result<usize, OptError> {
+    if n == 0 {
+        Err(OptError::InvalidParameter { name, value: 0.0, constraint: "must be >= 1" })
+    } else {
+        Ok(n)
+    }
+}
+
 pub(crate) fn nonneg(name: &'static str, v: f64) -> Result<f64, OptError> {
     if v.is_finite() && v >= 0.0 {
         Ok(v)
@@ -84,14 +92,7 @@ pub(crate) fn nonneg(name: &'static str, v: f64) -> Result<f64, OptError> {
 impl StoppingCriteria {
     /// Iteration cap (≥ 1).
     pub fn max_iterations(mut self, n: usize) -> Result<Self, OptError> {
-        if n == 0 {
-            return Err(OptError::InvalidParameter {
-                name: "max_iterations",
-                value: 0.0,
-                constraint: "must be >= 1",
-            });
-        }
-        self.max_iterations = n;
+        self.max_iterations = at_least_one("max_iterations", n)?;
         Ok(self)
     }
     /// Absolute gradient-norm tolerance (≥ 0).
