@@ -1,5 +1,5 @@
 //! Quick Monte Carlo of Algorithm 1 at Table I:
-//! `cargo run --release -p ap-mle --example mc -- [ps-focus|unit|fully-digital|random] SNR_DB TRIALS [COARSE_SUBCARRIERS]`.
+//! `cargo run --release -p ap-mle --example mc -- [ps-focus|unit|fully-digital|random] SNR_DB TRIALS [COARSE_SUBCARRIERS [FFT_LEN [CANDIDATES]]]`.
 
 use ap_mle::montecarlo::{McParams, run};
 use hybrid_array::{AnalogConfig, Partition, presets};
@@ -23,6 +23,14 @@ fn main() {
     let mut params = McParams { trials, ..Default::default() };
     if let Some(c) = a.get(3).and_then(|s| s.parse().ok()) {
         params.ap.search.coarse_subcarriers = c;
+    }
+    // Optional 5th argument: FFT length of the coarse stage (0: 2N rounded up to a power of two).
+    if let Some(p) = a.get(4).and_then(|s| s.parse().ok()) {
+        params.ap.search.fft_len = p;
+    }
+    // Optional 6th argument: coarse candidates screened per user.
+    if let Some(c) = a.get(5).and_then(|s| s.parse().ok()) {
+        params.ap.search.candidates = c;
     }
     let s = run(&sc, &analog, &params).unwrap();
     println!(

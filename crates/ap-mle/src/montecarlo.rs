@@ -152,6 +152,8 @@ pub fn run(sc: &Scenario, analog: &AnalogConfig, params: &McParams) -> Result<Mc
     let work = || -> Result<Vec<TrialOutcome>, MleError> {
         (0..params.trials)
             .into_par_iter()
+            // Fewer, larger jobs: each job builds one Localizer (FFT plan, caches).
+            .with_min_len(4)
             .map_init(
                 || Localizer::new(sc.ula(), &comb, params.ap.clone()).expect("validated above"),
                 |loc, t| one(loc, t),

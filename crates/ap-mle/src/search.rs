@@ -7,7 +7,8 @@
 //! one zero-padded FFT of length `P` per chain gives it at `u_p = p λ_m / (PΔ)`. Rings are uniform
 //! in `c` with spacing `Δc = ring_phase / (k_c D²)`, so a user between two rings suffers at most
 //! `ring_phase/2` of quadratic phase error across the aperture (default π: ≤ π/2); `u` is sampled
-//! at `≈ λ/(PΔ)`, `P ≥ 2N` (half a beamwidth or finer). The statistic `s̄ᴴR_m s̄/s̄ᴴs̄` of each
+//! at `λ_m/(PΔ)`, `P ≥ N` (at most one null-to-peak beamwidth `λ/D`, so the main lobe, `2λ/D`
+//! wide, always holds two samples; its peak is attenuated by at most ≈ 4 dB). The statistic `s̄ᴴR_m s̄/s̄ᴴs̄` of each
 //! subcarrier is interpolated linearly onto a common `u` grid and summed.
 //! The Fresnel model drops `O(r³/d²)` phase terms (≈ 0.6 rad at 2 m, 10 rad at 0.5 m for
 //! Table I): it is a heuristic that only proposes candidates; the refinement uses the exact model.
@@ -30,7 +31,7 @@ use crate::{MleError, Observation, SearchRegion};
 /// Knobs of the coarse-to-fine search.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SearchParams {
-    /// FFT length `P` (0: the smallest power of two ≥ 2N).
+    /// FFT length `P` (0: the smallest power of two ≥ N).
     pub fft_len: usize,
     /// Quadratic phase across the aperture between adjacent rings, rad (default π).
     pub ring_phase_rad: f64,
@@ -38,7 +39,7 @@ pub struct SearchParams {
     /// (0: all). Default 4: the coarse stage only proposes candidates; fewer subcarriers cost
     /// 10·log10(M/4) dB of coarse detection SNR.
     pub coarse_subcarriers: usize,
-    /// How many separated coarse maxima are refined (the best exact value wins).
+    /// How many separated coarse maxima are screened on the exact model (the best wins).
     pub candidates: usize,
     /// Newton iterations at most.
     pub max_newton: usize,
@@ -55,7 +56,7 @@ impl Default for SearchParams {
             fft_len: 0,
             ring_phase_rad: std::f64::consts::PI,
             coarse_subcarriers: 4,
-            candidates: 3,
+            candidates: 5,
             max_newton: 40,
             angle_tol_rad: 1e-9,
             range_tol_rel: 1e-8,
@@ -251,7 +252,7 @@ impl CoarseSearch {
         params.validate()?;
         let n = ula.elements();
         let p = if params.fft_len == 0 {
-            (2 * n).next_power_of_two()
+            n.next_power_of_two()
         } else {
             params.fft_len.max(n.next_power_of_two())
         };
