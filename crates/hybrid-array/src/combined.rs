@@ -120,6 +120,21 @@ fn dot_lanes(x: &[f64], w: &[f64]) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
+/// `v ← v ∘ μ` (complex, split planes), compiled for the best instruction set found at run
+/// time (pulp).
+fn step_phasors(vr: &mut [f64], vi: &mut [f64], mr: &[f64], mi: &[f64]) {
+    pulp::Arch::new().dispatch(
+        #[inline(always)]
+        || {
+            for (((r, i), &a), &b) in vr.iter_mut().zip(vi.iter_mut()).zip(mr.iter()).zip(mi.iter()) {
+                let (x, y) = (*r, *i);
+                *r = x * a - y * b;
+                *i = x * b + y * a;
+            }
+        },
+    )
+}
+
 impl Combiner {
     /// `v_n ← Q_m[i(n), n] · exp(−j k_m e_n)` exactly, for subcarrier `m`.
     fn seed(&self, m: usize, excess: &[f64], phase: &mut [f64], vr: &mut [f64], vi: &mut [f64]) {
@@ -195,11 +210,7 @@ impl Combiner {
                 if m % RESYNC_EVERY == 0 {
                     self.seed(m, e, phase, vr, vi);
                 } else {
-                    for (((r, i), &a), &b) in vr.iter_mut().zip(vi.iter_mut()).zip(mr.iter()).zip(mi.iter()) {
-                        let (x, y) = (*r, *i);
-                        *r = x * a - y * b;
-                        *i = x * b + y * a;
-                    }
+                    step_phasors(vr, vi, mr, mi);
                 }
             }
             let base = 3 * m * nd;
