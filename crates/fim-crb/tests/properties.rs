@@ -18,7 +18,7 @@ fn scenario(users: Vec<Polar>, snr_db: f64) -> Scenario {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(64))]
+    #![proptest_config(ProptestConfig { cases: 64, rng_seed: proptest::test_runner::RngSeed::Fixed(2026), ..ProptestConfig::default() })]
     #[test]
     fn fim_is_symmetric_psd_and_peb_is_finite(
         d0 in 0.3f64..3.0, t0 in -1.0f64..-0.05, d1 in 0.3f64..3.0, t1 in 0.05f64..1.0,

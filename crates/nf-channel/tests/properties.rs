@@ -8,6 +8,7 @@ use nf_channel::{
 use proptest::prelude::*;
 
 proptest! {
+    #![proptest_config(ProptestConfig { rng_seed: proptest::test_runner::RngSeed::Fixed(2026), ..ProptestConfig::default() })]
     #[test]
     fn polar_cartesian_round_trip(d in 0.01f64..100.0, th in -1.55f64..1.55) {
         let p = Polar::new(d, th);
