@@ -1,7 +1,39 @@
 //! # beamfocus
 //!
-//! Analog coefficient design for localisation (paper §IV, MODEL.md §8): named objectives (the
-//! paper's trace objective, the exact traces of the KnownPilot and Conditional FIMs, and the PEBs
-//! themselves), the PS step on the complex circle, the TTD step by 1-D search resolving the
-//! carrier period, their alternation, the schemes of the experiments, and Algorithm 2.
-//! (Filled by the beamfocus issue; this crate currently holds no items.)
+//! Analog coefficient design for localisation (paper §IV, MODEL.md §8): choose the phase shifters
+//! `A` and the true-time delays `T_m` that make localisation of users at assumed positions best.
+//!
+//! - [`Objective`]: the paper's trace objective `Σ_m ‖Q_m(D_m + B_m)‖_F²` exactly as written, the
+//!   traces of the Cartesian KnownPilot and Conditional FIMs, and the two PEBs themselves, each
+//!   with an analytic gradient in the phases and the delays ([`DesignContext::gradient`]);
+//! - [`design`]: the alternation of the PS step (Riemannian CG on the complex circle, per RF chain
+//!   for the quadratic objectives) and the TTD step (coordinate-wise 1-D search that resolves the
+//!   carrier period, with or without a common sub-array phase, or a joint gradient step); the
+//!   objective never gets worse ([`DesignInfo::values`]);
+//! - [`Scheme`]: `optimal`, `ps-only`, `random`, the focus presets and `prior(σ)`.
+//!
+//! ```
+//! use beamfocus::{DesignOptions, Objective, Scheme, build_scheme};
+//! use hybrid_array::Partition;
+//! use nf_channel::Scenario;
+//! let sc = Scenario::table_i();
+//! let p = Partition::new(256, 8, 16).unwrap();
+//! let d = build_scheme(&Scheme::Optimal, &sc, p, 5e-9, Objective::Paper, &DesignOptions::default()).unwrap();
+//! let info = d.info.unwrap();
+//! assert!(info.values.windows(2).all(|w| w[1] >= w[0]));
+//! ```
+
+mod context;
+mod design;
+mod error;
+mod objective;
+mod schemes;
+
+pub use context::{DesignContext, ObjectiveGradient};
+pub use design::{Design, DesignInfo, DesignOptions, TtdUpdate, design, design_best_of};
+pub use error::DesignError;
+pub use objective::Objective;
+pub use schemes::{
+    PRIOR_STREAM, RANDOM_ANALOG_STREAM, Scheme, SchemeDesign, build_scheme, default_starts,
+    perturb_positions, split_focus,
+};

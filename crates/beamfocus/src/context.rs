@@ -1,0 +1,646 @@
+//! The design context: element-level channel columns at the assumed positions, the structured
+//! forward map `Y_m = Q_m X_m`, every objective's value and its gradient with respect to `Y_m`,
+//! and the chain rule back to the phase shifters and the delays (MODEL.md §3–4, §7–8).
+//!
+//! Columns of `X_m` for user `k` (unit-amplitude steering `ā = ρ b`, `ρ = exp(−j k_m d_k)`,
+//! `b_n = exp(−j k_m (d_{k,n} − d_k))`, `k_m = 2π f_m / c`, `α = α_{m,k}`):
+//! - `STEER`: `ā` (spans the Conditional nuisance space);
+//! - `RANGE`: `∂s/∂d = α ā (−1/d − j k_m ∂d_{k,n}/∂d)` (KnownPilot, paper's `D_m`);
+//! - `ANGLE`: `∂s/∂θ = α ā (−j k_m ∂d_{k,n}/∂θ)` (both bounds, paper's `B_m`);
+//! - `CURV`: `α ā (−j k_m (∂d_{k,n}/∂d − 1))`, the Conditional range column: it differs from
+//!   `α ∂ā/∂d` by a multiple of `ā`, which `P⊥` removes (MODEL §7 numerics).
+//!
+//! With `c_m = 2L / (N_t N_s σ_m²)` and `z` the derivative columns (`Q_m` applied; for the
+//! Conditional bound projected by `P⊥_m`), both expected FIMs are block diagonal over users:
+//! `F_k = Σ_m c_m Re[z_{d,k} z_{θ,k}]ᴴ[z_{d,k} z_{θ,k}]`.
+//!
+//! Gradients: for a real loss `ℓ(Y)` write `dℓ = Re Σ_m tr(G_mᴴ dY_m)`. Then with
+//! `y_{m,c,i} = Σ_l τ_{m,i,l} h_{m,c,i,l}`, `τ = exp(j2π f_m t_{i,l})`, `h = Σ_{n∈(i,l)} a_n x_{m,c,n}`:
+//! `∂ℓ/∂ā_n = Σ_{m,c} G_{m,c,i(n)} conj(τ_{m,g(n)} x_{m,c,n})` (the manifold-opt `egrad`),
+//! `∂ℓ/∂φ_n = Re(conj(egrad_n) j a_n)` and `∂ℓ/∂t_g = Re Σ_{m,c} conj(G_{m,c,i}) j2π f_m τ_{m,g} h_{m,c,g}`.
+
+use std::f64::consts::TAU;
+
+use faer::c64;
+use fim_crb::MAX_CONDITION;
+use hybrid_array::{AnalogConfig, Partition};
+use nf_channel::steering::{common_phase, path_gain, wavenumber};
+use nf_channel::{Band, Polar, Ula, UserGeometry};
+
+use crate::{DesignError, Objective};
+
+pub(crate) const STEER: usize = 0;
+pub(crate) const RANGE: usize = 1;
+pub(crate) const ANGLE: usize = 2;
+pub(crate) const CURV: usize = 3;
+const KINDS: usize = 4;
+
+const ZERO: c64 = c64 { re: 0.0, im: 0.0 };
+
+/// Everything a design needs that does not change while `A` and `T` do: the band, the partition,
+/// the assumed users, the noise variances and snapshots of the bound, and the element-level
+/// columns `X_m` (`4K` per subcarrier, `O(N M K)` memory).
+#[derive(Debug, Clone)]
+pub struct DesignContext {
+    partition: Partition,
+    max_delay_s: f64,
+    band: Band,
+    freqs: Vec<f64>,
+    users: Vec<Polar>,
+    noise_var: Vec<f64>,
+    snapshots: usize,
+    /// `c_m = 2L/(N_t N_s σ_m²)`.
+    weight: Vec<f64>,
+    /// `x[(m·4K + c)·N + n]`.
+    x: Vec<c64>,
+}
+
+/// The value of an objective and its gradient with respect to every phase `φ_n` (radians) and
+/// every delay `t_{i,l}` (seconds, chain-major), in the objective's own sense and units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObjectiveGradient {
+    /// The objective's value.
+    pub value: f64,
+    /// `∂value/∂φ_n`, `N` values.
+    pub phases: Vec<f64>,
+    /// `∂value/∂t_{i,l}`, `N_d N_t` values.
+    pub delays: Vec<f64>,
+}
+
+/// A point of the design space: phase shifters `a_n` (unit modulus) and delays.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Point {
+    pub ps: Vec<c64>,
+    pub delays: Vec<f64>,
+}
+
+impl Point {
+    pub fn from_config(a: &AnalogConfig) -> Self {
+        Self { ps: a.phase_shifters().to_vec(), delays: a.delays_s().to_vec() }
+    }
+}
+
+/// Why an objective is undefined at a point.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Undefined(pub String);
+
+/// Buffers of one evaluation pipeline.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Workspace {
+    /// `τ[m·G + g]`.
+    pub tau: Vec<c64>,
+    /// `h[(m·C + c)·G + g]`.
+    pub h: Vec<c64>,
+    /// `y[(m·C + c)·N_d + i]`.
+    pub y: Vec<c64>,
+    /// `g[(m·C + c)·N_d + i]`, the gradient of the loss with respect to `y`.
+    pub g: Vec<c64>,
+    /// Projected derivative columns `z[(m·2K + j)·N_d + i]` (`j < K`: range, else angle).
+    z: Vec<c64>,
+    /// Orthonormal basis `u[(m·K + k)·N_d + i]` (Conditional).
+    u: Vec<c64>,
+    /// `R` factors `r[m·K² + a·K + b]` (upper triangular, `A = U R`).
+    r: Vec<c64>,
+    /// Least-squares coefficients `β[(m·2K + j)·K + k] = (A⁺ y_j)_k`.
+    beta: Vec<c64>,
+    /// Scratch: per-element gradient weights.
+    gt: Vec<c64>,
+}
+
+impl DesignContext {
+    /// A context for designing `partition` with delays in `[0, max_delay_s]` at the assumed
+    /// `users`, with noise variances `noise_var` (one per subcarrier, MODEL §5) and `snapshots`
+    /// (the `L` of the expected FIMs).
+    pub fn new(
+        ula: &Ula,
+        band: &Band,
+        partition: Partition,
+        max_delay_s: f64,
+        users: &[Polar],
+        noise_var: &[f64],
+        snapshots: usize,
+    ) -> Result<Self, DesignError> {
+        if partition.elements() != ula.elements() {
+            return Err(DesignError::Mismatch {
+                what: "partition elements vs array elements",
+                expected: ula.elements(),
+                got: partition.elements(),
+            });
+        }
+        if !(max_delay_s.is_finite() && max_delay_s >= 0.0) {
+            return Err(DesignError::InvalidParameter {
+                name: "t_max",
+                value: max_delay_s,
+                constraint: "must be finite and >= 0",
+            });
+        }
+        if users.is_empty() {
+            return Err(DesignError::Mismatch { what: "users (at least 1)", expected: 1, got: 0 });
+        }
+        for (k, u) in users.iter().enumerate() {
+            u.validate(k, ula)?;
+        }
+        let mm = band.subcarriers();
+        if noise_var.len() != mm {
+            return Err(DesignError::Mismatch {
+                what: "noise variances vs subcarriers",
+                expected: mm,
+                got: noise_var.len(),
+            });
+        }
+        if let Some(&v) = noise_var.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
+            return Err(DesignError::InvalidParameter {
+                name: "noise variance",
+                value: v,
+                constraint: "must be finite and > 0",
+            });
+        }
+        if snapshots == 0 {
+            return Err(DesignError::InvalidParameter {
+                name: "snapshots",
+                value: 0.0,
+                constraint: "must be >= 1",
+            });
+        }
+        let freqs = band.frequencies_hz();
+        let n = ula.elements();
+        let kk = users.len();
+        let cols = KINDS * kk;
+        let mut x = vec![ZERO; mm * cols * n];
+        for (k, &user) in users.iter().enumerate() {
+            let geom = UserGeometry::new(ula, user);
+            let d = user.range_m;
+            for (m, &f) in freqs.iter().enumerate() {
+                let (kw, alpha, rho) = (wavenumber(f), path_gain(f, d), common_phase(f, d));
+                let base = m * cols;
+                for i in 0..n {
+                    let (s, c) = (kw * geom.excess_m[i]).sin_cos();
+                    let a = rho * c64::new(c, -s);
+                    let aa = a * alpha;
+                    x[(base + STEER * kk + k) * n + i] = a;
+                    x[(base + RANGE * kk + k) * n + i] = aa * c64::new(-1.0 / d, -kw * geom.ddist_drange[i]);
+                    x[(base + ANGLE * kk + k) * n + i] = aa * c64::new(0.0, -kw * geom.ddist_dangle_m[i]);
+                    x[(base + CURV * kk + k) * n + i] =
+                        aa * c64::new(0.0, -kw * geom.ddist_drange_curvature[i]);
+                }
+            }
+        }
+        let gain = partition.elements_per_chain() as f64;
+        let weight = noise_var.iter().map(|v| 2.0 * snapshots as f64 / (gain * v)).collect();
+        Ok(Self {
+            partition,
+            max_delay_s,
+            band: *band,
+            freqs,
+            users: users.to_vec(),
+            noise_var: noise_var.to_vec(),
+            snapshots,
+            weight,
+            x,
+        })
+    }
+
+    /// The partition.
+    pub fn partition(&self) -> Partition {
+        self.partition
+    }
+
+    /// `t_max`, seconds.
+    pub fn max_delay_s(&self) -> f64 {
+        self.max_delay_s
+    }
+
+    /// The band.
+    pub fn band(&self) -> &Band {
+        &self.band
+    }
+
+    /// The assumed users.
+    pub fn users(&self) -> &[Polar] {
+        &self.users
+    }
+
+    /// The noise variances `σ_m²`.
+    pub fn noise_variances(&self) -> &[f64] {
+        &self.noise_var
+    }
+
+    /// The snapshots `L` of the expected FIMs.
+    pub fn snapshots(&self) -> usize {
+        self.snapshots
+    }
+
+    /// `c_m = 2L/(N_t N_s σ_m²)`.
+    pub(crate) fn fim_weight(&self, m: usize) -> f64 {
+        self.weight[m]
+    }
+
+    pub(crate) fn subcarriers(&self) -> usize {
+        self.freqs.len()
+    }
+
+    pub(crate) fn frequencies(&self) -> &[f64] {
+        &self.freqs
+    }
+
+    pub(crate) fn cols(&self) -> usize {
+        KINDS * self.users.len()
+    }
+
+    pub(crate) fn col(&self, kind: usize, k: usize) -> usize {
+        kind * self.users.len() + k
+    }
+
+    /// `x_{m,c,·}`, length `N`.
+    pub(crate) fn column(&self, m: usize, c: usize) -> &[c64] {
+        let n = self.partition.elements();
+        let lo = (m * self.cols() + c) * n;
+        &self.x[lo..lo + n]
+    }
+
+    /// The column kinds an objective reads.
+    pub(crate) fn kinds(objective: Objective) -> &'static [usize] {
+        if objective.is_conditional() { &[STEER, ANGLE, CURV] } else { &[RANGE, ANGLE] }
+    }
+
+    /// Checks the configuration against the context and the objective's identifiability.
+    pub(crate) fn check(&self, objective: Objective, a: &AnalogConfig) -> Result<(), DesignError> {
+        if a.partition() != self.partition {
+            return Err(DesignError::Mismatch {
+                what: "analog partition elements",
+                expected: self.partition.elements(),
+                got: a.partition().elements(),
+            });
+        }
+        if objective.is_conditional() && self.users.len() >= self.partition.rf_chains() {
+            return Err(DesignError::NotIdentifiable {
+                users: self.users.len(),
+                rf_chains: self.partition.rf_chains(),
+            });
+        }
+        Ok(())
+    }
+
+    /// The objective's value at `analog` (MODEL §8; sense and units in [`Objective`]).
+    pub fn value(&self, objective: Objective, analog: &AnalogConfig) -> Result<f64, DesignError> {
+        self.check(objective, analog)?;
+        let mut ws = Workspace::default();
+        let p = Point::from_config(analog);
+        self.set_delays(&p.delays, &mut ws);
+        self.forward(objective, &p.ps, &mut ws);
+        let loss = self.loss(objective, &mut ws, false).map_err(|Undefined(reason)| {
+            DesignError::UndefinedAtStart { objective: objective.name(), reason }
+        })?;
+        Ok(objective.loss_of(loss))
+    }
+
+    /// The objective's value and its analytic gradient with respect to the phases and delays.
+    pub fn gradient(
+        &self,
+        objective: Objective,
+        analog: &AnalogConfig,
+    ) -> Result<ObjectiveGradient, DesignError> {
+        self.check(objective, analog)?;
+        let mut ws = Workspace::default();
+        let p = Point::from_config(analog);
+        self.set_delays(&p.delays, &mut ws);
+        self.forward(objective, &p.ps, &mut ws);
+        let loss = self.loss(objective, &mut ws, true).map_err(|Undefined(reason)| {
+            DesignError::UndefinedAtStart { objective: objective.name(), reason }
+        })?;
+        let mut egrad = vec![ZERO; p.ps.len()];
+        self.backward_ps(objective, &mut ws, &mut egrad);
+        let s = if objective.maximise() { -1.0 } else { 1.0 };
+        let phases =
+            egrad.iter().zip(&p.ps).map(|(e, a)| s * (e.conj() * c64::new(0.0, 1.0) * a).re).collect();
+        let delays = self.delay_gradient(objective, &ws).into_iter().map(|v| s * v).collect();
+        Ok(ObjectiveGradient { value: objective.loss_of(loss), phases, delays })
+    }
+
+    /// `τ_{m,g} = exp(j2π f_m t_g)`.
+    pub(crate) fn set_delays(&self, delays: &[f64], ws: &mut Workspace) {
+        let gg = self.partition.ttds();
+        ws.tau.resize(self.subcarriers() * gg, ZERO);
+        for (m, &f) in self.freqs.iter().enumerate() {
+            for (g, &t) in delays.iter().enumerate() {
+                ws.tau[m * gg + g] = ttd_phasor(f, t);
+            }
+        }
+    }
+
+    /// `h` and `y` for the columns the objective reads (others are left at zero).
+    pub(crate) fn forward(&self, objective: Objective, ps: &[c64], ws: &mut Workspace) {
+        let (mm, cc, nd) = (self.subcarriers(), self.cols(), self.partition.rf_chains());
+        let (gg, nt, ns, n) = (
+            self.partition.ttds(),
+            self.partition.ttds_per_chain(),
+            self.partition.elements_per_ttd(),
+            self.partition.elements(),
+        );
+        ws.h.clear();
+        ws.h.resize(mm * cc * gg, ZERO);
+        ws.y.clear();
+        ws.y.resize(mm * cc * nd, ZERO);
+        let kk = self.users.len();
+        for m in 0..mm {
+            for &kind in Self::kinds(objective) {
+                for k in 0..kk {
+                    let c = kind * kk + k;
+                    let x = &self.x[(m * cc + c) * n..(m * cc + c + 1) * n];
+                    let h = &mut ws.h[(m * cc + c) * gg..(m * cc + c + 1) * gg];
+                    for (g, hg) in h.iter_mut().enumerate() {
+                        let lo = g * ns;
+                        *hg = x[lo..lo + ns].iter().zip(&ps[lo..lo + ns]).map(|(x, a)| x * a).sum();
+                    }
+                    let tau = &ws.tau[m * gg..(m + 1) * gg];
+                    for i in 0..nd {
+                        ws.y[(m * cc + c) * nd + i] =
+                            (0..nt).map(|l| tau[i * nt + l] * h[i * nt + l]).sum::<c64>();
+                    }
+                }
+            }
+        }
+    }
+
+    /// The loss (minimised quantity) from `ws.y`; with `grad`, also `ws.g = ∂ℓ/∂ȳ` (the `G` of
+    /// the module docs).
+    pub(crate) fn loss(
+        &self,
+        objective: Objective,
+        ws: &mut Workspace,
+        grad: bool,
+    ) -> Result<f64, Undefined> {
+        let (mm, cc, nd, kk) =
+            (self.subcarriers(), self.cols(), self.partition.rf_chains(), self.users.len());
+        if grad {
+            ws.g.clear();
+            ws.g.resize(mm * cc * nd, ZERO);
+        }
+        if objective == Objective::Paper {
+            let mut v = 0.0;
+            for m in 0..mm {
+                for k in 0..kk {
+                    let (cd, ct) = ((m * cc + RANGE * kk + k) * nd, (m * cc + ANGLE * kk + k) * nd);
+                    for i in 0..nd {
+                        let u = ws.y[cd + i] + ws.y[ct + i];
+                        v += u.norm_sqr();
+                        if grad {
+                            ws.g[cd + i] = -2.0 * u;
+                            ws.g[ct + i] = -2.0 * u;
+                        }
+                    }
+                }
+            }
+            return Ok(-v);
+        }
+        let cond = objective.is_conditional();
+        self.project(cond, ws)?;
+        // Per-user 2×2 FIMs.
+        let mut fim = vec![[0.0f64; 3]; kk];
+        for m in 0..mm {
+            let w = self.weight[m];
+            for (k, f) in fim.iter_mut().enumerate() {
+                let zd = &ws.z[(m * 2 * kk + k) * nd..(m * 2 * kk + k + 1) * nd];
+                let zt = &ws.z[(m * 2 * kk + kk + k) * nd..(m * 2 * kk + kk + k + 1) * nd];
+                f[0] += w * zd.iter().map(|z| z.norm_sqr()).sum::<f64>();
+                f[1] += w * zd.iter().zip(zt).map(|(a, b)| (a.conj() * b).re).sum::<f64>();
+                f[2] += w * zt.iter().map(|z| z.norm_sqr()).sum::<f64>();
+            }
+        }
+        // ψ_k = ∂ℓ/∂F_k (symmetric 2×2: [ψ00, ψ01, ψ11]).
+        let mut psi = vec![[0.0f64; 3]; kk];
+        let loss = match objective {
+            Objective::TraceKnown | Objective::TraceConditional => {
+                let mut v = 0.0;
+                for (k, f) in fim.iter().enumerate() {
+                    let d2 = self.users[k].range_m.powi(2);
+                    v += f[0] + f[2] / d2;
+                    psi[k] = [-1.0, 0.0, -1.0 / d2];
+                }
+                -v
+            }
+            Objective::PebKnown | Objective::PebConditional => {
+                let mut inv = vec![[0.0f64; 3]; kk];
+                let mut p2 = 0.0;
+                for (k, f) in fim.iter().enumerate() {
+                    inv[k] = invert2(f).ok_or_else(|| {
+                        Undefined(format!(
+                            "the FIM of user {k} is singular or ill-conditioned (F_dd = {:e}, F_dθ = {:e}, F_θθ = {:e})",
+                            f[0], f[1], f[2]
+                        ))
+                    })?;
+                    let d2 = self.users[k].range_m.powi(2);
+                    p2 += inv[k][0] + d2 * inv[k][2];
+                }
+                let p = p2.sqrt();
+                for (k, c) in inv.iter().enumerate() {
+                    // ψ = −(1/2p) F⁻¹ W F⁻¹, W = diag(1, d²).
+                    let d2 = self.users[k].range_m.powi(2);
+                    let s = -0.5 / p;
+                    psi[k] = [
+                        s * (c[0] * c[0] + d2 * c[1] * c[1]),
+                        s * (c[0] * c[1] + d2 * c[1] * c[2]),
+                        s * (c[1] * c[1] + d2 * c[2] * c[2]),
+                    ];
+                }
+                p
+            }
+            Objective::Paper => unreachable!("handled above"),
+        };
+        if grad {
+            self.fim_backward(cond, &psi, ws);
+        }
+        Ok(loss)
+    }
+
+    /// `z` (and for the Conditional bound `U`, `R`, `β`) from `y`.
+    fn project(&self, cond: bool, ws: &mut Workspace) -> Result<(), Undefined> {
+        let (mm, cc, nd, kk) =
+            (self.subcarriers(), self.cols(), self.partition.rf_chains(), self.users.len());
+        ws.z.resize(mm * 2 * kk * nd, ZERO);
+        let range = if cond { CURV } else { RANGE };
+        for m in 0..mm {
+            for j in 0..2 * kk {
+                let c = if j < kk { range * kk + j } else { ANGLE * kk + (j - kk) };
+                let (src, dst) = ((m * cc + c) * nd, (m * 2 * kk + j) * nd);
+                ws.z[dst..dst + nd].copy_from_slice(&ws.y[src..src + nd]);
+            }
+        }
+        if !cond {
+            return Ok(());
+        }
+        ws.u.resize(mm * kk * nd, ZERO);
+        ws.r.resize(mm * kk * kk, ZERO);
+        ws.beta.resize(mm * 2 * kk * kk, ZERO);
+        for m in 0..mm {
+            let u = &mut ws.u[m * kk * nd..(m + 1) * kk * nd];
+            let r = &mut ws.r[m * kk * kk..(m + 1) * kk * kk];
+            r.fill(ZERO);
+            for k in 0..kk {
+                let src = (m * cc + STEER * kk + k) * nd;
+                u[k * nd..(k + 1) * nd].copy_from_slice(&ws.y[src..src + nd]);
+            }
+            // Classical Gram–Schmidt, twice, keeping R (A = U R).
+            for j in 0..kk {
+                let (done, rest) = u.split_at_mut(j * nd);
+                let v = &mut rest[..nd];
+                let norm0 = v.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
+                if !(norm0 > 0.0 && norm0.is_finite()) {
+                    return Err(Undefined(format!("user {j} has no combined gain on subcarrier {m}")));
+                }
+                for _ in 0..2 {
+                    for i in 0..j {
+                        let ui = &done[i * nd..(i + 1) * nd];
+                        let pr: c64 = ui.iter().zip(v.iter()).map(|(a, b)| a.conj() * b).sum();
+                        r[i * kk + j] += pr;
+                        for (vv, uu) in v.iter_mut().zip(ui) {
+                            *vv -= pr * uu;
+                        }
+                    }
+                }
+                let norm = v.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
+                if norm <= 1e-12 * norm0 {
+                    return Err(Undefined(format!(
+                        "users' combined steering vectors are dependent on subcarrier {m}"
+                    )));
+                }
+                r[j * kk + j] = c64::new(norm, 0.0);
+                for vv in v.iter_mut() {
+                    *vv /= norm;
+                }
+            }
+            // z ← P⊥ y (twice), β = R⁻¹ (Uᴴ y).
+            for j in 0..2 * kk {
+                let z = &mut ws.z[(m * 2 * kk + j) * nd..(m * 2 * kk + j + 1) * nd];
+                let coef = &mut ws.beta[(m * 2 * kk + j) * kk..(m * 2 * kk + j + 1) * kk];
+                coef.fill(ZERO);
+                for _ in 0..2 {
+                    for k in 0..kk {
+                        let uk = &u[k * nd..(k + 1) * nd];
+                        let pr: c64 = uk.iter().zip(z.iter()).map(|(a, b)| a.conj() * b).sum();
+                        coef[k] += pr;
+                        for (zz, uu) in z.iter_mut().zip(uk) {
+                            *zz -= pr * uu;
+                        }
+                    }
+                }
+                for k in (0..kk).rev() {
+                    let s: c64 = ((k + 1)..kk).map(|q| r[k * kk + q] * coef[q]).sum();
+                    coef[k] = (coef[k] - s) / r[k * kk + k];
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// `G` from `ψ = ∂ℓ/∂F` (module docs): `G_z = 2 c_m Σ ψ z`; Conditional steering columns
+    /// `G_{A,k} = −Σ_j G_{z_j} conj(β_{j,k})`.
+    fn fim_backward(&self, cond: bool, psi: &[[f64; 3]], ws: &mut Workspace) {
+        let (mm, cc, nd, kk) =
+            (self.subcarriers(), self.cols(), self.partition.rf_chains(), self.users.len());
+        let range = if cond { CURV } else { RANGE };
+        for m in 0..mm {
+            let w2 = 2.0 * self.weight[m];
+            for (k, p) in psi.iter().enumerate() {
+                let zd = (m * 2 * kk + k) * nd;
+                let zt = (m * 2 * kk + kk + k) * nd;
+                let gd = (m * cc + range * kk + k) * nd;
+                let gt = (m * cc + ANGLE * kk + k) * nd;
+                for i in 0..nd {
+                    let (a, b) = (ws.z[zd + i], ws.z[zt + i]);
+                    ws.g[gd + i] = w2 * (a * p[0] + b * p[1]);
+                    ws.g[gt + i] = w2 * (a * p[1] + b * p[2]);
+                }
+            }
+            if cond {
+                for k in 0..kk {
+                    let ga = (m * cc + STEER * kk + k) * nd;
+                    for j in 0..2 * kk {
+                        let c = if j < kk { range * kk + j } else { ANGLE * kk + (j - kk) };
+                        let gz = (m * cc + c) * nd;
+                        let b = ws.beta[(m * 2 * kk + j) * kk + k].conj();
+                        for i in 0..nd {
+                            let v = ws.g[gz + i] * b;
+                            ws.g[ga + i] -= v;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// `egrad_n = ∂ℓ/∂ā_n = Σ_{m,c} G_{m,c,i(n)} conj(τ_{m,g(n)} x_{m,c,n})`.
+    pub(crate) fn backward_ps(&self, objective: Objective, ws: &mut Workspace, egrad: &mut [c64]) {
+        let (mm, cc, nd, kk) =
+            (self.subcarriers(), self.cols(), self.partition.rf_chains(), self.users.len());
+        let (gg, nt, ns, n) = (
+            self.partition.ttds(),
+            self.partition.ttds_per_chain(),
+            self.partition.elements_per_ttd(),
+            self.partition.elements(),
+        );
+        egrad.fill(ZERO);
+        ws.gt.resize(gg, ZERO);
+        for m in 0..mm {
+            for &kind in Self::kinds(objective) {
+                for k in 0..kk {
+                    let c = kind * kk + k;
+                    let g = &ws.g[(m * cc + c) * nd..(m * cc + c + 1) * nd];
+                    for (q, gt) in ws.gt.iter_mut().enumerate() {
+                        *gt = g[q / nt] * ws.tau[m * gg + q].conj();
+                    }
+                    let x = &self.x[(m * cc + c) * n..(m * cc + c + 1) * n];
+                    for (i, (e, xv)) in egrad.iter_mut().zip(x).enumerate() {
+                        *e += ws.gt[i / ns] * xv.conj();
+                    }
+                }
+            }
+        }
+    }
+
+    /// `∂ℓ/∂t_g = Re Σ_{m,c} conj(G_{m,c,i}) j2π f_m τ_{m,g} h_{m,c,g}`.
+    pub(crate) fn delay_gradient(&self, objective: Objective, ws: &Workspace) -> Vec<f64> {
+        let (mm, cc, nd, kk) =
+            (self.subcarriers(), self.cols(), self.partition.rf_chains(), self.users.len());
+        let (gg, nt) = (self.partition.ttds(), self.partition.ttds_per_chain());
+        let mut out = vec![0.0; gg];
+        for m in 0..mm {
+            let w = TAU * self.freqs[m];
+            for &kind in Self::kinds(objective) {
+                for k in 0..kk {
+                    let c = kind * kk + k;
+                    for (q, o) in out.iter_mut().enumerate() {
+                        let v = ws.g[(m * cc + c) * nd + q / nt].conj()
+                            * ws.tau[m * gg + q]
+                            * ws.h[(m * cc + c) * gg + q];
+                        *o -= w * v.im;
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
+/// `exp(j 2π f t)`, with the phase reduced exactly enough for `f t` up to ~10⁴ cycles.
+pub(crate) fn ttd_phasor(f: f64, t: f64) -> c64 {
+    let cycles = f * t;
+    let (s, c) = (TAU * (cycles - cycles.round())).sin_cos();
+    c64::new(c, s)
+}
+
+/// Inverse of a symmetric positive definite 2×2 `[f00, f01, f11]`, or `None` when a diagonal is
+/// not positive or the equilibrated condition number exceeds [`MAX_CONDITION`].
+fn invert2(f: &[f64; 3]) -> Option<[f64; 3]> {
+    let (a, b, c) = (f[0], f[1], f[2]);
+    if !(a > 0.0 && c > 0.0 && a.is_finite() && c.is_finite() && b.is_finite()) {
+        return None;
+    }
+    let rho = b / (a * c).sqrt();
+    let one_minus = 1.0 - rho.abs();
+    if !(one_minus > 0.0) || (1.0 + rho.abs()) / one_minus > MAX_CONDITION {
+        return None;
+    }
+    let det = a * c * (1.0 - rho * rho);
+    Some([c / det, -b / det, a / det])
+}

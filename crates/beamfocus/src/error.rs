@@ -1,0 +1,74 @@
+//! The error type of the design layer.
+
+use fim_crb::CrbError;
+use hybrid_array::HybridError;
+use manifold_opt::OptError;
+use nf_channel::ChannelError;
+use thiserror::Error;
+
+/// Why a design could not be made.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum DesignError {
+    /// A parameter outside its domain.
+    #[error("invalid {name} = {value}: {constraint}")]
+    InvalidParameter {
+        /// Which parameter.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// What it must satisfy.
+        constraint: &'static str,
+    },
+    /// Inputs of different sizes.
+    #[error("{what}: expected {expected}, got {got}")]
+    Mismatch {
+        /// What disagrees.
+        what: &'static str,
+        /// Expected size.
+        expected: usize,
+        /// Size given.
+        got: usize,
+    },
+    /// The Conditional objectives need `K < N_d` (MODEL §6–7).
+    #[error("the conditional objectives need fewer users than RF chains: K = {users}, N_d = {rf_chains}")]
+    NotIdentifiable {
+        /// `K`.
+        users: usize,
+        /// `N_d`.
+        rf_chains: usize,
+    },
+    /// The objective is undefined at the start point (a singular FIM for a PEB objective, or
+    /// dependent combined steering vectors for a Conditional one).
+    #[error("the objective {objective} is undefined at the start point: {reason}")]
+    UndefinedAtStart {
+        /// The objective's name.
+        objective: &'static str,
+        /// Why.
+        reason: String,
+    },
+    /// No valid perturbed position was drawn for a `prior(σ)` design.
+    #[error(
+        "could not draw a valid prior position for user {user} with sigma = {sigma_m} m in {draws} draws"
+    )]
+    PriorDraw {
+        /// The user (0-based).
+        user: usize,
+        /// `σ`, metres.
+        sigma_m: f64,
+        /// Draws tried.
+        draws: usize,
+    },
+    /// An error of the channel layer.
+    #[error(transparent)]
+    Channel(#[from] ChannelError),
+    /// An error of the hybrid-array layer.
+    #[error(transparent)]
+    Hybrid(#[from] HybridError),
+    /// An error of the bound layer.
+    #[error(transparent)]
+    Crb(#[from] CrbError),
+    /// An error of the optimiser.
+    #[error(transparent)]
+    Opt(#[from] OptError),
+}

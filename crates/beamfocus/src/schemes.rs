@@ -1,0 +1,228 @@
+//! The analog schemes the experiments name (MODEL.md §9): `optimal`, `ps-only`, `random`, the
+//! focus presets, `prior(σ)`, and a design at explicit positions.
+
+use hybrid_array::{AnalogConfig, Partition, presets};
+use nf_channel::signal::noise_variances;
+use nf_channel::{Band, Cartesian, Polar, Scenario, Ula, trial_rng};
+use rand::{Rng, RngExt};
+use rand_distr::StandardNormal;
+
+use crate::{DesignContext, DesignError, DesignInfo, DesignOptions, Objective, design_best_of};
+
+/// The random stream that draws a `random` analog setting from a seed; it never coincides with a
+/// Monte Carlo trial's stream (trials use `0, 1, 2, …`).
+pub const RANDOM_ANALOG_STREAM: u64 = 1 << 63;
+
+/// The random stream that draws the prior position errors of a `prior(σ)` design.
+pub const PRIOR_STREAM: u64 = (1 << 63) + 1;
+
+/// Draws before a `prior(σ)` design gives up on finding valid perturbed positions.
+const PRIOR_DRAWS: usize = 1000;
+
+/// An analog scheme.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Scheme {
+    /// Designed at the true positions (the paper's "Optimal").
+    Optimal,
+    /// The same design with `t_max = 0` (the paper's "Phase-only").
+    PsOnly,
+    /// Uniform random phases and delays (the paper's "Random"), drawn from `seed`.
+    Random {
+        /// Seed (stream [`RANDOM_ANALOG_STREAM`]).
+        seed: u64,
+    },
+    /// Phase-shifter focus on one user at the carrier (`t = 0`).
+    PsFocus {
+        /// The user (0-based).
+        user: usize,
+    },
+    /// True-time-delay focus on one user.
+    TtdFocus {
+        /// The user (0-based).
+        user: usize,
+    },
+    /// Designed at positions perturbed by i.i.d. Gaussian errors of `sigma_m` metres in x and y.
+    Prior {
+        /// `σ`, metres (≥ 0).
+        sigma_m: f64,
+        /// Seed (stream [`PRIOR_STREAM`]).
+        seed: u64,
+    },
+    /// Designed at explicit positions.
+    At {
+        /// The assumed positions (one per scenario user).
+        users: Vec<Polar>,
+    },
+}
+
+impl Scheme {
+    /// A short name (`optimal`, `ps-only`, `random`, `ps-focus`, `ttd-focus`, `prior`, `at`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Scheme::Optimal => "optimal",
+            Scheme::PsOnly => "ps-only",
+            Scheme::Random { .. } => "random",
+            Scheme::PsFocus { .. } => "ps-focus",
+            Scheme::TtdFocus { .. } => "ttd-focus",
+            Scheme::Prior { .. } => "prior",
+            Scheme::At { .. } => "at",
+        }
+    }
+}
+
+/// A scheme's analog setting, the positions it was made for, and the design record when it was
+/// designed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SchemeDesign {
+    /// The analog setting (for the scenario's partition and `t_max`).
+    pub analog: AnalogConfig,
+    /// The positions it was designed or focused at (empty for `random`).
+    pub positions: Vec<Polar>,
+    /// The design record (designed schemes only).
+    pub info: Option<DesignInfo>,
+}
+
+/// Every chain focused by true-time delays on one user, chain `i` on user `i mod K`.
+pub fn split_focus(
+    ula: &Ula,
+    band: &Band,
+    partition: Partition,
+    max_delay_s: f64,
+    users: &[Polar],
+) -> Result<AnalogConfig, DesignError> {
+    let foci = users
+        .iter()
+        .map(|&u| presets::ttd_focus(ula, band, partition, max_delay_s, u))
+        .collect::<Result<Vec<_>, _>>()?;
+    let (e, nt) = (partition.elements_per_chain(), partition.ttds_per_chain());
+    let mut phases = vec![0.0; partition.elements()];
+    let mut delays = vec![0.0; partition.ttds()];
+    for i in 0..partition.rf_chains() {
+        let f = &foci[i % foci.len()];
+        phases[i * e..(i + 1) * e].copy_from_slice(&f.phases_rad()[i * e..(i + 1) * e]);
+        delays[i * nt..(i + 1) * nt].copy_from_slice(&f.delays_s()[i * nt..(i + 1) * nt]);
+    }
+    Ok(AnalogConfig::new(partition, phases, delays, max_delay_s)?)
+}
+
+/// The starts of an alternation: the split focus, and for the objectives that are not quadratic
+/// (whose PS step has no per-chain multi-start) also a true-time-delay focus on each user
+/// (MODEL §8: the PEB objectives get stuck from random starts and do well from focused ones).
+pub fn default_starts(
+    ula: &Ula,
+    ctx: &DesignContext,
+    objective: Objective,
+) -> Result<Vec<AnalogConfig>, DesignError> {
+    let (p, t, users) = (ctx.partition(), ctx.max_delay_s(), ctx.users());
+    let mut starts = vec![split_focus(ula, ctx.band(), p, t, users)?];
+    if !objective.is_quadratic() && users.len() > 1 {
+        for &u in users {
+            starts.push(presets::ttd_focus(ula, ctx.band(), p, t, u)?);
+        }
+    }
+    Ok(starts)
+}
+
+/// Perturbs each user by i.i.d. `N(0, σ²)` errors in x and y, redrawing a user whose perturbed
+/// position is not valid (behind the array or on an element).
+pub fn perturb_positions<R: Rng + ?Sized>(
+    ula: &Ula,
+    users: &[Polar],
+    sigma_m: f64,
+    rng: &mut R,
+) -> Result<Vec<Polar>, DesignError> {
+    if !(sigma_m.is_finite() && sigma_m >= 0.0) {
+        return Err(DesignError::InvalidParameter {
+            name: "sigma_m",
+            value: sigma_m,
+            constraint: "must be finite and >= 0",
+        });
+    }
+    users
+        .iter()
+        .enumerate()
+        .map(|(k, u)| {
+            let c = u.to_cartesian();
+            for _ in 0..PRIOR_DRAWS {
+                let dx: f64 = rng.sample(StandardNormal);
+                let dy: f64 = rng.sample(StandardNormal);
+                let p = Cartesian::new(c.x_m + sigma_m * dx, c.y_m + sigma_m * dy).to_polar();
+                if p.validate(k, ula).is_ok() {
+                    return Ok(p);
+                }
+            }
+            Err(DesignError::PriorDraw { user: k, sigma_m, draws: PRIOR_DRAWS })
+        })
+        .collect()
+}
+
+/// Builds a scheme for a scenario, partition and `t_max`; the designed schemes use `objective`
+/// and `options`, with the noise variances of the scenario's SNR at the assumed positions (the
+/// design itself does not depend on the SNR: every expected FIM scales with it).
+pub fn build_scheme(
+    scheme: &Scheme,
+    sc: &Scenario,
+    partition: Partition,
+    max_delay_s: f64,
+    objective: Objective,
+    options: &DesignOptions,
+) -> Result<SchemeDesign, DesignError> {
+    let (ula, band) = (sc.ula(), sc.band());
+    let user = |k: usize| {
+        sc.users().get(k).copied().ok_or(DesignError::Mismatch {
+            what: "focus user index (0-based) below the number of users",
+            expected: sc.users().len(),
+            got: k,
+        })
+    };
+    let designed = |at: Vec<Polar>, t_design: f64| -> Result<SchemeDesign, DesignError> {
+        let nv = noise_variances(&band.frequencies_hz(), &at, sc.snr());
+        let ctx = DesignContext::new(ula, band, partition, t_design, &at, &nv, sc.snapshots())?;
+        let starts = default_starts(ula, &ctx, objective)?;
+        let d = design_best_of(&ctx, objective, options, &starts)?;
+        let analog = AnalogConfig::new(
+            partition,
+            d.analog.phases_rad().to_vec(),
+            d.analog.delays_s().to_vec(),
+            max_delay_s,
+        )?;
+        Ok(SchemeDesign { analog, positions: at, info: Some(d.info) })
+    };
+    match scheme {
+        Scheme::Optimal => designed(sc.users().to_vec(), max_delay_s),
+        Scheme::PsOnly => designed(sc.users().to_vec(), 0.0),
+        Scheme::At { users } => {
+            if users.len() != sc.users().len() {
+                return Err(DesignError::Mismatch {
+                    what: "design positions vs scenario users",
+                    expected: sc.users().len(),
+                    got: users.len(),
+                });
+            }
+            designed(users.clone(), max_delay_s)
+        }
+        Scheme::Prior { sigma_m, seed } => {
+            let at = perturb_positions(ula, sc.users(), *sigma_m, &mut trial_rng(*seed, PRIOR_STREAM))?;
+            designed(at, max_delay_s)
+        }
+        Scheme::Random { seed } => Ok(SchemeDesign {
+            analog: AnalogConfig::random(
+                partition,
+                max_delay_s,
+                &mut trial_rng(*seed, RANDOM_ANALOG_STREAM),
+            )?,
+            positions: Vec::new(),
+            info: None,
+        }),
+        Scheme::PsFocus { user: k } => Ok(SchemeDesign {
+            analog: presets::ps_focus(ula, band, partition, max_delay_s, user(*k)?)?,
+            positions: vec![user(*k)?],
+            info: None,
+        }),
+        Scheme::TtdFocus { user: k } => Ok(SchemeDesign {
+            analog: presets::ttd_focus(ula, band, partition, max_delay_s, user(*k)?)?,
+            positions: vec![user(*k)?],
+            info: None,
+        }),
+    }
+}
