@@ -572,15 +572,27 @@ impl Problem<c64> for FullProblem<'_> {
     }
 }
 
-/// `P(t) = Σ_m β_m e^{j2π f_m t}`.
-fn trig_sum(freqs: &[f64], beta: &[c64], t: f64) -> c64 {
-    freqs.iter().zip(beta).map(|(&f, b)| b * ttd_phasor(f, t)).sum()
+/// `Σ_m β_m z^m` by Horner's rule.
+fn horner(beta: &[c64], z: c64) -> c64 {
+    beta.iter().rev().fold(ZERO, |acc, b| acc * z + b)
 }
 
-/// `|P(t)|²` without the common carrier factor (`f_m − f_0`), for the envelope.
+/// `P(t) = Σ_m β_m e^{j2π f_m t} = e^{j2π f_0 t} Σ_m β_m z^m`, `z = e^{j2π Δf t}` (the `f_m` are
+/// equally spaced, MODEL §2): two exponentials and `M` products instead of `M` exponentials.
+fn trig_sum(freqs: &[f64], beta: &[c64], t: f64) -> c64 {
+    let mm = freqs.len();
+    if mm == 1 {
+        return beta[0] * ttd_phasor(freqs[0], t);
+    }
+    let df = (freqs[mm - 1] - freqs[0]) / (mm - 1) as f64;
+    ttd_phasor(freqs[0], t) * horner(beta, ttd_phasor(df, t))
+}
+
+/// `|P(t)|²` (the common carrier factor has unit modulus).
 fn envelope2(freqs: &[f64], beta: &[c64], t: f64) -> f64 {
-    let f0 = freqs[0];
-    freqs.iter().zip(beta).map(|(&f, b)| b * ttd_phasor(f - f0, t)).sum::<c64>().norm_sqr()
+    let mm = freqs.len();
+    let df = (freqs[mm - 1] - freqs[0]) / (mm - 1) as f64;
+    horner(beta, ttd_phasor(df, t)).norm_sqr()
 }
 
 /// Golden-section search for the maximum of `f` on `[lo, hi]` (60 iterations: the bracket shrinks

@@ -175,18 +175,8 @@ pub fn build_scheme(
             got: k,
         })
     };
-    let designed = |at: Vec<Polar>, t_design: f64| -> Result<SchemeDesign, DesignError> {
-        let nv = noise_variances(&band.frequencies_hz(), &at, sc.snr());
-        let ctx = DesignContext::new(ula, band, partition, t_design, &at, &nv, sc.snapshots())?;
-        let starts = default_starts(ula, &ctx, objective)?;
-        let d = design_best_of(&ctx, objective, options, &starts)?;
-        let analog = AnalogConfig::new(
-            partition,
-            d.analog.phases_rad().to_vec(),
-            d.analog.delays_s().to_vec(),
-            max_delay_s,
-        )?;
-        Ok(SchemeDesign { analog, positions: at, info: Some(d.info) })
+    let designed = |at: Vec<Polar>, t_design: f64| {
+        design_at(sc, partition, max_delay_s, t_design, at, objective, options)
     };
     match scheme {
         Scheme::Optimal => designed(sc.users().to_vec(), max_delay_s),
@@ -225,4 +215,37 @@ pub fn build_scheme(
             info: None,
         }),
     }
+}
+
+/// Designs for the scenario's partition at assumed positions `at`, with delays limited to
+/// `t_design ≤ max_delay_s` in the design (`0`: phase shifters only) and the setting returned for
+/// `max_delay_s`; starts from [`default_starts`] and keeps the best (MODEL §8).
+pub fn design_at(
+    sc: &Scenario,
+    partition: Partition,
+    max_delay_s: f64,
+    t_design: f64,
+    at: Vec<Polar>,
+    objective: Objective,
+    options: &DesignOptions,
+) -> Result<SchemeDesign, DesignError> {
+    if !(t_design.is_finite() && (0.0..=max_delay_s).contains(&t_design)) {
+        return Err(DesignError::InvalidParameter {
+            name: "design t_max",
+            value: t_design,
+            constraint: "must be in [0, t_max of the scenario]",
+        });
+    }
+    let (ula, band) = (sc.ula(), sc.band());
+    let nv = noise_variances(&band.frequencies_hz(), &at, sc.snr());
+    let ctx = DesignContext::new(ula, band, partition, t_design, &at, &nv, sc.snapshots())?;
+    let starts = default_starts(ula, &ctx, objective)?;
+    let d = design_best_of(&ctx, objective, options, &starts)?;
+    let analog = AnalogConfig::new(
+        partition,
+        d.analog.phases_rad().to_vec(),
+        d.analog.delays_s().to_vec(),
+        max_delay_s,
+    )?;
+    Ok(SchemeDesign { analog, positions: at, info: Some(d.info) })
 }

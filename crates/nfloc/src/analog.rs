@@ -8,8 +8,9 @@ use nf_channel::trial_rng;
 use crate::{NflocError, Setup};
 
 /// The random stream reserved for drawing a `random` analog preset from a seed, so that it never
-/// coincides with a Monte Carlo trial's stream (trials use streams `0, 1, 2, …`).
-pub const ANALOG_STREAM: u64 = 1 << 63;
+/// coincides with a Monte Carlo trial's stream (trials use streams `0, 1, 2, …`); the same stream
+/// as the `random` scheme of beamfocus.
+pub const ANALOG_STREAM: u64 = beamfocus::RANDOM_ANALOG_STREAM;
 
 /// Named analog presets (`--analog`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]

@@ -53,6 +53,17 @@ pub enum NflocError {
     /// An error of the estimation layer.
     #[error(transparent)]
     Mle(#[from] ap_mle::MleError),
+    /// An error of the design layer.
+    #[error(transparent)]
+    Design(#[from] beamfocus::DesignError),
+    /// A result file could not be written.
+    #[error("cannot write {path}: {source}")]
+    Write {
+        /// The path.
+        path: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
 }
 
 impl NflocError {
@@ -67,7 +78,14 @@ impl NflocError {
             NflocError::Mle(
                 M::TooManyUsers { .. } | M::NoUsers | M::EmptyRegion(_) | M::InvalidParameter { .. },
             ) => true,
-            NflocError::Crb(_) | NflocError::Mle(_) => false,
+            NflocError::Design(
+                beamfocus::DesignError::NotIdentifiable { .. }
+                | beamfocus::DesignError::InvalidParameter { .. }
+                | beamfocus::DesignError::Mismatch { .. },
+            ) => true,
+            NflocError::Crb(_) | NflocError::Mle(_) | NflocError::Design(_) | NflocError::Write { .. } => {
+                false
+            }
             _ => true,
         }
     }

@@ -17,6 +17,7 @@
 pub mod analog;
 mod config;
 pub mod crb;
+pub mod design;
 mod error;
 pub mod locate;
 

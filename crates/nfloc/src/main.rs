@@ -25,6 +25,45 @@ enum Command {
     Crb(CrbArgs),
     /// Monte Carlo of maximum-likelihood localisation (Algorithm 1) against both bounds.
     Locate(LocateArgs),
+    /// Design the analog coefficients (phase shifters and delays) for localisation; writes an
+    /// analog file for `--analog-file`.
+    Design(DesignArgs),
+}
+
+#[derive(Args)]
+struct DesignArgs {
+    /// TOML scenario file; every missing field defaults to the paper's Table I.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// The design objective: paper, trace-known, trace-conditional, peb-known, peb-conditional.
+    #[arg(long, default_value = "paper")]
+    objective: String,
+    /// Where the users are assumed to be: `true` (the scenario's positions) or `X,Y;X,Y` (metres).
+    #[arg(long, default_value = "true", allow_hyphen_values = true)]
+    at: String,
+    /// Delay limit of the design, seconds (default: the configured t_max; 0 designs phase
+    /// shifters only).
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    t_max: Option<f64>,
+    /// Perturb the assumed positions by Gaussian errors of this standard deviation (metres,
+    /// seeded by --seed): the `prior(σ)` scheme.
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    prior_sigma: Option<f64>,
+    /// Seed of the prior perturbation.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// TTD step: delay-and-phase (default), delay-only (the paper's plain search) or gradient.
+    #[arg(long, default_value = "delay-and-phase")]
+    ttd_update: String,
+    /// Largest number of PS + TTD rounds.
+    #[arg(long, default_value_t = 30)]
+    max_rounds: usize,
+    /// The analog file to write.
+    #[arg(long, value_name = "FILE")]
+    out: PathBuf,
+    /// Print the design's metadata as one JSON line instead of a summary.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -150,11 +189,67 @@ fn run_locate(args: &LocateArgs) -> Result<String, NflocError> {
     Ok(String::new())
 }
 
+fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
+    use nfloc::design::{DesignPositions, DesignRequest, design, parse_ttd_update, write_atomic};
+    let config = load_config(&args.config)?;
+    let setup = config.setup()?;
+    let objective =
+        beamfocus::Objective::from_name(&args.objective).ok_or_else(|| NflocError::InvalidArgument {
+            name: "--objective",
+            message: format!(
+                "unknown {:?}; expected paper, trace-known, trace-conditional, peb-known or peb-conditional",
+                args.objective
+            ),
+        })?;
+    if args.max_rounds == 0 {
+        return Err(NflocError::InvalidArgument {
+            name: "--max-rounds",
+            message: "must be at least 1".into(),
+        });
+    }
+    let req = DesignRequest {
+        objective,
+        at: DesignPositions::parse(&args.at)?,
+        t_max_s: args.t_max,
+        prior_sigma_m: args.prior_sigma,
+        seed: args.seed,
+        options: beamfocus::DesignOptions {
+            ttd_update: parse_ttd_update(&args.ttd_update)?,
+            max_alternations: args.max_rounds,
+            ..Default::default()
+        },
+    };
+    let (_, file) = design(&setup, &req)?;
+    let text = serde_json::to_string_pretty(&file).expect("serialisable") + "\n";
+    write_atomic(&args.out, &text)?;
+    let m = &file.metadata;
+    Ok(if args.json {
+        serde_json::Value::Object(m.clone()).to_string() + "\n"
+    } else {
+        let b = &m["bounds_at_true_positions"];
+        format!(
+            "wrote {}\nobjective {} ({}): {} after {} rounds ({}), {:.3} s\n\
+             at the true positions, SNR {} dB: KnownPilot PEB {} m, Conditional PEB {} m (total)\n",
+            args.out.display(),
+            m["objective"].as_str().unwrap_or(""),
+            m["scheme"].as_str().unwrap_or(""),
+            m["value"],
+            m["rounds"],
+            if m["converged"] == serde_json::Value::Bool(true) { "converged" } else { "round limit" },
+            m["design_seconds"].as_f64().unwrap_or(f64::NAN),
+            m["snr_db"],
+            b["peb_known_pilot_m"],
+            b["peb_conditional_m"],
+        )
+    })
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Crb(args) => run_crb(args),
         Command::Locate(args) => run_locate(args),
+        Command::Design(args) => run_design(args),
     };
     match result {
         Ok(out) => {

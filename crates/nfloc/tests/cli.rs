@@ -195,3 +195,62 @@ fn locate_rejects_bad_arguments() {
     let out = nfloc(&["locate", "--config", p.to_str().unwrap(), "--trials", "1"]);
     assert_usage_error(&out, "N_d");
 }
+
+#[test]
+fn design_writes_an_analog_file_that_crb_reads_back() {
+    let dir = std::env::temp_dir().join(format!("nfloc-cli-design-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out_file = dir.join("analog.json");
+    let path = out_file.to_str().unwrap();
+    let out = nfloc(&["design", "--objective", "paper", "--out", path, "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let meta = &json_lines(&out)[0];
+    for k in ["objective", "scheme", "positions_used", "value", "values_per_round", "design_seconds"] {
+        assert!(meta.get(k).is_some(), "missing {k}");
+    }
+    assert_eq!(meta["scheme"], "optimal");
+    // The file holds exactly the fields plus metadata.
+    let file: AnalogFile = serde_json::from_str(&std::fs::read_to_string(&out_file).unwrap()).unwrap();
+    assert_eq!((file.rf_chains, file.ttds_per_chain, file.elements_per_ttd), (8, 16, 2));
+    assert_eq!(file.phases_rad.len(), 256);
+    assert_eq!(file.delays_s.len(), 8);
+    // `crb --analog-file` reproduces the bounds recorded at design time (same SNR, same file).
+    let crb = nfloc(&["crb", "--analog-file", path, "--json"]);
+    assert!(crb.status.success());
+    let rows = json_lines(&crb);
+    let b = &meta["bounds_at_true_positions"];
+    assert_eq!(rows[0]["peb_m"], b["peb_known_pilot_m"]);
+    assert_eq!(rows[1]["peb_m"], b["peb_conditional_m"]);
+    // A PS-only design at explicit positions: no delays.
+    let out = nfloc(&["design", "--at", "4,6.9;5.6,5.6", "--t-max", "0", "--out", path]);
+    assert!(out.status.success());
+    let file: AnalogFile = serde_json::from_str(&std::fs::read_to_string(&out_file).unwrap()).unwrap();
+    assert!(file.delays_s.iter().flatten().all(|&t| t == 0.0));
+    // Bad arguments exit 2 with a message naming the option.
+    assert_usage_error(&nfloc(&["design", "--objective", "best", "--out", path]), "--objective");
+    assert_usage_error(&nfloc(&["design", "--at", "4,6.9", "--out", path]), "--at");
+    assert_usage_error(&nfloc(&["design", "--at", "-1,0;4,4", "--out", path]), "--at");
+    assert_usage_error(&nfloc(&["design", "--t-max", "1e-8", "--out", path]), "--t-max");
+    assert_usage_error(&nfloc(&["design", "--prior-sigma", "-1", "--out", path]), "sigma");
+    assert_usage_error(&nfloc(&["design", "--ttd-update", "fast", "--out", path]), "--ttd-update");
+    let bad_dir = dir.join("no/such/dir/a.json");
+    let out = nfloc(&["design", "--out", bad_dir.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot write"));
+}
+
+#[test]
+fn prior_design_is_reproducible_for_a_seed() {
+    let dir = std::env::temp_dir().join(format!("nfloc-cli-prior-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (a, b) = (dir.join("a.json"), dir.join("b.json"));
+    for p in [&a, &b] {
+        let out = nfloc(&["design", "--prior-sigma", "0.5", "--seed", "7", "--out", p.to_str().unwrap()]);
+        assert!(out.status.success());
+    }
+    let read = |p: &std::path::Path| {
+        let f: AnalogFile = serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+        (f.phases_rad, f.delays_s, f.metadata["positions_used"].clone())
+    };
+    assert_eq!(read(&a), read(&b));
+}

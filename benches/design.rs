@@ -1,0 +1,41 @@
+//! Criterion benches of beamfocus at Table I (K = 2, users (8 m, π/3), (8 m, π/4)):
+//! - `design/optimal_paper`: one `optimal` design with the paper's objective (the bar:
+//!   under 200 ms), default options (delay-and-phase TTD step);
+//! - `design/optimal_paper_delay_only`: the same with the paper's plain delay search, the baseline
+//!   of the ratio;
+//! - `design/optimal_peb-conditional`: the direct Conditional-PEB design (three starts);
+//! - `objective/peb-conditional_gradient`: one evaluation of that objective and its gradient.
+
+use beamfocus::{DesignContext, DesignOptions, Objective, Scheme, TtdUpdate, build_scheme};
+use criterion::{Criterion, criterion_group, criterion_main};
+use hybrid_array::Partition;
+use nf_channel::Scenario;
+
+fn benches(c: &mut Criterion) {
+    let sc = Scenario::table_i();
+    let p = Partition::new(256, 8, 16).unwrap();
+    let mut g = c.benchmark_group("design");
+    g.sample_size(10);
+    let o = DesignOptions::default();
+    g.bench_function("optimal_paper", |b| {
+        b.iter(|| build_scheme(&Scheme::Optimal, &sc, p, 5e-9, Objective::Paper, &o).unwrap())
+    });
+    let plain = DesignOptions { ttd_update: TtdUpdate::DelayOnly, ..Default::default() };
+    g.bench_function("optimal_paper_delay_only", |b| {
+        b.iter(|| build_scheme(&Scheme::Optimal, &sc, p, 5e-9, Objective::Paper, &plain).unwrap())
+    });
+    g.bench_function("optimal_peb-conditional", |b| {
+        b.iter(|| build_scheme(&Scheme::Optimal, &sc, p, 5e-9, Objective::PebConditional, &o).unwrap())
+    });
+    g.finish();
+    let ctx =
+        DesignContext::new(sc.ula(), sc.band(), p, 5e-9, sc.users(), &sc.noise_variances(), sc.snapshots())
+            .unwrap();
+    let a = build_scheme(&Scheme::Optimal, &sc, p, 5e-9, Objective::Paper, &o).unwrap().analog;
+    c.bench_function("objective/peb-conditional_gradient", |b| {
+        b.iter(|| ctx.gradient(Objective::PebConditional, &a).unwrap())
+    });
+}
+
+criterion_group!(design_benches, benches);
+criterion_main!(design_benches);
