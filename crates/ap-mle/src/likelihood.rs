@@ -187,9 +187,14 @@ impl UserLikelihood {
             proj.apply(m, &mut self.a);
             let n: f64 = self.a.iter().map(|z| z.norm_sqr()).sum();
             if n > 0.0 {
-                self.ra.resize(self.a.len(), c64::new(0.0, 0.0));
-                matvec(obs.covariance(m), &self.a, &mut self.ra);
-                total += dot(&self.a, &self.ra).re / n;
+                total += match obs.packed(m) {
+                    Some(r) => r.form(&self.a),
+                    None => {
+                        self.ra.resize(self.a.len(), c64::new(0.0, 0.0));
+                        matvec(obs.covariance(m), &self.a, &mut self.ra);
+                        dot(&self.a, &self.ra).re
+                    }
+                } / n;
             }
         }
         total

@@ -14,6 +14,20 @@ use rand::Rng;
 pub struct Observation {
     covariances: Vec<Mat<c64>>,
     snapshots: usize,
+    /// Packed forms of the `R_m` for `N_d ≤` [`PACKED_MAX_CHAINS`] (else empty).
+    packed: Vec<PackedHermitian>,
+}
+
+/// Largest `N_d` for which the quadratic forms `aᴴR_ma` use the packed upper triangle
+/// (`N_d(N_d+1)/2` products instead of `N_d²`); beyond it a GEMV is faster.
+pub const PACKED_MAX_CHAINS: usize = 16;
+
+fn pack(covariances: &[Mat<c64>]) -> Vec<PackedHermitian> {
+    if covariances.first().is_some_and(|r| r.nrows() <= PACKED_MAX_CHAINS) {
+        covariances.iter().map(PackedHermitian::new).collect()
+    } else {
+        Vec::new()
+    }
 }
 
 impl Observation {
@@ -26,19 +40,26 @@ impl Observation {
         let l = y.first().map_or(0, |m| m.ncols());
         assert!(l > 0, "at least one snapshot");
         assert!(y.iter().all(|m| m.ncols() == l && m.nrows() == y[0].nrows()), "equal shapes");
-        let covariances =
+        let covariances: Vec<Mat<c64>> =
             y.iter().map(|Y| Y * Y.adjoint() * faer::Scale(c64::new(1.0 / l as f64, 0.0))).collect();
-        Self { covariances, snapshots: l }
+        let packed = pack(&covariances);
+        Self { covariances, snapshots: l, packed }
     }
 
     /// From covariances directly (e.g. expected ones), `L` for bookkeeping.
     pub fn from_covariances(covariances: Vec<Mat<c64>>, snapshots: usize) -> Self {
-        Self { covariances, snapshots }
+        let packed = pack(&covariances);
+        Self { covariances, snapshots, packed }
     }
 
     /// `R_m`.
     pub fn covariance(&self, m: usize) -> &Mat<c64> {
         &self.covariances[m]
+    }
+
+    /// The packed form of `R_m` (for small `N_d`).
+    pub(crate) fn packed(&self, m: usize) -> Option<&PackedHermitian> {
+        self.packed.get(m)
     }
 
     /// All `R_m`.
@@ -124,4 +145,45 @@ pub fn synthesize_exact<R: Rng + ?Sized>(sc: &Scenario, comb: &Combiner, rng: &m
         element_snapshots(sc.ula(), &sc.frequencies_hz(), sc.users(), &pilots, &sc.noise_variances(), rng);
     let y: Vec<Mat<c64>> = x.iter().enumerate().map(|(m, X)| comb.apply_block(m, X.as_ref())).collect();
     Observation::from_snapshots(&y)
+}
+
+/// A Hermitian matrix as its diagonal and strict upper triangle, for `Re(aᴴRa)` in
+/// `N + N(N−1)/2` complex products.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct PackedHermitian {
+    n: usize,
+    diag: Vec<f64>,
+    upper: Vec<c64>,
+}
+
+impl PackedHermitian {
+    pub(crate) fn new(r: &faer::Mat<c64>) -> Self {
+        let n = r.nrows();
+        let diag = (0..n).map(|i| r[(i, i)].re).collect();
+        let mut upper = Vec::with_capacity(n * (n - 1) / 2);
+        for i in 0..n {
+            for j in i + 1..n {
+                upper.push(0.5 * (r[(i, j)] + r[(j, i)].conj()));
+            }
+        }
+        Self { n, diag, upper }
+    }
+
+    /// `Re(aᴴRa) = Σ_i R_ii|a_i|² + 2 Σ_{i<j} Re(conj(a_i) R_ij a_j)`.
+    #[inline]
+    pub(crate) fn form(&self, a: &[c64]) -> f64 {
+        let mut acc = 0.0;
+        let mut k = 0;
+        for i in 0..self.n {
+            acc += self.diag[i] * a[i].norm_sqr();
+            let ai = a[i].conj();
+            let mut s = c64::new(0.0, 0.0);
+            for j in i + 1..self.n {
+                s += self.upper[k] * a[j];
+                k += 1;
+            }
+            acc += 2.0 * (ai * s).re;
+        }
+        acc
+    }
 }

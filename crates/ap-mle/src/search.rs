@@ -26,6 +26,7 @@ use nf_channel::{Polar, SPEED_OF_LIGHT_M_PER_S, Ula};
 use rustfft::{Fft, FftPlanner};
 
 use crate::likelihood::{Projector, UserLikelihood};
+use crate::observe::PackedHermitian;
 use crate::{MleError, Observation, SearchRegion};
 
 /// Knobs of the coarse-to-fine search.
@@ -91,45 +92,6 @@ pub const EXACT_FORM_MAX_CHAINS: usize = 16;
 enum Mode {
     Exact(PackedHermitian),
     Subspace(Subspace),
-}
-
-/// A Hermitian matrix as its diagonal and strict upper triangle, for `Re(aᴴRa)` in
-/// `N + N(N−1)/2` complex products.
-struct PackedHermitian {
-    n: usize,
-    diag: Vec<f64>,
-    upper: Vec<c64>,
-}
-
-impl PackedHermitian {
-    fn new(r: &faer::Mat<c64>) -> Self {
-        let n = r.nrows();
-        let diag = (0..n).map(|i| r[(i, i)].re).collect();
-        let mut upper = Vec::with_capacity(n * (n - 1) / 2);
-        for i in 0..n {
-            for j in i + 1..n {
-                upper.push(0.5 * (r[(i, j)] + r[(j, i)].conj()));
-            }
-        }
-        Self { n, diag, upper }
-    }
-
-    /// `Re(aᴴRa) = Σ_i R_ii|a_i|² + 2 Σ_{i<j} Re(conj(a_i) R_ij a_j)`.
-    fn form(&self, a: &[c64]) -> f64 {
-        let mut acc = 0.0;
-        let mut k = 0;
-        for i in 0..self.n {
-            acc += self.diag[i] * a[i].norm_sqr();
-            let ai = a[i].conj();
-            let mut s = c64::new(0.0, 0.0);
-            for j in i + 1..self.n {
-                s += self.upper[k] * a[j];
-                k += 1;
-            }
-            acc += 2.0 * (ai * s).re;
-        }
-        acc
-    }
 }
 
 /// Signal-subspace form of `P⊥RP⊥` for large `N_d`: a few dominant eigenpairs (subspace
@@ -349,7 +311,7 @@ impl CoarseSearch {
             }
             let r_m = obs.covariance(m);
             let mode = if nd <= EXACT_FORM_MAX_CHAINS {
-                Mode::Exact(PackedHermitian::new(r_m))
+                Mode::Exact(obs.packed(m).cloned().unwrap_or_else(|| PackedHermitian::new(r_m)))
             } else {
                 Mode::Subspace(Subspace::new(r_m, proj, m, comb))
             };

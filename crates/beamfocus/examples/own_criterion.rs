@@ -10,8 +10,9 @@ fn main() {
     let sc = Scenario::table_i().with_snr(Snr::from_db(-10.0).unwrap());
     let p = Partition::new(256, 8, 16).unwrap();
     let o = DesignOptions::default();
-    let ctx = DesignContext::new(sc.ula(), sc.band(), p, 5e-9, sc.users(), &sc.noise_variances(), sc.snapshots())
-        .unwrap();
+    let ctx =
+        DesignContext::new(sc.ula(), sc.band(), p, 5e-9, sc.users(), &sc.noise_variances(), sc.snapshots())
+            .unwrap();
     let paper = build_scheme(&Scheme::Optimal, &sc, p, 5e-9, Objective::Paper, &o).unwrap().analog;
     println!("{:<18} {:>16} {:>16} {:>8}", "objective", "own design", "paper design", "ratio");
     for obj in Objective::ALL {

@@ -93,50 +93,47 @@ pub struct CombineScratch {
 
 /// `Σ x` with four independent accumulators (so that the loop vectorises; the order of the
 /// additions is fixed, so the result is deterministic).
-#[inline]
+#[inline(always)]
 fn sum_lanes(x: &[f64]) -> f64 {
     let mut acc = [0.0; 4];
-    let chunks = x.chunks_exact(4);
-    let tail: f64 = chunks.remainder().iter().sum();
+    let (chunks, tail) = x.as_chunks::<4>();
     for c in chunks {
         for k in 0..4 {
             acc[k] += c[k];
         }
     }
+    let tail: f64 = tail.iter().sum();
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// `Σ x_n w_n`, four accumulators.
-#[inline]
+#[inline(always)]
 fn dot_lanes(x: &[f64], w: &[f64]) -> f64 {
     let mut acc = [0.0; 4];
-    let (cx, cw) = (x.chunks_exact(4), w.chunks_exact(4));
-    let tail: f64 = cx.remainder().iter().zip(cw.remainder()).map(|(a, b)| a * b).sum();
-    for (a, b) in cx.zip(cw) {
+    let (cx, tx) = x.as_chunks::<4>();
+    let (cw, tw) = w.as_chunks::<4>();
+    for (a, b) in cx.iter().zip(cw) {
         for k in 0..4 {
             acc[k] += a[k] * b[k];
         }
     }
+    let tail: f64 = tx.iter().zip(tw).map(|(a, b)| a * b).sum();
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
-/// `v ← v ∘ μ` (complex, split planes), compiled for the best instruction set found at run
-/// time (pulp).
+/// `v ← v ∘ μ` (complex, split planes).
+#[inline(always)]
 fn step_phasors(vr: &mut [f64], vi: &mut [f64], mr: &[f64], mi: &[f64]) {
-    pulp::Arch::new().dispatch(
-        #[inline(always)]
-        || {
-            for (((r, i), &a), &b) in vr.iter_mut().zip(vi.iter_mut()).zip(mr.iter()).zip(mi.iter()) {
-                let (x, y) = (*r, *i);
-                *r = x * a - y * b;
-                *i = x * b + y * a;
-            }
-        },
-    )
+    for (((r, i), &a), &b) in vr.iter_mut().zip(vi.iter_mut()).zip(mr.iter()).zip(mi.iter()) {
+        let (x, y) = (*r, *i);
+        *r = x * a - y * b;
+        *i = x * b + y * a;
+    }
 }
 
 impl Combiner {
     /// `v_n ← Q_m[i(n), n] · exp(−j k_m e_n)` exactly, for subcarrier `m`.
+    #[inline(always)]
     fn seed(&self, m: usize, excess: &[f64], phase: &mut [f64], vr: &mut [f64], vi: &mut [f64]) {
         let k = std::f64::consts::TAU * self.frequencies_hz()[m] / SPEED_OF_LIGHT_M_PER_S;
         for (p, &e) in phase.iter_mut().zip(excess) {
@@ -174,7 +171,7 @@ impl Combiner {
         let p = self.partition();
         let n = p.elements();
         assert_eq!(geom.excess_m.len(), n, "geometry and partition disagree on N");
-        let (nd, per_chain) = (p.rf_chains(), p.elements_per_chain());
+        let nd = p.rf_chains();
         let mm = self.subcarriers();
         out.reset(nd, mm);
         let e = &geom.excess_m;
@@ -190,16 +187,70 @@ impl Combiner {
         for v in [&mut *vr, &mut *vi, &mut *mr, &mut *mi, &mut *phase] {
             v.resize(n, 0.0);
         }
-        self.seed(0, e, phase, vr, vi);
+        // The whole kernel is compiled for the best instruction set found at run time (pulp:
+        // AVX2 + FMA where present); every helper is inlined into it. No FMA contraction
+        // happens implicitly, so the result is the same on every instruction set.
+        pulp::Arch::new()
+            .dispatch(Kernel {
+                comb: self,
+                e,
+                wrng,
+                wt,
+                derivs,
+                scratch: CombineScratch {
+                    vr: std::mem::take(vr),
+                    vi: std::mem::take(vi),
+                    mr: std::mem::take(mr),
+                    mi: std::mem::take(mi),
+                    phase: std::mem::take(phase),
+                },
+                out,
+            })
+            .restore(scratch);
+    }
+}
+
+/// The body of [`Combiner::combine_user`], as a pulp operation so that it is compiled with the
+/// run-time-selected target features (a closure would be called through a shim that is not).
+struct Kernel<'a> {
+    comb: &'a Combiner,
+    e: &'a [f64],
+    wrng: &'a [f64],
+    wt: &'a [f64],
+    derivs: bool,
+    scratch: CombineScratch,
+    out: &'a mut CombinedSteering,
+}
+
+/// The scratch buffers handed back after the kernel.
+struct Returned(CombineScratch);
+
+impl Returned {
+    fn restore(self, scratch: &mut CombineScratch) {
+        *scratch = self.0;
+    }
+}
+
+impl pulp::WithSimd for Kernel<'_> {
+    type Output = Returned;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Returned {
+        let Kernel { comb, e, wrng, wt, derivs, mut scratch, out } = self;
+        let CombineScratch { vr, vi, mr, mi, phase } = &mut scratch;
+        let p = comb.partition();
+        let (nd, per_chain) = (p.rf_chains(), p.elements_per_chain());
+        let mm = comb.subcarriers();
+        comb.seed(0, e, phase, vr, vi);
         if mm > 1 {
             // Multiplier: exp(−jΔk e_n) · exp(+j2πΔf t_{g(n)}).
-            let dk = std::f64::consts::TAU * self.spacing_hz() / SPEED_OF_LIGHT_M_PER_S;
-            for (p, &en) in phase.iter_mut().zip(e) {
+            let dk = std::f64::consts::TAU * comb.spacing_hz() / SPEED_OF_LIGHT_M_PER_S;
+            for ((p, &en), (r, i)) in phase.iter_mut().zip(e).zip(mr.iter_mut().zip(mi.iter_mut())) {
                 *p = dk * en;
+                let (s, c) = nf_channel::phasor::sin_cos(*p);
+                (*r, *i) = (c, -s);
             }
-            nf_channel::phasor::phasors_neg(phase, mr, mi);
-            let step = self.ttd_steps();
-            for ((r, i), t) in mr.iter_mut().zip(mi.iter_mut()).zip(step) {
+            for ((r, i), t) in mr.iter_mut().zip(mi.iter_mut()).zip(comb.ttd_steps()) {
                 let (a, b) = (*r, *i);
                 *r = a * t.re - b * t.im;
                 *i = a * t.im + b * t.re;
@@ -208,7 +259,7 @@ impl Combiner {
         for m in 0..mm {
             if m > 0 {
                 if m % RESYNC_EVERY == 0 {
-                    self.seed(m, e, phase, vr, vi);
+                    comb.seed(m, e, phase, vr, vi);
                 } else {
                     step_phasors(vr, vi, mr, mi);
                 }
@@ -225,5 +276,6 @@ impl Combiner {
                 }
             }
         }
+        Returned(scratch)
     }
 }
