@@ -76,16 +76,15 @@ impl UserGeometry {
         let n = ula.elements();
         self.dist_m.resize(n, 0.0);
         self.excess_m.resize(n, 0.0);
-        let d = user.range_m;
         let (s, c) = user.angle_rad.sin_cos();
-        for i in 0..n {
-            let r = ula.position_m(i);
-            // Plain sqrt: lengths here are metres, far from overflow, and hypot's scaling costs 4×.
-            let (a, b) = (d - r * s, r * c);
-            let dn = (a * a + b * b).sqrt();
-            self.dist_m[i] = dn;
-            self.excess_m[i] = r * (r - 2.0 * d * s) / (dn + d);
-        }
+        pulp::Arch::new().dispatch(Distances {
+            d: user.range_m,
+            s,
+            c,
+            spacing: ula.spacing_m(),
+            dist: &mut self.dist_m,
+            excess: &mut self.excess_m,
+        });
         self.user = Some(user);
         self.derivatives = false;
     }
@@ -161,4 +160,33 @@ pub fn steering_cartesian_derivatives(geom: &UserGeometry, freq_hz: f64) -> [Col
 /// Steering vector of a Cartesian position (convenience for finite-difference checks).
 pub fn steering_at(ula: &Ula, p: Cartesian, freq_hz: f64) -> Col<c64> {
     steering(&UserGeometry::new(ula, p.to_polar()), freq_hz)
+}
+
+/// The loop of [`UserGeometry::update_distances`] as a pulp operation, compiled for the
+/// run-time-selected instruction set (vector `sqrt` and division).
+struct Distances<'a> {
+    d: f64,
+    s: f64,
+    c: f64,
+    spacing: f64,
+    dist: &'a mut [f64],
+    excess: &'a mut [f64],
+}
+
+impl pulp::WithSimd for Distances<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let Distances { d, s, c, spacing, dist, excess } = self;
+        for (i, (dn, en)) in dist.iter_mut().zip(excess.iter_mut()).enumerate() {
+            // r_n = n·Δ exactly as Ula::position_m computes it.
+            let r = i as f64 * spacing;
+            // Plain sqrt: lengths here are metres, far from overflow, and hypot's scaling costs 4×.
+            let (a, b) = (d - r * s, r * c);
+            let v = (a * a + b * b).sqrt();
+            *dn = v;
+            *en = r * (r - 2.0 * d * s) / (v + d);
+        }
+    }
 }
