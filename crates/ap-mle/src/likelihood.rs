@@ -182,17 +182,22 @@ impl UserLikelihood {
         comb.combine_user(&self.geom, RangeColumn::None, &mut self.steer, &mut self.scratch);
         let mut total = 0.0;
         for m in 0..comb.subcarriers() {
-            self.a.clear();
-            self.a.extend_from_slice(self.steer.phasor(m));
-            proj.apply(m, &mut self.a);
-            let n: f64 = self.a.iter().map(|z| z.norm_sqr()).sum();
+            let a: &[c64] = if proj.rank() == 0 {
+                self.steer.phasor(m)
+            } else {
+                self.a.clear();
+                self.a.extend_from_slice(self.steer.phasor(m));
+                proj.apply(m, &mut self.a);
+                &self.a
+            };
+            let n: f64 = a.iter().map(|z| z.norm_sqr()).sum();
             if n > 0.0 {
                 total += match obs.packed(m) {
-                    Some(r) => r.form(&self.a),
+                    Some(r) => r.form(a),
                     None => {
-                        self.ra.resize(self.a.len(), c64::new(0.0, 0.0));
-                        matvec(obs.covariance(m), &self.a, &mut self.ra);
-                        dot(&self.a, &self.ra).re
+                        self.ra.resize(a.len(), c64::new(0.0, 0.0));
+                        matvec(obs.covariance(m), a, &mut self.ra);
+                        dot(a, &self.ra).re
                     }
                 } / n;
             }
