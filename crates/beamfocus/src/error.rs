@@ -68,6 +68,9 @@ pub enum DesignError {
     /// An error of the bound layer.
     #[error(transparent)]
     Crb(#[from] CrbError),
+    /// An error of the estimation layer (Algorithm 2).
+    #[error(transparent)]
+    Mle(#[from] ap_mle::MleError),
     /// An error of the optimiser.
     #[error(transparent)]
     Opt(#[from] OptError),

@@ -10,7 +10,8 @@
 //!   for the quadratic objectives) and the TTD step (coordinate-wise 1-D search that resolves the
 //!   carrier period, with or without a common sub-array phase, or a joint gradient step); the
 //!   objective never gets worse ([`DesignInfo::values`]);
-//! - [`Scheme`]: `optimal`, `ps-only`, `random`, the focus presets and `prior(σ)`.
+//! - [`Scheme`]: `optimal`, `ps-only`, `random`, the focus presets and `prior(σ)`;
+//! - [`alternating_localization`]: Algorithm 2 (localise, redesign at the estimate, observe anew).
 //!
 //! ```
 //! use beamfocus::{DesignOptions, Objective, Scheme, build_scheme};
@@ -23,12 +24,17 @@
 //! assert!(info.values.windows(2).all(|w| w[1] >= w[0]));
 //! ```
 
+mod alternating;
 mod context;
 mod design;
 mod error;
 mod objective;
 mod schemes;
 
+pub use alternating::{
+    AlternatingIteration, AlternatingParams, AlternatingStart, alternating_localization,
+    alternating_monte_carlo, rmse_per_iteration,
+};
 pub use context::{DesignContext, ObjectiveGradient};
 pub use design::{Design, DesignInfo, DesignOptions, TtdUpdate, design, design_best_of};
 pub use error::DesignError;

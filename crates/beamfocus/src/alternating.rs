@@ -1,0 +1,192 @@
+//! Alternating localisation and beamfocusing (the paper's Algorithm 2, MODEL.md §6, §8–9).
+//!
+//! Start from a random analog setting (or a `prior(σ)` design), observe and estimate with
+//! Algorithm 1, redesign the phase shifters and delays at the estimate, observe anew through the
+//! new setting, and repeat `K_t` times. Each iteration records the setting used, the estimates
+//! (matched to the users), their errors and both bounds of that setting at the true positions.
+
+use ap_mle::montecarlo::match_users;
+use ap_mle::{ApInfo, ApParams, Localizer, SearchRegion, synthesize};
+use fim_crb::{Bound, expected_fim};
+use hybrid_array::{AnalogConfig, Combiner, Partition};
+use nf_channel::{Polar, Scenario, trial_rng};
+use rand::Rng;
+use rayon::prelude::*;
+
+use crate::{DesignContext, default_starts};
+use crate::{DesignError, DesignOptions, Objective, design_at, design_best_of, perturb_positions};
+
+/// How Algorithm 2 chooses its first analog setting.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AlternatingStart {
+    /// Uniform random phases and delays (the paper's "Alternating").
+    Random,
+    /// Designed at the true positions perturbed by Gaussian errors of `sigma_m` metres (the
+    /// paper's curves with a prior position error).
+    Prior {
+        /// `σ`, metres.
+        sigma_m: f64,
+    },
+}
+
+/// Parameters of Algorithm 2.
+#[derive(Debug, Clone)]
+pub struct AlternatingParams {
+    /// `K_t`: redesigns after the first estimate (≥ 0; 0 is Algorithm 1 with the start setting).
+    pub iterations: usize,
+    /// The design objective (the paper's by default).
+    pub objective: Objective,
+    /// Options of each redesign.
+    pub design: DesignOptions,
+    /// The first setting.
+    pub start: AlternatingStart,
+    /// Algorithm 1.
+    pub ap: ApParams,
+    /// Search region (default: the front half-plane up to the Fraunhofer distance).
+    pub region: Option<SearchRegion>,
+}
+
+impl Default for AlternatingParams {
+    fn default() -> Self {
+        Self {
+            iterations: 5,
+            objective: Objective::Paper,
+            design: DesignOptions::default(),
+            start: AlternatingStart::Random,
+            ap: ApParams::default(),
+            region: None,
+        }
+    }
+}
+
+/// One iteration of Algorithm 2.
+#[derive(Debug, Clone)]
+pub struct AlternatingIteration {
+    /// 0 for the start setting, then `1..=K_t`.
+    pub iteration: usize,
+    /// The analog setting the observation went through.
+    pub analog: AnalogConfig,
+    /// Estimates, matched to the users (MODEL §9).
+    pub estimates: Vec<Polar>,
+    /// `|p_k − p̂_k|`, metres.
+    pub errors_m: Vec<f64>,
+    /// User-averaged KnownPilot PEB of `analog` at the true positions (expected form), metres.
+    pub peb_known_m: f64,
+    /// User-averaged Conditional PEB of `analog` at the true positions, metres (`+∞` if singular).
+    pub peb_conditional_m: f64,
+    /// Algorithm 1's record (every step, for the track figure).
+    pub ap: ApInfo,
+}
+
+fn user_mean_peb(sc: &Scenario, comb: &Combiner, bound: Bound) -> f64 {
+    expected_fim(sc, comb, bound).and_then(|f| f.peb()).map_or(f64::INFINITY, |p| p.user_mean_m)
+}
+
+/// Runs Algorithm 2 for one realisation, drawing everything (start setting, prior errors,
+/// pilots and noise of every observation) from `rng`.
+pub fn alternating_localization<R: Rng + ?Sized>(
+    sc: &Scenario,
+    partition: Partition,
+    max_delay_s: f64,
+    params: &AlternatingParams,
+    rng: &mut R,
+) -> Result<Vec<AlternatingIteration>, DesignError> {
+    let region = params.region.unwrap_or_else(|| SearchRegion::default_for(sc.ula(), sc.band()));
+    let k = sc.users().len();
+    let mut analog = match params.start {
+        AlternatingStart::Random => AnalogConfig::random(partition, max_delay_s, rng)?,
+        AlternatingStart::Prior { sigma_m } => {
+            let at = perturb_positions(sc.ula(), sc.users(), sigma_m, rng)?;
+            design_at(sc, partition, max_delay_s, max_delay_s, at, params.objective, &params.design)?.analog
+        }
+    };
+    let mut out = Vec::with_capacity(params.iterations + 1);
+    for it in 0..=params.iterations {
+        let comb = Combiner::new(&analog, sc.band());
+        let obs = synthesize(sc, &comb, rng);
+        let mut loc = Localizer::new(sc.ula(), &comb, params.ap.clone())?;
+        let (est, ap) = loc.localize(sc.ula(), &comb, &obs, k, &region)?;
+        let est = match_users(sc.users(), &est);
+        let errors_m =
+            est.iter().zip(sc.users()).map(|(e, u)| e.to_cartesian().distance_m(u.to_cartesian())).collect();
+        out.push(AlternatingIteration {
+            iteration: it,
+            analog: analog.clone(),
+            estimates: est.clone(),
+            errors_m,
+            peb_known_m: user_mean_peb(sc, &comb, Bound::KnownPilot),
+            peb_conditional_m: user_mean_peb(sc, &comb, Bound::Conditional),
+            ap,
+        });
+        if it == params.iterations {
+            break;
+        }
+        analog = redesign(sc, partition, max_delay_s, &est, &analog, params)?;
+    }
+    Ok(out)
+}
+
+/// The redesign at the estimate: the best of a warm start from the current setting (the paper's
+/// "update A, then T") and the default starts; the current setting is kept when the objective is
+/// undefined at the estimate (e.g. two estimates on top of each other).
+fn redesign(
+    sc: &Scenario,
+    partition: Partition,
+    max_delay_s: f64,
+    est: &[Polar],
+    current: &AnalogConfig,
+    params: &AlternatingParams,
+) -> Result<AnalogConfig, DesignError> {
+    let nv = nf_channel::signal::noise_variances(&sc.band().frequencies_hz(), est, sc.snr());
+    let ctx = match DesignContext::new(sc.ula(), sc.band(), partition, max_delay_s, est, &nv, sc.snapshots())
+    {
+        Ok(c) => c,
+        Err(DesignError::Channel(_)) => return Ok(current.clone()),
+        Err(e) => return Err(e),
+    };
+    let mut starts = vec![current.clone()];
+    starts.extend(default_starts(sc.ula(), &ctx, params.objective)?);
+    match design_best_of(&ctx, params.objective, &params.design, &starts) {
+        Ok(d) => Ok(AnalogConfig::new(
+            partition,
+            d.analog.phases_rad().to_vec(),
+            d.analog.delays_s().to_vec(),
+            max_delay_s,
+        )?),
+        Err(DesignError::UndefinedAtStart { .. }) => Ok(current.clone()),
+        Err(e) => Err(e),
+    }
+}
+
+/// Algorithm 2 over `trials` realisations in parallel; trial `t` draws only from
+/// `trial_rng(seed, t)` and trials are collected in order, so the result does not depend on the
+/// thread count.
+pub fn alternating_monte_carlo(
+    sc: &Scenario,
+    partition: Partition,
+    max_delay_s: f64,
+    params: &AlternatingParams,
+    trials: std::ops::Range<usize>,
+    seed: u64,
+) -> Result<Vec<Vec<AlternatingIteration>>, DesignError> {
+    trials
+        .into_par_iter()
+        .map(|t| alternating_localization(sc, partition, max_delay_s, params, &mut trial_rng(seed, t as u64)))
+        .collect()
+}
+
+/// RMSE per iteration over realisations (MODEL §9: `(1/K) Σ_k sqrt(mean_trials |p_k − p̂_k|²)`).
+pub fn rmse_per_iteration(runs: &[Vec<AlternatingIteration>]) -> Vec<f64> {
+    let Some(first) = runs.first() else { return Vec::new() };
+    (0..first.len())
+        .map(|it| {
+            let k = first[it].errors_m.len();
+            (0..k)
+                .map(|u| {
+                    (runs.iter().map(|r| r[it].errors_m[u].powi(2)).sum::<f64>() / runs.len() as f64).sqrt()
+                })
+                .sum::<f64>()
+                / k as f64
+        })
+        .collect()
+}

@@ -1,0 +1,48 @@
+//! Algorithm 2: shape of the record, determinism, and that redesigning at the estimate improves
+//! the bound of the setting over the random start.
+
+use beamfocus::{AlternatingParams, AlternatingStart, alternating_monte_carlo, rmse_per_iteration};
+use hybrid_array::Partition;
+use nf_channel::{Scenario, Snr};
+
+#[test]
+fn algorithm_2_improves_on_its_random_start_and_is_deterministic() {
+    let sc = Scenario::table_i().with_snr(Snr::from_db(10.0).unwrap());
+    let p = Partition::new(256, 8, 16).unwrap();
+    let params = AlternatingParams { iterations: 2, ..Default::default() };
+    let runs = alternating_monte_carlo(&sc, p, 5e-9, &params, 0..2, 5).unwrap();
+    assert_eq!(runs.len(), 2);
+    for r in &runs {
+        assert_eq!(r.len(), 3);
+        assert_eq!(r.iter().map(|i| i.iteration).collect::<Vec<_>>(), vec![0, 1, 2]);
+        // At 10 dB the estimates are good, so the redesign is close to the optimal design, whose
+        // Conditional PEB is several times below a random setting's (beamfocus closing note).
+        assert!(
+            r[2].peb_conditional_m < 0.7 * r[0].peb_conditional_m,
+            "{} vs {}",
+            r[2].peb_conditional_m,
+            r[0].peb_conditional_m
+        );
+        assert!(r[2].errors_m.iter().zip(&r[2].estimates).all(|(e, _)| *e < 10.0 * r[2].peb_conditional_m));
+        assert!(!r[0].ap.steps.is_empty());
+    }
+    // The same seed and trial range give the same numbers; a sub-range gives the same trials.
+    let again = alternating_monte_carlo(&sc, p, 5e-9, &params, 1..2, 5).unwrap();
+    assert_eq!(
+        again[0].iter().map(|i| i.errors_m.clone()).collect::<Vec<_>>(),
+        runs[1].iter().map(|i| i.errors_m.clone()).collect::<Vec<_>>()
+    );
+    assert_eq!(again[0][2].analog, runs[1][2].analog);
+    let rmse = rmse_per_iteration(&runs);
+    assert_eq!(rmse.len(), 3);
+    assert!(rmse.iter().all(|v| v.is_finite() && *v > 0.0));
+    // A prior start designs at perturbed positions.
+    let prior = AlternatingParams {
+        iterations: 0,
+        start: AlternatingStart::Prior { sigma_m: 0.5 },
+        ..Default::default()
+    };
+    let r = alternating_monte_carlo(&sc, p, 5e-9, &prior, 0..1, 5).unwrap();
+    assert_eq!(r[0].len(), 1);
+    assert!(r[0][0].peb_conditional_m < runs[0][0].peb_conditional_m);
+}
