@@ -19,6 +19,7 @@ mod config;
 pub mod crb;
 pub mod design;
 mod error;
+pub mod figure;
 pub mod locate;
 
 pub use ap_mle;

@@ -28,6 +28,68 @@ enum Command {
     /// Design the analog coefficients (phase shifters and delays) for localisation; writes an
     /// analog file for `--analog-file`.
     Design(DesignArgs),
+    /// One figure of the paper as data (CSV, JSON) and pictures (PNG, SVG).
+    Figure(FigureArgs),
+    /// Every figure, with DIR/index.html and DIR/README.md beside the paper's claims.
+    Reproduce(ReproduceArgs),
+    /// Combine the outputs of `--shard` runs into the files of an unsharded run.
+    Merge(MergeArgs),
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// Trials per point (default 500; 20 with --quick).
+    #[arg(long)]
+    trials: Option<usize>,
+    /// Fewer points, trials and heatmap cells (minutes instead of tens of minutes).
+    #[arg(long)]
+    quick: bool,
+    /// TOML scenario file; every missing field defaults to the paper's Table I.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long, default_value = "figures")]
+    out: PathBuf,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Seed of every trial stream.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Continue an interrupted run from the finished units in --out.
+    #[arg(long)]
+    resume: bool,
+    /// Run the deterministic part I of N (1-based), for job arrays; combine with `nfloc merge`.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// No progress bar; one JSON line per figure on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct FigureArgs {
+    /// Which figure.
+    #[arg(value_enum)]
+    name: nfloc::figure::Figure,
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+#[derive(Args)]
+struct ReproduceArgs {
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+#[derive(Args)]
+struct MergeArgs {
+    /// Shard output directories.
+    #[arg(required = true)]
+    dirs: Vec<PathBuf>,
+    /// Where to write the merged files.
+    #[arg(long)]
+    out: PathBuf,
 }
 
 #[derive(Args)]
@@ -244,12 +306,93 @@ fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
     })
 }
 
+fn figure_options(r: &RunArgs) -> Result<nfloc::figure::FigureOptions, NflocError> {
+    if r.threads == Some(0) {
+        return Err(NflocError::InvalidArgument { name: "--threads", message: "must be at least 1".into() });
+    }
+    Ok(nfloc::figure::FigureOptions {
+        trials: r.trials,
+        quick: r.quick,
+        seed: r.seed,
+        threads: r.threads,
+        shard: r.shard.as_deref().map(nfloc::figure::parse_shard).transpose()?,
+        resume: r.resume,
+        progress: !r.json,
+    })
+}
+
+fn report_line(rep: &nfloc::figure::FigureReport, json: bool) -> String {
+    if json {
+        serde_json::json!({
+            "figure": rep.figure.name(),
+            "ran_units": rep.ran,
+            "reused_units": rep.reused,
+            "complete": rep.complete,
+            "files": rep.files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),
+            "seconds": rep.seconds,
+        })
+        .to_string()
+            + "\n"
+    } else if rep.complete {
+        format!(
+            "{}: {} units run, {} reused, {:.1} s -> {}\n",
+            rep.figure.name(),
+            rep.ran,
+            rep.reused,
+            rep.seconds,
+            rep.files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ")
+        )
+    } else {
+        format!(
+            "{}: shard done ({} units run, {} reused, {:.1} s); combine the shards with `nfloc merge`\n",
+            rep.figure.name(),
+            rep.ran,
+            rep.reused,
+            rep.seconds
+        )
+    }
+}
+
+fn run_figure(args: &FigureArgs) -> Result<String, NflocError> {
+    let config = load_config(&args.run.config)?;
+    let opts = figure_options(&args.run)?;
+    let rep = nfloc::figure::run_figure(args.name, &config, &opts, &args.run.out)?;
+    Ok(report_line(&rep, args.run.json))
+}
+
+fn run_reproduce(args: &ReproduceArgs) -> Result<String, NflocError> {
+    let config = load_config(&args.run.config)?;
+    let opts = figure_options(&args.run)?;
+    let mut out = String::new();
+    let reps = nfloc::figure::reproduce(&config, &opts, &args.run.out, |rep| {
+        print!("{}", report_line(rep, args.run.json));
+        use std::io::Write;
+        let _ = std::io::stdout().flush();
+    })?;
+    if reps.iter().all(|r| r.complete) && !args.run.json {
+        out += &format!(
+            "wrote {}/index.html and {}/README.md\n",
+            args.run.out.display(),
+            args.run.out.display()
+        );
+    }
+    Ok(out)
+}
+
+fn run_merge(args: &MergeArgs) -> Result<String, NflocError> {
+    let reps = nfloc::figure::merge(&args.dirs, &args.out)?;
+    Ok(reps.iter().map(|r| report_line(r, false)).collect())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Crb(args) => run_crb(args),
         Command::Locate(args) => run_locate(args),
         Command::Design(args) => run_design(args),
+        Command::Figure(args) => run_figure(args),
+        Command::Reproduce(args) => run_reproduce(args),
+        Command::Merge(args) => run_merge(args),
     };
     match result {
         Ok(out) => {
