@@ -23,6 +23,8 @@ pub(crate) enum Kind {
     Random,
     /// Algorithm 2 from a random start or a prior design.
     Alternating(Option<f64>),
+    /// Algorithm 2 from a random start redesigning for the Conditional PEB (ours).
+    AlternatingPeb,
 }
 
 /// One scheme: the paper's name, how the setup is changed, and what it is.
@@ -134,6 +136,7 @@ pub(crate) fn plan(fig: Figure, quick: bool, trials: Option<usize>) -> Plan {
                 ("Alternating (sigma = 0 m)", Kind::Alternating(Some(0.0))),
                 ("Alternating (sigma = 0.5 m)", Kind::Alternating(Some(0.5))),
                 ("Alternating (sigma = 1 m)", Kind::Alternating(Some(1.0))),
+                ("Alternating (ours: peb-conditional)", Kind::AlternatingPeb),
                 ("Random", Kind::Random),
                 ("Optimal", Kind::Optimal),
             ]
@@ -250,7 +253,7 @@ pub(crate) fn analog_for(setup: &Setup, kind: Kind) -> Result<AnalogConfig, Nflo
         Kind::Optimal => build_scheme(&Scheme::Optimal, sc, p, t, Objective::Paper, &o)?.analog,
         Kind::PhaseOnly => build_scheme(&Scheme::PsOnly, sc, p, t, Objective::Paper, &o)?.analog,
         Kind::Random => build_scheme(&Scheme::Random { seed: 1 }, sc, p, t, Objective::Paper, &o)?.analog,
-        Kind::Alternating(_) => unreachable!("Algorithm 2 has no fixed setting"),
+        Kind::Alternating(_) | Kind::AlternatingPeb => unreachable!("Algorithm 2 has no fixed setting"),
     })
 }
 
@@ -314,12 +317,20 @@ pub(crate) fn run_unit(
             let setup = setup_at(fig, base, plan, unit.scheme, 0.0)?;
             let iters = plan.xs.len();
             match def.kind {
-                Kind::Alternating(start) => {
-                    let params = AlternatingParams {
-                        iterations: iters - 1,
-                        start: start
-                            .map_or(AlternatingStart::Random, |sigma_m| AlternatingStart::Prior { sigma_m }),
-                        ..Default::default()
+                Kind::Alternating(_) | Kind::AlternatingPeb => {
+                    let params = match def.kind {
+                        Kind::Alternating(start) => AlternatingParams {
+                            iterations: iters - 1,
+                            start: start.map_or(AlternatingStart::Random, |sigma_m| {
+                                AlternatingStart::Prior { sigma_m }
+                            }),
+                            ..Default::default()
+                        },
+                        _ => AlternatingParams {
+                            iterations: iters - 1,
+                            objective: Objective::PebConditional,
+                            ..Default::default()
+                        },
                     };
                     let mut per_iter: Vec<Vec<Vec<f64>>> = vec![Vec::new(); iters];
                     let mut pebs_it: Vec<Vec<[f64; 2]>> = vec![Vec::new(); iters];
