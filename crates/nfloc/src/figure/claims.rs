@@ -44,6 +44,11 @@ fn at(t: &Table, scheme: &str, col: &str, pick: Pick) -> Option<f64> {
     pick(&series(t, scheme, col)).map(|p| p.1)
 }
 
+/// The scheme with the largest value (`("", 0)` if none has one).
+fn worst_of<'a>(v: &[(&'a str, Option<f64>)]) -> (&'a str, f64) {
+    v.iter().filter_map(|(s, x)| x.map(|x| (*s, x))).fold(("", 0.0), |a, b| if b.1 > a.1 { b } else { a })
+}
+
 fn first(v: &[(f64, f64)]) -> Option<(f64, f64)> {
     v.first().copied()
 }
@@ -147,10 +152,7 @@ pub fn check_claims(dir: &Path) -> Result<Vec<ClaimResult>, NflocError> {
         let schemes = ["Optimal", "Random", "Phase-only", "Single-carrier", "Optimal 2", "Phase-only 2"];
         let low: Vec<(&str, Option<f64>)> =
             schemes.iter().map(|s| (*s, at(&t, s, "rmse_m", first))).collect();
-        let worst = low
-            .iter()
-            .filter_map(|(s, v)| v.map(|v| (*s, v)))
-            .fold(("", 0.0), |a, b| if b.1 > a.1 { b } else { a });
+        let worst = worst_of(&low);
         push(
             "C6",
             Figure::RmseVsSnr,
@@ -211,10 +213,7 @@ pub fn check_claims(dir: &Path) -> Result<Vec<ClaimResult>, NflocError> {
             .iter()
             .map(|s| (*s, at(&t, s, "rmse_m", last)))
             .collect();
-        let worst_hi = hi
-            .iter()
-            .filter_map(|(s, v)| v.map(|v| (*s, v)))
-            .fold(("", 0.0), |a, b| if b.1 > a.1 { b } else { a });
+        let worst_hi = worst_of(&hi);
         push(
             "C10",
             Figure::RmseVsSnr,

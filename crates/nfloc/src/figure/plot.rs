@@ -50,6 +50,14 @@ macro_rules! both {
     }};
 }
 
+/// The bound series: label, dash length, column.
+type Column = fn(&TableRow) -> Option<f64>;
+const BOUNDS: [(&str, u32, Column); 3] = [
+    ("Conditional", 3, |r| r.peb_cond),
+    ("KnownPilot", 8, |r| r.peb_known),
+    ("paper-style", 14, |r| r.peb_paper),
+];
+
 /// A series: name, points, dashed, colour index.
 struct Series {
     name: String,
@@ -80,66 +88,41 @@ fn series_for(fig: Figure, plan: &Plan, t: &[TableRow]) -> Vec<Series> {
         Figure::CrbVsSnr => {
             for (c, s) in names.iter().enumerate() {
                 let l = bound_letter(s);
-                out.push(Series {
-                    name: format!("CRB-{l} KnownPilot"),
-                    pts: pts(s, &|r| r.peb_known),
-                    dashed: Some(8),
-                    colour: c,
-                });
-                out.push(Series {
-                    name: format!("CRB-{l} Conditional"),
-                    pts: pts(s, &|r| r.peb_cond),
-                    dashed: Some(3),
-                    colour: c,
-                });
-                out.push(Series {
-                    name: format!("CRB-{l} paper-style"),
-                    pts: pts(s, &|r| r.peb_paper),
-                    dashed: Some(14),
-                    colour: c,
-                });
+                for (kind, dash, f) in BOUNDS {
+                    out.push(Series {
+                        name: format!("CRB-{l} {kind}"),
+                        pts: pts(s, &f),
+                        dashed: Some(dash),
+                        colour: c,
+                    });
+                }
             }
         }
         Figure::RmseVsSnr => {
             for (c, s) in names.iter().enumerate() {
                 out.push(Series { name: s.clone(), pts: pts(s, &|r| r.rmse), dashed: None, colour: c });
             }
-            let o = &names[0];
-            out.push(Series {
-                name: "CRB-O Conditional".into(),
-                pts: pts(o, &|r| r.peb_cond),
-                dashed: Some(3),
-                colour: 0,
-            });
-            out.push(Series {
-                name: "CRB-O KnownPilot".into(),
-                pts: pts(o, &|r| r.peb_known),
-                dashed: Some(8),
-                colour: 0,
-            });
-            out.push(Series {
-                name: "CRB-O paper-style".into(),
-                pts: pts(o, &|r| r.peb_paper),
-                dashed: Some(14),
-                colour: 0,
-            });
+            for (kind, dash, f) in BOUNDS {
+                out.push(Series {
+                    name: format!("CRB-O {kind}"),
+                    pts: pts(&names[0], &f),
+                    dashed: Some(dash),
+                    colour: 0,
+                });
+            }
         }
         _ => {
             for (c, s) in names.iter().enumerate() {
                 out.push(Series { name: s.clone(), pts: pts(s, &|r| r.rmse), dashed: None, colour: c });
                 if fig != Figure::Convergence || matches!(s.as_str(), "Optimal" | "Random") {
-                    out.push(Series {
-                        name: format!("{s}: Conditional PEB"),
-                        pts: pts(s, &|r| r.peb_cond),
-                        dashed: Some(3),
-                        colour: c,
-                    });
-                    out.push(Series {
-                        name: format!("{s}: KnownPilot PEB"),
-                        pts: pts(s, &|r| r.peb_known),
-                        dashed: Some(8),
-                        colour: c,
-                    });
+                    for (kind, dash, f) in &BOUNDS[..2] {
+                        out.push(Series {
+                            name: format!("{s}: {kind} PEB"),
+                            pts: pts(s, f),
+                            dashed: Some(*dash),
+                            colour: c,
+                        });
+                    }
                 }
             }
         }
