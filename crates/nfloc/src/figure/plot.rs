@@ -173,6 +173,8 @@ fn draw_lines<DB: DrawingBackend>(
                 .label_style(("sans-serif", 18))
                 .axis_desc_style(("sans-serif", 20))
                 .y_label_formatter(&|v| format!("{v:.0e}"))
+                .x_label_formatter(&|v| format!("{v}"))
+                .x_labels(12)
                 .draw()
                 .map_err(|x| e(&x))?;
             for s in series {
