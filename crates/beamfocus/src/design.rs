@@ -133,6 +133,10 @@ pub struct DesignInfo {
 
 impl DesignInfo {
     /// The final value.
+    ///
+    /// # Panics
+    /// If `values` is empty (never for a record returned by [`design`], which holds at least the
+    /// start value).
     pub fn value(&self) -> f64 {
         *self.values.last().expect("at least the start value")
     }
@@ -189,9 +193,9 @@ pub fn design(
         if delays_matter {
             let tt = Instant::now();
             info.ttd_accepted += match options.ttd_update {
-                TtdUpdate::DelayAndPhase => st.ttd_coordinate(true),
-                TtdUpdate::DelayOnly => st.ttd_coordinate(false),
-                TtdUpdate::Gradient => st.ttd_gradient(),
+                TtdUpdate::DelayAndPhase => st.ttd_coordinate(true)?,
+                TtdUpdate::DelayOnly => st.ttd_coordinate(false)?,
+                TtdUpdate::Gradient => st.ttd_gradient()?,
             };
             info.ttd_seconds += tt.elapsed().as_secs_f64();
         }
@@ -263,6 +267,13 @@ impl<'a> State<'a> {
         self.ctx.loss(self.objective, &mut self.ws, false)
     }
 
+    /// [`Self::refresh`] at a point that was defined before the last rounding step; a point that
+    /// rounding made undefined is a typed error, not a panic.
+    fn resync(&mut self) -> Result<f64, DesignError> {
+        let objective = self.objective.name();
+        self.refresh().map_err(|Undefined(reason)| DesignError::BecameUndefined { objective, reason })
+    }
+
     fn cg(&self, iterations: usize) -> ConjugateGradient {
         ConjugateGradient::new(BetaRule::PolakRibiere).line_search(Armijo::default()).stopping(
             StoppingCriteria::default()
@@ -299,7 +310,7 @@ impl<'a> State<'a> {
             _ => {
                 // Rounding in the final re-evaluation must never make a step worse.
                 self.point.ps = before;
-                self.refresh().expect("the previous point was defined");
+                self.resync()?;
             }
         }
         Ok(())
@@ -382,7 +393,7 @@ impl<'a> State<'a> {
     }
 
     /// Coordinate-wise TTD step over every delay; returns the number of accepted updates.
-    fn ttd_coordinate(&mut self, with_phase: bool) -> usize {
+    fn ttd_coordinate(&mut self, with_phase: bool) -> Result<usize, DesignError> {
         let ctx = self.ctx;
         let cols: Vec<usize> = DesignContext::kinds(self.objective)
             .iter()
@@ -392,9 +403,9 @@ impl<'a> State<'a> {
         // Re-synchronise Y with the updated h and τ (removes the rounding of the in-place updates).
         if accepted > 0 {
             renormalise(&mut self.point.ps);
-            self.loss = self.refresh().expect("every accepted point was defined");
+            self.loss = self.resync()?;
         }
-        accepted
+        Ok(accepted)
     }
 
     /// Updates delay `q` (and with `with_phase` the common phase of its sub-array); returns
@@ -480,7 +491,7 @@ impl<'a> State<'a> {
     }
 
     /// Projected gradient descent on all delays jointly; returns the accepted steps.
-    fn ttd_gradient(&mut self) -> usize {
+    fn ttd_gradient(&mut self) -> Result<usize, DesignError> {
         let ctx = self.ctx;
         let t_max = ctx.max_delay_s();
         let f_max = ctx.frequencies().iter().copied().fold(0.0, f64::max);
@@ -522,8 +533,8 @@ impl<'a> State<'a> {
             }
         }
         ctx.set_delays(&self.point.delays, &mut self.ws);
-        self.loss = self.refresh().expect("the accepted point was defined");
-        accepted
+        self.loss = self.resync()?;
+        Ok(accepted)
     }
 
     fn to_config(&self, template: &AnalogConfig) -> Result<AnalogConfig, DesignError> {

@@ -47,6 +47,15 @@ pub enum DesignError {
         /// Why.
         reason: String,
     },
+    /// Rounding in a re-evaluation made the objective undefined at a point that was defined
+    /// (a FIM at the edge of the conditioning limit).
+    #[error("the objective {objective} became undefined during the design: {reason}")]
+    BecameUndefined {
+        /// The objective's name.
+        objective: &'static str,
+        /// Why.
+        reason: String,
+    },
     /// No valid perturbed position was drawn for a `prior(σ)` design.
     #[error(
         "could not draw a valid prior position for user {user} with sigma = {sigma_m} m in {draws} draws"

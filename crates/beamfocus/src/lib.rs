@@ -40,6 +40,6 @@ pub use design::{Design, DesignInfo, DesignOptions, TtdUpdate, design, design_be
 pub use error::DesignError;
 pub use objective::Objective;
 pub use schemes::{
-    PRIOR_STREAM, RANDOM_ANALOG_STREAM, Scheme, SchemeDesign, build_scheme, default_starts, design_at,
-    perturb_positions, split_focus,
+    PRIOR_STREAM, PositionedDesign, RANDOM_ANALOG_STREAM, Scheme, SchemeDesign, build_scheme, default_starts,
+    design_at, perturb_positions, split_focus,
 };

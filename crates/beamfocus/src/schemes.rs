@@ -176,7 +176,11 @@ pub fn build_scheme(
         })
     };
     let designed = |at: Vec<Polar>, t_design: f64| {
-        design_at(sc, partition, max_delay_s, t_design, at, objective, options)
+        design_at(sc, partition, max_delay_s, t_design, at, objective, options).map(|d| SchemeDesign {
+            analog: d.analog,
+            positions: d.positions,
+            info: Some(d.info),
+        })
     };
     match scheme {
         Scheme::Optimal => designed(sc.users().to_vec(), max_delay_s),
@@ -217,6 +221,17 @@ pub fn build_scheme(
     }
 }
 
+/// A design made at assumed positions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PositionedDesign {
+    /// The analog setting (for the scenario's partition and `t_max`).
+    pub analog: AnalogConfig,
+    /// The positions it was designed at.
+    pub positions: Vec<Polar>,
+    /// The design record.
+    pub info: DesignInfo,
+}
+
 /// Designs for the scenario's partition at assumed positions `at`, with delays limited to
 /// `t_design ≤ max_delay_s` in the design (`0`: phase shifters only) and the setting returned for
 /// `max_delay_s`; starts from [`default_starts`] and keeps the best (MODEL §8).
@@ -228,7 +243,7 @@ pub fn design_at(
     at: Vec<Polar>,
     objective: Objective,
     options: &DesignOptions,
-) -> Result<SchemeDesign, DesignError> {
+) -> Result<PositionedDesign, DesignError> {
     if !(t_design.is_finite() && (0.0..=max_delay_s).contains(&t_design)) {
         return Err(DesignError::InvalidParameter {
             name: "design t_max",
@@ -247,5 +262,5 @@ pub fn design_at(
         d.analog.delays_s().to_vec(),
         max_delay_s,
     )?;
-    Ok(SchemeDesign { analog, positions: at, info: Some(d.info) })
+    Ok(PositionedDesign { analog, positions: at, info: d.info })
 }

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use beamfocus::{DesignOptions, Objective, SchemeDesign, TtdUpdate, design_at, perturb_positions};
+use beamfocus::{DesignOptions, Objective, PositionedDesign, TtdUpdate, design_at, perturb_positions};
 use fim_crb::{Bound, expected_fim};
 use hybrid_array::Combiner;
 use nf_channel::{Cartesian, Polar, trial_rng};
@@ -64,7 +64,7 @@ pub struct DesignRequest {
 /// Designs for `setup`; returns the design and the analog file with its metadata: objective,
 /// scheme, positions used, the value per round, design time, and both PEBs (total and
 /// user-mean) at the **true** positions and the configured SNR.
-pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(SchemeDesign, AnalogFile), NflocError> {
+pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(PositionedDesign, AnalogFile), NflocError> {
     let sc = &setup.scenario;
     let users = sc.users();
     let mut at: Vec<Polar> = match &req.at {
@@ -98,7 +98,7 @@ pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(SchemeDesign, Analo
         });
     }
     let d = design_at(sc, setup.partition, setup.max_delay_s, t_design, at, req.objective, &req.options)?;
-    let info = d.info.as_ref().expect("a design has a record");
+    let info = &d.info;
     let comb = Combiner::new(&d.analog, sc.band());
     let mut pebs = serde_json::Map::new();
     for (name, bound) in [("known_pilot", Bound::KnownPilot), ("conditional", Bound::Conditional)] {

@@ -56,6 +56,9 @@ pub enum NflocError {
     /// An error of the design layer.
     #[error(transparent)]
     Design(#[from] beamfocus::DesignError),
+    /// A result could not be formatted (CSV, JSON).
+    #[error("cannot format the output: {0}")]
+    Output(String),
     /// A result file could not be written.
     #[error("cannot write {path}: {source}")]
     Write {

@@ -282,7 +282,7 @@ fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
         },
     };
     let (_, file) = design(&setup, &req)?;
-    let text = serde_json::to_string_pretty(&file).expect("serialisable") + "\n";
+    let text = serde_json::to_string_pretty(&file).map_err(|e| NflocError::Output(e.to_string()))? + "\n";
     write_atomic(&args.out, &text)?;
     let m = &file.metadata;
     Ok(if args.json {

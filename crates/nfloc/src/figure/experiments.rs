@@ -179,23 +179,23 @@ pub(crate) fn units(fig: Figure, plan: &Plan) -> Vec<Unit> {
     match fig {
         Figure::CrbVsSnr => {
             for s in 0..plan.schemes.len() {
-                out.push(Unit { scheme: s, x: None, trials: 0..0 });
+                out.push(Unit { scheme: s, x: 0, trials: 0..0 });
             }
         }
         Figure::Heatmap => {
             for x in 0..plan.xs.len() {
-                out.push(Unit { scheme: 0, x: Some(x), trials: 0..0 });
+                out.push(Unit { scheme: 0, x, trials: 0..0 });
             }
         }
         Figure::Track => {
             for s in 0..plan.schemes.len() {
-                out.push(Unit { scheme: s, x: None, trials: 0..1 });
+                out.push(Unit { scheme: s, x: 0, trials: 0..1 });
             }
         }
         Figure::Convergence => {
             for s in 0..plan.schemes.len() {
                 for lo in (0..plan.trials).step_by(CHUNK) {
-                    out.push(Unit { scheme: s, x: None, trials: lo..(lo + CHUNK).min(plan.trials) });
+                    out.push(Unit { scheme: s, x: 0, trials: lo..(lo + CHUNK).min(plan.trials) });
                 }
             }
         }
@@ -203,7 +203,7 @@ pub(crate) fn units(fig: Figure, plan: &Plan) -> Vec<Unit> {
             for x in 0..plan.xs.len() {
                 for s in 0..plan.schemes.len() {
                     for lo in (0..plan.trials).step_by(CHUNK) {
-                        out.push(Unit { scheme: s, x: Some(x), trials: lo..(lo + CHUNK).min(plan.trials) });
+                        out.push(Unit { scheme: s, x, trials: lo..(lo + CHUNK).min(plan.trials) });
                     }
                 }
             }
@@ -307,7 +307,7 @@ pub(crate) fn run_unit(
             Ok(rows)
         }
         Figure::RmseVsSnr | Figure::RmseVsNt | Figure::RmseVsM => {
-            let xi = unit.x.expect("per-x unit");
+            let xi = unit.x;
             let setup = setup_at(fig, base, plan, unit.scheme, plan.xs[xi])?;
             let a = cache.get(xi, unit.scheme, || analog_for(&setup, def.kind))?;
             let sq = algorithm_1(&setup, &a, unit.trials.clone(), seed)?;
@@ -410,7 +410,7 @@ pub(crate) fn run_unit(
                 .collect())
         }
         Figure::Heatmap => {
-            let xi = unit.x.expect("per-column unit");
+            let xi = unit.x;
             let setup = setup_at(fig, base, plan, 0, 0.0)?;
             let a = cache.get(0, 0, || analog_for(&setup, Kind::Optimal))?;
             let comb = Combiner::new(&a, setup.scenario.band());

@@ -132,7 +132,8 @@ pub fn parse_shard(s: &str) -> Result<(usize, usize), NflocError> {
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Unit {
     pub scheme: usize,
-    pub x: Option<usize>,
+    /// The x index of a per-x unit (0 for units that cover every x).
+    pub x: usize,
     pub trials: std::ops::Range<usize>,
 }
 
@@ -191,13 +192,23 @@ impl DesignCache {
         scheme: usize,
         make: impl FnOnce() -> Result<AnalogConfig, NflocError>,
     ) -> Result<Arc<AnalogConfig>, NflocError> {
-        if let Some(a) = self.0.lock().expect("cache lock").get(&(x, scheme)) {
+        // A poisoned lock only means another unit panicked; the cached designs stay valid.
+        if let Some(a) = self.0.lock().unwrap_or_else(std::sync::PoisonError::into_inner).get(&(x, scheme)) {
             return Ok(a.clone());
         }
         let a = Arc::new(make()?);
-        self.0.lock().expect("cache lock").insert((x, scheme), a.clone());
+        self.0.lock().unwrap_or_else(std::sync::PoisonError::into_inner).insert((x, scheme), a.clone());
         Ok(a)
     }
+}
+
+fn output_err(e: impl std::fmt::Display) -> NflocError {
+    NflocError::Output(e.to_string())
+}
+
+/// One JSON line (with its newline).
+fn json_line<T: Serialize>(v: &T) -> Result<String, NflocError> {
+    Ok(serde_json::to_string(v).map_err(output_err)? + "\n")
 }
 
 fn parts_path(dir: &Path, fig: Figure) -> PathBuf {
@@ -234,9 +245,9 @@ fn read_parts(path: &Path) -> Result<(Spec, BTreeMap<usize, UnitOut>), NflocErro
 }
 
 fn write_parts(path: &Path, spec: &Spec, done: &BTreeMap<usize, UnitOut>) -> Result<(), NflocError> {
-    let mut text = serde_json::to_string(&Header { spec: spec.clone() }).expect("serialisable") + "\n";
+    let mut text = json_line(&Header { spec: spec.clone() })?;
     for u in done.values() {
-        text += &(serde_json::to_string(u).expect("serialisable") + "\n");
+        text += &json_line(u)?;
     }
     write_atomic(path, &text)
 }
@@ -319,9 +330,9 @@ pub fn run_figure(
             .map(|&u| {
                 let rows = experiments::run_unit(fig, config, &plan, &units[u], opts.seed, &cache)?;
                 let out = UnitOut { unit: u, rows };
-                let line = serde_json::to_string(&out).expect("serialisable") + "\n";
+                let line = json_line(&out)?;
                 {
-                    let mut f = file.lock().expect("parts lock");
+                    let mut f = file.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
                     f.write_all(line.as_bytes()).map_err(io_err(&path))?;
                     f.flush().map_err(io_err(&path))?;
                     f.sync_data().map_err(io_err(&path))?;
@@ -362,7 +373,7 @@ fn progress_bar(show: bool, len: u64, name: &str) -> indicatif::ProgressBar {
         indicatif::ProgressStyle::with_template(
             "{prefix:>12} [{bar:30}] {pos}/{len} units, {elapsed} (eta {eta})",
         )
-        .expect("valid template")
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
         .progress_chars("=> "),
     );
     bar.set_prefix(name.to_string());
@@ -535,7 +546,8 @@ fn write_outputs(
         Figure::Heatmap => {
             let side = spec.xs.len();
             let cell = 20.0 / side as f64;
-            w.write_record(["x_m", "y_m", "scheme", "peb_known_pilot_m", "peb_conditional_m"]).expect("csv");
+            w.write_record(["x_m", "y_m", "scheme", "peb_known_pilot_m", "peb_conditional_m"])
+                .map_err(output_err)?;
             let mut pts = Vec::new();
             for u in done.values() {
                 for r in &u.rows {
@@ -552,7 +564,7 @@ fn write_outputs(
                     opt(k),
                     opt(c),
                 ])
-                .expect("csv");
+                .map_err(output_err)?;
             }
             let best = pts
                 .iter()
@@ -562,7 +574,7 @@ fn write_outputs(
             plot::heatmap(&dir.join(name), &pts, side, cell)?;
         }
         Figure::Track => {
-            w.write_record(["step", "scheme", "user", "x_m", "y_m", "error_m"]).expect("csv");
+            w.write_record(["step", "scheme", "user", "x_m", "y_m", "error_m"]).map_err(output_err)?;
             let mut rows: Vec<&Row> = done.values().flat_map(|u| u.rows.iter()).collect();
             rows.sort_by_key(|r| (r.scheme, r.x));
             for r in &rows {
@@ -577,7 +589,7 @@ fn write_outputs(
                         format!("{:e}", e[1]),
                         format!("{:e}", r.sq_err[0][k].sqrt()),
                     ])
-                    .expect("csv");
+                    .map_err(output_err)?;
                 }
             }
             let setup = spec.config.setup()?;
@@ -605,7 +617,7 @@ fn write_outputs(
                 "peb_conditional_m",
                 "peb_paper_style_m",
             ])
-            .expect("csv");
+            .map_err(output_err)?;
             for r in &t {
                 w.write_record([
                     format!("{}", r.x),
@@ -618,14 +630,14 @@ fn write_outputs(
                     opt(r.peb_cond),
                     opt(r.peb_paper),
                 ])
-                .expect("csv");
+                .map_err(output_err)?;
             }
             summary = json!(t.iter().map(|r| json!({"x": r.x, "scheme": r.scheme, "rmse_m": r.rmse, "peb_known_pilot_m": r.peb_known, "peb_conditional_m": r.peb_cond, "peb_paper_style_m": r.peb_paper})).collect::<Vec<_>>());
             plot::lines(&dir.join(name), fig, plan, &t)?;
         }
     }
-    let csv_bytes = w.into_inner().expect("csv buffer");
-    write_atomic(&csv_path, std::str::from_utf8(&csv_bytes).expect("utf-8"))?;
+    let csv_bytes = w.into_inner().map_err(|e| output_err(e.to_string()))?;
+    write_atomic(&csv_path, std::str::from_utf8(&csv_bytes).map_err(output_err)?)?;
     let meta = json!({
         "figure": name,
         "spec": spec,
@@ -635,7 +647,7 @@ fn write_outputs(
         "summary": summary,
     });
     let json_path = dir.join(format!("{name}.json"));
-    write_atomic(&json_path, &(serde_json::to_string_pretty(&meta).expect("serialisable") + "\n"))?;
+    write_atomic(&json_path, &(serde_json::to_string_pretty(&meta).map_err(output_err)? + "\n"))?;
     Ok(vec![csv_path, json_path, dir.join(format!("{name}.png")), dir.join(format!("{name}.svg"))])
 }
 
