@@ -94,6 +94,13 @@ enum Mode {
     Subspace(Subspace),
 }
 
+/// `buf ← FFT(x zero-padded to the FFT length)`.
+fn padded_fft(fft: &dyn Fft<f64>, buf: &mut [c64], scratch: &mut [c64], x: &[c64]) {
+    buf.fill(c64::new(0.0, 0.0));
+    buf[..x.len()].copy_from_slice(x);
+    fft.process_with_scratch(buf, scratch);
+}
+
 /// Signal-subspace form of `P⊥RP⊥` for large `N_d`: a few dominant eigenpairs (subspace
 /// iteration from the largest columns, Rayleigh–Ritz), a white floor for the rest, and the
 /// element-domain weights `Qᴴv` of each eigenvector and of each projected-out basis vector.
@@ -326,10 +333,8 @@ impl CoarseSearch {
                 match &mode {
                     Mode::Exact(rp) => {
                         for i in 0..nd {
-                            self.buf.fill(c64::new(0.0, 0.0));
                             let lo = i * per_chain;
-                            self.buf[..per_chain].copy_from_slice(&z[lo..lo + per_chain]);
-                            self.fft.process_with_scratch(&mut self.buf, &mut self.scratch);
+                            padded_fft(&*self.fft, &mut self.buf, &mut self.scratch, &z[lo..lo + per_chain]);
                             for (pp, v) in self.buf.iter().enumerate() {
                                 chains[pp * nd + i] = v * shift[i * p + pp];
                             }
@@ -350,10 +355,13 @@ impl CoarseSearch {
                         let mut norm2 = vec![if per_chain == 1 { nd as f64 } else { 0.0 }; p];
                         if per_chain > 1 {
                             for i in 0..nd {
-                                self.buf.fill(c64::new(0.0, 0.0));
                                 let lo = i * per_chain;
-                                self.buf[..per_chain].copy_from_slice(&z[lo..lo + per_chain]);
-                                self.fft.process_with_scratch(&mut self.buf, &mut self.scratch);
+                                padded_fft(
+                                    &*self.fft,
+                                    &mut self.buf,
+                                    &mut self.scratch,
+                                    &z[lo..lo + per_chain],
+                                );
                                 for (pp, v) in self.buf.iter().enumerate() {
                                     norm2[pp] += v.norm_sqr();
                                 }

@@ -320,24 +320,12 @@ pub fn write_report(dir: &Path, claims: &[ClaimResult]) -> Result<(), NflocError
         if !dir.join(format!("{}.csv", f.name())).exists() {
             continue;
         }
+        let n = f.name();
         md += &format!(
-            "## {}\n\n![{}]({}.png)\n\nData: [{}.csv]({}.csv), run record: [{}.json]({}.json)\n\n",
-            f.name(),
-            f.name(),
-            f.name(),
-            f.name(),
-            f.name(),
-            f.name(),
-            f.name()
+            "## {n}\n\n![{n}]({n}.png)\n\nData: [{n}.csv]({n}.csv), run record: [{n}.json]({n}.json)\n\n"
         );
         html += &format!(
-            "<h2>{}</h2>\n<img src=\"{}.png\" width=\"1000\"><p>Data: <a href=\"{}.csv\">{}.csv</a>, record: <a href=\"{}.json\">{}.json</a></p>\n<table>\n",
-            f.name(),
-            f.name(),
-            f.name(),
-            f.name(),
-            f.name(),
-            f.name()
+            "<h2>{n}</h2>\n<img src=\"{n}.png\" width=\"1000\"><p>Data: <a href=\"{n}.csv\">{n}.csv</a>, record: <a href=\"{n}.json\">{n}.json</a></p>\n<table>\n"
         );
         for c in claims.iter().filter(|c| c.figure == f) {
             md += &format!(
