@@ -180,26 +180,28 @@ impl UserLikelihood {
     ) -> f64 {
         self.geom.update_distances(ula, user);
         comb.combine_user(&self.geom, RangeColumn::None, &mut self.steer, &mut self.scratch);
-        let mut total = 0.0;
-        for m in 0..comb.subcarriers() {
-            let a: &[c64] = if proj.rank() == 0 {
-                self.steer.phasor(m)
-            } else {
-                self.a.clear();
+        let (mm, nd) = (comb.subcarriers(), comb.partition().rf_chains());
+        if proj.rank() > 0 {
+            self.a.clear();
+            for m in 0..mm {
                 self.a.extend_from_slice(self.steer.phasor(m));
-                proj.apply(m, &mut self.a);
-                &self.a
-            };
+                proj.apply(m, &mut self.a[m * nd..]);
+            }
+        }
+        let a = |m: usize| -> &[c64] {
+            if proj.rank() == 0 { self.steer.phasor(m) } else { &self.a[m * nd..(m + 1) * nd] }
+        };
+        if !obs.packed_all().is_empty() {
+            return crate::observe::rayleigh_sum(obs.packed_all(), a);
+        }
+        let mut total = 0.0;
+        for m in 0..mm {
+            let a = a(m);
             let n: f64 = a.iter().map(|z| z.norm_sqr()).sum();
             if n > 0.0 {
-                total += match obs.packed(m) {
-                    Some(r) => r.form(a),
-                    None => {
-                        self.ra.resize(a.len(), c64::new(0.0, 0.0));
-                        matvec(obs.covariance(m), a, &mut self.ra);
-                        dot(a, &self.ra).re
-                    }
-                } / n;
+                self.ra.resize(nd, c64::new(0.0, 0.0));
+                matvec(obs.covariance(m), a, &mut self.ra);
+                total += dot(a, &self.ra).re / n;
             }
         }
         total

@@ -57,6 +57,11 @@ impl Observation {
         &self.covariances[m]
     }
 
+    /// The packed forms of all `R_m` (for small `N_d`; empty otherwise).
+    pub(crate) fn packed_all(&self) -> &[PackedHermitian] {
+        &self.packed
+    }
+
     /// The packed form of `R_m` (for small `N_d`).
     pub(crate) fn packed(&self, m: usize) -> Option<&PackedHermitian> {
         self.packed.get(m)
@@ -147,43 +152,94 @@ pub fn synthesize_exact<R: Rng + ?Sized>(sc: &Scenario, comb: &Combiner, rng: &m
     Observation::from_snapshots(&y)
 }
 
-/// A Hermitian matrix as its diagonal and strict upper triangle, for `Re(aᴴRa)` in
-/// `N + N(N−1)/2` complex products.
+/// A small Hermitian matrix (`n ≤` [`PACKED_MAX_CHAINS`]) as column-major real and imaginary
+/// planes, for `Re(aᴴRa)` by `n` vectorised column updates of `y = R a` and one dot product.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct PackedHermitian {
     n: usize,
-    diag: Vec<f64>,
-    upper: Vec<c64>,
+    /// `re[j n + i] = Re R_ij`, `im[j n + i] = Im R_ij` of the Hermitian part `(R + Rᴴ)/2`.
+    re: Vec<f64>,
+    im: Vec<f64>,
 }
 
 impl PackedHermitian {
     pub(crate) fn new(r: &faer::Mat<c64>) -> Self {
         let n = r.nrows();
-        let diag = (0..n).map(|i| r[(i, i)].re).collect();
-        let mut upper = Vec::with_capacity(n * (n - 1) / 2);
-        for i in 0..n {
-            for j in i + 1..n {
-                upper.push(0.5 * (r[(i, j)] + r[(j, i)].conj()));
-            }
-        }
-        Self { n, diag, upper }
+        let h: Vec<c64> = (0..n * n).map(|t| 0.5 * (r[(t % n, t / n)] + r[(t / n, t % n)].conj())).collect();
+        Self { n, re: h.iter().map(|z| z.re).collect(), im: h.iter().map(|z| z.im).collect() }
     }
 
-    /// `Re(aᴴRa) = Σ_i R_ii|a_i|² + 2 Σ_{i<j} Re(conj(a_i) R_ij a_j)`.
-    #[inline]
+    /// `Re(aᴴRa) = Σ_i Re(conj(a_i) y_i)` with `y = R a = Σ_j R[:, j] a_j`.
+    ///
+    /// # Panics
+    /// If `a.len() ≠ n`.
+    #[inline(always)]
     pub(crate) fn form(&self, a: &[c64]) -> f64 {
-        let mut acc = 0.0;
-        let mut k = 0;
-        for i in 0..self.n {
-            acc += self.diag[i] * a[i].norm_sqr();
-            let ai = a[i].conj();
-            let mut s = c64::new(0.0, 0.0);
-            for j in i + 1..self.n {
-                s += self.upper[k] * a[j];
-                k += 1;
+        assert_eq!(a.len(), self.n, "vector length must match the matrix");
+        // Sizes of common arrays get a fixed-size body: `y` then lives in registers and the
+        // column updates unroll; the arithmetic and its order are the same for every size.
+        match self.n {
+            2 => self.form_fixed::<2>(a),
+            4 => self.form_fixed::<4>(a),
+            8 => self.form_fixed::<8>(a),
+            16 => self.form_fixed::<16>(a),
+            _ => {
+                let (mut yr, mut yi) = ([0.0; PACKED_MAX_CHAINS], [0.0; PACKED_MAX_CHAINS]);
+                let n = self.n;
+                Self::accumulate(&self.re, &self.im, a, &mut yr[..n], &mut yi[..n]);
+                Self::finish(a, &yr[..n], &yi[..n])
             }
-            acc += 2.0 * (ai * s).re;
         }
-        acc
     }
+
+    #[inline(always)]
+    fn form_fixed<const N: usize>(&self, a: &[c64]) -> f64 {
+        let (mut yr, mut yi) = ([0.0; N], [0.0; N]);
+        Self::accumulate(&self.re, &self.im, a, &mut yr, &mut yi);
+        Self::finish(a, &yr, &yi)
+    }
+
+    /// `y += Σ_j R[:, j] a_j` (column by column).
+    #[inline(always)]
+    fn accumulate(re: &[f64], im: &[f64], a: &[c64], yr: &mut [f64], yi: &mut [f64]) {
+        let n = yr.len();
+        for ((cr, ci), x) in re.chunks_exact(n).zip(im.chunks_exact(n)).zip(a) {
+            for (((yr, yi), &r), &i) in yr.iter_mut().zip(yi.iter_mut()).zip(cr).zip(ci) {
+                *yr += r * x.re - i * x.im;
+                *yi += r * x.im + i * x.re;
+            }
+        }
+    }
+
+    /// `Σ_i Re(conj(a_i) y_i)`.
+    #[inline(always)]
+    fn finish(a: &[c64], yr: &[f64], yi: &[f64]) -> f64 {
+        a.iter().zip(yr.iter().zip(yi)).map(|(x, (r, i))| x.re * r + x.im * i).sum()
+    }
+}
+
+/// `Σ_m Re(a_mᴴ R_m a_m) / a_mᴴ a_m` over the subcarriers of `forms` (terms with `a_m = 0`
+/// omitted), `a_m = vectors(m)`: the per-user likelihood of MODEL §6. One dispatch for all
+/// subcarriers, compiled for the instruction set found at run time (pulp).
+pub(crate) fn rayleigh_sum<'a>(forms: &[PackedHermitian], vectors: impl Fn(usize) -> &'a [c64]) -> f64 {
+    struct Op<'f, F> {
+        forms: &'f [PackedHermitian],
+        vectors: F,
+    }
+    impl<'a, F: Fn(usize) -> &'a [c64]> pulp::WithSimd for Op<'_, F> {
+        type Output = f64;
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _simd: S) -> f64 {
+            let mut total = 0.0;
+            for (m, r) in self.forms.iter().enumerate() {
+                let a = (self.vectors)(m);
+                let n: f64 = a.iter().map(|z| z.norm_sqr()).sum();
+                if n > 0.0 {
+                    total += r.form(a) / n;
+                }
+            }
+            total
+        }
+    }
+    pulp::Arch::new().dispatch(Op { forms, vectors })
 }

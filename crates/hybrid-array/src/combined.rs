@@ -80,82 +80,161 @@ impl CombinedSteering {
     }
 }
 
-/// Reusable buffers for [`Combiner::combine_user`] (structure of arrays, so that the loops over
-/// elements vectorise).
+/// Reusable buffers for [`Combiner::combine_user`]: per element in the combiner's lane order
+/// (structure of arrays, so that the loops over elements vectorise), and per chain.
 #[derive(Debug, Clone, Default)]
 pub struct CombineScratch {
     vr: Vec<f64>,
     vi: Vec<f64>,
     mr: Vec<f64>,
     mi: Vec<f64>,
-    phase: Vec<f64>,
+    excess: Vec<f64>,
+    w1: Vec<f64>,
+    w2: Vec<f64>,
+    sums: Vec<f64>,
 }
 
-/// `Σ x` with four independent accumulators (so that the loop vectorises; the order of the
-/// additions is fixed, so the result is deterministic).
+/// The planes of [`chain_sums`]: lane-ordered `v` (re, im) and the step multiplier `μ` (re, im).
+struct Planes<'a> {
+    vr: &'a mut [f64],
+    vi: &'a mut [f64],
+    mr: &'a [f64],
+    mi: &'a [f64],
+}
+
+/// What one pass of [`chain_sums`] does to each element before it is added.
+#[derive(Clone, Copy)]
+enum Pass<'a> {
+    /// `v ← v ∘ μ` (the subcarrier step), then add `v`.
+    Step,
+    /// Add `v` as it is.
+    Plain,
+    /// Add `v ∘ w` (`v` unchanged).
+    Weighted(&'a [f64]),
+}
+
+/// One block of `V` SIMD vectors (lanes `c..c + V·L`) of the chain sums
+/// `s_i = Σ_j x[j N_d + i]`, `x` as chosen by `pass`. The `2V` accumulators stay in registers and
+/// the rows are added in a fixed order, lane by lane, so the result does not depend on the
+/// vector width (deterministic across instruction sets).
 #[inline(always)]
-fn sum_lanes(x: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
-    let (chunks, tail) = x.as_chunks::<4>();
-    for c in chunks {
-        for k in 0..4 {
-            acc[k] += c[k];
+fn block_sums<S: pulp::Simd, const V: usize>(
+    simd: S,
+    pl: &mut Planes<'_>,
+    pass: Pass<'_>,
+    c: usize,
+    sr: &mut [f64],
+    si: &mut [f64],
+) {
+    let nd = sr.len();
+    let w = V * S::F64_LANES;
+    let zero = simd.splat_f64s(0.0);
+    let (mut ar, mut ai) = ([zero; V], [zero; V]);
+    // Each row's block is one exact chunk of `V` vectors, so `k < V` needs no bounds checks and
+    // the loops over `k` unroll.
+    fn vectors<S: pulp::Simd>(
+        x: &[f64],
+        lo: usize,
+        w: usize,
+        v: usize,
+    ) -> std::slice::ChunksExact<'_, S::f64s> {
+        S::as_simd_f64s(&x[lo..lo + w]).0.chunks_exact(v)
+    }
+    for lo in (c..pl.vr.len()).step_by(nd) {
+        let r = S::as_mut_simd_f64s(&mut pl.vr[lo..lo + w]).0.chunks_exact_mut(V);
+        let i = S::as_mut_simd_f64s(&mut pl.vi[lo..lo + w]).0.chunks_exact_mut(V);
+        for (r, i) in r.zip(i) {
+            match pass {
+                Pass::Step => {
+                    for (a, b) in vectors::<S>(pl.mr, lo, w, V).zip(vectors::<S>(pl.mi, lo, w, V)) {
+                        for k in 0..V {
+                            let (x, y) = (r[k], i[k]);
+                            r[k] = simd.negate_mul_add_f64s(y, b[k], simd.mul_f64s(x, a[k]));
+                            i[k] = simd.mul_add_f64s(x, b[k], simd.mul_f64s(y, a[k]));
+                            ar[k] = simd.add_f64s(ar[k], r[k]);
+                            ai[k] = simd.add_f64s(ai[k], i[k]);
+                        }
+                    }
+                }
+                Pass::Plain => {
+                    for k in 0..V {
+                        ar[k] = simd.add_f64s(ar[k], r[k]);
+                        ai[k] = simd.add_f64s(ai[k], i[k]);
+                    }
+                }
+                Pass::Weighted(wt) => {
+                    for u in vectors::<S>(wt, lo, w, V) {
+                        for k in 0..V {
+                            ar[k] = simd.add_f64s(ar[k], simd.mul_f64s(r[k], u[k]));
+                            ai[k] = simd.add_f64s(ai[k], simd.mul_f64s(i[k], u[k]));
+                        }
+                    }
+                }
+            }
         }
     }
-    let tail: f64 = tail.iter().sum();
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+    let (or, oi) = (S::as_mut_simd_f64s(&mut sr[c..c + w]).0, S::as_mut_simd_f64s(&mut si[c..c + w]).0);
+    or.copy_from_slice(&ar);
+    oi.copy_from_slice(&ai);
 }
 
-/// `Σ x_n w_n`, four accumulators.
+/// The chain sums `s_i = Σ_j x[j N_d + i]` (re into `sr`, im into `si`) of lane-ordered planes,
+/// `x` as chosen by `pass`: in blocks of four SIMD vectors, then two, then one, then lanes, so
+/// that wide arrays and narrow ones both vectorise.
 #[inline(always)]
-fn dot_lanes(x: &[f64], w: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
-    let (cx, tx) = x.as_chunks::<4>();
-    let (cw, tw) = w.as_chunks::<4>();
-    for (a, b) in cx.iter().zip(cw) {
-        for k in 0..4 {
-            acc[k] += a[k] * b[k];
-        }
+fn chain_sums<S: pulp::Simd>(simd: S, pl: &mut Planes<'_>, pass: Pass<'_>, sr: &mut [f64], si: &mut [f64]) {
+    let (nd, l) = (sr.len(), S::F64_LANES);
+    let mut c = 0;
+    while c + 4 * l <= nd {
+        block_sums::<S, 4>(simd, pl, pass, c, sr, si);
+        c += 4 * l;
     }
-    let tail: f64 = tx.iter().zip(tw).map(|(a, b)| a * b).sum();
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+    if c + 2 * l <= nd {
+        block_sums::<S, 2>(simd, pl, pass, c, sr, si);
+        c += 2 * l;
+    }
+    if c + l <= nd {
+        block_sums::<S, 1>(simd, pl, pass, c, sr, si);
+        c += l;
+    }
+    // The last lanes run the same code at width one (pulp's scalar fallback fuses `mul_add`
+    // exactly as the hardware does, so every lane gets the same arithmetic).
+    for c in c..nd {
+        block_sums::<pulp::Scalar, 1>(pulp::Scalar::new(), pl, pass, c, sr, si);
+    }
 }
 
-/// `v ← v ∘ μ` (complex, split planes).
+/// `v ← w ∘ exp(−j k e)` lane by lane (complex, split planes): the exact seed of the phasor
+/// recurrence (`w = Q_m[i(n), n]`, `k = k_m`) and its multiplier (`w` = the TTD step, `k = Δk`).
 #[inline(always)]
-fn step_phasors(vr: &mut [f64], vi: &mut [f64], mr: &[f64], mi: &[f64]) {
-    for (((r, i), &a), &b) in vr.iter_mut().zip(vi.iter_mut()).zip(mr.iter()).zip(mi.iter()) {
-        let (x, y) = (*r, *i);
-        *r = x * a - y * b;
-        *i = x * b + y * a;
+fn rotate<S: pulp::Simd>(simd: S, k: f64, e: &[f64], w: [&[f64]; 2], v: [&mut [f64]; 2]) {
+    use nf_channel::phasor::sin_cos_simd;
+    let ([wr, wi], [vr, vi]) = (w, v);
+    let (eh, et) = S::as_simd_f64s(e);
+    let ((wrh, wrt), (wih, wit)) = (S::as_simd_f64s(wr), S::as_simd_f64s(wi));
+    let ((vrh, vrt), (vih, vit)) = (S::as_mut_simd_f64s(vr), S::as_mut_simd_f64s(vi));
+    let kv = simd.splat_f64s(k);
+    for ((((e, a), b), r), i) in eh.iter().zip(wrh).zip(wih).zip(vrh).zip(vih) {
+        let (s, c) = sin_cos_simd(simd, simd.mul_f64s(kv, *e));
+        *r = simd.add_f64s(simd.mul_f64s(*a, c), simd.mul_f64s(*b, s));
+        *i = simd.sub_f64s(simd.mul_f64s(*b, c), simd.mul_f64s(*a, s));
+    }
+    if !et.is_empty() {
+        // The tail runs the same code at width one (see `chain_sums`).
+        rotate(pulp::Scalar::new(), k, et, [wrt, wit], [vrt, vit]);
     }
 }
 
 impl Combiner {
-    /// `v_n ← Q_m[i(n), n] · exp(−j k_m e_n)` exactly, for subcarrier `m`.
-    #[inline(always)]
-    fn seed(&self, m: usize, excess: &[f64], phase: &mut [f64], vr: &mut [f64], vi: &mut [f64]) {
-        let k = std::f64::consts::TAU * self.frequencies_hz()[m] / SPEED_OF_LIGHT_M_PER_S;
-        for (p, &e) in phase.iter_mut().zip(excess) {
-            *p = k * e;
-        }
-        let (qr, qi) = self.element_weights(m);
-        for ((((p, r), i), &a), &b) in
-            phase.iter().zip(vr.iter_mut()).zip(vi.iter_mut()).zip(&qr[..]).zip(&qi[..])
-        {
-            let (s, c) = nf_channel::phasor::sin_cos(*p);
-            *r = a * c + b * s;
-            *i = b * c - a * s;
-        }
-    }
-
     /// Fills `out` with `(q0, q1, q2)` of every subcarrier for the user of `geom` (see the module
     /// docs). O(N M) and allocation-free once `out` and `scratch` have grown.
     ///
     /// Implementation: `v_n(m) = Q_m[i(n), n] b_{m,n}` obeys one recurrence over `m` with the
     /// per-element multiplier `exp(−j2π(B/M)(d_{k,n} − d_k)/c) · exp(+j2π(B/M) t_{i(n),l(n)})`
     /// (both factors are geometric in `m`), so each subcarrier costs one complex multiply per
-    /// element and the chain outputs are plain sums over contiguous element ranges.
+    /// element. The elements are held in the combiner's lane order (element `j` of chain `i` at
+    /// `j N_d + i`), so the `N_d` chain outputs are sums of `N_t N_s` contiguous rows: vertical
+    /// SIMD additions, fused with the step, with no horizontal reductions.
     ///
     /// # Panics
     /// If `geom` has a different number of elements than the partition, or derivative columns
@@ -183,29 +262,20 @@ impl Combiner {
             RangeColumn::None => &[],
         };
         let wt: &[f64] = if derivs { &geom.ddist_dangle_m } else { &[] };
-        let CombineScratch { vr, vi, mr, mi, phase } = scratch;
-        for v in [&mut *vr, &mut *vi, &mut *mr, &mut *mi, &mut *phase] {
+        let CombineScratch { vr, vi, mr, mi, excess, w1, w2, sums } = scratch;
+        for v in [&mut *vr, &mut *vi, &mut *mr, &mut *mi, &mut *excess] {
             v.resize(n, 0.0);
         }
+        for v in [&mut *w1, &mut *w2] {
+            v.resize(if derivs { n } else { 0 }, 0.0);
+        }
+        sums.resize(2 * nd, 0.0);
         // The whole kernel is compiled for the best instruction set found at run time (pulp:
-        // AVX2 + FMA where present); every helper is inlined into it. No FMA contraction
-        // happens implicitly, so the result is the same on every instruction set.
+        // AVX2 + FMA where present); every helper is inlined into it. Fused multiply-adds are
+        // written out (`mul_add_f64s`) and pulp's scalar fallback computes them exactly fused
+        // too, so the result is the same on every instruction set, bit for bit.
         pulp::Arch::new()
-            .dispatch(Kernel {
-                comb: self,
-                e,
-                wrng,
-                wt,
-                derivs,
-                scratch: CombineScratch {
-                    vr: std::mem::take(vr),
-                    vi: std::mem::take(vi),
-                    mr: std::mem::take(mr),
-                    mi: std::mem::take(mi),
-                    phase: std::mem::take(phase),
-                },
-                out,
-            })
+            .dispatch(Kernel { comb: self, e, wrng, wt, derivs, scratch: std::mem::take(scratch), out })
             .restore(scratch);
     }
 }
@@ -235,44 +305,50 @@ impl pulp::WithSimd for Kernel<'_> {
     type Output = Returned;
 
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Returned {
+    fn with_simd<S: pulp::Simd>(self, simd: S) -> Returned {
         let Kernel { comb, e, wrng, wt, derivs, mut scratch, out } = self;
-        let CombineScratch { vr, vi, mr, mi, phase } = &mut scratch;
-        let p = comb.partition();
-        let (nd, per_chain) = (p.rf_chains(), p.elements_per_chain());
+        let CombineScratch { vr, vi, mr, mi, excess, w1, w2, sums } = &mut scratch;
+        let lanes = comb.lane_elements();
+        for (x, &n) in excess.iter_mut().zip(lanes) {
+            *x = e[n];
+        }
+        if derivs {
+            for ((a, b), &n) in w1.iter_mut().zip(w2.iter_mut()).zip(lanes) {
+                (*a, *b) = (wrng[n], wt[n]);
+            }
+        }
+        let nd = comb.partition().rf_chains();
         let mm = comb.subcarriers();
-        comb.seed(0, e, phase, vr, vi);
+        let k = |m: usize| std::f64::consts::TAU * comb.frequencies_hz()[m] / SPEED_OF_LIGHT_M_PER_S;
+        let (q0r, q0i) = comb.element_weights(0);
+        rotate(simd, k(0), excess, [&q0r, &q0i], [vr, vi]);
         if mm > 1 {
             // Multiplier: exp(−jΔk e_n) · exp(+j2πΔf t_{g(n)}).
             let dk = std::f64::consts::TAU * comb.spacing_hz() / SPEED_OF_LIGHT_M_PER_S;
-            for ((p, &en), (r, i)) in phase.iter_mut().zip(e).zip(mr.iter_mut().zip(mi.iter_mut())) {
-                *p = dk * en;
-                let (s, c) = nf_channel::phasor::sin_cos(*p);
-                (*r, *i) = (c, -s);
-            }
-            for ((r, i), t) in mr.iter_mut().zip(mi.iter_mut()).zip(comb.ttd_steps()) {
-                let (a, b) = (*r, *i);
-                *r = a * t.re - b * t.im;
-                *i = a * t.im + b * t.re;
-            }
+            let (tr, ti) = comb.ttd_steps();
+            rotate(simd, dk, excess, [tr, ti], [mr, mi]);
         }
+        let (sr, si) = sums.split_at_mut(nd);
         for m in 0..mm {
-            if m > 0 {
-                if m % RESYNC_EVERY == 0 {
-                    comb.seed(m, e, phase, vr, vi);
-                } else {
-                    step_phasors(vr, vi, mr, mi);
-                }
+            let step = m > 0 && m % RESYNC_EVERY != 0;
+            if m > 0 && !step {
+                let (qr, qi) = comb.element_weights(m);
+                rotate(simd, k(m), excess, [&qr, &qi], [vr, vi]);
             }
             let base = 3 * m * nd;
-            for i in 0..nd {
-                let lo = i * per_chain;
-                let (cr, ci) = (&vr[lo..lo + per_chain], &vi[lo..lo + per_chain]);
-                out.data[base + i] = c64::new(sum_lanes(cr), sum_lanes(ci));
-                if derivs {
-                    let (w1, w2) = (&wrng[lo..lo + per_chain], &wt[lo..lo + per_chain]);
-                    out.data[base + nd + i] = c64::new(dot_lanes(cr, w1), dot_lanes(ci, w1));
-                    out.data[base + 2 * nd + i] = c64::new(dot_lanes(cr, w2), dot_lanes(ci, w2));
+            let mut put = |col: usize, sr: &[f64], si: &[f64]| {
+                let o = &mut out.data[base + col * nd..base + (col + 1) * nd];
+                for ((o, &r), &i) in o.iter_mut().zip(sr).zip(si) {
+                    *o = c64::new(r, i);
+                }
+            };
+            let mut pl = Planes { vr, vi, mr, mi };
+            chain_sums(simd, &mut pl, if step { Pass::Step } else { Pass::Plain }, sr, si);
+            put(0, sr, si);
+            if derivs {
+                for (col, w) in [(1, &*w1), (2, &*w2)] {
+                    chain_sums(simd, &mut pl, Pass::Weighted(w), sr, si);
+                    put(col, sr, si);
                 }
             }
         }

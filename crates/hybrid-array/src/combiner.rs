@@ -32,10 +32,14 @@ pub struct Combiner {
     ps: Vec<c64>,
     /// `ttd[m * N_d N_t + g] = exp(+j2π f_m t_g)`.
     ttd: Vec<c64>,
-    /// Per element, `exp(+j2π (B/M) t_{g(n)})`: the TTD phasor's step from one subcarrier to the
-    /// next.
-    ttd_step: Vec<c64>,
-    /// `Q_0[i(n), n]` per element, split into real and imaginary parts.
+    /// The kernel's element order ("lane order", see [`Combiner::lane_elements`]): position
+    /// `t = j N_d + i` holds element `n = i N_t N_s + j`, the `j`-th element of chain `i`.
+    lanes: Vec<usize>,
+    /// In lane order, `exp(+j2π (B/M) t_{g(n)})`: the TTD phasor's step from one subcarrier to
+    /// the next, split into real and imaginary parts.
+    step_re: Vec<f64>,
+    step_im: Vec<f64>,
+    /// In lane order, `Q_0[i(n), n]`, split into real and imaginary parts.
     q0_re: Vec<f64>,
     q0_im: Vec<f64>,
 }
@@ -50,19 +54,22 @@ impl Combiner {
             .flat_map(|&f| analog.delays_s().iter().map(move |&t| c64::from_polar(1.0, TAU * f * t)))
             .collect();
         let ns = partition.elements_per_ttd();
-        let ttd_step = (0..partition.elements())
-            .map(|n| c64::from_polar(1.0, TAU * band.spacing_hz() * analog.delays_s()[n / ns]))
+        let (nd, per_chain) = (partition.rf_chains(), partition.elements_per_chain());
+        let lanes: Vec<usize> = (0..partition.elements()).map(|t| (t % nd) * per_chain + t / nd).collect();
+        let ttd_step: Vec<c64> = lanes
+            .iter()
+            .map(|&n| c64::from_polar(1.0, TAU * band.spacing_hz() * analog.delays_s()[n / ns]))
             .collect();
-        let g = partition.ttds();
-        let q0: Vec<c64> =
-            (0..partition.elements()).map(|n| analog.phase_shifters()[n] * ttd[n / ns % g]).collect();
+        let q0: Vec<c64> = lanes.iter().map(|&n| analog.phase_shifters()[n] * ttd[n / ns]).collect();
         Self {
+            lanes,
             partition,
             spacing_hz: band.spacing_hz(),
             freqs_hz,
             ps: analog.phase_shifters().to_vec(),
             ttd,
-            ttd_step,
+            step_re: ttd_step.iter().map(|z| z.re).collect(),
+            step_im: ttd_step.iter().map(|z| z.im).collect(),
             q0_re: q0.iter().map(|z| z.re).collect(),
             q0_im: q0.iter().map(|z| z.im).collect(),
         }
@@ -199,11 +206,19 @@ impl Combiner {
         })
     }
 
-    pub(crate) fn ttd_steps(&self) -> &[c64] {
-        &self.ttd_step
+    /// The elements in the combined-steering kernel's order: position `t = j N_d + i` holds
+    /// `n = i N_t N_s + j`, so that the `N_d` chain sums over a chain's elements become sums of
+    /// `N_t N_s` contiguous rows of length `N_d` (vertical, vectorisable additions).
+    pub(crate) fn lane_elements(&self) -> &[usize] {
+        &self.lanes
     }
 
-    /// `Q_m[i(n), n]` per element as (re, im) planes: stored for `m = 0`, computed otherwise.
+    /// In lane order, `exp(+j2π (B/M) t_{g(n)})` as (re, im) planes.
+    pub(crate) fn ttd_steps(&self) -> (&[f64], &[f64]) {
+        (&self.step_re, &self.step_im)
+    }
+
+    /// In lane order, `Q_m[i(n), n]` as (re, im) planes: stored for `m = 0`, computed otherwise.
     pub(crate) fn element_weights(
         &self,
         m: usize,
@@ -214,7 +229,7 @@ impl Combiner {
         }
         let ns = self.partition.elements_per_ttd();
         let t = self.ttd_phasors(m);
-        let q: Vec<c64> = self.ps.iter().enumerate().map(|(n, a)| a * t[n / ns]).collect();
+        let q: Vec<c64> = self.lanes.iter().map(|&n| self.ps[n] * t[n / ns]).collect();
         (Cow::Owned(q.iter().map(|z| z.re).collect()), Cow::Owned(q.iter().map(|z| z.im).collect()))
     }
 
