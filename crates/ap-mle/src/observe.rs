@@ -169,53 +169,81 @@ impl PackedHermitian {
         Self { n, re: h.iter().map(|z| z.re).collect(), im: h.iter().map(|z| z.im).collect() }
     }
 
-    /// `Re(aᴴRa) = Σ_i Re(conj(a_i) y_i)` with `y = R a = Σ_j R[:, j] a_j`.
+    /// `Re(aᴴRa) = Σ_i Re(conj(a_i) y_i)` with `y = R a = Σ_j R[:, j] a_j` (plain loops).
+    ///
+    /// # Panics
+    /// If `a.len() ≠ n`.
+    pub(crate) fn form(&self, a: &[c64]) -> f64 {
+        self.form_and_norm(pulp::Scalar::new(), a).0
+    }
+
+    /// `(Re(aᴴRa), aᴴa)`, with `simd` when `n` is one, two or four SIMD vectors (`y` then lives
+    /// in registers), else a plain loop. Every `y_i` is accumulated over `j` in the same order
+    /// either way and the final sums are a fixed pairwise tree, so the result does not depend
+    /// on the instruction set.
     ///
     /// # Panics
     /// If `a.len() ≠ n`.
     #[inline(always)]
-    pub(crate) fn form(&self, a: &[c64]) -> f64 {
+    pub(crate) fn form_and_norm<S: pulp::Simd>(&self, simd: S, a: &[c64]) -> (f64, f64) {
         assert_eq!(a.len(), self.n, "vector length must match the matrix");
-        // Sizes of common arrays get a fixed-size body: `y` then lives in registers and the
-        // column updates unroll; the arithmetic and its order are the same for every size.
-        match self.n {
-            2 => self.form_fixed::<2>(a),
-            4 => self.form_fixed::<4>(a),
-            8 => self.form_fixed::<8>(a),
-            16 => self.form_fixed::<16>(a),
-            _ => {
-                let (mut yr, mut yi) = ([0.0; PACKED_MAX_CHAINS], [0.0; PACKED_MAX_CHAINS]);
-                let n = self.n;
-                Self::accumulate(&self.re, &self.im, a, &mut yr[..n], &mut yi[..n]);
-                Self::finish(a, &yr[..n], &yi[..n])
-            }
+        let l = S::F64_LANES;
+        match self.n.is_multiple_of(l).then_some(self.n / l) {
+            Some(1) => self.form_simd::<S, 1>(simd, a),
+            Some(2) => self.form_simd::<S, 2>(simd, a),
+            Some(4) => self.form_simd::<S, 4>(simd, a),
+            _ => self.form_simd::<pulp::Scalar, 0>(pulp::Scalar::new(), a),
         }
     }
 
+    /// [`Self::form_and_norm`] with `NV` vectors per column (`NV = 0`: `n` scalars).
     #[inline(always)]
-    fn form_fixed<const N: usize>(&self, a: &[c64]) -> f64 {
-        let (mut yr, mut yi) = ([0.0; N], [0.0; N]);
-        Self::accumulate(&self.re, &self.im, a, &mut yr, &mut yi);
-        Self::finish(a, &yr, &yi)
-    }
-
-    /// `y += Σ_j R[:, j] a_j` (column by column).
-    #[inline(always)]
-    fn accumulate(re: &[f64], im: &[f64], a: &[c64], yr: &mut [f64], yi: &mut [f64]) {
-        let n = yr.len();
-        for ((cr, ci), x) in re.chunks_exact(n).zip(im.chunks_exact(n)).zip(a) {
-            for (((yr, yi), &r), &i) in yr.iter_mut().zip(yi.iter_mut()).zip(cr).zip(ci) {
-                *yr += r * x.re - i * x.im;
-                *yi += r * x.im + i * x.re;
+    fn form_simd<S: pulp::Simd, const NV: usize>(&self, simd: S, a: &[c64]) -> (f64, f64) {
+        const MAX: usize = PACKED_MAX_CHAINS;
+        let n = self.n;
+        let (mut yr, mut yi) = ([0.0; MAX], [0.0; MAX]);
+        if NV > 0 {
+            let zero = simd.splat_f64s(0.0);
+            let (mut vr, mut vi) = ([zero; NV], [zero; NV]);
+            for ((cr, ci), x) in self.re.chunks_exact(n).zip(self.im.chunks_exact(n)).zip(a) {
+                let (xr, xi) = (simd.splat_f64s(x.re), simd.splat_f64s(x.im));
+                let (cr, ci) = (S::as_simd_f64s(cr).0, S::as_simd_f64s(ci).0);
+                for k in 0..NV {
+                    let (r, i) = (cr[k], ci[k]);
+                    vr[k] = simd.add_f64s(vr[k], simd.sub_f64s(simd.mul_f64s(r, xr), simd.mul_f64s(i, xi)));
+                    vi[k] = simd.add_f64s(vi[k], simd.add_f64s(simd.mul_f64s(r, xi), simd.mul_f64s(i, xr)));
+                }
+            }
+            S::as_mut_simd_f64s(&mut yr[..n]).0.copy_from_slice(&vr);
+            S::as_mut_simd_f64s(&mut yi[..n]).0.copy_from_slice(&vi);
+        } else {
+            for ((cr, ci), x) in self.re.chunks_exact(n).zip(self.im.chunks_exact(n)).zip(a) {
+                for (((yr, yi), &r), &i) in yr.iter_mut().zip(yi.iter_mut()).zip(cr).zip(ci) {
+                    *yr += r * x.re - i * x.im;
+                    *yi += r * x.im + i * x.re;
+                }
             }
         }
+        let (mut q, mut m) = ([0.0; MAX], [0.0; MAX]);
+        for (i, x) in a.iter().enumerate() {
+            q[i] = x.re * yr[i] + x.im * yi[i];
+            m[i] = x.re * x.re + x.im * x.im;
+        }
+        (tree_sum(q), tree_sum(m))
     }
+}
 
-    /// `Σ_i Re(conj(a_i) y_i)`.
-    #[inline(always)]
-    fn finish(a: &[c64], yr: &[f64], yi: &[f64]) -> f64 {
-        a.iter().zip(yr.iter().zip(yi)).map(|(x, (r, i))| x.re * r + x.im * i).sum()
+/// `Σ x` by pairwise halving (a fixed order; the zero padding adds nothing).
+#[inline(always)]
+fn tree_sum(mut x: [f64; PACKED_MAX_CHAINS]) -> f64 {
+    let mut w = PACKED_MAX_CHAINS / 2;
+    while w > 0 {
+        for i in 0..w {
+            x[i] += x[i + w];
+        }
+        w /= 2;
     }
+    x[0]
 }
 
 /// `Σ_m Re(a_mᴴ R_m a_m) / a_mᴴ a_m` over the subcarriers of `forms` (terms with `a_m = 0`
@@ -229,13 +257,12 @@ pub(crate) fn rayleigh_sum<'a>(forms: &[PackedHermitian], vectors: impl Fn(usize
     impl<'a, F: Fn(usize) -> &'a [c64]> pulp::WithSimd for Op<'_, F> {
         type Output = f64;
         #[inline(always)]
-        fn with_simd<S: pulp::Simd>(self, _simd: S) -> f64 {
+        fn with_simd<S: pulp::Simd>(self, simd: S) -> f64 {
             let mut total = 0.0;
             for (m, r) in self.forms.iter().enumerate() {
-                let a = (self.vectors)(m);
-                let n: f64 = a.iter().map(|z| z.norm_sqr()).sum();
+                let (q, n) = r.form_and_norm(simd, (self.vectors)(m));
                 if n > 0.0 {
-                    total += r.form(a) / n;
+                    total += q / n;
                 }
             }
             total

@@ -179,6 +179,27 @@ impl pulp::WithSimd for Distances<'_> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
         let Distances { d, s, c, spacing, dist, excess } = self;
+        // e_n = d_n − d = d(√(1+u) − 1), u = r(r − 2d sinθ)/d². Where every |u| ≤ 1/16 (d at
+        // least ≈ 4× the aperture) the binomial series of (√(1+u) − 1)/u, truncated after
+        // u¹² (remainder < 3·10⁻¹⁸ relative), replaces the square root and the division: 13
+        // fused multiply-adds instead of ~17 cycles of dependent sqrt + div per vector.
+        let aperture = dist.len().saturating_sub(1) as f64 * spacing;
+        // (The index goes through i32, whose conversion to f64 vectorises; usize's does not.)
+        if aperture * (aperture + 2.0 * d) <= d * d / 16.0 && i32::try_from(dist.len()).is_ok() {
+            let inv_d = 1.0 / d;
+            for (i, (dn, en)) in dist.iter_mut().zip(excess.iter_mut()).enumerate() {
+                let r = f64::from(i as i32) * spacing; // = n·Δ exactly, as Ula::position_m
+                let x = r * (r - 2.0 * d * s);
+                let u = x * inv_d * inv_d;
+                let mut g: f64 = SQRT1P_SERIES[12];
+                for &ck in SQRT1P_SERIES[..12].iter().rev() {
+                    g = g.mul_add(u, ck);
+                }
+                let e = x * inv_d * g;
+                (*dn, *en) = (d + e, e);
+            }
+            return;
+        }
         for (i, (dn, en)) in dist.iter_mut().zip(excess.iter_mut()).enumerate() {
             // r_n = n·Δ exactly as Ula::position_m computes it.
             let r = i as f64 * spacing;
@@ -188,5 +209,55 @@ impl pulp::WithSimd for Distances<'_> {
             *dn = v;
             *en = r * (r - 2.0 * d * s) / (v + d);
         }
+    }
+}
+
+/// `(√(1+u) − 1)/u = Σ_k binom(1/2, k+1) uᵏ`, `k = 0..=12` (exact binary fractions).
+const SQRT1P_SERIES: [f64; 13] = [
+    1.0 / 2.0,
+    -1.0 / 8.0,
+    1.0 / 16.0,
+    -5.0 / 128.0,
+    7.0 / 256.0,
+    -21.0 / 1024.0,
+    33.0 / 2048.0,
+    -429.0 / 32768.0,
+    715.0 / 65536.0,
+    -2431.0 / 262144.0,
+    4199.0 / 524288.0,
+    -29393.0 / 4194304.0,
+    52003.0 / 8388608.0,
+];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `update_distances` (series branch where `u ≤ 1/16`, square root elsewhere) against the
+    /// cancellation-free closed form of [`UserGeometry::update`], both sides of the switch, over
+    /// ranges and angles: `|Δe| ≤ 4 ulp(|e|) + 2⁻⁵²·10⁻³ m` and `|Δd| ≤ 2 ulp(d)`.
+    #[test]
+    fn distances_match_closed_form_on_both_branches() {
+        let ula = Ula::new(256, 5e-4).unwrap();
+        let aperture = ula.aperture_m();
+        // The series branch starts where A(A + 2d) = d²/16: d = A(16 + √272) ≈ 4.14 m here.
+        let switch = aperture * (16.0 + 272f64.sqrt());
+        let (mut fast, mut exact) = (UserGeometry::default(), UserGeometry::default());
+        let mut worst: f64 = 0.0;
+        for &d in &[0.5, 1.0, 3.9, switch - 1e-9, switch + 1e-9, 4.2, 6.0, 8.0, 12.5, 40.0, 300.0] {
+            for j in 0..=32 {
+                let user = Polar::new(d, std::f64::consts::PI * j as f64 / 32.0);
+                fast.update_distances(&ula, user);
+                exact.update(&ula, user);
+                for n in 0..256 {
+                    let (e, e0) = (fast.excess_m[n], exact.excess_m[n]);
+                    let tol = 4.0 * f64::EPSILON * e0.abs() + f64::EPSILON * 1e-3;
+                    worst = worst.max((e - e0).abs() / tol);
+                    let (dn, d0) = (fast.dist_m[n], exact.dist_m[n]);
+                    assert!((dn - d0).abs() <= 2.0 * f64::EPSILON * d0, "d_n at {user:?}, {n}");
+                }
+            }
+        }
+        assert!(worst <= 1.0, "excess error {worst} × tolerance");
     }
 }
