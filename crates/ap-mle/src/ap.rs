@@ -90,7 +90,8 @@ impl Localizer {
         proj: &Projector,
         region: &SearchRegion,
     ) -> Polar {
-        let cands = self.coarse.candidates(ula, comb, obs, proj, region, self.params.search.candidates);
+        let count = self.params.search.candidates_for(comb);
+        let cands = self.coarse.candidates(ula, comb, obs, proj, region, count);
         // Screen every candidate with a few Newton steps, then refine the best to convergence.
         let screen = SearchParams { max_newton: SCREEN_NEWTON, ..self.params.search.clone() };
         let mut best: Option<(f64, Polar)> = None;

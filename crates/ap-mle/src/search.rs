@@ -40,8 +40,18 @@ pub struct SearchParams {
     /// (0: all). Default 4: the coarse stage only proposes candidates; fewer subcarriers cost
     /// 10·log10(M/4) dB of coarse detection SNR.
     pub coarse_subcarriers: usize,
-    /// How many separated coarse maxima are screened on the exact model (the best wins).
+    /// How many of the largest local maxima of the coarse map are screened on the exact model
+    /// (the best wins), for a band that resolves range (default 5).
     pub candidates: usize,
+    /// The same for a band that does not: range resolution `c/(f_max − f_min)` coarser than
+    /// [`SearchParams::narrowband_resolution_m`] (a single carrier included). Range then comes
+    /// from the wavefront curvature alone, the likelihood has long ridges in range, and a user
+    /// seen only through the chains' side lobes can have its true peak far down the coarse
+    /// map's ranking (measured at Table I with B = 300 MHz, chains focused on the other user:
+    /// ranked 21st–30th; default 64).
+    pub narrowband_candidates: usize,
+    /// Range resolution beyond which a band counts as narrowband, metres (default 0.1).
+    pub narrowband_resolution_m: f64,
     /// Newton iterations at most.
     pub max_newton: usize,
     /// Convergence: angle step below this, rad (default 1e-9, ~1e-4 of the smallest angle
@@ -58,6 +68,8 @@ impl Default for SearchParams {
             ring_phase_rad: std::f64::consts::PI,
             coarse_subcarriers: 4,
             candidates: 5,
+            narrowband_candidates: 64,
+            narrowband_resolution_m: 0.1,
             max_newton: 40,
             angle_tol_rad: 1e-9,
             range_tol_rel: 1e-8,
@@ -66,6 +78,18 @@ impl Default for SearchParams {
 }
 
 impl SearchParams {
+    /// How many candidates [`SearchParams::candidates`] or
+    /// [`SearchParams::narrowband_candidates`] means for `comb`'s band.
+    pub fn candidates_for(&self, comb: &Combiner) -> usize {
+        let f = comb.frequencies_hz();
+        let span = f.last().copied().unwrap_or(0.0) - f.first().copied().unwrap_or(0.0);
+        if SPEED_OF_LIGHT_M_PER_S > self.narrowband_resolution_m * span {
+            self.narrowband_candidates
+        } else {
+            self.candidates
+        }
+    }
+
     /// Checks ranges.
     pub fn validate(&self) -> Result<(), MleError> {
         let bad = |name, value: f64, constraint| Err(MleError::InvalidParameter { name, value, constraint });
@@ -75,8 +99,12 @@ impl SearchParams {
         {
             return bad("ring_phase_rad", self.ring_phase_rad, "must be in (0, 2pi]");
         }
-        if self.candidates == 0 {
-            return bad("candidates", 0.0, "must be >= 1");
+        if self.candidates == 0 || self.narrowband_candidates == 0 {
+            let v = self.candidates.min(self.narrowband_candidates) as f64;
+            return bad("candidates", v, "must be >= 1 (both counts)");
+        }
+        if !(self.narrowband_resolution_m > 0.0) {
+            return bad("narrowband_resolution_m", self.narrowband_resolution_m, "must be > 0");
         }
         if self.fft_len != 0 && !self.fft_len.is_power_of_two() {
             return bad("fft_len", self.fft_len as f64, "must be 0 or a power of two");
@@ -242,7 +270,7 @@ impl CoarseSearch {
         Ok(Self { valid: None, fft, p, subcarriers, dc, scratch, buf: vec![c64::new(0.0, 0.0); p] })
     }
 
-    /// The coarse map's best separated maxima within `region`, best first.
+    /// The coarse map's `count` largest local maxima within `region`, best first.
     pub fn candidates(
         &mut self,
         ula: &Ula,
@@ -400,31 +428,29 @@ impl CoarseSearch {
                 }
             }
         }
-        // Separated maxima: the best valid cell, then the best outside the neighbourhoods of those
-        // already picked (±3 u-cells or ±2 rings), `count` times.
-        let mut picked: Vec<(usize, usize)> = Vec::new();
-        for _ in 0..count {
-            let mut best: Option<(f64, usize, usize)> = None;
-            for q in 0..rings {
-                for g in 0..g_count {
-                    let v = map[q * g_count + g];
-                    if !valid[q * g_count + g] || best.is_some_and(|b| v <= b.0) {
-                        continue;
-                    }
-                    let far = picked.iter().all(|&(pq, pg)| {
-                        let dg = (pg as isize - g as isize).unsigned_abs();
-                        dg.min(g_count - dg) > 3 || (pq as isize - q as isize).unsigned_abs() > 2
-                    });
-                    if far {
-                        best = Some((v, q, g));
-                    }
+        // Local maxima of the map (valid cells not below any valid one of their 8 neighbours;
+        // u wraps around), largest first.
+        let at = |q: usize, g: usize| map[q * g_count + g];
+        let mut peaks: Vec<(f64, usize, usize)> = Vec::new();
+        for q in 0..rings {
+            for g in 0..g_count {
+                if !valid[q * g_count + g] {
+                    continue;
+                }
+                let v = at(q, g);
+                let is_peak = (q.saturating_sub(1)..(q + 2).min(rings)).all(|nq| {
+                    [g_count - 1, 0, 1].iter().all(|&dg| {
+                        let ng = (g + dg) % g_count;
+                        (nq, ng) == (q, g) || !valid[nq * g_count + ng] || at(nq, ng) <= v
+                    })
+                });
+                if is_peak {
+                    peaks.push((v, q, g));
                 }
             }
-            match best {
-                Some((_, q, g)) => picked.push((q, g)),
-                None => break,
-            }
         }
+        peaks.sort_by(|a, b| b.0.total_cmp(&a.0).then((a.1, a.2).cmp(&(b.1, b.2))));
+        let picked: Vec<(usize, usize)> = peaks.into_iter().take(count).map(|(_, q, g)| (q, g)).collect();
         if let Some((_, m)) = self.valid.as_mut() {
             *m = valid;
         }

@@ -156,6 +156,24 @@ fn rmse_reaches_the_conditional_bound_at_high_snr() {
     assert!(s.peb_known_pilot_m < s.peb_conditional_m);
 }
 
+/// Narrowband (B = 300 MHz, range resolution c/B ≈ 1 m), chains focused on user 0: user 1 is
+/// seen only through the side lobes and its likelihood has long ridges in range, so its true
+/// peak ranks 21st–30th among the coarse map's maxima. With 5 candidates the search lost it in
+/// half of the trials (J(truth) > J(estimate) every time: a search failure, not an ML one); the
+/// narrowband candidate count must find it: at 20 dB at most 3 outliers in 60 trials (measured:
+/// 0.25 % over 400).
+#[test]
+fn narrowband_search_finds_the_side_lobe_user() {
+    let base = Scenario::table_i();
+    let band = Band::new(300e9, 300e6, 12).unwrap();
+    let sc =
+        Scenario::new(*base.ula(), band, base.users().to_vec(), 256, Snr::from_db(20.0).unwrap()).unwrap();
+    let p = Partition::new(256, 8, 16).unwrap();
+    let a = presets::ps_focus(sc.ula(), sc.band(), p, 5e-9, sc.users()[0]).unwrap();
+    let s = run(&sc, &a, &McParams { trials: 60, seed: 7, ..Default::default() }).unwrap();
+    assert!(s.outlier_fraction <= 3.0 / 60.0, "outliers {}", s.outlier_fraction);
+}
+
 #[test]
 fn invalid_requests_are_errors() {
     let (sc, q) = small();
