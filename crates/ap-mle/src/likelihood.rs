@@ -38,6 +38,7 @@ fn matvec(r: &Mat<c64>, x: &[c64], y: &mut [c64]) {
     );
 }
 
+#[inline]
 fn dot(x: &[c64], y: &[c64]) -> c64 {
     x.iter().zip(y).map(|(a, b)| a.conj() * b).sum()
 }
@@ -117,6 +118,7 @@ impl Projector {
 
     /// `x ← P⊥_m x` with a single Gram–Schmidt pass (enough for heuristics; exact evaluations use
     /// [`Projector::apply`]).
+    #[inline]
     pub fn apply_once(&self, m: usize, x: &mut [c64]) {
         let nd = self.rf_chains;
         for j in 0..self.rank {

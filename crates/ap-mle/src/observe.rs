@@ -169,15 +169,7 @@ impl PackedHermitian {
         Self { n, re: h.iter().map(|z| z.re).collect(), im: h.iter().map(|z| z.im).collect() }
     }
 
-    /// `Re(aᴴRa) = Σ_i Re(conj(a_i) y_i)` with `y = R a = Σ_j R[:, j] a_j` (plain loops).
-    ///
-    /// # Panics
-    /// If `a.len() ≠ n`.
-    pub(crate) fn form(&self, a: &[c64]) -> f64 {
-        self.form_and_norm(pulp::Scalar::new(), a).0
-    }
-
-    /// `(Re(aᴴRa), aᴴa)`, with `simd` when `n` is one, two or four SIMD vectors (`y` then lives
+    /// `(Re(aᴴRa), aᴴa)` with `y = R a = Σ_j R[:, j] a_j`, with `simd` when `n` is one, two or four SIMD vectors (`y` then lives
     /// in registers), else a plain loop. Every `y_i` is accumulated over `j` in the same order
     /// either way and the final sums are a fixed pairwise tree, so the result does not depend
     /// on the instruction set.

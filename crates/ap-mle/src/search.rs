@@ -367,16 +367,15 @@ impl CoarseSearch {
                                 chains[pp * nd + i] = v * shift[i * p + pp];
                             }
                         }
-                        for pp in 0..p {
-                            if !need[pp] {
-                                continue;
-                            }
-                            a.copy_from_slice(&chains[pp * nd..(pp + 1) * nd]);
-                            // One projection pass is enough for a coarse statistic.
-                            proj.apply_once(m, &mut a);
-                            let nrm: f64 = a.iter().map(|v| v.norm_sqr()).sum();
-                            stat[pp] = if nrm > 0.0 { rp.form(&a) / nrm } else { 0.0 };
-                        }
+                        pulp::Arch::new().dispatch(CoarseForms {
+                            rp,
+                            chains: &chains,
+                            need: &need,
+                            proj,
+                            m,
+                            a: &mut a,
+                            stat: &mut stat,
+                        });
                     }
                     Mode::Subspace(sub) => {
                         // |ā|²: N for one element per chain, else per-chain FFTs.
@@ -455,6 +454,36 @@ impl CoarseSearch {
             *m = valid;
         }
         picked.into_iter().filter_map(|(q, g)| to_polar(q, g)).collect()
+    }
+}
+
+/// The exact coarse statistic `āᴴRā/āᴴā` at every needed `u` sample, `ā` the chain outputs of
+/// the sample with one projection pass (enough for a coarse statistic), compiled for the
+/// instruction set found at run time (pulp).
+struct CoarseForms<'a> {
+    rp: &'a PackedHermitian,
+    chains: &'a [c64],
+    need: &'a [bool],
+    proj: &'a Projector,
+    m: usize,
+    a: &'a mut [c64],
+    stat: &'a mut [f64],
+}
+
+impl pulp::WithSimd for CoarseForms<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
+        let CoarseForms { rp, chains, need, proj, m, a, stat } = self;
+        for ((st, &needed), ch) in stat.iter_mut().zip(need).zip(chains.chunks_exact(a.len())) {
+            if needed {
+                a.copy_from_slice(ch);
+                proj.apply_once(m, a);
+                let (q, n) = rp.form_and_norm(simd, a);
+                *st = if n > 0.0 { q / n } else { 0.0 };
+            }
+        }
     }
 }
 
