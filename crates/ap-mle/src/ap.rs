@@ -90,7 +90,7 @@ impl Localizer {
         proj: &Projector,
         region: &SearchRegion,
     ) -> Polar {
-        let count = self.params.search.candidates_for(comb);
+        let count = self.params.search.candidates_for(comb, proj.rank());
         let cands = self.coarse.candidates(ula, comb, obs, proj, region, count);
         // Screen every candidate with a few Newton steps, then refine the best to convergence.
         let screen = SearchParams { max_newton: SCREEN_NEWTON, ..self.params.search.clone() };

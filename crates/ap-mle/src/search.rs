@@ -41,14 +41,19 @@ pub struct SearchParams {
     /// 10·log10(M/4) dB of coarse detection SNR.
     pub coarse_subcarriers: usize,
     /// How many of the largest local maxima of the coarse map are screened on the exact model
-    /// (the best wins), for a band that resolves range (default 5).
+    /// for the first user (the best wins; default 5). The first user found is the strongest.
     pub candidates: usize,
-    /// The same for a band that does not: range resolution `c/(f_max − f_min)` coarser than
-    /// [`SearchParams::narrowband_resolution_m`] (a single carrier included). Range then comes
-    /// from the wavefront curvature alone, the likelihood has long ridges in range, and a user
-    /// seen only through the chains' side lobes can have its true peak far down the coarse
-    /// map's ranking (measured at Table I with B = 300 MHz, chains focused on the other user:
-    /// ranked 21st–30th; default 64).
+    /// The same for each later user, searched with the users found so far projected out
+    /// (default 16). Such a user is often seen only through the side lobes of chains focused on
+    /// another one, and its true peak ranks lower on the coarse map: at Table I with the
+    /// paper's phase-only design (all chains on user 1), 5 candidates lost user 0 in 50 % of the
+    /// trials at 20 dB (J(truth) > J(estimate) in every checked trial) and 16 in none of 40.
+    pub later_candidates: usize,
+    /// The same for later users when the band does not resolve range: resolution
+    /// `c/(f_max − f_min)` coarser than [`SearchParams::narrowband_resolution_m`] (a single
+    /// carrier included). Range then comes from the wavefront curvature alone and the
+    /// likelihood has long ridges in range: with B = 300 MHz and chains focused on the other
+    /// user the true peak ranked 21st–30th (default 64).
     pub narrowband_candidates: usize,
     /// Range resolution beyond which a band counts as narrowband, metres (default 0.1).
     pub narrowband_resolution_m: f64,
@@ -68,6 +73,7 @@ impl Default for SearchParams {
             ring_phase_rad: std::f64::consts::PI,
             coarse_subcarriers: 4,
             candidates: 5,
+            later_candidates: 16,
             narrowband_candidates: 64,
             narrowband_resolution_m: 0.1,
             max_newton: 40,
@@ -78,15 +84,16 @@ impl Default for SearchParams {
 }
 
 impl SearchParams {
-    /// How many candidates [`SearchParams::candidates`] or
-    /// [`SearchParams::narrowband_candidates`] means for `comb`'s band.
-    pub fn candidates_for(&self, comb: &Combiner) -> usize {
+    /// How many candidates are screened for a user with `found` users already found, for
+    /// `comb`'s band: [`SearchParams::candidates`], [`SearchParams::later_candidates`] or
+    /// [`SearchParams::narrowband_candidates`].
+    pub fn candidates_for(&self, comb: &Combiner, found: usize) -> usize {
         let f = comb.frequencies_hz();
         let span = f.last().copied().unwrap_or(0.0) - f.first().copied().unwrap_or(0.0);
-        if SPEED_OF_LIGHT_M_PER_S > self.narrowband_resolution_m * span {
-            self.narrowband_candidates
-        } else {
-            self.candidates
+        match found {
+            0 => self.candidates,
+            _ if SPEED_OF_LIGHT_M_PER_S > self.narrowband_resolution_m * span => self.narrowband_candidates,
+            _ => self.later_candidates,
         }
     }
 
@@ -99,9 +106,9 @@ impl SearchParams {
         {
             return bad("ring_phase_rad", self.ring_phase_rad, "must be in (0, 2pi]");
         }
-        if self.candidates == 0 || self.narrowband_candidates == 0 {
-            let v = self.candidates.min(self.narrowband_candidates) as f64;
-            return bad("candidates", v, "must be >= 1 (both counts)");
+        if self.candidates.min(self.later_candidates).min(self.narrowband_candidates) == 0 {
+            let v = self.candidates.min(self.later_candidates).min(self.narrowband_candidates) as f64;
+            return bad("candidates", v, "must be >= 1 (every count)");
         }
         if !(self.narrowband_resolution_m > 0.0) {
             return bad("narrowband_resolution_m", self.narrowband_resolution_m, "must be > 0");

@@ -46,3 +46,24 @@ fn algorithm_2_improves_on_its_random_start_and_is_deterministic() {
     assert_eq!(r[0].len(), 1);
     assert!(r[0][0].peb_conditional_m < runs[0][0].peb_conditional_m);
 }
+
+/// The paper's phase-only design (every chain on one user, `t_max = 0`) at Table I, 20 dB: the
+/// other user is seen only through side lobes. Algorithm 1 must still find it (with 5 coarse
+/// candidates for it, it lost that user in half of the trials): no outlier in 30 trials.
+#[test]
+fn algorithm_1_finds_the_side_lobe_user_of_the_phase_only_design() {
+    use ap_mle::montecarlo::{McParams, run};
+    let sc = nf_channel::Scenario::table_i().with_snr(nf_channel::Snr::from_db(20.0).unwrap());
+    let p = hybrid_array::Partition::new(256, 8, 16).unwrap();
+    let o = beamfocus::DesignOptions::default();
+    let d =
+        beamfocus::build_scheme(&beamfocus::Scheme::PsOnly, &sc, p, 5e-9, beamfocus::Objective::Paper, &o)
+            .unwrap();
+    let s = run(&sc, &d.analog, &McParams { trials: 30, seed: 5, ..Default::default() }).unwrap();
+    assert_eq!(s.outlier_fraction, 0.0, "rmse per user {:?}", s.rmse_per_user_m);
+    // The test can fail: with as few candidates for the later user as for the first, it does.
+    let mut few = McParams { trials: 30, seed: 5, ..Default::default() };
+    few.ap.search.later_candidates = few.ap.search.candidates;
+    let s = run(&sc, &d.analog, &few).unwrap();
+    assert!(s.outlier_fraction > 0.2, "outliers with 5 candidates: {}", s.outlier_fraction);
+}

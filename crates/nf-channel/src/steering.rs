@@ -11,7 +11,7 @@ use std::f64::consts::PI;
 
 use faer::{Col, c64};
 
-use crate::{Cartesian, Polar, SPEED_OF_LIGHT_M_PER_S, Ula, geometry};
+use crate::{Cartesian, Polar, SPEED_OF_LIGHT_M_PER_S, Ula};
 
 /// Per-element geometry of one user, precomputed once and reused for every subcarrier.
 ///
@@ -54,18 +54,19 @@ impl UserGeometry {
         ] {
             v.resize(n, 0.0);
         }
-        let d = user.range_m;
+        self.update_distances(ula, user);
         let (s, c) = user.angle_rad.sin_cos();
-        for i in 0..n {
-            let r = ula.position_m(i);
-            let dn = geometry::element_distance_m(user, r);
-            let e = geometry::element_distance_excess_m(user, r, dn);
-            self.dist_m[i] = dn;
-            self.excess_m[i] = e;
-            self.ddist_drange[i] = (d - r * s) / dn;
-            self.ddist_drange_curvature[i] = -r * (r + s * e) / (dn * (dn + d));
-            self.ddist_dangle_m[i] = -d * r * c / dn;
-        }
+        pulp::Arch::new().dispatch(Derivatives {
+            d: user.range_m,
+            s,
+            c,
+            spacing: ula.spacing_m(),
+            dist: &self.dist_m,
+            excess: &self.excess_m,
+            drange: &mut self.ddist_drange,
+            curvature: &mut self.ddist_drange_curvature,
+            dangle: &mut self.ddist_dangle_m,
+        });
         self.user = Some(user);
         self.derivatives = true;
     }
@@ -212,6 +213,36 @@ impl pulp::WithSimd for Distances<'_> {
     }
 }
 
+/// The derivative loop of [`UserGeometry::update`] (from the distances and excesses), as a pulp
+/// operation so that it vectorises for the instruction set found at run time.
+struct Derivatives<'a> {
+    d: f64,
+    s: f64,
+    c: f64,
+    spacing: f64,
+    dist: &'a [f64],
+    excess: &'a [f64],
+    drange: &'a mut [f64],
+    curvature: &'a mut [f64],
+    dangle: &'a mut [f64],
+}
+
+impl pulp::WithSimd for Derivatives<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let Derivatives { d, s, c, spacing, dist, excess, drange, curvature, dangle } = self;
+        let outs = drange.iter_mut().zip(curvature.iter_mut()).zip(dangle.iter_mut());
+        for (i, (((dr, cu), da), (&dn, &e))) in outs.zip(dist.iter().zip(excess)).enumerate() {
+            let r = i as f64 * spacing; // r_n = n·Δ exactly, as Ula::position_m
+            *dr = (d - r * s) / dn;
+            *cu = -r * (r + s * e) / (dn * (dn + d));
+            *da = -d * r * c / dn;
+        }
+    }
+}
+
 /// `(√(1+u) − 1)/u = Σ_k binom(1/2, k+1) uᵏ`, `k = 0..=12` (exact binary fractions).
 const SQRT1P_SERIES: [f64; 13] = [
     1.0 / 2.0,
@@ -234,26 +265,30 @@ mod tests {
     use super::*;
 
     /// `update_distances` (series branch where `u ≤ 1/16`, square root elsewhere) against the
-    /// cancellation-free closed form of [`UserGeometry::update`], both sides of the switch, over
-    /// ranges and angles: `|Δe| ≤ 4 ulp(|e|) + 2⁻⁵²·10⁻³ m` and `|Δd| ≤ 2 ulp(d)`.
+    /// cancellation-free closed forms of `geometry` (hypot, then `(r² − 2dr sin θ)/(d_n + d)`),
+    /// both sides of the switch, over ranges and angles: `|Δe| ≤ 4 ulp(|e|) + 2⁻⁵²·10⁻³ m` and
+    /// `|Δd| ≤ 2 ulp(d)`.
     #[test]
     fn distances_match_closed_form_on_both_branches() {
+        use crate::geometry::{element_distance_excess_m, element_distance_m};
         let ula = Ula::new(256, 5e-4).unwrap();
         let aperture = ula.aperture_m();
         // The series branch starts where A(A + 2d) = d²/16: d = A(16 + √272) ≈ 4.14 m here.
         let switch = aperture * (16.0 + 272f64.sqrt());
-        let (mut fast, mut exact) = (UserGeometry::default(), UserGeometry::default());
+        let mut fast = UserGeometry::default();
         let mut worst: f64 = 0.0;
         for &d in &[0.5, 1.0, 3.9, switch - 1e-9, switch + 1e-9, 4.2, 6.0, 8.0, 12.5, 40.0, 300.0] {
             for j in 0..=32 {
                 let user = Polar::new(d, std::f64::consts::PI * j as f64 / 32.0);
                 fast.update_distances(&ula, user);
-                exact.update(&ula, user);
                 for n in 0..256 {
-                    let (e, e0) = (fast.excess_m[n], exact.excess_m[n]);
+                    let r = ula.position_m(n);
+                    let d0 = element_distance_m(user, r);
+                    let e0 = element_distance_excess_m(user, r, d0);
+                    let e = fast.excess_m[n];
                     let tol = 4.0 * f64::EPSILON * e0.abs() + f64::EPSILON * 1e-3;
                     worst = worst.max((e - e0).abs() / tol);
-                    let (dn, d0) = (fast.dist_m[n], exact.dist_m[n]);
+                    let dn = fast.dist_m[n];
                     assert!((dn - d0).abs() <= 2.0 * f64::EPSILON * d0, "d_n at {user:?}, {n}");
                 }
             }
