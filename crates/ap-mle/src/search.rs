@@ -324,12 +324,10 @@ impl CoarseSearch {
         };
         // The mask depends only on the region and the grid: cache it across calls.
         let key = (*region, rings, g_count);
-        if self.valid.as_ref().is_none_or(|(k, _)| *k != key) {
-            let mask =
-                (0..rings * g_count).map(|qg| to_polar(qg / g_count, qg % g_count).is_some()).collect();
-            self.valid = Some((key, mask));
-        }
-        let valid = std::mem::take(&mut self.valid.as_mut().expect("just set").1);
+        let valid: Vec<bool> = match self.valid.take() {
+            Some((k, mask)) if k == key => mask,
+            _ => (0..rings * g_count).map(|qg| to_polar(qg / g_count, qg % g_count).is_some()).collect(),
+        };
         let mut interp = vec![(0usize, 0.0f64); g_count];
         let mut need = vec![false; p];
         for &m in &self.subcarriers {
@@ -457,10 +455,9 @@ impl CoarseSearch {
         }
         peaks.sort_by(|a, b| b.0.total_cmp(&a.0).then((a.1, a.2).cmp(&(b.1, b.2))));
         let picked: Vec<(usize, usize)> = peaks.into_iter().take(count).map(|(_, q, g)| (q, g)).collect();
-        if let Some((_, m)) = self.valid.as_mut() {
-            *m = valid;
-        }
-        picked.into_iter().filter_map(|(q, g)| to_polar(q, g)).collect()
+        let out = picked.into_iter().filter_map(|(q, g)| to_polar(q, g)).collect();
+        self.valid = Some((key, valid));
+        out
     }
 }
 
