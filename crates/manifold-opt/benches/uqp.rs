@@ -1,4 +1,4 @@
-//! Criterion bench on the shared instances (`../shared/ref/manifold`), one id per instance
+//! Criterion bench on the vendored instances (`tests/data/`, see its PROVENANCE.md), one id per instance
 //! and solver, from the stored start.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
@@ -18,11 +18,7 @@ const NAMES: [&str; 7] = [
 ];
 
 fn bench(c: &mut Criterion) {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/ref/manifold");
-    if !dir.exists() {
-        eprintln!("skipping: {} is absent", dir.display());
-        return;
-    }
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
     let mut g = c.benchmark_group("uqp");
     g.sample_size(20);
     for name in NAMES {

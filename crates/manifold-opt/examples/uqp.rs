@@ -1,4 +1,4 @@
-//! Solve a unimodular quadratic program instance (`shared/ref/manifold` format):
+//! Solve a unimodular quadratic program instance (the JSON format of `tests/data/`):
 //!
 //! `cargo run --release -p manifold-opt --example uqp -- --instance FILE [--solver cg-pr|cg-hs|cg-fr|cg-hz|sd|power|power+cg] [--initial quadratic|adaptive] [--switch REL] [--starts K] --json`
 //!

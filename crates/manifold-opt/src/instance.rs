@@ -1,6 +1,7 @@
-//! Unimodular quadratic program instances in the JSON format of `shared/ref/manifold`
-//! (`R` as `N × N` nested `[re, im]` pairs, row-major; `a0` as `N` pairs; `starts_phases` as
-//! `K × N` phases), parsed without a JSON dependency.
+//! Unimodular quadratic program instances in the JSON format of the crate's reference data
+//! (`tests/data/`, described in its PROVENANCE.md): `R` as `N × N` nested `[re, im]` pairs,
+//! row-major; `a0` as `N` pairs; `starts_phases` as `K × N` phases; parsed without a JSON
+//! dependency.
 
 use faer::{Mat, c64};
 

@@ -1,5 +1,5 @@
-//! Every solver on every instance of `../shared/ref/manifold` against Pymanopt's recorded
-//! results (skipped, with a message, only when the folder is absent).
+//! Every solver on every instance of `tests/data/` (vendored; see `tests/data/PROVENANCE.md`)
+//! against Pymanopt's recorded results. The data is part of the crate: a missing file fails the test.
 
 use manifold_opt::instance::UqpInstance;
 use manifold_opt::{
@@ -7,14 +7,12 @@ use manifold_opt::{
     QuadraticForm, Solution, Solver, SteepestDescent, StoppingCriteria,
 };
 
-fn dir() -> Option<std::path::PathBuf> {
-    let d = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/ref/manifold");
-    if d.exists() {
-        Some(d)
-    } else {
-        eprintln!("skipping: {} is absent", d.display());
-        None
-    }
+/// The vendored instances. Every file the test names must be there: a missing folder or file is a
+/// failure, never a skip.
+fn dir() -> std::path::PathBuf {
+    let d = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    assert!(d.join("peer_results.json").is_file(), "the reference data {} is missing", d.display());
+    d
 }
 
 fn solve<V: Solver<ComplexCircle>>(v: &V, inst: &UqpInstance) -> Solution<faer::c64> {
@@ -24,7 +22,7 @@ fn solve<V: Solver<ComplexCircle>>(v: &V, inst: &UqpInstance) -> Solution<faer::
 
 #[test]
 fn every_solver_reaches_pymanopt_on_every_instance() {
-    let Some(d) = dir() else { return };
+    let d = dir();
     let peer: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("peer_results.json")).unwrap()).unwrap();
     let instances = peer["instances"].as_object().unwrap();
