@@ -401,7 +401,15 @@ impl Axis {
     fn label(&self, t: f64) -> String {
         match self.labels {
             Labels::Decimals(d) => format!("{:.d$}", t + 0.0),
-            Labels::Decades => decade_label(t.round() as i32),
+            Labels::Decades => {
+                let k = t.floor();
+                let m = 10f64.powf(t - k).round();
+                if m > 1.0 && m < 10.0 {
+                    format!("{m}×{}", decade_label(k as i32))
+                } else {
+                    decade_label(t.round() as i32)
+                }
+            }
             Labels::Values => value_label(10f64.powf(t)),
         }
     }
@@ -435,6 +443,15 @@ impl Axis {
         if major.len() > MAX_DECADE_LABELS {
             minor.extend(major.iter().skip(1).step_by(2).copied());
             major = major.iter().step_by(2).copied().collect();
+        } else if hi - lo <= 1.0 + 1e-9 {
+            // A single decade: label 2 and 5 times it too (2×10⁻¹, 5×10⁻¹).
+            let k = lo.round();
+            for m in [2f64, 5.0] {
+                let t = k + m.log10();
+                major.push(t);
+                minor.retain(|v| (v - t).abs() > 1e-9);
+            }
+            major.sort_by(f64::total_cmp);
         }
         Axis { lo, hi, log: true, major, minor, labels: Labels::Decades }
     }
@@ -1291,6 +1308,11 @@ mod tests {
         assert_eq!(a.label(1.0), "10¹");
         assert_eq!(decade_label(0), "10⁰");
         assert_eq!(decade_label(-12), "10⁻¹²");
+        // One decade: 2× and 5× labelled too.
+        let a = Axis::decades(0.13, 0.8);
+        let labels: Vec<String> = a.major.iter().map(|t| a.label(*t)).collect();
+        assert_eq!(labels, ["10⁻¹", "2×10⁻¹", "5×10⁻¹", "10⁰"]);
+        assert_eq!(a.minor.len(), 6);
         // A point on a decade is not on the frame; a narrow range still has two decades.
         assert_eq!(decade_range(1e-3, 1e-3), (-4.0, -2.0));
         assert_eq!(decade_range(0.2, 0.8), (-1.0, 0.0));
