@@ -916,7 +916,7 @@ fn x_axis(fig: Figure, plan: &Plan, xs: &[f64]) -> Axis {
             let used: Vec<f64> = plan.xs.iter().copied().filter(|v| xs.contains(v)).collect();
             Axis::log_at(if used.is_empty() { xs } else { &used })
         }
-        Figure::Convergence | Figure::Track => Axis::linear(min, max, true),
+        Figure::Convergence => Axis::linear(min, max, true),
         _ if plan.x_log => Axis::log_at(xs),
         _ => Axis::linear(min, max, false),
     }
