@@ -84,3 +84,50 @@ fn checks_can_fail() {
     let wrong = &sd * faer::Scale(faer::c64::new(1.0 + 1e-5, 0.0));
     assert!((&fd - &wrong).norm_l2() / wrong.norm_l2() > 1e-6);
 }
+
+#[test]
+fn double_double_oracle_matches_both_bounds_at_table_i() {
+    assert_all("dd oracle", nfloc_suite::precise::precise_oracle_checks());
+}
+
+#[test]
+fn conditional_matches_dd_brute_force_beyond_series_switch() {
+    assert_all("brute force beyond the series switch", nfloc_suite::precise::brute_force_series_checks());
+}
+
+/// The double-double comparison can fail: the naive f64 dense Conditional FIM (`Ḋᴴ P⊥ Ḋ` with the
+/// full range column, tests/support/oracle.rs) loses digits at Table I and is caught; so are a
+/// production FIM perturbed by 3e-9 relative in one range entry, and a NaN.
+#[test]
+fn dd_oracle_can_fail() {
+    use fim_crb::{Bound, expected_fim};
+    use hybrid_array::Combiner;
+    use nf_channel::Scenario;
+    use nfloc_suite::precise::{ORACLE_TOLERANCE, dense_fim_dd, table_i_settings};
+    let sc = Scenario::table_i();
+    let settings = table_i_settings(&sc);
+    let (_, a) = &settings[1];
+    let q = Combiner::new(a, sc.band());
+    let oracle = dense_fim_dd(&sc, a, Bound::Conditional);
+    let naive = nfloc_suite::oracle::dense_conditional_fim(
+        sc.ula(),
+        &q,
+        sc.users(),
+        &sc.noise_variances(),
+        sc.snapshots(),
+        None,
+    );
+    let e_naive = oracle.fim_error(naive.polar());
+    assert!(e_naive > ORACLE_TOLERANCE, "naive f64 Conditional FIM should lose digits: {e_naive:e}");
+    let prod = expected_fim(&sc, &q, Bound::Conditional).unwrap();
+    let mut bad = prod.polar().clone();
+    bad[(0, 0)] *= 1.0 + 3e-9;
+    assert!(oracle.fim_error(&bad) > ORACLE_TOLERANCE);
+    bad[(0, 0)] = f64::NAN;
+    assert_eq!(oracle.fim_error(&bad), f64::INFINITY);
+    let mut p = prod.peb().unwrap();
+    p.per_user_m[1] *= 1.0 + 3e-9;
+    assert!(oracle.peb_error(&p) > ORACLE_TOLERANCE);
+    p.total_m = f64::NAN;
+    assert_eq!(oracle.peb_error(&p), f64::INFINITY);
+}

@@ -1,7 +1,9 @@
 //! # nfloc-suite
 //!
 //! Shared by the workspace-level integration tests, the criterion benches and
-//! `cargo xtask verify`: slow oracles ([`oracle`]) and the validation checks ([`checks`]).
+//! `cargo xtask verify`: slow oracles ([`oracle`]), the double-double oracle of both bounds ([`precise`]) and the
+//! validation checks ([`checks`]).
 
 pub mod checks;
 pub mod oracle;
+pub mod precise;

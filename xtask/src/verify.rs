@@ -1,10 +1,15 @@
 //! `cargo xtask verify`: the validation table.
 
 use nfloc_suite::checks::all_numeric_checks;
+use nfloc_suite::precise;
 
 pub fn run() -> anyhow::Result<()> {
     let t0 = std::time::Instant::now();
     let mut checks = all_numeric_checks();
+    // The double-double oracle of both bounds at Table I and the brute force beyond the series
+    // switch (docs/model.md §7 numerics).
+    checks.extend(precise::precise_oracle_checks());
+    checks.extend(precise::brute_force_series_checks());
     checks.extend(crate::architecture::check()?);
     let width = checks.iter().map(|c| c.name.len()).max().unwrap_or(10);
     println!("{:<width$}  {:>12}  {:>10}  result  detail", "check", "measured", "tolerance");
