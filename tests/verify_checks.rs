@@ -131,3 +131,35 @@ fn dd_oracle_can_fail() {
     p.total_m = f64::NAN;
     assert_eq!(oracle.peb_error(&p), f64::INFINITY);
 }
+
+/// The double-double oracle keeps its digits through the cancellation of docs/model.md §7: the full
+/// range column (cancelled by the explicit projector, ~1e-10 of the known-amplitude information
+/// survives) and the curvature-only column give the same Conditional FIM in double-double to
+/// ε_dd ≈ 1e-32 over a 1e-10 remainder ≈ 1e-22 (measured 4.5e-23; tolerance 1e-20), where the
+/// naive f64 form keeps ~6 digits (tests/support/oracle.rs: 4.4e-7).
+#[test]
+fn dd_oracle_keeps_its_digits_through_the_cancellation() {
+    use fim_crb::Bound;
+    use nf_channel::Scenario;
+    use nfloc_suite::precise::{RangeColumnDd, dense_fim_dd_with, table_i_settings};
+    let sc = Scenario::table_i();
+    for (name, a) in table_i_settings(&sc).iter().skip(1) {
+        let full = dense_fim_dd_with(&sc, a, Bound::Conditional, RangeColumnDd::Full);
+        let curv = dense_fim_dd_with(&sc, a, Bound::Conditional, RangeColumnDd::Curvature);
+        let np = 4;
+        let mut worst: f64 = 0.0;
+        for i in 0..np {
+            for j in 0..np {
+                let e = ((full.fim[i * np + j] - curv.fim[i * np + j]).abs()
+                    / (curv.fim[i * np + i] * curv.fim[j * np + j]).sqrt())
+                .to_f64();
+                assert!(e.is_finite(), "{name}: non-finite difference");
+                worst = worst.max(e);
+            }
+        }
+        assert!(worst <= 1e-20, "{name}: full vs curvature column in double-double differ by {worst:e}");
+        let (pf, pc) = (full.peb_total_m.unwrap(), curv.peb_total_m.unwrap());
+        let e_peb = ((pf - pc).abs() / pc).to_f64();
+        assert!(e_peb <= 1e-20, "{name}: PEB differs by {e_peb:e}");
+    }
+}

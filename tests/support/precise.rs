@@ -485,6 +485,31 @@ impl DdBounds {
 /// # Panics
 /// If the analog setting is not for the scenario's array.
 pub fn dense_fim_dd(sc: &Scenario, analog: &AnalogConfig, bound: Bound) -> DdBounds {
+    dense_fim_dd_with(sc, analog, bound, RangeColumnDd::Full)
+}
+
+/// The range column of the Conditional oracle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RangeColumnDd {
+    /// `−j k_m ∂d_{k,n}/∂d_k · ā` (what [`dense_fim_dd`] uses: the cancellation is left to the
+    /// explicit projector and double-double).
+    Full,
+    /// `−j k_m (∂d_{k,n}/∂d_k − 1) · ā`, the curvature-only column (docs/model.md §7 numerics): it
+    /// differs from the full one by a multiple of `ā`, which `P⊥` removes, so both give the same
+    /// FIM; their agreement measures the digits the oracle keeps through the cancellation.
+    Curvature,
+}
+
+/// [`dense_fim_dd`] with a choice of the Conditional range column (ignored for KnownPilot).
+///
+/// # Panics
+/// If the analog setting is not for the scenario's array.
+pub fn dense_fim_dd_with(
+    sc: &Scenario,
+    analog: &AnalogConfig,
+    bound: Bound,
+    column: RangeColumnDd,
+) -> DdBounds {
     let part = analog.partition();
     let (n, nd) = (part.elements(), part.rf_chains());
     assert_eq!(n, sc.ula().elements(), "analog setting for another array");
@@ -523,6 +548,10 @@ pub fn dense_fim_dd(sc: &Scenario, analog: &AnalogConfig, bound: Bound) -> DdBou
                         g_el.set(i, k + u, s * mjk_dt);
                     }
                     Bound::Conditional => {
+                        let mjk_dd = match column {
+                            RangeColumnDd::Full => mjk_dd,
+                            RangeColumnDd::Curvature => Cd::new(Dd::ZERO, -(km * (g.ddist_dd[i] - Dd::ONE))),
+                        };
                         g_el.set(i, u, e[i] * mjk_dd);
                         g_el.set(i, k + u, e[i] * mjk_dt);
                     }
