@@ -87,6 +87,11 @@ fn checks_can_fail() {
 
 #[test]
 fn double_double_oracle_matches_both_bounds_at_table_i() {
+    // The ttd-focus setting has non-zero delays, so the TTD phases exp(+j2πf_m t) are exercised.
+    let sc = nf_channel::Scenario::table_i();
+    let settings = nfloc_suite::precise::table_i_settings(&sc);
+    let busy = settings[2].1.delays_s().iter().filter(|&&t| t > 1e-12).count();
+    assert!(busy >= 64, "ttd-focus should delay most of its 128 TTDs, delays {busy}");
     assert_all("dd oracle", nfloc_suite::precise::precise_oracle_checks());
 }
 

@@ -26,7 +26,7 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 use faer::Mat;
 use fim_crb::{Bound, PilotModel, PositionErrorBound, fisher_information};
 use hybrid_array::{AnalogConfig, Combiner, Partition, presets};
-use nf_channel::{Pilots, Polar, Scenario};
+use nf_channel::{Pilots, Polar, Scenario, trial_rng};
 use qd::Quad;
 
 use crate::checks::Check;
@@ -783,7 +783,7 @@ pub fn precise_oracle_checks() -> Vec<Check> {
                 format!("dd oracle, Table I, {name}: {} PEB", bound.name()),
                 peb_err,
                 ORACLE_TOLERANCE,
-                format!("total and per-user, relative; total {peb_m:.4e} m at -10 dB"),
+                format!("total and per-user, relative; total {peb_m:.3e} m at -10 dB"),
             ));
         }
     }
@@ -806,36 +806,43 @@ pub const BRUTE_STEPS: (f64, f64) = (1e-10, 1e-11);
 /// (docs/model.md §7): 1e-9.
 pub const BRUTE_TOLERANCE: f64 = 1e-9;
 
-/// The production Conditional FIM (realized `±1` pilots) at Table I, users at 8 m — beyond the
-/// series switch of the element distances (32.5 apertures, 4.14 m; docs/decisions.md entry 26) — against the
-/// double-double brute force with explicit amplitudes ([`brute_force_conditional_dd`]).
+/// The production Conditional FIM with realized pilots at Table I, users at 8 m — beyond the series
+/// switch of the element distances (32.5 apertures, 4.14 m; docs/decisions.md entry 26) — against the
+/// double-double brute force with explicit amplitudes ([`brute_force_conditional_dd`]), ps-focus on
+/// user 0, for two pilot sets over `L = 2`: the `±1` Hadamard pilots (Gram exactly `2I`, the
+/// expected form) and random unit-modulus complex pilots (a full Gram: the cross-user entries and
+/// the transpose in `Π̃_{ij} = (Π_mᵀ)_{k(i)k(j)}` of docs/model.md §7 are exercised).
 pub fn brute_force_series_checks() -> Vec<Check> {
     let sc = Scenario::table_i();
     let settings = table_i_settings(&sc);
     let (name, a) = &settings[1];
     let q = Combiner::new(a, sc.band());
-    let pilots = hadamard_pilots();
-    let brute = brute_force_conditional_dd(&sc, a, &pilots, BRUTE_STEPS.0, BRUTE_STEPS.1);
-    let (fim_err, peb_err) =
-        match fisher_information(&sc, &q, Bound::Conditional, PilotModel::Realized(&pilots)) {
-            Ok(f) => {
-                (brute.fim_error(f.polar()), f.peb().map(|p| brute.peb_error(&p)).unwrap_or(f64::INFINITY))
-            }
-            Err(_) => (f64::INFINITY, f64::INFINITY),
-        };
     let r_switch = sc.ula().aperture_m() * (16.0 + 272f64.sqrt());
-    vec![
-        check(
-            format!("dd brute force, 8 m > {r_switch:.3} m series switch, {name}: conditional FIM"),
+    let mut out = Vec::new();
+    for (pname, pilots) in
+        [("+-1 pilots", hadamard_pilots()), ("random pilots", Pilots::random(2, 2, &mut trial_rng(19, 0)))]
+    {
+        let brute = brute_force_conditional_dd(&sc, a, &pilots, BRUTE_STEPS.0, BRUTE_STEPS.1);
+        let (fim_err, peb_err) =
+            match fisher_information(&sc, &q, Bound::Conditional, PilotModel::Realized(&pilots)) {
+                Ok(f) => (
+                    brute.fim_error(f.polar()),
+                    f.peb().map(|p| brute.peb_error(&p)).unwrap_or(f64::INFINITY),
+                ),
+                Err(_) => (f64::INFINITY, f64::INFINITY),
+            };
+        out.push(check(
+            format!("dd brute force, 8 m (series > {r_switch:.3} m), {name}, {pname}: conditional FIM"),
             fim_err,
             BRUTE_TOLERANCE,
-            "explicit amplitudes (Schur), central differences, realized +-1 pilots, L = 2".into(),
-        ),
-        check(
-            format!("dd brute force, 8 m > {r_switch:.3} m series switch, {name}: conditional PEB"),
+            "explicit amplitudes (Schur), central differences, L = 2".into(),
+        ));
+        out.push(check(
+            format!("dd brute force, 8 m (series > {r_switch:.3} m), {name}, {pname}: conditional PEB"),
             peb_err,
             BRUTE_TOLERANCE,
             "total and per-user, relative".into(),
-        ),
-    ]
+        ));
+    }
+    out
 }
