@@ -13,7 +13,7 @@
 //! `+ − × ÷ √` (Dekker/Knuth two-sum, fma two-product); its `+` operator is the fast "sloppy"
 //! addition, so [`Dd`] maps `+` and `−` to its accurate (IEEE-style) addition, which keeps the
 //! relative error bound under cancellation. `qd` has no trigonometry: [`sin_cos_turns`] reduces
-//! the argument to an eighth of a turn and sums the Taylor series (15 terms, remainder < 1e-33).
+//! the argument to an eighth of a turn and sums the Taylor series (16 terms, remainder < 2e-39).
 //!
 //! A brute force with explicit nuisance amplitudes ([`brute_force_conditional_dd`]) checks the
 //! Conditional bound by another road: central differences of the effective steering instead of
@@ -116,8 +116,8 @@ impl Neg for Dd {
     }
 }
 
-/// `(sin x, cos x)` for `|x| ≤ π/4` by the Taylor series: 15 terms, the first omitted one is
-/// `(π/4)^31/31! < 1e-35`.
+/// `(sin x, cos x)` for `|x| ≤ π/4` by the Taylor series through `x³¹/31!` and `x³⁰/30!`: the
+/// first omitted term is at most `(π/4)³²/32! < 2e-39`.
 fn sin_cos_small(x: Dd) -> (Dd, Dd) {
     let x2 = x.sqr();
     let (mut s, mut ts) = (x, x);
