@@ -59,6 +59,15 @@ pub enum NflocError {
     /// A result could not be formatted (CSV, JSON).
     #[error("cannot format the output: {0}")]
     Output(String),
+    /// A file or directory could not be read (a runtime I/O failure, exit status 1): a figure's
+    /// parts file or a shard directory given to `nfloc merge`.
+    #[error("cannot read {path}: {source}")]
+    Read {
+        /// The path.
+        path: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
     /// A result file could not be written.
     #[error("cannot write {path}: {source}")]
     Write {
@@ -86,9 +95,11 @@ impl NflocError {
                 | beamfocus::DesignError::InvalidParameter { .. }
                 | beamfocus::DesignError::Mismatch { .. },
             ) => true,
-            NflocError::Crb(_) | NflocError::Mle(_) | NflocError::Design(_) | NflocError::Write { .. } => {
-                false
-            }
+            NflocError::Crb(_)
+            | NflocError::Mle(_)
+            | NflocError::Design(_)
+            | NflocError::Write { .. }
+            | NflocError::Read { .. } => false,
             _ => true,
         }
     }

@@ -59,6 +59,10 @@ struct RunArgs {
     /// Continue an interrupted run from the finished units in --out.
     #[arg(long)]
     resume: bool,
+    /// With --resume: drop the damaged lines of the parts file (reported by --resume alone)
+    /// and run their units again.
+    #[arg(long, requires = "resume")]
+    repair: bool,
     /// Run the deterministic part I of N (1-based), for job arrays; combine with `nfloc merge`.
     #[arg(long, value_name = "I/N")]
     shard: Option<String>,
@@ -317,8 +321,18 @@ fn figure_options(r: &RunArgs) -> Result<nfloc::figure::FigureOptions, NflocErro
         threads: r.threads,
         shard: r.shard.as_deref().map(nfloc::figure::parse_shard).transpose()?,
         resume: r.resume,
+        repair: r.repair,
         progress: !r.json,
     })
+}
+
+/// ", 2 damaged lines dropped" after a `--repair`, else nothing.
+fn repaired(rep: &nfloc::figure::FigureReport) -> String {
+    match rep.repaired_lines {
+        0 => String::new(),
+        1 => ", 1 damaged line dropped".into(),
+        n => format!(", {n} damaged lines dropped"),
+    }
 }
 
 fn report_line(rep: &nfloc::figure::FigureReport, json: bool) -> String {
@@ -327,6 +341,7 @@ fn report_line(rep: &nfloc::figure::FigureReport, json: bool) -> String {
             "figure": rep.figure.name(),
             "ran_units": rep.ran,
             "reused_units": rep.reused,
+            "repaired_lines": rep.repaired_lines,
             "complete": rep.complete,
             "files": rep.files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),
             "seconds": rep.seconds,
@@ -335,19 +350,21 @@ fn report_line(rep: &nfloc::figure::FigureReport, json: bool) -> String {
             + "\n"
     } else if rep.complete {
         format!(
-            "{}: {} units run, {} reused, {:.1} s -> {}\n",
+            "{}: {} units run, {} reused{}, {:.1} s -> {}\n",
             rep.figure.name(),
             rep.ran,
             rep.reused,
+            repaired(rep),
             rep.seconds,
             rep.files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ")
         )
     } else {
         format!(
-            "{}: shard done ({} units run, {} reused, {:.1} s); combine the shards with `nfloc merge`\n",
+            "{}: shard done ({} units run, {} reused{}, {:.1} s); combine the shards with `nfloc merge`\n",
             rep.figure.name(),
             rep.ran,
             rep.reused,
+            repaired(rep),
             rep.seconds
         )
     }

@@ -1,12 +1,21 @@
-//! `nfloc figure`, `merge`, `reproduce`: interrupted runs resume to the same bytes, shards merge
-//! to the same bytes, thread counts do not matter.
+//! `nfloc figure`, `merge`, `--resume`, `--repair`: interrupted runs resume to the same bytes,
+//! damaged parts files are refused or repaired to the same bytes, shards merge to the same
+//! bytes, thread counts do not matter, and every misuse is refused with the file it is about.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use std::time::{Duration, Instant};
 
 fn nfloc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_nfloc")).args(args).output().expect("run nfloc")
+    nfloc_env(args, &[])
+}
+
+fn nfloc_env(args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_nfloc"));
+    c.args(args).env_remove("NFLOC_TEST_ABORT_AFTER_UNITS");
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().expect("run nfloc")
 }
 
 fn dir(name: &str) -> PathBuf {
@@ -19,18 +28,64 @@ fn ok(out: &Output) {
     assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
 }
 
+/// Exit status 2 or 1 with nothing on stdout and every needle in stderr.
+fn fails(out: &Output, code: i32, needles: &[&str]) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(code), "stderr: {err}");
+    assert!(out.stdout.is_empty(), "stdout: {}", String::from_utf8_lossy(&out.stdout));
+    for n in needles {
+        assert!(err.contains(n), "{n:?} not in {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+}
+
 fn csv(d: &Path, fig: &str) -> Vec<u8> {
     std::fs::read(d.join(format!("{fig}.csv"))).expect("csv written")
 }
 
+fn parts(d: &Path, fig: &str) -> PathBuf {
+    d.join(format!("{fig}.parts.jsonl"))
+}
+
+/// The lines of a file, each with its newline (a torn last line without).
+fn lines(p: &Path) -> Vec<String> {
+    std::fs::read_to_string(p).unwrap().split_inclusive('\n').map(str::to_string).collect()
+}
+
+fn report(out: &Output) -> serde_json::Value {
+    ok(out);
+    serde_json::from_slice(&out.stdout).expect("one JSON report line")
+}
+
+/// `(ran_units, reused_units, repaired_lines)` of a JSON report.
+fn counts(out: &Output) -> (u64, u64, u64) {
+    let r = report(out);
+    let n = |k: &str| r[k].as_u64().unwrap_or_else(|| panic!("no {k} in {r}"));
+    (n("ran_units"), n("reused_units"), n("repaired_lines"))
+}
+
 /// The small figure the tests run: RMSE vs M, quick (3 × 3 points), 10 trials: 9 units.
 const FIG: [&str; 5] = ["figure", "rmse-vs-m", "--quick", "--trials", "10"];
+const NAME: &str = "rmse-vs-m";
+const UNITS: usize = 9;
 
 fn run(d: &Path, extra: &[&str]) -> Output {
+    run_env(d, extra, &[])
+}
+
+fn run_env(d: &Path, extra: &[&str], env: &[(&str, &str)]) -> Output {
     let mut a: Vec<&str> = FIG.to_vec();
     a.extend(["--out", d.to_str().unwrap(), "--json"]);
     a.extend(extra);
-    nfloc(&a)
+    nfloc_env(&a, env)
+}
+
+/// A directory holding only the given parts-file text (no outputs).
+fn with_parts(name: &str, text: &str) -> PathBuf {
+    let d = dir(name);
+    std::fs::create_dir_all(&d).unwrap();
+    std::fs::write(parts(&d, NAME), text).unwrap();
+    d
 }
 
 #[test]
@@ -39,13 +94,11 @@ fn shards_merge_to_the_unsharded_bytes_and_threads_do_not_matter() {
     ok(&run(&plain, &["--threads", "2"]));
     let one = dir("one-thread");
     ok(&run(&one, &["--threads", "1"]));
-    assert_eq!(csv(&plain, "rmse-vs-m"), csv(&one, "rmse-vs-m"));
+    assert_eq!(csv(&plain, NAME), csv(&one, NAME));
     let shards: Vec<PathBuf> = (1..=3).map(|i| dir(&format!("shard{i}"))).collect();
     for (i, d) in shards.iter().enumerate() {
         let s = format!("{}/3", i + 1);
-        let out = run(d, &["--shard", &s]);
-        ok(&out);
-        let line: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let line = report(&run(d, &["--shard", &s]));
         assert_eq!(line["complete"], false);
         assert!(!d.join("rmse-vs-m.csv").exists());
     }
@@ -54,7 +107,7 @@ fn shards_merge_to_the_unsharded_bytes_and_threads_do_not_matter() {
     a.extend(shards.iter().map(|d| d.to_str().unwrap()));
     a.extend(["--out", merged.to_str().unwrap()]);
     ok(&nfloc(&a));
-    assert_eq!(csv(&plain, "rmse-vs-m"), csv(&merged, "rmse-vs-m"));
+    assert_eq!(csv(&plain, NAME), csv(&merged, NAME));
     for ext in ["png", "svg", "json"] {
         assert!(merged.join(format!("rmse-vs-m.{ext}")).exists());
     }
@@ -66,68 +119,238 @@ fn shards_merge_to_the_unsharded_bytes_and_threads_do_not_matter() {
         "--out",
         merged.to_str().unwrap(),
     ]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("missing"));
+    fails(&out, 2, &["3 of 9 units missing"]);
 }
 
+/// Killed by the test hook after exactly `k` units (not a timer): the file holds the header and
+/// `k` complete unit lines, each byte-identical to a line of an uninterrupted run. A torn line
+/// (half of a real unit line) is then appended, and the resumed run with the other thread
+/// count reuses exactly `k` units, runs the rest and writes the uninterrupted CSV.
 #[test]
 fn a_killed_run_resumes_to_the_same_bytes() {
     let reference = dir("reference");
     ok(&run(&reference, &["--threads", "1"]));
-    let want = csv(&reference, "rmse-vs-m");
-    // Kill -9 after a pseudo-random number of finished units (1..=7 of 9), then resume.
-    let seed = std::process::id() as usize;
-    for (round, kill_after) in [1 + seed % 7, 1 + (seed / 7) % 7].into_iter().enumerate() {
-        let d = dir(&format!("killed{round}"));
-        let mut a: Vec<&str> = FIG.to_vec();
-        a.extend(["--out", d.to_str().unwrap(), "--json", "--threads", "1"]);
-        let mut child = Command::new(env!("CARGO_BIN_EXE_nfloc"))
-            .args(&a)
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
-            .spawn()
-            .unwrap();
-        let parts = d.join("rmse-vs-m.parts.jsonl");
-        let t0 = Instant::now();
-        loop {
-            let lines = std::fs::read_to_string(&parts).map(|t| t.lines().count()).unwrap_or(0);
-            if lines > kill_after || t0.elapsed() > Duration::from_secs(300) {
-                break;
-            }
-            if child.try_wait().unwrap().is_some() {
-                break;
-            }
-            std::thread::sleep(Duration::from_millis(5));
+    let want = csv(&reference, NAME);
+    let ref_lines = lines(&parts(&reference, NAME));
+    assert_eq!(ref_lines.len(), 1 + UNITS);
+    for (k, killed_threads, resumed_threads) in [(1, "1", "2"), (4, "2", "1"), (8, "1", "2")] {
+        let d = dir(&format!("killed{k}"));
+        let kk = k.to_string();
+        let out = run_env(&d, &["--threads", killed_threads], &[("NFLOC_TEST_ABORT_AFTER_UNITS", &kk)]);
+        assert!(!out.status.success(), "the hook did not fire after {k} units");
+        #[cfg(unix)]
+        {
+            use std::os::unix::process::ExitStatusExt;
+            assert_eq!(out.status.signal(), Some(6), "not aborted (SIGABRT) after {k} units");
         }
-        let _ = child.kill(); // SIGKILL
-        let _ = child.wait();
-        // Tear the last line as a crash in the middle of a write would.
-        let text = std::fs::read_to_string(&parts).unwrap();
-        std::fs::write(&parts, format!("{text}{{\"unit\": 3, \"rows\": [")).unwrap();
-        assert!(!d.join("rmse-vs-m.csv").exists() || text.lines().count() == 10);
-        let out = run(&d, &["--threads", "2", "--resume"]);
-        ok(&out);
-        let line: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-        // Killed mid-run: some units were reused, some had to be run again.
-        assert!(line["reused_units"].as_u64().unwrap() >= 1, "{line}");
-        assert!(line["ran_units"].as_u64().unwrap() >= 1, "{line}");
-        assert_eq!(csv(&d, "rmse-vs-m"), want, "kill after {kill_after} units");
+        assert!(String::from_utf8_lossy(&out.stderr).contains(&format!("aborting after {k} units")));
+        assert!(!d.join(format!("{NAME}.csv")).exists(), "outputs written by a killed run");
+        let got = lines(&parts(&d, NAME));
+        assert_eq!(got.len(), 1 + k, "kill after {k}: {} lines", got.len());
+        assert_eq!(got[0], ref_lines[0], "header");
+        for l in &got[1..] {
+            assert!(ref_lines.contains(l), "a unit line that an uninterrupted run does not write: {l}");
+        }
+        // Tear: half of a unit line the killed run had not written, as a crash mid-write leaves.
+        let next = ref_lines[1..].iter().find(|l| !got.contains(l)).unwrap();
+        let torn = &next[..next.len() / 2];
+        let mut f = std::fs::OpenOptions::new().append(true).open(parts(&d, NAME)).unwrap();
+        std::io::Write::write_all(&mut f, torn.as_bytes()).unwrap();
+        drop(f);
+        let out = run(&d, &["--threads", resumed_threads, "--resume"]);
+        assert_eq!(counts(&out), ((UNITS - k) as u64, k as u64, 0), "kill after {k}");
+        assert_eq!(csv(&d, NAME), want, "kill after {k} units: CSV differs from the uninterrupted run");
+        let mut fin = lines(&parts(&d, NAME));
+        let mut all = ref_lines.clone();
+        fin.sort();
+        all.sort();
+        assert_eq!(fin, all, "the resumed parts file holds other lines than an uninterrupted run");
     }
+    // The hook refuses a value that is not a unit count.
+    fails(
+        &run_env(&dir("hook0"), &[], &[("NFLOC_TEST_ABORT_AFTER_UNITS", "0")]),
+        2,
+        &["NFLOC_TEST_ABORT_AFTER_UNITS"],
+    );
 }
 
 #[test]
-fn resume_refuses_a_different_specification_and_bad_arguments_exit_2() {
+fn resume_refuses_another_specification_and_bad_arguments_exit_2() {
     let d = dir("spec");
     ok(&run(&d, &[]));
-    let mut a: Vec<&str> = vec!["figure", "rmse-vs-m", "--quick", "--trials", "20"];
-    a.extend(["--out", d.to_str().unwrap(), "--resume"]);
-    let out = nfloc(&a);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("different configuration"));
+    let p = parts(&d, NAME);
+    let before = std::fs::read(&p).unwrap();
+    let cfg = d.join("snapshots.toml");
+    std::fs::write(&cfg, "[signal]\nsnapshots = 2\n").unwrap();
+    let out_dir = d.to_str().unwrap();
+    let base = ["--out", out_dir, "--resume"];
+    let with = |head: &[&'static str], tail: &[&str]| -> Output {
+        let mut a: Vec<&str> = head.to_vec();
+        a.extend(base);
+        a.extend(tail);
+        nfloc(&a)
+    };
+    let quick = ["figure", "rmse-vs-m", "--quick", "--trials", "10"];
+    let cases: [(Output, &str); 4] = [
+        (
+            with(&["figure", "rmse-vs-m", "--quick", "--trials", "20"], &[]),
+            "trial count (10 in the file, 20 now)",
+        ),
+        (with(&quick, &["--seed", "2"]), "seed (1 in the file, 2 now)"),
+        (with(&quick, &["--config", cfg.to_str().unwrap()]), "configuration (--config)"),
+        (with(&["figure", "rmse-vs-m", "--trials", "10"], &[]), "mode (--quick in the file, full now)"),
+    ];
+    for (out, needle) in &cases {
+        fails(out, 2, &[p.to_str().unwrap(), needle, "drop --resume"]);
+        assert_eq!(std::fs::read(&p).unwrap(), before, "a refused resume changed the parts file");
+    }
+    // Another figure's parts file under this figure's name is refused for the figure.
+    let nt = parts(&d, "rmse-vs-nt");
+    std::fs::copy(&p, &nt).unwrap();
+    let out = with(&["figure", "rmse-vs-nt", "--quick", "--trials", "10"], &[]);
+    fails(&out, 2, &[nt.to_str().unwrap(), "figure (rmse-vs-m in the file, rmse-vs-nt now)"]);
+    std::fs::remove_file(&nt).unwrap();
+    // Another figure resumed in the same folder starts from nothing and leaves this one alone.
+    let mut a = vec!["figure", "crb-vs-snr", "--quick", "--json"];
+    a.extend(base);
+    assert_eq!(counts(&nfloc(&a)), (6, 0, 0));
+    assert_eq!(std::fs::read(&p).unwrap(), before);
+    assert_eq!(counts(&run(&d, &["--resume"])), (0, UNITS as u64, 0));
     for bad in
         [["--shard", "0/3"], ["--shard", "4/3"], ["--shard", "x"], ["--trials", "0"], ["--threads", "0"]]
     {
         let out = run(&dir("bad"), &bad);
         assert_eq!(out.status.code(), Some(2), "{bad:?}");
     }
+    // --repair only means something with --resume.
+    fails(&run(&dir("repair-alone"), &["--repair"]), 2, &["--resume"]);
+}
+
+/// Damaged complete lines (a JSON syntax error, a unit that does not exist, a unit with a trial
+/// missing, and a unit on two lines with different numbers, one of them the last line) are
+/// reported with the file and every line number, the file is left unchanged; `--repair` drops
+/// them, reruns exactly their units and the CSV equals the uninterrupted run's byte for byte.
+#[test]
+fn damaged_lines_are_refused_then_repaired_to_the_same_bytes() {
+    let reference = dir("damage-ref");
+    ok(&run(&reference, &["--threads", "2"]));
+    let want = csv(&reference, NAME);
+    let good = lines(&parts(&reference, NAME));
+    assert_eq!(good.len(), 1 + UNITS);
+    let mut l = good.clone();
+    // Line 3: a trial dropped from the unit's rows (valid JSON, wrong shape).
+    let mut v: serde_json::Value = serde_json::from_str(&l[2]).unwrap();
+    v["rows"][0]["sq_err"].as_array_mut().unwrap().pop();
+    l[2] = v.to_string() + "\n";
+    // Line 4: cut in the middle, newline kept (not a torn tail: damage).
+    l[3] = l[3][..l[3].len() / 2].to_string() + "\n";
+    // Line 6: a unit index that does not exist.
+    let mut v: serde_json::Value = serde_json::from_str(&l[5]).unwrap();
+    v["unit"] = 99.into();
+    l[5] = v.to_string() + "\n";
+    // Line 11 (the last): line 5's unit again with one squared error changed.
+    let mut v: serde_json::Value = serde_json::from_str(&l[4]).unwrap();
+    let e = v["rows"][0]["sq_err"][0][0].as_f64().unwrap();
+    v["rows"][0]["sq_err"][0][0] = (e * 2.0 + 1e-3).into();
+    l.push(v.to_string() + "\n");
+    let text: String = l.concat();
+    let d = with_parts("damaged", &text);
+    let p = parts(&d, NAME);
+    let out = run(&d, &["--resume"]);
+    fails(
+        &out,
+        2,
+        &[
+            p.to_str().unwrap(),
+            "5 damaged lines",
+            "line 3: unit",
+            "wrong number of trials",
+            "line 4: not a unit record",
+            "line 5: unit",
+            "line 6: unit 99 does not exist",
+            "line 11: unit",
+            "with different numbers",
+            "--repair",
+        ],
+    );
+    assert_eq!(std::fs::read_to_string(&p).unwrap(), text, "a refused resume changed the parts file");
+    assert!(!d.join(format!("{NAME}.csv")).exists());
+    // Repair: the four units of lines 3, 4, 5/11 and 6 run again, the other five are reused.
+    let out = run(&d, &["--resume", "--repair", "--threads", "1"]);
+    assert_eq!(counts(&out), (4, 5, 5));
+    assert_eq!(csv(&d, NAME), want, "the repaired run's CSV differs from the uninterrupted run");
+    let mut fin = lines(&p);
+    let mut all = good.clone();
+    fin.sort();
+    all.sort();
+    assert_eq!(fin, all);
+    // An identical repeat of a line is harmless: nothing is damaged, nothing is rerun.
+    let mut again = good.clone();
+    again.push(good[5].clone());
+    let d = with_parts("repeat", &again.concat());
+    assert_eq!(counts(&run(&d, &["--resume"])), (0, UNITS as u64, 0));
+    assert_eq!(csv(&d, NAME), want);
+    // A damaged header cannot be repaired: the message says to remove the file.
+    let mut bad = good.clone();
+    bad[0] = "{\"spec\": 1}\n".into();
+    let d = with_parts("header", &bad.concat());
+    fails(&run(&d, &["--resume", "--repair"]), 2, &["line 1", "remove the file"]);
+}
+
+#[test]
+fn merge_refuses_mixed_specifications_empty_unreadable_and_damaged_folders() {
+    let shard = |name: &str, s: &str, seed: &str| {
+        let d = dir(name);
+        let out = nfloc(&[
+            "figure",
+            "crb-vs-snr",
+            "--quick",
+            "--shard",
+            s,
+            "--seed",
+            seed,
+            "--json",
+            "--out",
+            d.to_str().unwrap(),
+        ]);
+        ok(&out);
+        d
+    };
+    let (a, b, b2) = (shard("m-a", "1/2", "1"), shard("m-b", "2/2", "1"), shard("m-b2", "2/2", "2"));
+    let out_dir = dir("m-out");
+    let merge = |dirs: &[&Path]| {
+        let mut args = vec!["merge".to_string()];
+        args.extend(dirs.iter().map(|d| d.display().to_string()));
+        args.extend(["--out".into(), out_dir.display().to_string()]);
+        nfloc(&args.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    // Positive control: the matching shards merge.
+    ok(&merge(&[&a, &b]));
+    assert!(out_dir.join("crb-vs-snr.csv").exists());
+    // Different specification (seed): names the folder and the field.
+    let s = b2.to_str().unwrap();
+    fails(&merge(&[&a, &b2]), 2, &[s, "seed (2 there, 1 in"]);
+    // No parts files at all.
+    let empty = dir("m-empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    fails(&merge(&[&empty]), 2, &["no *.parts.jsonl", empty.to_str().unwrap()]);
+    // A folder that does not exist, and a file given as a folder: usage errors with the path.
+    let none = dir("m-none");
+    fails(&merge(&[&a, &none]), 2, &[none.to_str().unwrap()]);
+    let file = parts(&a, "crb-vs-snr");
+    fails(&merge(&[&file]), 2, &[file.to_str().unwrap()]);
+    // A parts file that cannot be read (a directory in its place; chmod does not stop root):
+    // an I/O failure, exit 1, with the path.
+    let unreadable = dir("m-unreadable");
+    std::fs::create_dir_all(parts(&unreadable, "crb-vs-snr")).unwrap();
+    let p = parts(&unreadable, "crb-vs-snr");
+    fails(&merge(&[&a, &unreadable]), 1, &["cannot read", p.to_str().unwrap()]);
+    // A damaged line: the file and line, and how to repair that shard.
+    let damaged = dir("m-damaged");
+    std::fs::create_dir_all(&damaged).unwrap();
+    let mut l = lines(&parts(&b, "crb-vs-snr"));
+    l[2] = "{\"unit\": 3, \"rows\": [}\n".into();
+    std::fs::write(parts(&damaged, "crb-vs-snr"), l.concat()).unwrap();
+    let p = parts(&damaged, "crb-vs-snr");
+    fails(&merge(&[&a, &damaged]), 2, &[p.to_str().unwrap(), "line 3", "--resume --repair"]);
 }

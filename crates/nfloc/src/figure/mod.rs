@@ -8,6 +8,10 @@
 //! the rest; `--shard I/N` runs the units with `index mod N = I − 1`; `nfloc merge` unites shards.
 //! The outputs are computed from the units sorted by index, so an interrupted, resumed, sharded
 //! or multi-threaded run writes the same `NAME.csv` bytes as a plain one.
+//!
+//! A torn last line (an interrupted write) is dropped silently; a damaged complete line is
+//! reported with its line number and `--resume` refuses unless `--repair` is given, which drops
+//! the damaged lines and runs their units again (docs/figures.md).
 
 mod claims;
 mod experiments;
@@ -96,6 +100,9 @@ pub struct FigureOptions {
     pub shard: Option<(usize, usize)>,
     /// Continue from the finished units of a previous run in the same directory.
     pub resume: bool,
+    /// With `resume`: drop the damaged lines of the parts file and run their units again
+    /// (without it a damaged line is an error). Ignored without `resume`.
+    pub repair: bool,
     /// Show a progress bar on a terminal.
     pub progress: bool,
 }
@@ -109,6 +116,7 @@ impl Default for FigureOptions {
             threads: None,
             shard: None,
             resume: false,
+            repair: false,
             progress: true,
         }
     }
@@ -219,29 +227,191 @@ fn io_err(path: &Path) -> impl Fn(std::io::Error) -> NflocError + '_ {
     move |source| NflocError::Write { path: path.display().to_string(), source }
 }
 
-/// Reads a parts file: its spec and every complete unit line (a torn last line is dropped).
-fn read_parts(path: &Path) -> Result<(Spec, BTreeMap<usize, UnitOut>), NflocError> {
-    let bad = |message: String| NflocError::InvalidArgument { name: "parts file", message };
-    let text = std::fs::read_to_string(path).map_err(|e| bad(format!("{}: {e}", path.display())))?;
-    let mut lines = text.split_inclusive('\n');
-    let header: Header = lines
-        .next()
-        .filter(|l| l.ends_with('\n'))
-        .and_then(|l| serde_json::from_str(l).ok())
-        .ok_or_else(|| bad(format!("{}: no valid header line", path.display())))?;
-    let mut done = BTreeMap::new();
-    for l in lines {
-        if !l.ends_with('\n') {
-            break; // torn by an interruption
+/// The environment variable of the test hook that simulates a kill: with
+/// `NFLOC_TEST_ABORT_AFTER_UNITS=n` a figure run aborts the process (no cleanup, like
+/// `kill -9`) right after its n-th unit has been written and synced (docs/figures.md). Test-only.
+pub const TEST_ABORT_ENV: &str = "NFLOC_TEST_ABORT_AFTER_UNITS";
+
+fn test_abort_after() -> Result<Option<usize>, NflocError> {
+    let Some(v) = std::env::var_os(TEST_ABORT_ENV) else { return Ok(None) };
+    match v.to_str().and_then(|s| s.trim().parse::<usize>().ok()).filter(|&n| n >= 1) {
+        Some(n) => Ok(Some(n)),
+        None => Err(NflocError::InvalidArgument {
+            name: TEST_ABORT_ENV,
+            message: format!("{v:?} is not a unit count >= 1 (this variable is a test hook; unset it)"),
+        }),
+    }
+}
+
+/// A complete line of a parts file that cannot be used.
+#[derive(Debug, Clone, PartialEq)]
+struct Damaged {
+    /// 1-based line number (the header is line 1).
+    line: usize,
+    /// What is wrong with it.
+    why: String,
+}
+
+/// What a parts file holds.
+#[derive(Debug)]
+struct Parts {
+    spec: Spec,
+    /// The usable unit lines, by unit index.
+    done: BTreeMap<usize, UnitOut>,
+    /// The damaged complete lines, in file order (their units are not in `done`).
+    damaged: Vec<Damaged>,
+}
+
+/// Why a unit record does not fit its specification, if it does not: the unit index, the rows'
+/// scheme, first trial, x indices and trial counts, the users per trial, the numbers.
+fn unit_problem(u: &UnitOut, spec: &Spec, units: &[Unit]) -> Option<String> {
+    let Some(unit) = units.get(u.unit) else {
+        return Some(format!("unit {} does not exist (the figure has {})", u.unit, units.len()));
+    };
+    let side = spec.xs.len();
+    let x_count = if spec.figure == Figure::Heatmap { side * side } else { side };
+    let users = spec.config.users.len();
+    if u.rows.is_empty() || u.rows.len() > side.max(1) {
+        return Some(format!("unit {} has {} rows", u.unit, u.rows.len()));
+    }
+    for r in &u.rows {
+        if r.scheme != unit.scheme || r.first_trial != unit.trials.start || r.x >= x_count {
+            return Some(format!("unit {} has a row of another unit", u.unit));
         }
-        match serde_json::from_str::<UnitOut>(l) {
-            Ok(u) if u.unit < header.spec.units => {
-                done.insert(u.unit, u);
-            }
-            _ => break,
+        if r.sq_err.len() != unit.trials.len() || r.sq_err.iter().any(|t| t.len() != users) {
+            return Some(format!("unit {} has the wrong number of trials or users", u.unit));
+        }
+        let pebs = [r.peb_known_m, r.peb_conditional_m, r.peb_paper_style_m];
+        let finite = r.sq_err.iter().flatten().all(|v| v.is_finite() && *v >= 0.0)
+            && pebs.iter().flatten().all(|v| v.is_finite() && *v > 0.0);
+        if !finite {
+            return Some(format!("unit {} has a negative or non-finite number", u.unit));
         }
     }
-    Ok((header.spec, done))
+    None
+}
+
+/// Reads a parts file: its spec, every usable unit line and the damaged ones. A torn last line
+/// (no newline: an interrupted write) is dropped silently. A complete line is damaged if it is
+/// not UTF-8, not a unit record, does not fit the specification ([`unit_problem`]), or holds a
+/// unit that another line holds with different numbers (both lines are damaged then; an
+/// identical repeat is harmless and kept once).
+fn read_parts(path: &Path) -> Result<Parts, NflocError> {
+    let bytes = std::fs::read(path)
+        .map_err(|source| NflocError::Read { path: path.display().to_string(), source })?;
+    let bad_header = || NflocError::InvalidArgument {
+        name: "parts file",
+        message: format!(
+            "{}: line 1 is not the header of a parts file of this nfloc version; remove the file",
+            path.display()
+        ),
+    };
+    let mut lines = bytes.split_inclusive(|&b| b == b'\n');
+    let header: Header = lines
+        .next()
+        .filter(|l| l.ends_with(b"\n"))
+        .and_then(|l| serde_json::from_slice(l).ok())
+        .ok_or_else(bad_header)?;
+    let spec = header.spec;
+    let plan = experiments::plan(spec.figure, spec.quick, Some(spec.trials).filter(|&t| t > 0));
+    let units = experiments::units(spec.figure, &plan);
+    if units.len() != spec.units {
+        return Err(bad_header());
+    }
+    let mut done: BTreeMap<usize, UnitOut> = BTreeMap::new();
+    let mut first_line: BTreeMap<usize, usize> = BTreeMap::new();
+    let mut conflicted: BTreeMap<usize, usize> = BTreeMap::new();
+    let mut damaged = Vec::new();
+    for (i, l) in lines.enumerate() {
+        let line = i + 2;
+        if !l.ends_with(b"\n") {
+            break; // torn by an interruption: the last piece, dropped
+        }
+        let parsed = std::str::from_utf8(l)
+            .map_err(|_| "not UTF-8 text".to_string())
+            .and_then(|t| serde_json::from_str::<UnitOut>(t).map_err(|e| format!("not a unit record ({e})")))
+            .and_then(|u| match unit_problem(&u, &spec, &units) {
+                Some(p) => Err(p),
+                None => Ok(u),
+            });
+        let u = match parsed {
+            Ok(u) => u,
+            Err(why) => {
+                damaged.push(Damaged { line, why });
+                continue;
+            }
+        };
+        if let Some(&first) = conflicted.get(&u.unit) {
+            damaged.push(Damaged { line, why: format!("unit {} is also on line {first}", u.unit) });
+            continue;
+        }
+        match done.get(&u.unit) {
+            None => {
+                first_line.insert(u.unit, line);
+                done.insert(u.unit, u);
+            }
+            Some(old) if *old == u => {} // an identical repeat
+            Some(_) => {
+                let first = first_line[&u.unit];
+                damaged.push(Damaged {
+                    line: first,
+                    why: format!("unit {} is also on line {line} with different numbers", u.unit),
+                });
+                damaged.push(Damaged {
+                    line,
+                    why: format!("unit {} is also on line {first} with different numbers", u.unit),
+                });
+                conflicted.insert(u.unit, first);
+                done.remove(&u.unit);
+            }
+        }
+    }
+    damaged.sort_by_key(|d| d.line);
+    Ok(Parts { spec, done, damaged })
+}
+
+/// The message for damaged lines: the file, the first few line numbers and what is wrong.
+fn damage_message(path: &Path, damaged: &[Damaged]) -> String {
+    const SHOWN: usize = 5;
+    let mut list: Vec<String> =
+        damaged.iter().take(SHOWN).map(|d| format!("line {}: {}", d.line, d.why)).collect();
+    if damaged.len() > SHOWN {
+        list.push(format!("and {} more", damaged.len() - SHOWN));
+    }
+    format!(
+        "{}: {} damaged line{} ({})",
+        path.display(),
+        damaged.len(),
+        if damaged.len() == 1 { "" } else { "s" },
+        list.join("; ")
+    )
+}
+
+/// The fields in which two specifications differ, for the refusal messages: `a` described as
+/// `a_is` ("in the file"), `b` as `b_is` ("now").
+fn spec_difference(a: &Spec, b: &Spec, a_is: &str, b_is: &str) -> String {
+    let mut d = Vec::new();
+    let mut differs = |what: &str, x: String, y: String| d.push(format!("{what} ({x} {a_is}, {y} {b_is})"));
+    if a.figure != b.figure {
+        differs("figure", a.figure.name().into(), b.figure.name().into());
+    }
+    let mode = |q: bool| if q { "--quick".to_string() } else { "full".to_string() };
+    if a.quick != b.quick {
+        differs("mode", mode(a.quick), mode(b.quick));
+    }
+    if a.trials != b.trials {
+        differs("trial count", a.trials.to_string(), b.trials.to_string());
+    }
+    if a.seed != b.seed {
+        differs("seed", a.seed.to_string(), b.seed.to_string());
+    }
+    if a.config != b.config {
+        d.push("configuration (--config)".into());
+    }
+    if d.is_empty() {
+        d.push("x values, schemes or units (another nfloc version)".into());
+    }
+    d.join(", ")
 }
 
 fn write_parts(path: &Path, spec: &Spec, done: &BTreeMap<usize, UnitOut>) -> Result<(), NflocError> {
@@ -261,6 +431,8 @@ pub struct FigureReport {
     pub ran: usize,
     /// Units found finished (with `--resume`).
     pub reused: usize,
+    /// Damaged lines of the parts file dropped by `--repair` (their units were run again).
+    pub repaired_lines: usize,
     /// Whether the outputs were written (not for a shard).
     pub complete: bool,
     /// The output files written.
@@ -300,28 +472,44 @@ pub fn run_figure(
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let (spec, plan, units) = spec_for(fig, config, opts);
     let path = parts_path(dir, fig);
+    let abort_after = test_abort_after()?;
     let mut done = BTreeMap::new();
+    let mut repaired_lines = 0;
     if opts.resume && path.exists() {
-        let (old, d) = read_parts(&path)?;
-        if old != spec {
+        let parts = read_parts(&path)?;
+        if parts.spec != spec {
             return Err(NflocError::InvalidArgument {
                 name: "--resume",
                 message: format!(
-                    "{} was written for a different configuration, trial count, seed or mode; remove it or drop --resume",
-                    path.display()
+                    "{} was written with a different {}; remove it or drop --resume",
+                    path.display(),
+                    spec_difference(&parts.spec, &spec, "in the file", "now")
                 ),
             });
         }
-        done = d;
+        if !parts.damaged.is_empty() && !opts.repair {
+            return Err(NflocError::InvalidArgument {
+                name: "--resume",
+                message: format!(
+                    "{}; add --repair to drop the damaged lines and run their units again (the file is unchanged)",
+                    damage_message(&path, &parts.damaged)
+                ),
+            });
+        }
+        repaired_lines = parts.damaged.len();
+        done = parts.done;
     }
-    // Rewrite the file with exactly the complete lines (drops a torn tail), then append.
+    // Rewrite the file with exactly the usable lines (drops a torn tail and, with --repair, the
+    // damaged lines), then append.
     write_parts(&path, &spec, &done)?;
     let reused = done.len();
     let pending: Vec<usize> = (0..units.len())
         .filter(|u| !done.contains_key(u))
         .filter(|u| opts.shard.is_none_or(|(i, n)| u % n == i - 1))
         .collect();
-    let file = Mutex::new(std::fs::OpenOptions::new().append(true).open(&path).map_err(io_err(&path))?);
+    // The file and the number of units this process has written to it.
+    let file =
+        Mutex::new((std::fs::OpenOptions::new().append(true).open(&path).map_err(io_err(&path))?, 0usize));
     let bar = progress_bar(opts.progress, pending.len() as u64, fig.name());
     let cache = DesignCache::default();
     let work = || -> Result<Vec<UnitOut>, NflocError> {
@@ -332,10 +520,17 @@ pub fn run_figure(
                 let out = UnitOut { unit: u, rows };
                 let line = json_line(&out)?;
                 {
-                    let mut f = file.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+                    let mut guard = file.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+                    let (f, written) = &mut *guard;
                     f.write_all(line.as_bytes()).map_err(io_err(&path))?;
                     f.flush().map_err(io_err(&path))?;
                     f.sync_data().map_err(io_err(&path))?;
+                    *written += 1;
+                    if abort_after == Some(*written) {
+                        // The test hook: die here, holding the lock, as `kill -9` would.
+                        eprintln!("{TEST_ABORT_ENV}: aborting after {written} units");
+                        std::process::abort();
+                    }
                 }
                 bar.inc(1);
                 Ok(out)
@@ -361,7 +556,15 @@ pub fn run_figure(
     } else {
         Vec::new()
     };
-    Ok(FigureReport { figure: fig, ran, reused, complete, files, seconds: t0.elapsed().as_secs_f64() })
+    Ok(FigureReport {
+        figure: fig,
+        ran,
+        reused,
+        repaired_lines,
+        complete,
+        files,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
 }
 
 fn progress_bar(show: bool, len: u64, name: &str) -> indicatif::ProgressBar {
@@ -381,15 +584,29 @@ fn progress_bar(show: bool, len: u64, name: &str) -> indicatif::ProgressBar {
 }
 
 /// Combines shard directories into `out`: the same files an unsharded run writes.
+///
+/// Errors: a directory that does not exist or is not a directory, parts files of one figure
+/// with different specifications, damaged lines, units that differ between shards, no parts
+/// file at all, or missing units are usage errors naming the directory or file; a directory
+/// or parts file that cannot be read is an I/O error ([`NflocError::Read`]).
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<FigureReport>, NflocError> {
     let t0 = Instant::now();
-    let mut by_fig: BTreeMap<Figure, (Spec, BTreeMap<usize, UnitOut>)> = BTreeMap::new();
+    // Per figure: the spec, the file it came from, and each unit with the file it came from.
+    type Found = (Spec, PathBuf, BTreeMap<usize, (UnitOut, PathBuf)>);
+    let mut by_fig: BTreeMap<Figure, Found> = BTreeMap::new();
+    let usage = |message: String| NflocError::InvalidArgument { name: "merge", message };
     for d in dirs {
-        let entries = std::fs::read_dir(d).map_err(|e| NflocError::InvalidArgument {
-            name: "merge",
-            message: format!("{}: {e}", d.display()),
+        let entries = std::fs::read_dir(d).map_err(|source| match source.kind() {
+            std::io::ErrorKind::NotFound | std::io::ErrorKind::NotADirectory => {
+                usage(format!("{}: {source}", d.display()))
+            }
+            _ => NflocError::Read { path: d.display().to_string(), source },
         })?;
-        let mut names: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
+        let mut names = Vec::new();
+        for e in entries {
+            names
+                .push(e.map_err(|source| NflocError::Read { path: d.display().to_string(), source })?.path());
+        }
         names.sort();
         for p in names {
             let Some(stem) =
@@ -398,38 +615,66 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<FigureReport>, NflocErr
                 continue;
             };
             let Some(fig) = Figure::from_name(stem) else { continue };
-            let (spec, units) = read_parts(&p)?;
-            let entry = by_fig.entry(fig).or_insert_with(|| (spec.clone(), BTreeMap::new()));
-            if entry.0 != spec {
-                return Err(NflocError::InvalidArgument {
-                    name: "merge",
-                    message: format!("{} has a different specification from the other shards", p.display()),
-                });
+            let parts = read_parts(&p)?;
+            if parts.spec.figure != fig {
+                return Err(usage(format!(
+                    "{} holds the units of {}, not {}",
+                    p.display(),
+                    parts.spec.figure.name(),
+                    fig.name()
+                )));
             }
-            entry.1.extend(units);
+            if !parts.damaged.is_empty() {
+                return Err(usage(format!(
+                    "{}; run that shard again with --resume --repair in {}",
+                    damage_message(&p, &parts.damaged),
+                    d.display()
+                )));
+            }
+            let entry = by_fig.entry(fig).or_insert_with(|| (parts.spec.clone(), p.clone(), BTreeMap::new()));
+            if entry.0 != parts.spec {
+                return Err(usage(format!(
+                    "{} has a different {} from {}",
+                    p.display(),
+                    spec_difference(&parts.spec, &entry.0, "there", &format!("in {}", entry.1.display())),
+                    entry.1.display()
+                )));
+            }
+            for (i, u) in parts.done {
+                match entry.2.get(&i) {
+                    Some((old, from)) if *old != u => {
+                        return Err(usage(format!(
+                            "unit {i} of {} differs between {} and {}",
+                            fig.name(),
+                            from.display(),
+                            p.display()
+                        )));
+                    }
+                    Some(_) => {}
+                    None => {
+                        entry.2.insert(i, (u, p.clone()));
+                    }
+                }
+            }
         }
     }
     if by_fig.is_empty() {
-        return Err(NflocError::InvalidArgument {
-            name: "merge",
-            message: "no *.parts.jsonl in the directories".into(),
-        });
+        let list: Vec<String> = dirs.iter().map(|d| d.display().to_string()).collect();
+        return Err(usage(format!("no *.parts.jsonl in {}", list.join(", "))));
     }
     std::fs::create_dir_all(out).map_err(io_err(out))?;
     let mut reports = Vec::new();
-    for (fig, (spec, done)) in by_fig {
+    for (fig, (spec, _, found)) in by_fig {
+        let done: BTreeMap<usize, UnitOut> = found.into_iter().map(|(i, (u, _))| (i, u)).collect();
         let missing: Vec<usize> = (0..spec.units).filter(|u| !done.contains_key(u)).collect();
         if !missing.is_empty() {
-            return Err(NflocError::InvalidArgument {
-                name: "merge",
-                message: format!(
-                    "{}: {} of {} units missing (first: {})",
-                    fig.name(),
-                    missing.len(),
-                    spec.units,
-                    missing[0]
-                ),
-            });
+            return Err(usage(format!(
+                "{}: {} of {} units missing (first: {})",
+                fig.name(),
+                missing.len(),
+                spec.units,
+                missing[0]
+            )));
         }
         let plan = experiments::plan(fig, spec.quick, Some(spec.trials).filter(|&t| t > 0));
         write_parts(&parts_path(out, fig), &spec, &done)?;
@@ -438,6 +683,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<FigureReport>, NflocErr
             figure: fig,
             ran: 0,
             reused: done.len(),
+            repaired_lines: 0,
             complete: true,
             files,
             seconds: t0.elapsed().as_secs_f64(),
