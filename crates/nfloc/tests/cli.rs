@@ -239,18 +239,78 @@ fn design_writes_an_analog_file_that_crb_reads_back() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot write"));
 }
 
+/// `nfloc design --prior-sigma`: the record's `positions_used` moves away from the true positions
+/// (by a plausible multiple of σ), the same seed reproduces the design exactly, another seed moves
+/// the positions elsewhere, and σ = 0 designs at the true positions as without the flag.
 #[test]
-fn prior_design_is_reproducible_for_a_seed() {
+fn prior_sigma_moves_the_assumed_positions_reproducibly() {
     let dir = std::env::temp_dir().join(format!("nfloc-cli-prior-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let (a, b) = (dir.join("a.json"), dir.join("b.json"));
-    for p in [&a, &b] {
-        let out = nfloc(&["design", "--prior-sigma", "0.5", "--seed", "7", "--out", p.to_str().unwrap()]);
-        assert!(out.status.success());
-    }
-    let read = |p: &std::path::Path| {
-        let f: AnalogFile = serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
-        (f.phases_rad, f.delays_s, f.metadata["positions_used"].clone())
+    let design = |name: &str, extra: &[&str]| {
+        let p = dir.join(name);
+        let mut a = vec!["design", "--max-rounds", "3", "--json", "--out", p.to_str().unwrap()];
+        a.extend(extra);
+        let out = nfloc(&a);
+        assert!(out.status.success(), "{extra:?}: {}", String::from_utf8_lossy(&out.stderr));
+        let meta = json_lines(&out).remove(0);
+        let f: AnalogFile = serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+        let pos: Vec<[f64; 2]> = meta["positions_used"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|u| [u["x_m"].as_f64().unwrap(), u["y_m"].as_f64().unwrap()])
+            .collect();
+        assert_eq!(pos.len(), 2, "{meta}");
+        (meta, f, pos)
     };
-    assert_eq!(read(&a), read(&b));
+    let truth: Vec<[f64; 2]> = Config::default()
+        .setup()
+        .unwrap()
+        .scenario
+        .users()
+        .iter()
+        .map(|u| {
+            let c = u.to_cartesian();
+            [c.x_m, c.y_m]
+        })
+        .collect();
+    let dist = |a: &[f64; 2], b: &[f64; 2]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+    let (plain_meta, plain, plain_pos) = design("plain.json", &[]);
+    assert_eq!(plain_meta["scheme"], "optimal");
+    for (p, t) in plain_pos.iter().zip(&truth) {
+        assert!(dist(p, t) < 1e-12, "no flag: designed at {p:?}, not at the true {t:?}");
+    }
+    let (meta_a, a, pos_a) = design("a.json", &["--prior-sigma", "0.5", "--seed", "7"]);
+    let (_, b, pos_b) = design("b.json", &["--prior-sigma", "0.5", "--seed", "7"]);
+    let (_, c, pos_c) = design("c.json", &["--prior-sigma", "0.5", "--seed", "8"]);
+    assert_eq!(meta_a["scheme"], "prior");
+    assert_eq!(meta_a["prior_sigma_m"], 0.5);
+    // The flag moves every assumed position; a 2-D Gaussian of σ = 0.5 m moves it by more than
+    // 1 mm with probability 1 − 2·10⁻⁶ and by less than 5σ with probability 1 − 4·10⁻⁶.
+    for (p, t) in pos_a.iter().zip(&truth) {
+        let e = dist(p, t);
+        assert!(e > 1e-3 && e < 2.5, "sigma 0.5: moved by {e} m");
+    }
+    assert_ne!(a.phases_rad, plain.phases_rad, "the prior design equals the design at the truth");
+    // Same seed: the same positions and the same bits; another seed: other positions.
+    assert_eq!(pos_a, pos_b);
+    assert_eq!((&a.phases_rad, &a.delays_s), (&b.phases_rad, &b.delays_s));
+    for (p, q) in pos_a.iter().zip(&pos_c) {
+        assert!(dist(p, q) > 1e-6, "seeds 7 and 8 drew the same position {p:?}");
+    }
+    assert_ne!(a.phases_rad, c.phases_rad);
+    // σ = 0: the true positions (up to the polar → Cartesian → polar round trip) and the design
+    // without the flag.
+    let (_, z, pos_z) = design("zero.json", &["--prior-sigma", "0", "--seed", "7"]);
+    for (p, t) in pos_z.iter().zip(&truth) {
+        assert!(dist(p, t) < 1e-12, "sigma 0: designed at {p:?}, not at the true {t:?}");
+    }
+    // |e^{jx} − e^{jy}| = 2|sin((x − y)/2)|: insensitive to a 2π wrap.
+    let worst = z
+        .phases_rad
+        .iter()
+        .zip(&plain.phases_rad)
+        .map(|(x, y)| 2.0 * (0.5 * (x - y)).sin().abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-6, "sigma 0 vs no flag: phases differ by up to {worst} rad");
 }

@@ -1,0 +1,175 @@
+//! `nfloc reproduce` on the smallest run (`--quick --trials 2`): every one of the seven figures
+//! is run, writes its CSV (the header and row count of docs/figures.md, finite numbers where a
+//! number must be), its JSON run record, PNG and SVG, and `index.html` / `README.md` list them all.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Command;
+
+use nfloc::figure::{Figure, read_table};
+
+const TRIALS: usize = 2;
+
+const TABLE: [&str; 9] = [
+    "x",
+    "scheme",
+    "trials",
+    "rmse_m",
+    "rmse_ci95_lo_m",
+    "rmse_ci95_hi_m",
+    "peb_known_pilot_m",
+    "peb_conditional_m",
+    "peb_paper_style_m",
+];
+
+fn header(p: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(p).unwrap();
+    text.lines().next().unwrap().split(',').map(str::to_string).collect()
+}
+
+/// A cell that must hold a positive finite number.
+fn pos(row: &BTreeMap<String, String>, key: &str, fig: &str) -> f64 {
+    let v: f64 = row[key].parse().unwrap_or_else(|_| panic!("{fig}: {key} = {:?} in {row:?}", row[key]));
+    assert!(v.is_finite() && v > 0.0, "{fig}: {key} = {v} in {row:?}");
+    v
+}
+
+fn check_table(fig: &str, rows: &[BTreeMap<String, String>], xs: usize, schemes: usize, trials: usize) {
+    assert_eq!(rows.len(), xs * schemes, "{fig}: rows");
+    for r in rows {
+        assert_eq!(r["trials"], trials.to_string(), "{fig}: {r:?}");
+        let (known, cond) = (pos(r, "peb_known_pilot_m", fig), pos(r, "peb_conditional_m", fig));
+        // The estimator-matched bound never beats the known-pilot one (docs/model.md §7).
+        assert!(known < cond, "{fig}: KnownPilot {known} >= Conditional {cond} in {r:?}");
+        if trials == 0 {
+            assert!(r["rmse_m"].is_empty() && r["rmse_ci95_lo_m"].is_empty(), "{fig}: {r:?}");
+        } else {
+            let rmse = pos(r, "rmse_m", fig);
+            let lo: f64 = r["rmse_ci95_lo_m"].parse().unwrap();
+            let hi = pos(r, "rmse_ci95_hi_m", fig);
+            assert!(lo >= 0.0 && lo <= rmse && rmse <= hi, "{fig}: interval {lo} {rmse} {hi}");
+        }
+        // The paper-style CRB exists for every fixed setting, not for Algorithm 2.
+        if r["scheme"].starts_with("Alternating") {
+            assert!(r["peb_paper_style_m"].is_empty(), "{fig}: {r:?}");
+        } else {
+            pos(r, "peb_paper_style_m", fig);
+        }
+    }
+    let names: std::collections::BTreeSet<&str> = rows.iter().map(|r| r["scheme"].as_str()).collect();
+    assert_eq!(names.len(), schemes, "{fig}: schemes {names:?}");
+}
+
+#[test]
+fn reproduce_runs_every_figure_and_lists_them() {
+    let d = std::env::temp_dir().join(format!("nfloc-reproduce-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    let t0 = std::time::Instant::now();
+    let out = Command::new(env!("CARGO_BIN_EXE_nfloc"))
+        .args(["reproduce", "--quick", "--trials", &TRIALS.to_string(), "--threads", "2", "--json", "--out"])
+        .arg(&d)
+        .env_remove("NFLOC_TEST_ABORT_AFTER_UNITS")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    eprintln!("reproduce --quick --trials {TRIALS}: {:.1} s", t0.elapsed().as_secs_f64());
+    // One JSON report per figure, in the order of Figure::ALL, each complete.
+    let reports: Vec<serde_json::Value> =
+        String::from_utf8(out.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(reports.len(), Figure::ALL.len());
+    for (r, f) in reports.iter().zip(Figure::ALL) {
+        assert_eq!(r["figure"], f.name());
+        assert_eq!(r["complete"], true, "{r}");
+    }
+    let index = std::fs::read_to_string(d.join("index.html")).expect("index.html");
+    let readme = std::fs::read_to_string(d.join("README.md")).expect("README.md");
+    for f in Figure::ALL {
+        let n = f.name();
+        for ext in ["csv", "json", "png", "svg"] {
+            let p = d.join(format!("{n}.{ext}"));
+            assert!(
+                std::fs::metadata(&p).map(|m| m.len() > 0).unwrap_or(false),
+                "{} missing or empty",
+                p.display()
+            );
+        }
+        assert!(
+            std::fs::read(d.join(format!("{n}.png"))).unwrap().starts_with(b"\x89PNG\r\n\x1a\n"),
+            "{n}.png"
+        );
+        assert!(std::fs::read_to_string(d.join(format!("{n}.svg"))).unwrap().contains("<svg"), "{n}.svg");
+        for (what, text) in [("index.html", &index), ("README.md", &readme)] {
+            assert!(
+                text.contains(&format!("{n}.png")) && text.contains(&format!("{n}.csv")),
+                "{what} lacks {n}"
+            );
+        }
+        let meta: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join(format!("{n}.json"))).unwrap()).unwrap();
+        assert_eq!(meta["figure"], n);
+        assert!(meta["seconds"].as_f64().is_some_and(|s| s.is_finite() && s >= 0.0), "{n}: {meta}");
+        assert!(meta["spec"]["units"].as_u64().is_some_and(|u| u > 0), "{n}: {meta}");
+        let csv = d.join(format!("{n}.csv"));
+        let rows = read_table(&csv).unwrap();
+        match f {
+            // 5 SNRs × 6 schemes (docs/figures.md).
+            Figure::CrbVsSnr => {
+                assert_eq!(header(&csv), TABLE);
+                check_table(n, &rows, 5, 6, 0);
+            }
+            Figure::RmseVsSnr => {
+                assert_eq!(header(&csv), TABLE);
+                check_table(n, &rows, 5, 6, TRIALS);
+            }
+            // N_t ∈ {2, 8, 32} and M ∈ {1, 4, 12} × 3 schemes.
+            Figure::RmseVsNt | Figure::RmseVsM => {
+                assert_eq!(header(&csv), TABLE);
+                check_table(n, &rows, 3, 3, TRIALS);
+                let xs: Vec<&str> = rows.iter().take(3).map(|r| r["x"].as_str()).collect();
+                let want = if f == Figure::RmseVsNt { ["2", "8", "32"] } else { ["1", "4", "12"] };
+                assert_eq!(xs, want, "{n}");
+            }
+            // Iterations 0..3 × 7 schemes.
+            Figure::Convergence => {
+                assert_eq!(header(&csv), TABLE);
+                check_table(n, &rows, 4, 7, TRIALS);
+            }
+            // 50 × 50 cells of 0.4 m, x ∈ (0, 20], y ∈ [−10, 10], every PEB finite.
+            Figure::Heatmap => {
+                assert_eq!(header(&csv), ["x_m", "y_m", "scheme", "peb_known_pilot_m", "peb_conditional_m"]);
+                assert_eq!(rows.len(), 2500);
+                for (i, r) in rows.iter().enumerate() {
+                    let (x, y): (f64, f64) = (r["x_m"].parse().unwrap(), r["y_m"].parse().unwrap());
+                    let (xi, yi) = (i / 50, i % 50);
+                    assert!((x - (0.2 + 0.4 * xi as f64)).abs() < 1e-9, "cell {i}: x {x}");
+                    assert!((y - (-9.8 + 0.4 * yi as f64)).abs() < 1e-9, "cell {i}: y {y}");
+                    let (k, c) = (pos(r, "peb_known_pilot_m", n), pos(r, "peb_conditional_m", n));
+                    assert!(k < c, "cell {i}: {k} {c}");
+                }
+            }
+            // Algorithm 2: steps 0..5, both users; Algorithm 1: its AP steps (at most 6).
+            Figure::Track => {
+                assert_eq!(header(&csv), ["step", "scheme", "user", "x_m", "y_m", "error_m"]);
+                let mut per: BTreeMap<String, Vec<(usize, usize)>> = BTreeMap::new();
+                for r in &rows {
+                    for k in ["x_m", "y_m"] {
+                        assert!(r[k].parse::<f64>().is_ok_and(f64::is_finite), "{r:?}");
+                    }
+                    let e: f64 = r["error_m"].parse().unwrap();
+                    assert!(e.is_finite() && e >= 0.0, "{r:?}");
+                    per.entry(r["scheme"].clone())
+                        .or_default()
+                        .push((r["step"].parse().unwrap(), r["user"].parse().unwrap()));
+                }
+                assert_eq!(per.len(), 2, "{per:?}");
+                for (s, steps) in &per {
+                    let n_steps = steps.len() / 2;
+                    let want: Vec<(usize, usize)> = (0..n_steps).flat_map(|t| [(t, 0), (t, 1)]).collect();
+                    assert_eq!(steps, &want, "{s}");
+                    assert!((1..=6).contains(&n_steps), "{s}: {n_steps} steps");
+                }
+                assert_eq!(per["Algorithm 2"].len(), 12);
+            }
+        }
+    }
+}
