@@ -26,7 +26,7 @@ fn setup() -> (Ula, Band, AnalogConfig) {
 /// The general path: a one-user scenario at `p` with SNR `snr`, its expected FIM and total PEB
 /// (`+∞` where the position is invalid or the FIM singular, as the map promises).
 fn general(ula: &Ula, band: &Band, comb: &Combiner, p: Cartesian, snr: Snr, bound: Bound) -> f64 {
-    match Scenario::new(ula.clone(), band.clone(), vec![p.to_polar()], SNAPSHOTS, snr) {
+    match Scenario::new(*ula, *band, vec![p.to_polar()], SNAPSHOTS, snr) {
         Ok(sc) => match expected_fim(&sc, comb, bound).and_then(|f| f.peb()) {
             Ok(peb) => {
                 assert!((peb.total_m - peb.per_user_m[0]).abs() <= 1e-15 * peb.total_m);
