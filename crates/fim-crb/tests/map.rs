@@ -10,10 +10,11 @@ const SNAPSHOTS: usize = 16;
 
 /// Both paths evaluate the same 2×2 FIM in double precision; they differ in summation order
 /// and, for the Conditional bound, in how the projection is formed (closed-form Gram–Schmidt
-/// against an orthonormal basis of the full FIM), so they agree to rounding amplified by the
-/// condition number (≤ 1e6 here): 1e-10 relative, as the validation table's
-/// "K = 1 fast path = general path" check.
-const TOL: f64 = 1e-10;
+/// against an orthonormal basis of the full FIM). Measured on this grid: at most 2.3e-15
+/// (KnownPilot) and 6.7e-15 (Conditional) relative; 1e-12 leaves a margin of 150 for other
+/// platforms' `sin`/`cos`, while any formula error (a factor, a subcarrier, a sign) changes the
+/// PEB by far more.
+const TOL: f64 = 1e-12;
 
 fn setup() -> (Ula, Band, AnalogConfig) {
     let ula = Ula::new(64, 5e-4).unwrap();
@@ -62,13 +63,15 @@ fn per_point_map_equals_the_general_path_at_every_point() {
         let map =
             single_user_peb_map(&ula, &comb, &pts, bound, SNAPSHOTS, &NoiseReference::PerPoint(snr)).unwrap();
         assert_eq!(map.len(), pts.len());
-        let mut finite = 0;
+        let (mut finite, mut worst) = (0, 0.0f64);
         for (p, &m) in pts.iter().zip(&map) {
             assert!(!m.is_nan(), "{bound:?} at {p:?}: NaN");
             let g = general(&ula, &band, &comb, *p, snr, bound);
             assert!(rel(m, g) <= TOL, "{bound:?} at {p:?}: map {m} vs general {g}");
+            worst = worst.max(rel(m, g));
             finite += usize::from(m.is_finite());
         }
+        eprintln!("{bound:?}: map vs general path, largest relative difference {worst:.2e}");
         // Every grid point is a valid, identifiable position; the three others are not.
         assert_eq!(finite, 36, "{bound:?}: {map:?}");
         assert!(map[36..].iter().all(|v| *v == f64::INFINITY), "{bound:?}: {:?}", &map[36..]);
