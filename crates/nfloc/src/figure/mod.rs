@@ -329,7 +329,7 @@ fn read_parts(path: &Path) -> Result<Parts, NflocError> {
         }
         let parsed = std::str::from_utf8(l)
             .map_err(|_| "not UTF-8 text".to_string())
-            .and_then(|t| serde_json::from_str::<UnitOut>(t).map_err(|e| format!("not a unit record ({e})")))
+            .and_then(|t| serde_json::from_str::<UnitOut>(t).map_err(|e| record_error(&e)))
             .and_then(|u| match unit_problem(&u, &spec, &units) {
                 Some(p) => Err(p),
                 None => Ok(u),
@@ -368,6 +368,20 @@ fn read_parts(path: &Path) -> Result<Parts, NflocError> {
     }
     damaged.sort_by_key(|d| d.line);
     Ok(Parts { spec, done, damaged })
+}
+
+/// Why a line is not a unit record, with the column in the line (serde's "line 1" dropped).
+fn record_error(e: &serde_json::Error) -> String {
+    use serde_json::error::Category;
+    let what = match e.classify() {
+        Category::Eof => return "not a unit record (cut short)".into(),
+        Category::Syntax => "invalid JSON".to_string(),
+        Category::Data | Category::Io => {
+            let m = e.to_string();
+            m.split(" at line ").next().unwrap_or(&m).to_string()
+        }
+    };
+    format!("not a unit record ({what} at column {})", e.column())
 }
 
 /// The message for damaged lines: the file, the first few line numbers and what is wrong.
