@@ -1,6 +1,7 @@
 //! `nfloc reproduce` on the smallest run (`--quick --trials 2`): every one of the seven figures
 //! is run, writes its CSV (the header and row count of docs/figures.md, finite numbers where a
-//! number must be), its JSON run record, PNG and SVG, and `index.html` / `README.md` list them all.
+//! number must be), its JSON run record, PNG and SVG, and `index.html` / `README.md` list them all;
+//! resumed, every figure reuses all its units and rewrites the same CSV bytes.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -65,12 +66,17 @@ fn reproduce_runs_every_figure_and_lists_them() {
     let d = std::env::temp_dir().join(format!("nfloc-reproduce-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     let t0 = std::time::Instant::now();
-    let out = Command::new(env!("CARGO_BIN_EXE_nfloc"))
-        .args(["reproduce", "--quick", "--trials", &TRIALS.to_string(), "--threads", "2", "--json", "--out"])
-        .arg(&d)
-        .env_remove("NFLOC_TEST_ABORT_AFTER_UNITS")
-        .output()
-        .unwrap();
+    let trials = TRIALS.to_string();
+    let reproduce = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_nfloc"))
+            .args(["reproduce", "--quick", "--trials", &trials, "--threads", "2", "--json", "--out"])
+            .arg(&d)
+            .args(extra)
+            .env_remove("NFLOC_TEST_ABORT_AFTER_UNITS")
+            .output()
+            .unwrap()
+    };
+    let out = reproduce(&[]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     eprintln!("reproduce --quick --trials {TRIALS}: {:.1} s", t0.elapsed().as_secs_f64());
     // One JSON report per figure, in the order of Figure::ALL, each complete.
@@ -81,6 +87,22 @@ fn reproduce_runs_every_figure_and_lists_them() {
         assert_eq!(r["figure"], f.name());
         assert_eq!(r["complete"], true, "{r}");
     }
+    // Resumed, every figure finds all its units usable (the parts-file checks accept every
+    // figure's records) and runs none.
+    let csvs = |d: &Path| -> Vec<Vec<u8>> {
+        Figure::ALL.iter().map(|f| std::fs::read(d.join(format!("{}.csv", f.name()))).unwrap()).collect()
+    };
+    let before = csvs(&d);
+    let again = reproduce(&["--resume"]);
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    let resumed: Vec<serde_json::Value> =
+        String::from_utf8(again.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(resumed.len(), Figure::ALL.len());
+    for (r, first) in resumed.iter().zip(&reports) {
+        assert_eq!(r["ran_units"], 0, "{r}");
+        assert_eq!(r["reused_units"], first["ran_units"], "{r}");
+    }
+    assert!(csvs(&d) == before, "a resumed complete run rewrote a CSV with other bytes");
     let index = std::fs::read_to_string(d.join("index.html")).expect("index.html");
     let readme = std::fs::read_to_string(d.join("README.md")).expect("README.md");
     for f in Figure::ALL {

@@ -352,7 +352,7 @@ fn read_parts(path: &Path) -> Result<Parts, NflocError> {
             }
             Some(old) if *old == u => {} // an identical repeat
             Some(_) => {
-                let first = first_line[&u.unit];
+                let first = first_line.get(&u.unit).copied().unwrap_or(line);
                 damaged.push(Damaged {
                     line: first,
                     why: format!("unit {} is also on line {line} with different numbers", u.unit),
