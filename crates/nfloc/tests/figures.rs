@@ -345,6 +345,19 @@ fn merge_refuses_mixed_specifications_empty_unreadable_and_damaged_folders() {
     std::fs::create_dir_all(parts(&unreadable, "crb-vs-snr")).unwrap();
     let p = parts(&unreadable, "crb-vs-snr");
     fails(&merge(&[&a, &unreadable]), 1, &["cannot read", p.to_str().unwrap()]);
+    // A folder without read permission: an I/O failure, exit 1, with the path. (Root reads it
+    // anyway, so this part runs only where the permission holds.)
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let locked = dir("m-locked");
+        std::fs::create_dir_all(&locked).unwrap();
+        std::fs::set_permissions(&locked, std::fs::Permissions::from_mode(0o000)).unwrap();
+        if std::fs::read_dir(&locked).is_err() {
+            fails(&merge(&[&locked]), 1, &["cannot read", locked.to_str().unwrap()]);
+        }
+        std::fs::set_permissions(&locked, std::fs::Permissions::from_mode(0o755)).unwrap();
+    }
     // A damaged line: the file and line, and how to repair that shard.
     let damaged = dir("m-damaged");
     std::fs::create_dir_all(&damaged).unwrap();
