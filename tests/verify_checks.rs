@@ -65,6 +65,26 @@ fn ttd_focus_beats_ps_focus_at_band_edges() {
     assert_all("ttd focus", checks::ttd_focus_checks());
 }
 
+/// `f64::max(x, NaN) = x`: a plain max fold would drop a NaN and the check would pass. The folds
+/// of the checks propagate it, and the resulting check fails.
+#[test]
+fn folds_propagate_nan() {
+    use nfloc_suite::checks::{nan_max, nan_min};
+    assert_eq!(nan_max([1e-9, 3e-9, 2e-9]), 3e-9);
+    assert_eq!(nan_min([1e-9, 3e-9, 2e-9]), 1e-9);
+    assert_eq!([1e-9, f64::NAN].into_iter().fold(0.0, f64::max), 1e-9, "the bug being guarded against");
+    for pos in 0..3 {
+        let mut v = [1e-9, 2e-9, 3e-9];
+        v[pos] = f64::NAN;
+        assert!(nan_max(v).is_nan(), "NaN at {pos} dropped by nan_max");
+        assert!(nan_min(v).is_nan(), "NaN at {pos} dropped by nan_min");
+        let c = Check { name: "x".into(), measured: nan_max(v), tolerance: 1e-6, detail: String::new() };
+        assert!(!c.pass(), "a NaN among the errors must fail the check");
+    }
+    assert!(nan_max(std::iter::empty()).is_nan(), "nothing measured must fail");
+    assert!(nan_max([f64::INFINITY, 1.0]) == f64::INFINITY);
+}
+
 /// A check that cannot fail is worthless: perturb an input and watch the same comparison fail.
 #[test]
 fn checks_can_fail() {

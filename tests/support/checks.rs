@@ -35,6 +35,29 @@ impl Check {
     }
 }
 
+/// The largest of `values`, NaN-propagating: NaN if any value is NaN, and NaN if there is none
+/// (a check that measured nothing must fail too). `f64::max(x, NaN)` returns `x`, so a plain
+/// `fold(0.0, f64::max)` silently drops a NaN and a broken computation passes its check; every
+/// fold of this module goes through here or [`nan_min`].
+/// Tested in `tests/verify_checks.rs` (`folds_propagate_nan`).
+pub fn nan_max(values: impl IntoIterator<Item = f64>) -> f64 {
+    let mut it = values.into_iter();
+    let Some(mut worst) = it.next() else { return f64::NAN };
+    for v in it {
+        if v.is_nan() || worst.is_nan() {
+            return f64::NAN;
+        }
+        worst = worst.max(v);
+    }
+    worst
+}
+
+/// The smallest of `values`, NaN-propagating as [`nan_max`] (NaN if any value is NaN or there is
+/// none).
+pub fn nan_min(values: impl IntoIterator<Item = f64>) -> f64 {
+    -nan_max(values.into_iter().map(|v| -v))
+}
+
 fn rel_col(a: &faer::Col<c64>, b: &faer::Col<c64>) -> f64 {
     (a - b).norm_l2() / b.norm_l2()
 }
@@ -91,12 +114,12 @@ pub fn derivative_checks() -> Vec<Check> {
         let gp = UserGeometry::new(ula, Polar::new(u.range_m + h, u.angle_rad));
         let gm = UserGeometry::new(ula, Polar::new(u.range_m - h, u.angle_rad));
         let err_dd = (0..ula.elements())
-            .map(|n| ((gp.dist_m[n] - gm.dist_m[n]) / (2.0 * h) - g.ddist_drange[n]).abs())
-            .fold(0.0, f64::max);
+            .map(|n| ((gp.dist_m[n] - gm.dist_m[n]) / (2.0 * h) - g.ddist_drange[n]).abs());
+        let err_dd = nan_max(err_dd);
         out.push(Check::new(&format!("d d_n/dd user {k}"), err_dd, 1e-6, "max abs, dimensionless"));
-        let err_curv = (0..ula.elements())
-            .map(|n| (g.ddist_drange_curvature[n] - (g.ddist_drange[n] - 1.0)).abs())
-            .fold(0.0, f64::max);
+        let err_curv = nan_max(
+            (0..ula.elements()).map(|n| (g.ddist_drange_curvature[n] - (g.ddist_drange[n] - 1.0)).abs()),
+        );
         out.push(Check::new(&format!("curvature = d d_n/dd - 1, user {k}"), err_curv, 1e-14, "max abs"));
     }
     out
@@ -106,8 +129,8 @@ pub fn derivative_checks() -> Vec<Check> {
 /// configurations of several partitions (max abs error relative to `N_t N_s`).
 pub fn combiner_checks() -> Vec<Check> {
     let band = Band::new(300e9, 30e9, 12).unwrap();
-    let mut worst_qqh: f64 = 0.0;
-    let mut worst_apply: f64 = 0.0;
+    let mut err_qqh = Vec::new();
+    let mut err_apply = Vec::new();
     for (seed, (n, nd, nt)) in
         [(256, 8, 16), (64, 4, 4), (48, 3, 2), (16, 16, 1), (32, 1, 32)].into_iter().enumerate()
     {
@@ -122,18 +145,18 @@ pub fn combiner_checks() -> Vec<Check> {
             for i in 0..nd {
                 for j in 0..nd {
                     let want = if i == j { g } else { 0.0 };
-                    worst_qqh = worst_qqh.max((qqh[(i, j)] - c64::new(want, 0.0)).norm() / g);
+                    err_qqh.push((qqh[(i, j)] - c64::new(want, 0.0)).norm() / g);
                 }
             }
             let x = faer::Col::<c64>::from_fn(n, |i| c64::new((i as f64).sin(), (1.3 * i as f64).cos()));
             let y = faer::Col::<c64>::from_fn(nd, |i| c64::new((0.7 * i as f64).cos(), 0.2 * i as f64));
-            worst_apply = worst_apply.max(rel_col(&q.apply(m, x.as_ref()), &(&Q * &x)));
-            worst_apply = worst_apply.max(rel_col(&q.apply_adjoint(m, y.as_ref()), &(Q.adjoint() * &y)));
+            err_apply.push(rel_col(&q.apply(m, x.as_ref()), &(&Q * &x)));
+            err_apply.push(rel_col(&q.apply_adjoint(m, y.as_ref()), &(Q.adjoint() * &y)));
         }
     }
     vec![
-        Check::new("Q Q^H = NtNs I (random configs)", worst_qqh, 1e-13, "max abs / NtNs"),
-        Check::new("structured Q x, Q^H y = dense", worst_apply, 1e-13, "relative"),
+        Check::new("Q Q^H = NtNs I (random configs)", nan_max(err_qqh), 1e-13, "max abs / NtNs"),
+        Check::new("structured Q x, Q^H y = dense", nan_max(err_apply), 1e-13, "relative"),
     ]
 }
 
@@ -164,13 +187,14 @@ pub fn digital_dominance_checks() -> Vec<Check> {
         let Fd = expected_fim(&sc, &dig, bound).unwrap().polar().clone();
         // Equilibrate by the digital diagonal so that range and angle rows weigh alike.
         let s: Vec<f64> = (0..4).map(|i| 1.0 / Fd[(i, i)].sqrt()).collect();
-        let mut worst = f64::INFINITY;
+        let mut ratios = Vec::new();
         for (_, a) in &settings {
             let Fh = expected_fim(&sc, &Combiner::new(a, sc.band()), bound).unwrap().polar().clone();
             let D = Mat::from_fn(4, 4, |i, j| (Fd[(i, j)] - Fh[(i, j)]) * s[i] * s[j]);
             let E = Mat::from_fn(4, 4, |i, j| Fd[(i, j)] * s[i] * s[j]);
-            worst = worst.min(smallest_eig(&D) / largest_eig(&E));
+            ratios.push(smallest_eig(&D) / largest_eig(&E));
         }
+        let worst = nan_min(ratios);
         out.push(Check::new(
             &format!("digital >= hybrid ({})", bound.name()),
             -worst,
@@ -399,8 +423,15 @@ pub fn reference_magnitude_checks() -> Vec<Check> {
     out
 }
 
-/// Expected KnownPilot FIM is block diagonal across users, and each user's bound equals its
-/// single-user bound at the same σ² (MODEL §7); the K = 1 fast path equals the general path.
+/// The cross-user blocks of the KnownPilot FIM with a realized pilot sequence (Table I) against
+/// the dense oracle; with the expected pilot Gram `L·I` each user's bound equals its single-user
+/// bound at the same σ² (docs/model.md §7); the K = 1 fast path equals the general path.
+///
+/// The cross-user block with *expected* pilots is zero by construction (its pilot weight is
+/// exactly 0), so measuring it would test nothing; with realized pilots it is not zero (the
+/// detail prints its size), and both the fast FIM and the dense oracle compute it, each from its
+/// own formula. Error per entry is normalised by `sqrt(F_ii F_jj)`; 1e-12 as for the other
+/// KnownPilot fast = dense checks (no cancellation in this bound).
 pub fn structure_checks() -> Vec<Check> {
     let sc = Scenario::table_i();
     let part = Partition::new(256, 8, 16).unwrap();
@@ -411,13 +442,17 @@ pub fn structure_checks() -> Vec<Check> {
     let f = ws
         .fim(sc.ula(), &q, sc.users(), &nv, Bound::KnownPilot, PilotModel::Expected { snapshots: 256 })
         .unwrap();
-    let F = f.polar();
-    let off = [(0, 1), (0, 3), (2, 1), (2, 3)]
-        .iter()
-        .map(|&(i, j)| F[(i, j)].abs() / (F[(i, i)] * F[(j, j)]).sqrt())
-        .fold(0.0, f64::max);
+    let pilots = Pilots::random(2, 256, &mut trial_rng(12, 0));
+    let fr = ws.fim(sc.ula(), &q, sc.users(), &nv, Bound::KnownPilot, PilotModel::Realized(&pilots)).unwrap();
+    let dense = oracle::dense_known_pilot_fim(sc.ula(), &q, sc.users(), &nv, 256, Some(&pilots));
+    let (Ff, Fd) = (fr.polar(), dense.polar());
+    // Cross-user entries of η = [d_0, d_1, θ_0, θ_1]: both (i, j) and (j, i).
+    let cross = [(0, 1), (0, 3), (2, 1), (2, 3), (1, 0), (3, 0), (1, 2), (3, 2)];
+    let norm = |i: usize, j: usize| (Fd[(i, i)] * Fd[(j, j)]).sqrt();
+    let off_err = nan_max(cross.iter().map(|&(i, j)| (Ff[(i, j)] - Fd[(i, j)]).abs() / norm(i, j)));
+    let off_size = nan_max(cross.iter().map(|&(i, j)| Fd[(i, j)].abs() / norm(i, j)));
     let p2 = f.peb().unwrap();
-    let mut worst_single: f64 = 0.0;
+    let mut err_single = Vec::new();
     for k in 0..2 {
         let fk = ws
             .fim(
@@ -429,9 +464,9 @@ pub fn structure_checks() -> Vec<Check> {
                 PilotModel::Expected { snapshots: 256 },
             )
             .unwrap();
-        worst_single = worst_single.max((fk.peb().unwrap().total_m / p2.per_user_m[k] - 1.0).abs());
+        err_single.push((fk.peb().unwrap().total_m / p2.per_user_m[k] - 1.0).abs());
     }
-    let mut fast: f64 = 0.0;
+    let mut err_fast = Vec::new();
     let mut ev = fim_crb::SingleUserPeb::new();
     for bound in [Bound::KnownPilot, Bound::Conditional] {
         for &u in sc.users() {
@@ -439,18 +474,18 @@ pub fn structure_checks() -> Vec<Check> {
             let general = expected_fim(&one, &q, bound).unwrap().peb().unwrap().total_m;
             let quick =
                 ev.peb(sc.ula(), &q, u, bound, 256, &fim_crb::NoiseReference::PerPoint(sc.snr())).unwrap();
-            fast = fast.max((quick / general - 1.0).abs());
+            err_fast.push((quick / general - 1.0).abs());
         }
     }
     vec![
         Check::new(
-            "expected KnownPilot FIM block diagonal across users",
-            off,
-            1e-14,
-            "max normalised cross-user entry",
+            "KnownPilot cross-user block, realized pilots = dense",
+            off_err,
+            1e-12,
+            format!("Table I, L = 256; cross entries up to {off_size:.3e} of sqrt(F_ii F_jj)"),
         ),
-        Check::new("per-user PEB = single-user PEB (same sigma)", worst_single, 1e-10, ""),
-        Check::new("K = 1 fast path = general path", fast, 1e-10, "both bounds, per-point SNR"),
+        Check::new("per-user PEB = single-user PEB (same sigma)", nan_max(err_single), 1e-10, ""),
+        Check::new("K = 1 fast path = general path", nan_max(err_fast), 1e-10, "both bounds, per-point SNR"),
     ]
 }
 
@@ -472,8 +507,8 @@ pub fn ttd_focus_checks() -> Vec<Check> {
     let ps = presets::ps_focus(sc.ula(), sc.band(), part, 5e-9, u).unwrap();
     let ttd = presets::ttd_focus(sc.ula(), sc.band(), part, 5e-9, u).unwrap();
     let edges = [0, 11];
-    let margin = edges.iter().map(|&m| gain(&ps, m) - gain(&ttd, m)).fold(f64::NEG_INFINITY, f64::max);
-    let worst_ttd = (0..12).map(|m| gain(&ttd, m)).fold(f64::INFINITY, f64::min);
+    let margin = nan_max(edges.iter().map(|&m| gain(&ps, m) - gain(&ttd, m)));
+    let worst_ttd = nan_min((0..12).map(|m| gain(&ttd, m)));
     vec![
         Check::new(
             "ttd-focus gain > ps-focus gain at band edges",

@@ -75,7 +75,6 @@ fn fused_kernel_equals_explicit_products() {
             RangeColumn::Full => &g.ddist_drange,
             _ => &g.ddist_drange_curvature,
         };
-        let mut worst: f64 = 0.0;
         for m in 0..m_count {
             let k = wavenumber(band.frequency_hz(m));
             let b = Col::<c64>::from_fn(64, |n| {
@@ -84,21 +83,22 @@ fn fused_kernel_equals_explicit_products() {
             });
             let bw = Col::<c64>::from_fn(64, |n| b[n] * w[n]);
             let bt = Col::<c64>::from_fn(64, |n| b[n] * g.ddist_dangle_m[n]);
-            for (got, want) in [
-                (out.phasor(m), q.apply(m, b.as_ref())),
-                (out.range_weighted(m), q.apply(m, bw.as_ref())),
-                (out.angle_weighted(m), q.apply(m, bt.as_ref())),
+            for (what, got, want) in [
+                ("phasor", out.phasor(m), q.apply(m, b.as_ref())),
+                ("range", out.range_weighted(m), q.apply(m, bw.as_ref())),
+                ("angle", out.angle_weighted(m), q.apply(m, bt.as_ref())),
             ] {
                 let num: f64 =
                     got.iter().zip(want.iter()).map(|(a, b)| (a - b).norm_sqr()).sum::<f64>().sqrt();
-                worst = worst.max(num / want.norm_l2());
+                let err = num / want.norm_l2();
+                // Tolerance: the oracle's own TTD phases 2π f_m t reach 2π · 3.1e11 Hz · 5 ns ≈ 1e4
+                // rad, so each carries ≈ 1e4 · ε ≈ 1.1e-12 rad of rounding; the kernel reaches the
+                // same phasors through a recurrence with a different rounding. 5e-12 is that floor
+                // with margin; a wrong phase step (e.g. a sign or one subcarrier off) gives errors
+                // of order 1. Asserted per subcarrier (a max fold would drop a NaN).
+                assert!(err < 5e-12, "{col:?}, {what}, subcarrier {m}: relative error {err:e}");
             }
         }
-        // Tolerance: the oracle's own TTD phases 2π f_m t reach 2π · 3.1e11 Hz · 5 ns ≈ 1e4 rad, so
-        // each carries ≈ 1e4 · ε ≈ 1.1e-12 rad of rounding; the kernel reaches the same phasors
-        // through a recurrence with a different rounding. 5e-12 is that floor with margin; a wrong
-        // phase step (e.g. a sign or one subcarrier off) gives errors of order 1.
-        assert!(worst < 5e-12, "{col:?}: {worst}");
     }
 }
 

@@ -102,18 +102,24 @@ fn taylor_slopes_are_two_and_three() {
     }
 }
 
-/// Records the worst constraint violation of every point the solver evaluates.
+/// Records every point the solver evaluates, with the cost it was told.
 #[derive(Clone)]
 struct Watch<'a> {
     inner: QuadraticForm<'a>,
-    worst: f64,
+    points: Vec<(Vec<c64>, f64)>,
+}
+
+impl<'a> Watch<'a> {
+    fn new(inner: QuadraticForm<'a>) -> Self {
+        Self { inner, points: Vec::new() }
+    }
 }
 
 impl Problem<c64> for Watch<'_> {
     fn cost_and_egrad(&mut self, x: &[c64], egrad: &mut [c64]) -> f64 {
-        let v = x.iter().map(|z| (z.norm() - 1.0).abs()).fold(0.0, f64::max);
-        self.worst = self.worst.max(v);
-        self.inner.cost_and_egrad(x, egrad)
+        let f = self.inner.cost_and_egrad(x, egrad);
+        self.points.push((x.to_vec(), f));
+        f
     }
     fn ehess(&mut self, x: &[c64], u: &[c64], out: &mut [c64]) -> bool {
         self.inner.ehess(x, u, out)
@@ -129,18 +135,130 @@ fn every_iterate_is_unimodular_and_armijo_holds_every_step() {
     {
         for init in [InitialStep::Quadratic, InitialStep::Adaptive, InitialStep::Fixed(0.01)] {
             let cg = ConjugateGradient::new(beta).line_search(Armijo::default().initial(init).unwrap());
-            let mut p = Watch { inner: QuadraticForm::maximize_dense(r.as_ref()), worst: 0.0 };
+            let mut p = Watch::new(QuadraticForm::maximize_dense(r.as_ref()));
             let mut tr = Trace::default();
             let x0 = m.random_point(&mut rng(6));
             let sol = cg.solve_observed(&m, &mut p, &x0, &mut tr).unwrap();
-            assert!(p.worst <= 1e-14, "{beta:?}/{init:?}: |a| violation {}", p.worst);
+            // Every evaluated point, every element (asserted one by one: a NaN fails).
+            for (i, (x, _)) in p.points.iter().enumerate() {
+                for (n, z) in x.iter().enumerate() {
+                    let v = (z.norm() - 1.0).abs();
+                    assert!(
+                        v <= 1e-14,
+                        "{beta:?}/{init:?}: |a| violation {v:e} at evaluation {i}, element {n}"
+                    );
+                }
+            }
+            // The costs the trace reports are costs the problem returned, and they decrease
+            // (the sufficient-decrease test itself is recomputed independently in
+            // `armijo_condition_recomputed_from_the_accepted_points`).
             for w in tr.0.windows(2) {
-                assert!(w[1].armijo_margin >= 0.0, "{beta:?}: Armijo violated at {}", w[1].iteration);
-                assert!(w[1].cost <= w[0].cost, "{beta:?}: cost increased");
+                assert!(w[1].cost <= w[0].cost, "{beta:?}/{init:?}: cost increased at {}", w[1].iteration);
+                assert!(p.points.iter().any(|(_, f)| f.to_bits() == w[1].cost.to_bits()));
             }
             assert_eq!(tr.0.len(), sol.info.iterations + 1);
         }
     }
+}
+
+/// The Armijo condition `f(x⁺) ≤ f(x) + c₁ t ⟨grad f(x), η⟩` recomputed by the test, not read off
+/// the solver's own margin (which it records only for steps it accepted, so `margin ≥ 0` would be
+/// a tautology). Steepest descent (`η = −grad f`) on `f(a) = −aᴴRa` over the complex circle: for
+/// every iteration the test finds the accepted points among the evaluated ones, computes
+/// `f` and the Riemannian gradient `g = P_x(−2Rx)`, `P_x(v)_n = v_n − Re(x̄_n v_n) x_n`, with its
+/// own dense products, recovers `t = step/‖g‖` from the trace, checks that the new point is the
+/// retraction `(x − t g)/|x − t g|` elementwise (1e-12: rounding of `N = 48` terms in `Rx`), and
+/// asserts `f(x⁺) ≤ f(x) − c₁ t ‖g‖²` with an allowance of `1e-12 |f(x)|` for the rounding of
+/// `f` (the products are summed in a different order than the solver's). `c₁ = 0.5` (instead of
+/// 1e-4) makes the condition bite: a line search that checked only for simple decrease
+/// (`margin = f − f_new`) accepts steps that this assertion rejects.
+#[test]
+fn armijo_condition_recomputed_from_the_accepted_points() {
+    let n = 48;
+    let r = low_rank_psd(n, 3, 21);
+    let m = ComplexCircle::new(n);
+    let c1 = 0.5;
+    let cost_of = |x: &[c64]| -> f64 {
+        let xv = Mat::from_fn(n, 1, |i, _| x[i]);
+        -(xv.adjoint() * &r * &xv)[(0, 0)].re
+    };
+    // The Riemannian gradient and the norm of the Euclidean one.
+    let rgrad_of = |x: &[c64]| -> (Vec<c64>, f64) {
+        let xv = Mat::from_fn(n, 1, |i, _| x[i]);
+        let e = &r * &xv * faer::Scale(c64::new(-2.0, 0.0));
+        ((0..n).map(|i| e[(i, 0)] - x[i] * (x[i].conj() * e[(i, 0)]).re).collect(), e.norm_l2())
+    };
+    let mut checked = 0;
+    for init in
+        [InitialStep::Quadratic, InitialStep::Adaptive, InitialStep::Fixed(0.05), InitialStep::Fixed(2.0)]
+    {
+        let ls = Armijo::default().c1(c1).unwrap().initial(init).unwrap();
+        let sd = SteepestDescent {
+            line_search: ls,
+            stop: StoppingCriteria::default().max_iterations(60).unwrap(),
+        };
+        let mut p = Watch::new(QuadraticForm::maximize_dense(r.as_ref()));
+        let mut tr = Trace::default();
+        let x0 = m.random_point(&mut rng(22));
+        sd.solve_observed(&m, &mut p, &x0, &mut tr).unwrap();
+        assert!(tr.0.len() >= 5, "{init:?}: only {} records", tr.0.len());
+        // The accepted point of record k is the first evaluation after record k − 1's with the
+        // recorded cost.
+        let mut at = 0;
+        let mut accepted = vec![p.points[0].0.clone()];
+        for rec in &tr.0[1..] {
+            let i = (at + 1..p.points.len())
+                .find(|&i| p.points[i].1.to_bits() == rec.cost.to_bits())
+                .unwrap_or_else(|| {
+                    panic!("{init:?}: no evaluation with the cost of iteration {}", rec.iteration)
+                });
+            accepted.push(p.points[i].0.clone());
+            at = i;
+        }
+        for (k, w) in accepted.windows(2).enumerate() {
+            let (x, xn) = (&w[0], &w[1]);
+            let rec = &tr.0[k + 1];
+            // Once the cost changes by less than 1e-10 relative, several evaluations share the
+            // cost bits and the accepted point cannot be told apart: stop there.
+            if tr.0[k].cost - rec.cost <= 1e-10 * rec.cost.abs() {
+                break;
+            }
+            let (g, enorm) = rgrad_of(x);
+            let gnorm = g.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
+            let t = rec.step / gnorm;
+            // Both sides' g carry rounding ≈ 1e-15 ‖egrad‖ (48-term sums), which the step
+            // multiplies by t; near convergence (‖g‖ ≪ ‖egrad‖) that dominates.
+            let tol = 1e-12 + 1e-13 * t * enorm;
+            for i in 0..n {
+                let z = x[i] - g[i] * t;
+                let want = z / z.norm();
+                let err = (xn[i] - want).norm();
+                assert!(
+                    err <= tol,
+                    "{init:?}, iteration {}: x+ is not R(x, -t g) at {i} ({err:e} > {tol:e})",
+                    rec.iteration
+                );
+            }
+            let (f, fn_) = (cost_of(x), cost_of(xn));
+            let margin = f - c1 * t * gnorm * gnorm - fn_;
+            assert!(
+                margin >= -1e-12 * f.abs(),
+                "{init:?}, iteration {}: Armijo violated, f(x+) - f(x) = {:.6e}, c1 t <g, eta> = {:.6e}",
+                rec.iteration,
+                fn_ - f,
+                -c1 * t * gnorm * gnorm
+            );
+            // The recorded margin is this margin (up to the same rounding).
+            assert!(
+                (rec.armijo_margin - margin).abs() <= 1e-12 * f.abs(),
+                "{init:?}, iteration {}: recorded margin {:e} vs {margin:e}",
+                rec.iteration,
+                rec.armijo_margin
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 40, "only {checked} steps checked");
 }
 
 /// Rank one `R = u uᴴ`: the maximum is `(Σ|u_n|)²` at `a_n = u_n/|u_n|` (up to a common phase).

@@ -276,7 +276,6 @@ mod tests {
         // The series branch starts where A(A + 2d) = d²/16: d = A(16 + √272) ≈ 4.14 m here.
         let switch = aperture * (16.0 + 272f64.sqrt());
         let mut fast = UserGeometry::default();
-        let mut worst: f64 = 0.0;
         for &d in &[0.5, 1.0, 3.9, switch - 1e-9, switch + 1e-9, 4.2, 6.0, 8.0, 12.5, 40.0, 300.0] {
             for j in 0..=32 {
                 let user = Polar::new(d, std::f64::consts::PI * j as f64 / 32.0);
@@ -287,12 +286,12 @@ mod tests {
                     let e0 = element_distance_excess_m(user, r, d0);
                     let e = fast.excess_m[n];
                     let tol = 4.0 * f64::EPSILON * e0.abs() + f64::EPSILON * 1e-3;
-                    worst = worst.max((e - e0).abs() / tol);
+                    // Asserted per element (no max fold, which would drop a NaN).
+                    assert!((e - e0).abs() <= tol, "excess at {user:?}, {n}: {e:e} vs {e0:e} m");
                     let dn = fast.dist_m[n];
                     assert!((dn - d0).abs() <= 2.0 * f64::EPSILON * d0, "d_n at {user:?}, {n}");
                 }
             }
         }
-        assert!(worst <= 1.0, "excess error {worst} × tolerance");
     }
 }
