@@ -46,9 +46,13 @@ fn the_objective_never_gets_worse() {
                     "{obj}: {again} vs {}",
                     d.info.value()
                 );
-                // Canonical delays: each chain's smallest delay is 0.
+                // Canonical delays: each chain's smallest delay is 0 (asserted without a min fold,
+                // which would drop a NaN: every delay must be ≥ 0, and one of them 0).
                 for row in d.analog.delays_s().chunks(4) {
-                    assert_eq!(row.iter().copied().fold(f64::INFINITY, f64::min), 0.0);
+                    assert!(
+                        row.iter().all(|&t| t >= 0.0) && row.contains(&0.0),
+                        "{obj}: chain delays {row:?} s"
+                    );
                 }
             }
         }
