@@ -15,7 +15,8 @@ fn partition() -> impl Strategy<Value = Partition> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { rng_seed: proptest::test_runner::RngSeed::Fixed(2026), ..ProptestConfig::default() })]
+    // 256 cases each, stated (not left to `PROPTEST_CASES`); no case may fail or err (`unwrap`).
+    #![proptest_config(ProptestConfig { cases: 256, rng_seed: proptest::test_runner::RngSeed::Fixed(2026), ..ProptestConfig::default() })]
     #[test]
     fn phase_shifters_have_unit_modulus(phases in prop::collection::vec(-1e4f64..1e4, 32)) {
         let p = Partition::new(32, 4, 4).unwrap();

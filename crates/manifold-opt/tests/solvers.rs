@@ -301,8 +301,10 @@ fn rank_one_regression_tiny_element() {
     check_rank_one(57150, 2).unwrap();
 }
 
+// 256 cases (fixed seed); every case must pass: `check_rank_one` returns an error only when a
+// solver misses the closed form, and a solver error panics (`unwrap`), so the Ok fraction is 1.
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 24, rng_seed: proptest::test_runner::RngSeed::Fixed(2026), ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 256, rng_seed: proptest::test_runner::RngSeed::Fixed(2026), ..ProptestConfig::default() })]
     #[test]
     fn rank_one_closed_form(seed in 0u64..100_000, n in 2usize..40) {
         let r = check_rank_one(seed, n);
