@@ -76,6 +76,13 @@ fn dense_likelihood(sc: &Scenario, q: &Combiner, obs: &ap_mle::Observation, user
     total
 }
 
+/// Positions as `(d m, θ rad)` for messages.
+fn fmt_users(users: &[Polar]) -> String {
+    let v: Vec<String> =
+        users.iter().map(|u| format!("({:.4} m, {:.4} rad)", u.range_m, u.angle_rad)).collect();
+    v.join(", ")
+}
+
 /// The expected (noise-averaged) covariances `R_m = Σ_k Q_m s_k s_kᴴ Q_mᴴ + σ_m² N_t N_s I` from
 /// dense `Q_m` and explicit steering: an observation without sampling noise.
 fn clean_observation(sc: &Scenario, q: &Combiner) -> ap_mle::Observation {
@@ -124,7 +131,8 @@ fn likelihood_matches_the_dense_trace_formula() {
         let dense = dense_likelihood(&sc, &q, &obs, users);
         assert!(
             (fast - dense).abs() <= 1e-10 * dense.abs(),
-            "{users:?}: J = {fast:.12e} (fast) vs {dense:.12e} (dense)"
+            "{}: J = {fast:.12e} (fast) vs {dense:.12e} (dense)",
+            fmt_users(users)
         );
     }
     // The per-user form: J(η) − J(η_{−1}) against the dense difference.
@@ -132,7 +140,11 @@ fn likelihood_matches_the_dense_trace_formula() {
     for p in [u[1], Polar::new(0.85, -0.38)] {
         let fast = UserLikelihood::new().value(sc.ula(), &q, &obs, p, &proj);
         let dense = dense_likelihood(&sc, &q, &obs, &[u[0], p]) - dense_likelihood(&sc, &q, &obs, &u[..1]);
-        assert!((fast - dense).abs() <= 1e-10 * dense.abs(), "{p:?}: {fast:.12e} vs {dense:.12e}");
+        assert!(
+            (fast - dense).abs() <= 1e-10 * dense.abs(),
+            "{}: {fast:.12e} vs {dense:.12e}",
+            fmt_users(&[p])
+        );
     }
 }
 

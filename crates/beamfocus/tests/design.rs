@@ -51,7 +51,8 @@ fn the_objective_never_gets_worse() {
                 for row in d.analog.delays_s().chunks(4) {
                     assert!(
                         row.iter().all(|&t| t >= 0.0) && row.contains(&0.0),
-                        "{obj}: chain delays {row:?} s"
+                        "{obj}: chain delays [{}] ns",
+                        row.iter().map(|t| format!("{:.4}", t * 1e9)).collect::<Vec<_>>().join(", ")
                     );
                 }
             }

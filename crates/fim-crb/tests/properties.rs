@@ -156,7 +156,11 @@ fn check_case(sc: &Scenario, q: &Combiner, tally: &mut Tally, worst: &mut f64) -
         let s: Vec<f64> = (0..p).map(|i| 1.0 / dense[(i, i)].sqrt()).collect();
         let e = Mat::from_fn(p, p, |i, j| dense[(i, j)] * s[i] * s[j]);
         let lam = e.self_adjoint_eigenvalues(Side::Lower).unwrap();
-        prop_assert_le(-lam[0], 1e-12, &format!("{bound:?}: equilibrated eigenvalues {lam:?}"))?;
+        prop_assert_le(
+            -lam[0],
+            1e-12,
+            &format!("{bound:?}: smallest equilibrated eigenvalue {:.3e}", lam[0]),
+        )?;
         let cond = equilibrated_condition(&dense);
         match f.peb() {
             Ok(peb) => {
