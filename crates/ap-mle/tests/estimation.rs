@@ -274,10 +274,11 @@ fn efficiency_sigma(s: &ap_mle::montecarlo::McSummary) -> f64 {
 /// At Table I with `ps-focus`, 25 dB, the user-averaged Conditional PEB is 1.39 cm (< 2 cm):
 /// the RMSE must be within [0.85, 1.15] of it, with no outlier, and ±15 % must be at least 3σ
 /// of the efficiency as measured from the trials (`efficiency_sigma`). The chains focus on user
-/// 0, so user 1 (side lobes) has the larger PEB and dominates the user average: with 150 trials
-/// σ was 5.8 % (its per-user 1/sqrt(2·150), not the 4.1 % of two equal users), and ±15 % only
-/// 2.6σ. With 220 trials σ ≈ 4.8 % (measured on this seed: see the assertion's message), so
-/// the band is ≥ 3σ while an estimator 30 % above the bound still fails it.
+/// 0, so user 1 (side lobes) has 4× the PEB (22.5 mm vs 5.41 mm) and dominates the user average:
+/// σ is not the 4.5 % of two equal users at 150 trials but up to user 1's own
+/// 1/sqrt(2·150) = 5.8 % (±15 % = 2.6σ). Measured on this seed with 220 trials: efficiency
+/// 1.030 ± 0.0404 (it would be ≈ ± 0.049 at 150 trials: ±15 % ≈ 3.1σ, too close), so with 220
+/// the band is 3.7σ, and an estimator 30 % above the bound still fails it.
 #[test]
 fn rmse_reaches_the_conditional_bound_at_high_snr() {
     let sc = Scenario::table_i().with_snr(Snr::from_db(25.0).unwrap());

@@ -235,7 +235,7 @@ fn armijo_condition_recomputed_from_the_accepted_points() {
                 let err = (xn[i] - want).norm();
                 assert!(
                     err <= tol,
-                    "{init:?}, iteration {}: x+ is not R(x, -t g) at {i} ({err:e} > {tol:e})",
+                    "{init:?}, iteration {}: x+ is not R(x, -t g) at {i} ({err:.3e} > {tol:.3e})",
                     rec.iteration
                 );
             }
@@ -251,7 +251,7 @@ fn armijo_condition_recomputed_from_the_accepted_points() {
             // The recorded margin is this margin (up to the same rounding).
             assert!(
                 (rec.armijo_margin - margin).abs() <= 1e-12 * f.abs(),
-                "{init:?}, iteration {}: recorded margin {:e} vs {margin:e}",
+                "{init:?}, iteration {}: recorded margin {:.4e} vs {margin:.4e}",
                 rec.iteration,
                 rec.armijo_margin
             );
