@@ -140,7 +140,10 @@ fn objectives_match_independent_fim() {
 fn gradients_match_finite_differences() {
     let case = Case::small();
     let ctx = case.ctx();
-    let f_max = case.band.frequencies_hz().into_iter().fold(0.0, f64::max);
+    let freqs = case.band.frequencies_hz();
+    // Checked first: the max fold below would drop a NaN.
+    assert!(freqs.iter().all(|f| f.is_finite() && *f > 0.0), "subcarrier frequencies");
+    let f_max = freqs.into_iter().fold(0.0, f64::max);
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     for seed in 0..3 {
         // Delays well inside [0, t_max] so that both sides of the difference are feasible.

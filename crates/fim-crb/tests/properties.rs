@@ -76,7 +76,9 @@ fn dense_fim(sc: &Scenario, q: &Combiner, bound: Bound) -> (Mat<f64>, Mat<f64>, 
                 let U = QA.qr().compute_thin_Q();
                 let PQD = &QD - &U * (U.adjoint() * &QD);
                 let lam = (QA.adjoint() * &QA).self_adjoint_eigenvalues(Side::Lower).unwrap();
-                kappa = kappa.max((lam[k - 1] / lam[0]).sqrt());
+                let c = (lam[k - 1] / lam[0]).sqrt();
+                // NaN-propagating (a NaN tolerance fails every comparison with it).
+                kappa = if c.is_nan() || kappa.is_nan() { f64::NAN } else { kappa.max(c) };
                 PQD.adjoint() * &PQD
             }
         };
