@@ -34,6 +34,16 @@ enum Command {
     Reproduce(ReproduceArgs),
     /// Combine the outputs of `--shard` runs into the files of an unsharded run.
     Merge(MergeArgs),
+    /// The verdicts on the paper's claims from the CSV files of a run folder (docs/claims.md).
+    /// Exit status 1 if a CSV is missing or unreadable (a claim that does not hold is a finding,
+    /// not a failure), 2 if DIR is not a directory.
+    Claims(ClaimsArgs),
+}
+
+#[derive(Args)]
+struct ClaimsArgs {
+    /// A folder written by `nfloc reproduce` (or `nfloc figure`, `nfloc merge`).
+    dir: PathBuf,
 }
 
 #[derive(Args)]
@@ -384,6 +394,22 @@ fn run_merge(args: &MergeArgs) -> Result<String, NflocError> {
     Ok(reps.iter().map(|r| report_line(r, false)).collect())
 }
 
+fn run_claims(args: &ClaimsArgs) -> ExitCode {
+    match nfloc::figure::check_claims(&args.dir) {
+        Ok(rep) => {
+            print!("{}", nfloc::figure::claims_text(&rep));
+            for p in &rep.problems {
+                eprintln!("error: {p}");
+            }
+            if rep.problems.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) }
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(if e.is_usage() { 2 } else { 1 })
+        }
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
@@ -393,6 +419,7 @@ fn main() -> ExitCode {
         Command::Figure(args) => run_figure(args),
         Command::Reproduce(args) => run_reproduce(args),
         Command::Merge(args) => run_merge(args),
+        Command::Claims(args) => return run_claims(args),
     };
     match result {
         Ok(out) => {

@@ -13,7 +13,10 @@ mod claims;
 mod experiments;
 mod plot;
 
-pub use claims::{ClaimResult, check_claims, claims_text, write_report};
+pub use claims::{
+    Check, ClaimResult, ClaimsError, ClaimsReport, Estimate, Noise, Threshold, Verdict, check_claims,
+    claims_text, fmt_pm, fmt_sig, report_pages, write_report,
+};
 
 use std::collections::{BTreeMap, HashMap};
 use std::io::Write;
@@ -678,7 +681,7 @@ pub fn read_table(path: &Path) -> Result<Vec<BTreeMap<String, String>>, NflocErr
 }
 
 /// Runs every figure into `dir` (calling `on_done` after each), then checks the claims and writes
-/// `dir/index.html` and `dir/README.md` (not for a shard).
+/// `dir/claims.txt`, `dir/index.html` and `dir/README.md` (not for a shard).
 pub fn reproduce(
     config: &Config,
     opts: &FigureOptions,
@@ -692,9 +695,12 @@ pub fn reproduce(
         reps.push(r);
     }
     if reps.iter().all(|r| r.complete) {
+        // The pages show every claim (NOT CHECKABLE where a file is bad); then a bad file fails.
         let claims = check_claims(dir)?;
         write_report(dir, &claims)?;
-        write_atomic(&dir.join("claims.txt"), &claims_text(&claims))?;
+        if let Some(p) = claims.problems.into_iter().next() {
+            return Err(p.into());
+        }
     }
     Ok(reps)
 }

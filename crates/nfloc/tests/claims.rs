@@ -1,0 +1,390 @@
+//! The claims on synthetic run folders: claims that hold, that do not hold, that are within the
+//! Monte Carlo noise of their thresholds, missing series, missing and unparsable CSV files; the
+//! report pages; `nfloc claims DIR` and its exit codes.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use nfloc::figure::{
+    ClaimResult, ClaimsError, ClaimsReport, Verdict, check_claims, claims_text, report_pages,
+};
+
+const HEADER: &str = "x,scheme,trials,rmse_m,rmse_ci95_lo_m,rmse_ci95_hi_m,peb_known_pilot_m,peb_conditional_m,peb_paper_style_m\n";
+
+/// One tidy row: x, scheme, RMSE and its standard error, the PEBs (known, conditional, paper).
+#[derive(Clone)]
+struct Row {
+    x: f64,
+    scheme: String,
+    rmse: Option<f64>,
+    se: f64,
+    pebs: [Option<f64>; 3],
+}
+
+fn r(x: f64, scheme: &str, rmse: f64) -> Row {
+    // 1 % standard errors: small against every margin of the passing folder below.
+    Row { x, scheme: scheme.into(), rmse: Some(rmse), se: 0.01 * rmse, pebs: [None; 3] }
+}
+
+/// Sets the RMSE of the first line starting with `prefix` to `rmse ± se` (with its interval).
+fn set_rmse(text: &str, prefix: &str, rmse: f64, se: f64) -> String {
+    let t = set_field(text, prefix, 3, &format!("{rmse:e}"));
+    let t = set_field(&t, prefix, 4, &format!("{:e}", (rmse - 1.96 * se).max(0.0)));
+    set_field(&t, prefix, 5, &format!("{:e}", rmse + 1.96 * se))
+}
+
+/// Replaces field `i` of the first line starting with `prefix`.
+fn set_field(text: &str, prefix: &str, i: usize, value: &str) -> String {
+    let mut done = false;
+    let lines: Vec<String> = text
+        .lines()
+        .map(|l| {
+            if !done && l.starts_with(prefix) {
+                done = true;
+                let mut f: Vec<&str> = l.split(',').collect();
+                f[i] = value;
+                f.join(",")
+            } else {
+                l.to_string()
+            }
+        })
+        .collect();
+    assert!(done, "no line starts with {prefix}");
+    lines.join("\n") + "\n"
+}
+
+fn tidy(rows: &[Row]) -> String {
+    let f = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:e}"));
+    let mut s = HEADER.to_string();
+    for row in rows {
+        let (lo, hi) = match row.rmse {
+            Some(m) => (Some((m - 1.96 * row.se).max(0.0)), Some(m + 1.96 * row.se)),
+            None => (None, None),
+        };
+        s += &format!(
+            "{},{},20,{},{},{},{},{},{}\n",
+            row.x,
+            row.scheme,
+            f(row.rmse),
+            f(lo),
+            f(hi),
+            f(row.pebs[0]),
+            f(row.pebs[1]),
+            f(row.pebs[2])
+        );
+    }
+    s
+}
+
+/// A folder in which every claim holds by a wide margin.
+fn passing_files() -> Vec<(&'static str, String)> {
+    // Heatmap: the focal point (8 m, π/4) = (5.657, 5.657) m has the smallest PEB of the 6–10 m
+    // annulus, 100x below the median.
+    let heat = "x_m,y_m,scheme,peb_known_pilot_m,peb_conditional_m\n\
+                5.65,5.65,Optimal (focal point),1e-4,1e-2\n\
+                9,0,Optimal (focal point),1e-2,1\n\
+                0.5,-8,Optimal (focal point),2e-2,1\n\
+                7,3,Optimal (focal point),,\n\
+                1,1,Optimal (focal point),1e-6,1e-4\n"
+        .to_string();
+    let track = "step,scheme,user,x_m,y_m,error_m\n\
+                 0,Algorithm 1 (Optimal),0,1,1,1e-1\n0,Algorithm 1 (Optimal),1,1,1,2e-1\n\
+                 1,Algorithm 1 (Optimal),0,1,1,1e-1\n1,Algorithm 1 (Optimal),1,1,1,2e-1\n\
+                 0,Algorithm 2,0,1,1,1e0\n0,Algorithm 2,1,1,1,1.5e0\n\
+                 1,Algorithm 2,0,1,1,1e-1\n1,Algorithm 2,1,1,1,1e-1\n"
+        .to_string();
+    let mut conv = Vec::new();
+    for (i, (a, s)) in [(1.0, 0.5), (0.5, 0.2), (0.3, 0.1), (0.05, 0.05)].iter().enumerate() {
+        let x = i as f64;
+        conv.push(r(x, "Alternating", *a));
+        conv.push(r(x, "Alternating (sigma = 0.5 m)", *s));
+        conv.push(r(x, "Random", 1.1));
+        conv.push(r(x, "Optimal", 0.045));
+    }
+    let mut snr = Vec::new();
+    let mut crb = Vec::new();
+    // (scheme, RMSE at -20, 0, 20 dB, Conditional PEB at 20 dB)
+    let table: [(&str, [f64; 3], f64); 6] = [
+        ("Optimal", [3.0, 0.5, 0.01], 0.0095),
+        ("Random", [10.0, 2.0, 0.03], 0.028),
+        ("Phase-only", [5.0, 1.0, 0.02], 0.019),
+        ("Single-carrier", [6.0, 3.0, 0.05], 0.045),
+        ("Optimal 2", [5.0, 1.0, 0.1], 0.09),
+        ("Phase-only 2", [5.2, 0.95, 0.1], 0.09),
+    ];
+    for (s, v, cond) in table {
+        for (i, x) in [-20.0, 0.0, 20.0].into_iter().enumerate() {
+            let pebs = [Some(0.99 * cond), Some(cond), Some(0.98 * cond)];
+            snr.push(Row { pebs, ..r(x, s, v[i]) });
+            crb.push(Row { x, scheme: s.into(), rmse: None, se: 0.0, pebs });
+        }
+    }
+    let mut nt = Vec::new();
+    for (x, o, p) in [(2.0, 1.0, 0.8), (8.0, 0.5, 0.82), (32.0, 0.2, 0.79)] {
+        nt.push(r(x, "Optimal", o));
+        nt.push(r(x, "Random", 1.5));
+        nt.push(r(x, "Phase-only", p));
+    }
+    let mut m = Vec::new();
+    for (x, k) in [(1.0, 1.0), (4.0, 0.5), (12.0, 0.3)] {
+        m.push(r(x, "Optimal (-5 dB)", k));
+        m.push(r(x, "Optimal (-10 dB)", 2.0 * k));
+        m.push(r(x, "Phase-only (-5 dB)", 1.5 * k));
+    }
+    vec![
+        ("heatmap", heat),
+        ("track", track),
+        ("convergence", tidy(&conv)),
+        ("rmse-vs-snr", tidy(&snr)),
+        ("crb-vs-snr", tidy(&crb)),
+        ("rmse-vs-nt", tidy(&nt)),
+        ("rmse-vs-m", tidy(&m)),
+    ]
+}
+
+fn folder(name: &str, files: &[(&str, String)]) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("nfloc-claims-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    for (n, text) in files {
+        std::fs::write(dir.join(format!("{n}.csv")), text).unwrap();
+    }
+    dir
+}
+
+/// The passing folder with one file replaced (`None`: removed).
+fn with(name: &str, file: &str, text: Option<String>) -> PathBuf {
+    let files: Vec<(&str, String)> = passing_files()
+        .into_iter()
+        .filter_map(|(n, t)| if n == file { text.clone().map(|t| (n, t)) } else { Some((n, t)) })
+        .collect();
+    folder(name, &files)
+}
+
+/// The passing folder with `edit` applied to one file's text.
+fn edited(name: &str, file: &str, edit: impl Fn(&str) -> String) -> PathBuf {
+    let t = passing_files().into_iter().find(|(n, _)| *n == file).unwrap().1;
+    let new = edit(&t);
+    assert_ne!(new, t, "the edit must change {file}.csv");
+    with(name, file, Some(new))
+}
+
+fn check(dir: &Path) -> ClaimsReport {
+    check_claims(dir).unwrap()
+}
+
+fn claim<'a>(rep: &'a ClaimsReport, id: &str) -> &'a ClaimResult {
+    rep.claims.iter().find(|c| c.id == id).unwrap_or_else(|| panic!("no claim {id}"))
+}
+
+fn assert_verdict(rep: &ClaimsReport, id: &str, want: Verdict) {
+    let c = claim(rep, id);
+    assert_eq!(
+        c.verdict(),
+        want,
+        "{id}: expected {}, got {}; ours: {}",
+        want.label(),
+        c.verdict().label(),
+        c.ours()
+    );
+}
+
+const IDS: [&str; 15] =
+    ["C1", "C2", "C3", "C4", "C5", "C6", "C7", "C8a", "C8b", "C8c", "C9", "C10", "C11", "C12", "C13"];
+
+#[test]
+fn every_claim_holds_on_the_passing_folder() {
+    let rep = check(&folder("pass", &passing_files()));
+    assert!(rep.problems.is_empty(), "{:?}", rep.problems);
+    let ids: Vec<&str> = rep.claims.iter().map(|c| c.id).collect();
+    assert_eq!(ids, IDS);
+    for id in IDS {
+        assert_verdict(&rep, id, Verdict::Holds);
+    }
+    // The recovered standard error: RMSE 0.01 m at 20 dB with se 1e-4 m, Conditional PEB
+    // 9.5e-3 m → ratio 1.0526 ± 0.0105 (a bound adds no noise).
+    let c8a = claim(&rep, "C8a");
+    assert!(c8a.ours().contains("RMSE / Conditional PEB = 1.05 ± 0.011"), "{}", c8a.ours());
+}
+
+#[test]
+fn claims_that_do_not_hold() {
+    // Random is the best scheme at -20 dB instead of the worst.
+    let dir = edited("c6", "rmse-vs-snr", |t| set_rmse(t, "-20,Random,", 1.0, 0.01));
+    let rep = check(&dir);
+    assert_verdict(&rep, "C6", Verdict::DoesNotHold);
+    assert_verdict(&rep, "C10", Verdict::Holds);
+    assert!(rep.problems.is_empty());
+    // Optimal does not improve with N_t.
+    let dir = edited("c12", "rmse-vs-nt", |t| set_rmse(t, "32,Optimal,", 2.0, 0.02));
+    assert_verdict(&check(&dir), "C12", Verdict::DoesNotHold);
+}
+
+#[test]
+fn c8c_reads_the_paper_style_crb() {
+    // The paper-style CRB 100x below the RMSE: C8c does not hold while C8b (KnownPilot) does.
+    let dir = edited("c8c", "rmse-vs-snr", |t| set_field(t, "20,Optimal,", 8, "1e-4"));
+    let rep = check(&dir);
+    assert_verdict(&rep, "C8b", Verdict::Holds);
+    assert_verdict(&rep, "C8c", Verdict::DoesNotHold);
+}
+
+#[test]
+fn within_two_standard_errors_is_inconclusive() {
+    // C10 as in the full run (1.38e-2 vs 1.40e-2 m): Single-carrier 2.98e-2 ± 1e-3 m vs Random
+    // 3.00e-2 ± 3e-4 m at the highest SNR. Random is larger, but by 0.2 standard errors of the
+    // ratio: not decided (the old check said DOES NOT HOLD).
+    let dir = edited("c10", "rmse-vs-snr", |t| set_rmse(t, "20,Single-carrier,", 2.98e-2, 1e-3));
+    let rep = check(&dir);
+    assert!(rep.problems.is_empty(), "{:?}", rep.problems);
+    assert_verdict(&rep, "C10", Verdict::Inconclusive);
+    let ours = claim(&rep, "C10").ours();
+    assert!(ours.contains("Single-carrier / Random at 20 dB = 0.993 ± 0.035 [inconclusive]"), "{ours}");
+}
+
+#[test]
+fn c7_pairs_the_two_series_by_snr() {
+    // Phase-only 2 written in reverse order and without its 0 dB point: the two remaining SNRs
+    // pair with Optimal 2's at the same SNR (ratios 1.04 and 1.0), 0 dB is not checkable.
+    let dir = edited("c7", "rmse-vs-snr", |t| {
+        let mut keep: Vec<&str> = t.lines().filter(|l| !l.starts_with("0,Phase-only 2,")).collect();
+        let (mut p2, rest): (Vec<&str>, Vec<&str>) =
+            keep.drain(..).partition(|l| l.contains(",Phase-only 2,"));
+        p2.reverse();
+        rest.into_iter().chain(p2).collect::<Vec<_>>().join("\n") + "\n"
+    });
+    let rep = check(&dir);
+    let c7 = claim(&rep, "C7");
+    let v: Vec<Verdict> = c7.checks.iter().map(|c| c.verdict()).collect();
+    assert_eq!(v, [Verdict::Holds, Verdict::NotCheckable, Verdict::Holds], "{}", c7.ours());
+    assert_verdict(&rep, "C7", Verdict::NotCheckable);
+    assert!(c7.ours().starts_with("ratio at -20 dB = 1.04 ± 0.015"), "{}", c7.ours());
+}
+
+#[test]
+fn a_missing_series_is_not_checkable_and_a_problem() {
+    // The issue's C12 bug: no Phase-only rows gave a spread of 0/∞ = 0, which passed.
+    let dir = edited("c12-empty", "rmse-vs-nt", |t| t.replace(",Phase-only,", ",Phase only,"));
+    let rep = check(&dir);
+    assert_verdict(&rep, "C12", Verdict::NotCheckable);
+    assert!(
+        rep.problems
+            .iter()
+            .any(|p| matches!(p, ClaimsError::MissingScheme { scheme, .. } if scheme == "Phase-only")),
+        "{:?}",
+        rep.problems
+    );
+    // One Phase-only point has no spread to check.
+    let dir = edited("c12-one", "rmse-vs-nt", |t| {
+        t.lines()
+            .filter(|l| !l.contains(",Phase-only,") || l.starts_with("8,"))
+            .collect::<Vec<_>>()
+            .join("\n")
+            + "\n"
+    });
+    let rep = check(&dir);
+    assert_verdict(&rep, "C12", Verdict::NotCheckable);
+    assert!(rep.problems.is_empty());
+    // A renamed scheme of the convergence figure.
+    let dir = edited("c3", "convergence", |t| t.replace(",Random,", ",random,"));
+    let rep = check(&dir);
+    assert_verdict(&rep, "C3", Verdict::NotCheckable);
+    assert_verdict(&rep, "C4", Verdict::Holds);
+}
+
+#[test]
+fn unparsable_csv_is_a_problem_not_a_silent_drop() {
+    // A cell that is not a number.
+    let dir = edited("bad-cell", "rmse-vs-m", |t| set_field(t, "1,Optimal (-5 dB),", 3, "one"));
+    let rep = check(&dir);
+    assert_verdict(&rep, "C13", Verdict::NotCheckable);
+    match rep.problems.as_slice() {
+        [ClaimsError::UnreadableCsv { path, message }] => {
+            assert!(path.ends_with("rmse-vs-m.csv") && message.contains("rmse_m = \"one\""), "{message}");
+        }
+        p => panic!("{p:?}"),
+    }
+    // A row with a missing field, a missing column, NaN, an interval that is not ± 1.96 se.
+    type Edit = fn(&str) -> String;
+    let bad: [(&str, Edit); 4] = [
+        ("short", |t| t.replacen("\n4,", "\n4,Optimal\n4,", 1)),
+        ("column", |t| t.replacen("rmse_ci95_hi_m", "rmse_ci_hi", 1)),
+        ("nan", |t| set_field(t, "1,Optimal (-5 dB),", 3, "NaN")),
+        ("interval", |t| set_field(t, "1,Optimal (-5 dB),", 4, "0.9")),
+    ];
+    for (name, edit) in bad {
+        let rep = check(&edited(name, "rmse-vs-m", edit));
+        assert_verdict(&rep, "C13", Verdict::NotCheckable);
+        assert!(
+            matches!(rep.problems.as_slice(), [ClaimsError::UnreadableCsv { .. }]),
+            "{name}: {:?}",
+            rep.problems
+        );
+    }
+}
+
+#[test]
+fn a_missing_csv_is_not_checkable_and_a_problem() {
+    let rep = check(&with("no-heatmap", "heatmap", None));
+    assert_verdict(&rep, "C1", Verdict::NotCheckable);
+    assert_verdict(&rep, "C2", Verdict::Holds);
+    assert!(matches!(rep.problems.as_slice(), [ClaimsError::MissingCsv { figure: "heatmap", .. }]));
+    let rep = check(&with("no-snr", "rmse-vs-snr", None));
+    for id in ["C6", "C7", "C8a", "C8b", "C8c", "C9", "C10", "C11"] {
+        assert_verdict(&rep, id, Verdict::NotCheckable);
+    }
+    assert!(matches!(check_claims(Path::new("/nonexistent/nfloc")), Err(ClaimsError::NotADirectory { .. })));
+}
+
+/// `&amp;` etc. back to text (the reverse of the page's escaping).
+fn unescape_html(s: &str) -> String {
+    s.replace("&lt;", "<").replace("&gt;", ">").replace("&quot;", "\"").replace("&amp;", "&")
+}
+
+#[test]
+fn the_three_reports_carry_the_same_text_and_no_debug_output() {
+    let dir = with("pages", "heatmap", None);
+    let rep = check(&dir);
+    let text = claims_text(&rep);
+    let (md, html) = report_pages(&dir, &rep);
+    let (md_plain, html_plain) = (md.replace('\\', ""), unescape_html(&html));
+    for c in &rep.claims {
+        for s in [c.verdict().label().to_string(), c.threshold.clone(), c.ours(), c.data.clone()] {
+            assert!(text.contains(&s), "claims.txt lacks {s}");
+            assert!(md_plain.contains(&s), "README.md lacks {s}");
+            assert!(html_plain.contains(&s), "index.html lacks {s}");
+        }
+    }
+    for page in [&text, &md, &html] {
+        for debug in ["Some(", "None", "[\"", "Ok(", "Err(", "NaN"] {
+            assert!(!page.contains(debug), "debug text {debug:?} in a report");
+        }
+        assert!(page.contains("heatmap.csv is missing"), "the missing file is not reported");
+        assert!(page.contains("14 hold, 0 do not hold, 0 inconclusive, 1 not checkable"), "{page}");
+    }
+}
+
+fn nfloc(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_nfloc")).args(args).output().expect("run nfloc")
+}
+
+#[test]
+fn cli_exit_codes() {
+    // 0 whatever the verdicts (C6 does not hold here).
+    let dir = edited("cli-ok", "rmse-vs-snr", |t| set_rmse(t, "-20,Random,", 1.0, 0.01));
+    let out = nfloc(&["claims", dir.to_str().unwrap()]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("C6   rmse-vs-snr  DOES NOT HOLD"), "{stdout}");
+    // 1: a missing or unreadable CSV; the claims are printed all the same.
+    let dir = with("cli-missing", "track", None);
+    let out = nfloc(&["claims", dir.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("track.csv is missing"));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("C2   track        NOT CHECKABLE"));
+    let dir = with("cli-bad", "convergence", Some("x,scheme\n\"unterminated\n".into()));
+    assert_eq!(nfloc(&["claims", dir.to_str().unwrap()]).status.code(), Some(1));
+    // 2: not a directory, or no DIR at all.
+    assert_eq!(nfloc(&["claims", "/nonexistent/nfloc"]).status.code(), Some(2));
+    assert_eq!(nfloc(&["claims"]).status.code(), Some(2));
+}
