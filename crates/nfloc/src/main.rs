@@ -380,11 +380,8 @@ fn run_reproduce(args: &ReproduceArgs) -> Result<String, NflocError> {
         let _ = std::io::stdout().flush();
     })?;
     if reps.iter().all(|r| r.complete) && !args.run.json {
-        out += &format!(
-            "wrote {}/index.html and {}/README.md\n",
-            args.run.out.display(),
-            args.run.out.display()
-        );
+        let d = args.run.out.display();
+        out += &format!("wrote {d}/claims.txt, {d}/index.html and {d}/README.md\n");
     }
     Ok(out)
 }

@@ -349,7 +349,10 @@ fn the_three_reports_carry_the_same_text_and_no_debug_output() {
     let (md, html) = report_pages(&dir, &rep);
     let (md_plain, html_plain) = (md.replace('\\', ""), unescape_html(&html));
     for c in &rep.claims {
-        for s in [c.verdict().label().to_string(), c.threshold.clone(), c.ours(), c.data.clone()] {
+        let parts = c.ours_parts().into_iter().map(|p| p.0);
+        for s in
+            [c.verdict().label().to_string(), c.threshold.clone(), c.data.clone()].into_iter().chain(parts)
+        {
             assert!(text.contains(&s), "claims.txt lacks {s}");
             assert!(md_plain.contains(&s), "README.md lacks {s}");
             assert!(html_plain.contains(&s), "index.html lacks {s}");

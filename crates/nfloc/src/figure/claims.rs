@@ -289,21 +289,27 @@ impl ClaimResult {
         Verdict::all(self.checks.iter().map(Check::verdict))
     }
 
-    /// Our values, one per check; a check that does not hold (or is not decided) is marked.
-    pub fn ours(&self) -> String {
+    /// Our values, one per check, with each check's verdict; a check that does not hold (or is
+    /// not decided) is marked `[does not hold]`, `[inconclusive]`, `[not checkable]` unless it is
+    /// the claim's only check.
+    pub fn ours_parts(&self) -> Vec<(String, Verdict)> {
         let all = self.verdict();
         self.checks
             .iter()
             .map(|c| {
                 let v = c.verdict();
                 if v == Verdict::Holds || (v == all && self.checks.len() == 1) {
-                    c.text()
+                    (c.text(), v)
                 } else {
-                    format!("{} [{}]", c.text(), v.label().to_lowercase())
+                    (format!("{} [{}]", c.text(), v.label().to_lowercase()), v)
                 }
             })
-            .collect::<Vec<_>>()
-            .join("; ")
+            .collect()
+    }
+
+    /// [`ClaimResult::ours_parts`] on one line, separated by `; `.
+    pub fn ours(&self) -> String {
+        self.ours_parts().into_iter().map(|p| p.0).collect::<Vec<_>>().join("; ")
     }
 }
 
@@ -814,7 +820,7 @@ fn claims_convergence(cx: &mut Ctx) -> Vec<ClaimResult> {
         alt.as_ref().ok().map(|s| fmt_x(f, s[s.len() - 1].x)).unwrap_or_else(|| "the last iteration".into());
     let (a0, an, r, o, s) = (first(&alt), last(&alt), first(&rnd), first(&opt), last(&s05));
     let data = format!(
-        "RMSE: Alternating {} (iteration 0) -> {} ({last_x}); Random {}; Optimal {}; sigma = 0.5 m {} ({last_x})",
+        "RMSE: Alternating {} (iteration 0) -> {} ({last_x}); Random {}; Optimal {}; Alternating (sigma = 0.5 m) {} ({last_x})",
         pm(&a0, " m"),
         pm(&an, " m"),
         pm(&r, " m"),
@@ -936,8 +942,8 @@ fn claims_rmse_vs_snr(cx: &mut Ctx, snr: &Loaded<Vec<TidyRow>>) -> Vec<ClaimResu
                 ("C6", C6_WORDS, t6),
                 ("C7", C7_WORDS, t7),
                 ("C8a", C8_WORDS, t8a),
-                ("C8b", "(same sentence, read against the paper's own CRB)", t8b),
-                ("C8c", "(same sentence, read against the CRB the paper plots)", t8c),
+                ("C8b", C8_WORDS, t8b),
+                ("C8c", C8_WORDS, t8c),
                 ("C9", C9_WORDS, t9),
                 ("C10", C10_WORDS, t10),
             ]
@@ -1019,20 +1025,8 @@ fn claims_rmse_vs_snr(cx: &mut Ctx, snr: &Loaded<Vec<TidyRow>>) -> Vec<ClaimResu
         }
     };
     out.push(c8("C8a", C8_WORDS, t8a, Bound::Conditional, "Conditional PEB"));
-    out.push(c8(
-        "C8b",
-        "(same sentence, read against the paper's own CRB)",
-        t8b,
-        Bound::KnownPilot,
-        "KnownPilot PEB",
-    ));
-    out.push(c8(
-        "C8c",
-        "(same sentence, read against the CRB the paper plots)",
-        t8c,
-        Bound::PaperStyle,
-        "paper-style CRB",
-    ));
+    out.push(c8("C8b", C8_WORDS, t8b, Bound::KnownPilot, "KnownPilot PEB"));
+    out.push(c8("C8c", C8_WORDS, t8c, Bound::PaperStyle, "paper-style CRB"));
 
     // C9: the gain of the TTDs over phase shifters only at the lowest SNR.
     let (est, data) = match rows_at(cx, f, t, &["Optimal", "Phase-only"], true) {
@@ -1264,28 +1258,37 @@ fn summary(rep: &ClaimsReport) -> String {
     )
 }
 
-/// The lines of one claim, shared by every report: `(label, text)`.
-fn claim_lines(c: &ClaimResult) -> Vec<(&'static str, String)> {
-    let mut v = vec![
-        ("the paper", format!("\"{}\"", c.words)),
-        ("threshold", c.threshold.clone()),
-        ("ours", c.ours()),
-    ];
-    if !c.data.is_empty() {
-        v.push(("from", c.data.clone()));
+/// The CSS class of a verdict in `index.html`.
+fn css(v: Verdict) -> &'static str {
+    match v {
+        Verdict::Holds => "holds",
+        Verdict::DoesNotHold => "fails",
+        Verdict::Inconclusive => "inconclusive",
+        Verdict::NotCheckable => "unchecked",
     }
-    v
 }
 
 /// The claims as plain text (`claims.txt`, `nfloc claims DIR`): per claim its verdict, the
-/// paper's words, the threshold, our values with their standard errors, the numbers behind them;
-/// then the count of each verdict and the problems met.
+/// paper's words, the threshold, our values with their standard errors (one check per line), the
+/// numbers behind them; then the count of each verdict and the problems met.
 pub fn claims_text(rep: &ClaimsReport) -> String {
     let mut s = format!("Claims of the paper's §V (docs/claims.md)\n{NOISE_RULE}\n\n");
+    let line = |s: &mut String, label: &str, text: &str| {
+        let _ = writeln!(
+            s,
+            "     {:<10} {text}",
+            if label.is_empty() { String::new() } else { format!("{label}:") }
+        );
+    };
     for c in &rep.claims {
         let _ = writeln!(s, "{:<4} {:<12} {}", c.id, c.figure.name(), c.verdict().label());
-        for (label, text) in claim_lines(c) {
-            let _ = writeln!(s, "     {:<10} {text}", format!("{label}:"));
+        line(&mut s, "the paper", &format!("\"{}\"", c.words));
+        line(&mut s, "threshold", &c.threshold);
+        for (i, (part, _)) in c.ours_parts().iter().enumerate() {
+            line(&mut s, if i == 0 { "ours" } else { "" }, part);
+        }
+        if !c.data.is_empty() {
+            line(&mut s, "from", &c.data);
         }
     }
     let _ = writeln!(s, "\n{}", summary(rep));
@@ -1323,12 +1326,14 @@ pub fn report_pages(dir: &Path, rep: &ClaimsReport) -> (String, String) {
         "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>nfloc: figures reproduced</title>\n<style>\n",
         "body{font-family:system-ui,sans-serif;max-width:1200px;margin:auto;padding:0 16px;line-height:1.4;color:#222}\n",
         "img{max-width:100%;height:auto;border:1px solid #ddd}\n",
-        "table{border-collapse:collapse;width:100%;margin:8px 0 28px}\n",
+        "table{border-collapse:collapse;table-layout:fixed;width:100%;margin:8px 0 28px}\n",
         "th,td{border:1px solid #ccc;vertical-align:top;padding:6px 8px;text-align:left;font-size:14px}\n",
         "th{background:#f3f3f3} td.id{white-space:nowrap;font-weight:bold}\n",
         "td.v{white-space:nowrap;font-weight:bold} .holds{color:#075e07;background:#e6f4e6}\n",
-        ".doesnotholds{color:#9b0000;background:#fbe7e7} .inconclusive{color:#7a4d00;background:#fff3d6}\n",
-        ".notcheckable{color:#444;background:#e8e8e8} .rule{background:#f7f7f7;padding:8px 12px;border-left:4px solid #888}\n",
+        ".fails{color:#9b0000;background:#fbe7e7} .inconclusive{color:#7a4d00;background:#fff3d6}\n",
+        ".unchecked{color:#444;background:#e8e8e8} .rule{background:#f7f7f7;padding:8px 12px;border-left:4px solid #888}\n",
+        "td div.part{margin:0 0 3px} td span.holds,td span.fails,td span.inconclusive,td span.unchecked{background:none}\n",
+        "small{color:#555}\n",
         ".problem{color:#9b0000} .paper{font-style:italic}\n",
         "</style></head><body>\n<h1>nfloc: the paper's figures reproduced</h1>\n",
     ));
@@ -1338,6 +1343,22 @@ pub fn report_pages(dir: &Path, rep: &ClaimsReport) -> (String, String) {
         esc(NOISE_RULE),
         esc(&summary(rep))
     );
+    // The verdicts at a glance, each linked to its figure.
+    m += "| claim | figure | verdict |\n|---|---|---|\n";
+    h += "<table style=\"width:auto\">\n<tr><th>claim</th><th>figure</th><th>verdict</th></tr>\n";
+    for c in &rep.claims {
+        let (n, v) = (c.figure.name(), c.verdict());
+        let _ = writeln!(m, "| {} | [{n}](#{n}) | {} |", c.id, v.label());
+        let _ = writeln!(
+            h,
+            "<tr><td class=\"id\">{}</td><td><a href=\"#{n}\">{n}</a></td><td class=\"v {}\">{}</td></tr>",
+            c.id,
+            css(v),
+            v.label()
+        );
+    }
+    m += "\n";
+    h += "</table>\n";
     if !rep.problems.is_empty() {
         m += "Problems:\n\n";
         h += "<ul>\n";
@@ -1370,23 +1391,39 @@ pub fn report_pages(dir: &Path, rep: &ClaimsReport) -> (String, String) {
         if claims.is_empty() {
             continue;
         }
-        h += "<table>\n<tr><th>claim</th><th>verdict</th><th>the paper</th><th>threshold</th><th>ours</th></tr>\n";
+        h += "<table>\n<colgroup><col style=\"width:5%\"><col style=\"width:13%\"><col style=\"width:20%\"><col style=\"width:24%\"><col style=\"width:38%\"></colgroup>\n<tr><th>claim</th><th>verdict</th><th>the paper</th><th>threshold</th><th>ours</th></tr>\n";
         for c in claims {
-            let v = c.verdict().label();
-            let _ = write!(m, "- **{} — {v}.**", c.id);
-            for (label, text) in claim_lines(c) {
-                let _ = write!(m, " *{label}:* {}", md(&text));
+            let (v, label) = (c.verdict(), c.verdict().label());
+            let _ = write!(
+                m,
+                "**{} — {label}**\n\n- the paper: \"{}\"\n- threshold: {}\n- ours:\n",
+                c.id,
+                md(c.words),
+                md(&c.threshold)
+            );
+            let mut ours = String::new();
+            for (part, pv) in c.ours_parts() {
+                let _ = writeln!(m, "  - {}", md(&part));
+                let _ = match pv {
+                    Verdict::Holds => write!(ours, "<div class=\"part\">{}</div>", esc(&part)),
+                    _ => write!(
+                        ours,
+                        "<div class=\"part\"><span class=\"{}\">{}</span></div>",
+                        css(pv),
+                        esc(&part)
+                    ),
+                };
+            }
+            if !c.data.is_empty() {
+                let _ = writeln!(m, "- from: {}", md(&c.data));
+                let _ = write!(ours, "<small>from: {}</small>", esc(&c.data));
             }
             m += "\n";
-            let cls = v.to_lowercase().replace(' ', "");
-            let ours = match c.data.is_empty() {
-                true => esc(&c.ours()),
-                false => format!("{}<br><small>from: {}</small>", esc(&c.ours()), esc(&c.data)),
-            };
             let _ = writeln!(
                 h,
-                "<tr><td class=\"id\">{}</td><td class=\"v {cls}\">{v}</td><td class=\"paper\">\"{}\"</td><td>{}</td><td>{ours}</td></tr>",
+                "<tr><td class=\"id\">{}</td><td class=\"v {}\">{label}</td><td class=\"paper\">\"{}\"</td><td>{}</td><td>{ours}</td></tr>",
                 c.id,
+                css(v),
                 esc(c.words),
                 esc(&c.threshold),
             );
