@@ -271,7 +271,7 @@ fn a_missing_series_is_not_checkable_and_a_problem() {
         rep.problems
             .iter()
             .any(|p| matches!(p, ClaimsError::MissingScheme { scheme, .. } if scheme == "Phase-only")),
-        "{:?}",
+        "the missing scheme must be a problem, got {:?}",
         rep.problems
     );
     // One Phase-only point has no spread to check.
@@ -302,7 +302,7 @@ fn unparsable_csv_is_a_problem_not_a_silent_drop() {
         [ClaimsError::UnreadableCsv { path, message }] => {
             assert!(path.ends_with("rmse-vs-m.csv") && message.contains("rmse_m = \"one\""), "{message}");
         }
-        p => panic!("{p:?}"),
+        p => panic!("the unparsable cell must be one UnreadableCsv problem, got {p:?}"),
     }
     // A row with a missing field, a missing column, NaN, an interval that is not ± 1.96 se.
     type Edit = fn(&str) -> String;
