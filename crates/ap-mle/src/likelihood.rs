@@ -95,9 +95,7 @@ impl Projector {
                 }
                 let n1 = v.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
                 if !(n1 > 1e-10 * n0) {
-                    return Err(MleError::EmptyRegion(format!(
-                        "users' combined steering vectors are dependent on subcarrier {m}"
-                    )));
+                    return Err(MleError::DependentSteering { subcarrier: m });
                 }
                 v.iter_mut().for_each(|z| *z /= n1);
             }

@@ -155,8 +155,11 @@ pub fn run(sc: &Scenario, analog: &AnalogConfig, params: &McParams) -> Result<Mc
             // Fewer, larger jobs: each job builds one Localizer (FFT plan, caches).
             .with_min_len(4)
             .map_init(
-                || Localizer::new(sc.ula(), &comb, params.ap.clone()).expect("validated above"),
-                |loc, t| one(loc, t),
+                || Localizer::new(sc.ula(), &comb, params.ap.clone()),
+                |loc, t| match loc {
+                    Ok(loc) => one(loc, t),
+                    Err(e) => Err(e.clone()),
+                },
             )
             .collect()
     };
@@ -164,7 +167,7 @@ pub fn run(sc: &Scenario, analog: &AnalogConfig, params: &McParams) -> Result<Mc
         Some(n) => rayon::ThreadPoolBuilder::new()
             .num_threads(n.max(1))
             .build()
-            .map_err(|e| MleError::EmptyRegion(format!("cannot build a thread pool: {e}")))?
+            .map_err(|e| MleError::ThreadPool { threads: n.max(1), reason: e.to_string() })?
             .install(work)?,
         None => work()?,
     };

@@ -135,7 +135,7 @@ impl DesignContext {
             });
         }
         if users.is_empty() {
-            return Err(DesignError::Mismatch { what: "users (at least 1)", expected: 1, got: 0 });
+            return Err(DesignError::NoUsers);
         }
         for (k, u) in users.iter().enumerate() {
             u.validate(k, ula)?;

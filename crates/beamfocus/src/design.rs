@@ -234,9 +234,7 @@ pub fn design_best_of(
             Err(e) => return Err(e),
         }
     }
-    let mut best = best.ok_or_else(|| {
-        last_err.unwrap_or(DesignError::Mismatch { what: "design starts (at least 1)", expected: 1, got: 0 })
-    })?;
+    let mut best = best.ok_or_else(|| last_err.unwrap_or(DesignError::NoStarts))?;
     best.info.seconds = t0.elapsed().as_secs_f64();
     Ok(best)
 }

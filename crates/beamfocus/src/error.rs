@@ -30,6 +30,12 @@ pub enum DesignError {
         /// Size given.
         got: usize,
     },
+    /// A design for no users.
+    #[error("a design needs at least one user")]
+    NoUsers,
+    /// A design was asked to run from no start point.
+    #[error("a design needs at least one start point")]
+    NoStarts,
     /// The Conditional objectives need `K < N_d` (MODEL §6–7).
     #[error("the conditional objectives need fewer users than RF chains: K = {users}, N_d = {rf_chains}")]
     NotIdentifiable {
@@ -83,4 +89,27 @@ pub enum DesignError {
     /// An error of the optimiser.
     #[error(transparent)]
     Opt(#[from] OptError),
+}
+
+impl DesignError {
+    /// True when the caller's input is at fault (a parameter outside its domain, sizes that
+    /// disagree, no users, `K ≥ N_d` for a Conditional objective, a prior `σ` so large that no
+    /// valid position is drawn), false when the computation failed (the objective undefined at
+    /// the start or during the design). Exhaustive, so that a new variant must be classified.
+    pub fn is_input_error(&self) -> bool {
+        match self {
+            DesignError::InvalidParameter { .. }
+            | DesignError::Mismatch { .. }
+            | DesignError::NoUsers
+            | DesignError::NoStarts
+            | DesignError::NotIdentifiable { .. }
+            | DesignError::PriorDraw { .. } => true,
+            DesignError::UndefinedAtStart { .. } | DesignError::BecameUndefined { .. } => false,
+            DesignError::Channel(e) => e.is_input_error(),
+            DesignError::Hybrid(e) => e.is_input_error(),
+            DesignError::Crb(e) => e.is_input_error(),
+            DesignError::Mle(e) => e.is_input_error(),
+            DesignError::Opt(e) => e.is_input_error(),
+        }
+    }
 }

@@ -33,6 +33,16 @@ pub enum CrbError {
         /// Subcarrier index.
         subcarrier: usize,
     },
+    /// A parameter outside its domain (e.g. `L = 0` snapshots).
+    #[error("{name} = {value} is invalid: {constraint}")]
+    InvalidParameter {
+        /// Parameter name.
+        name: &'static str,
+        /// Value given.
+        value: f64,
+        /// The constraint.
+        constraint: &'static str,
+    },
     /// Inputs of different sizes.
     #[error("{what}: expected {expected}, got {got}")]
     Mismatch {
@@ -49,4 +59,21 @@ pub enum CrbError {
     /// An error of the hybrid-array layer.
     #[error(transparent)]
     Hybrid(#[from] HybridError),
+}
+
+impl CrbError {
+    /// True when the caller's input is at fault (`K ≥ N_d` for the Conditional bound, a
+    /// parameter outside its domain, inputs of different sizes), false when the computation
+    /// failed (a singular FIM, dependent steering vectors). Exhaustive, so that a new variant
+    /// must be classified.
+    pub fn is_input_error(&self) -> bool {
+        match self {
+            CrbError::NotIdentifiable { .. }
+            | CrbError::InvalidParameter { .. }
+            | CrbError::Mismatch { .. } => true,
+            CrbError::SingularFim { .. } | CrbError::DependentSteering { .. } => false,
+            CrbError::Channel(e) => e.is_input_error(),
+            CrbError::Hybrid(e) => e.is_input_error(),
+        }
+    }
 }

@@ -160,7 +160,11 @@ impl FimWorkspace {
         let gram = match pilots {
             PilotModel::Expected { snapshots } => {
                 if snapshots == 0 {
-                    return Err(CrbError::Mismatch { what: "snapshots (>= 1)", expected: 1, got: 0 });
+                    return Err(CrbError::InvalidParameter {
+                        name: "snapshots",
+                        value: 0.0,
+                        constraint: "must be >= 1",
+                    });
                 }
                 Mat::from_fn(k_users, k_users, |a, b| {
                     c64::new(if a == b { snapshots as f64 } else { 0.0 }, 0.0)

@@ -65,3 +65,20 @@ pub enum HybridError {
     #[error(transparent)]
     Channel(#[from] ChannelError),
 }
+
+impl HybridError {
+    /// True when the caller's input is at fault (every variant of this layer describes an
+    /// invalid partition, phase, delay or length). Exhaustive, so that a new variant must be
+    /// classified.
+    pub fn is_input_error(&self) -> bool {
+        match self {
+            HybridError::ZeroCount { .. }
+            | HybridError::PartitionDoesNotDivide { .. }
+            | HybridError::DelayOutOfRange { .. }
+            | HybridError::InvalidMaxDelay { .. }
+            | HybridError::NonFinitePhase { .. }
+            | HybridError::LengthMismatch { .. } => true,
+            HybridError::Channel(e) => e.is_input_error(),
+        }
+    }
+}

@@ -35,10 +35,11 @@ impl Partition {
         if ttds_per_chain == 0 {
             return Err(HybridError::ZeroCount { name: "hybrid.ttds_per_chain" });
         }
-        let groups = rf_chains * ttds_per_chain;
-        if !elements.is_multiple_of(groups) {
+        // A product that overflows is larger than any `N`, so it cannot divide it.
+        let groups = rf_chains.checked_mul(ttds_per_chain);
+        let Some(groups) = groups.filter(|&g| elements.is_multiple_of(g)) else {
             return Err(HybridError::PartitionDoesNotDivide { elements, rf_chains, ttds_per_chain });
-        }
+        };
         Ok(Self { rf_chains, ttds_per_chain, elements_per_ttd: elements / groups })
     }
 

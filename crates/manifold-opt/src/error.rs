@@ -26,3 +26,15 @@ pub enum OptError {
     #[error("multi-start needs at least one start point")]
     NoStarts,
 }
+
+impl OptError {
+    /// True when the caller's input is at fault (a parameter, a start point, no starts), false
+    /// when the problem itself failed (a non-finite cost or gradient). Exhaustive, so that a new
+    /// variant must be classified.
+    pub fn is_input_error(&self) -> bool {
+        match self {
+            OptError::InvalidParameter { .. } | OptError::InvalidStart(_) | OptError::NoStarts => true,
+            OptError::NonFiniteStart => false,
+        }
+    }
+}

@@ -77,3 +77,21 @@ pub enum ChannelError {
     #[error("a scenario needs at least one user")]
     NoUsers,
 }
+
+impl ChannelError {
+    /// True when the caller's input is at fault. Every variant of this layer describes a value
+    /// outside its domain, so this is always true; the match is exhaustive so that a variant
+    /// describing a computational failure must be classified when it is added.
+    pub fn is_input_error(&self) -> bool {
+        match self {
+            ChannelError::NonFinite { .. }
+            | ChannelError::NotPositive { .. }
+            | ChannelError::CountTooSmall { .. }
+            | ChannelError::UserNotInFront { .. }
+            | ChannelError::UserOnElement { .. }
+            | ChannelError::BandTooWide { .. }
+            | ChannelError::InvalidSnr { .. }
+            | ChannelError::NoUsers => true,
+        }
+    }
+}

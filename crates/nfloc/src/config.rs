@@ -142,8 +142,8 @@ impl Config {
     }
 
     /// The full configuration as TOML.
-    pub fn to_toml(&self) -> String {
-        toml::to_string_pretty(self).expect("the config always serialises")
+    pub fn to_toml(&self) -> Result<String, NflocError> {
+        toml::to_string_pretty(self).map_err(|e| NflocError::Output(e.to_string()))
     }
 
     /// Validates every value and builds the scenario.

@@ -56,7 +56,7 @@ pub enum NflocError {
     /// An error of the design layer.
     #[error(transparent)]
     Design(#[from] beamfocus::DesignError),
-    /// A result could not be formatted (CSV, JSON).
+    /// A result could not be formatted (CSV, JSON): a failure of the program, not of the input.
     #[error("cannot format the output: {0}")]
     Output(String),
     /// A result file could not be written.
@@ -67,29 +67,113 @@ pub enum NflocError {
         /// The I/O error.
         source: std::io::Error,
     },
+    /// A file the program wrote earlier (a parts file of `--resume`) exists but cannot be read.
+    #[error("cannot read {path}: {source}")]
+    Read {
+        /// The path.
+        path: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// A parts file (`NAME.parts.jsonl`, read by `--resume` and `nfloc merge`) is not one the
+    /// program wrote.
+    #[error("invalid parts file {path}: {message}")]
+    PartsFile {
+        /// The path.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A figure's table (`NAME.csv`) cannot be read or parsed.
+    #[error("invalid figure table {path}: {message}")]
+    Table {
+        /// The path.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The worker thread pool could not be started.
+    #[error("cannot start a pool of {threads} worker threads: {source}")]
+    ThreadPool {
+        /// Threads asked for.
+        threads: usize,
+        /// rayon's error.
+        source: rayon::ThreadPoolBuildError,
+    },
+    /// An environment variable that sets a limit is not a valid value.
+    #[error("invalid environment variable {name} = {value:?}: {constraint}")]
+    InvalidEnv {
+        /// The variable.
+        name: &'static str,
+        /// Its value.
+        value: String,
+        /// What it must be.
+        constraint: &'static str,
+    },
+    /// The run would need more memory than the limit (docs/decisions.md, "Size limits").
+    #[error(
+        "this scenario needs about {} of memory ({what}); the limit is {}; set {} to raise it",
+        crate::limits::format_bytes(*.needed_bytes),
+        crate::limits::format_bytes(*.limit_bytes),
+        crate::limits::MEMORY_LIMIT_VAR
+    )]
+    MemoryLimit {
+        /// The estimate, bytes (`u64::MAX` if it overflows 64 bits).
+        needed_bytes: u64,
+        /// The limit, bytes.
+        limit_bytes: u64,
+        /// The largest part of the estimate, in words.
+        what: String,
+    },
+    /// The run would need more work than the limit (docs/decisions.md, "Size limits").
+    #[error(
+        "this run needs about {} operations ({}); the limit is {} operations; set {} to raise it",
+        crate::limits::format_sig(*.needed_ops),
+        crate::limits::format_duration(*.needed_ops / crate::limits::OPS_PER_SECOND),
+        crate::limits::format_sig(*.limit_ops),
+        crate::limits::WORK_LIMIT_VAR
+    )]
+    WorkLimit {
+        /// The estimate, operations.
+        needed_ops: f64,
+        /// The limit, operations.
+        limit_ops: f64,
+    },
 }
 
 impl NflocError {
-    /// True for errors in what the user typed or supplied (exit status 2), false for errors
-    /// found while computing (exit status 1).
-    /// `K ≥ N_d` and invalid search settings are input errors too.
+    /// True for errors in what the user typed or supplied: a flag, a configuration key, the
+    /// content of a file, a size beyond a limit (exit status 2); false for failures found while
+    /// computing or doing I/O: a numerical failure, a thread pool, a file that cannot be written
+    /// (exit status 1). The match is exhaustive and each layer classifies its own variants
+    /// (`is_input_error`), so a new variant must be classified where it is defined.
     pub fn is_usage(&self) -> bool {
-        use ap_mle::MleError as M;
-        use fim_crb::CrbError as C;
         match self {
-            NflocError::Crb(C::NotIdentifiable { .. }) => true,
-            NflocError::Mle(
-                M::TooManyUsers { .. } | M::NoUsers | M::EmptyRegion(_) | M::InvalidParameter { .. },
-            ) => true,
-            NflocError::Design(
-                beamfocus::DesignError::NotIdentifiable { .. }
-                | beamfocus::DesignError::InvalidParameter { .. }
-                | beamfocus::DesignError::Mismatch { .. },
-            ) => true,
-            NflocError::Crb(_) | NflocError::Mle(_) | NflocError::Design(_) | NflocError::Write { .. } => {
-                false
-            }
-            _ => true,
+            NflocError::ReadConfig { .. }
+            | NflocError::ParseConfig { .. }
+            | NflocError::InvalidConfig(_)
+            | NflocError::AnalogFile { .. }
+            | NflocError::InvalidArgument { .. }
+            | NflocError::PartsFile { .. }
+            | NflocError::Table { .. }
+            | NflocError::InvalidEnv { .. }
+            | NflocError::MemoryLimit { .. }
+            | NflocError::WorkLimit { .. } => true,
+            NflocError::Output(_)
+            | NflocError::Write { .. }
+            | NflocError::Read { .. }
+            | NflocError::ThreadPool { .. } => false,
+            NflocError::Channel(e) => e.is_input_error(),
+            NflocError::Hybrid(e) => e.is_input_error(),
+            NflocError::Crb(e) => e.is_input_error(),
+            NflocError::Mle(e) => e.is_input_error(),
+            NflocError::Design(e) => e.is_input_error(),
         }
+    }
+
+    /// The process exit status for this error: 2 for a usage error, 1 for a runtime failure
+    /// (README, "Exit codes and errors").
+    pub fn exit_code(&self) -> u8 {
+        if self.is_usage() { 2 } else { 1 }
     }
 }

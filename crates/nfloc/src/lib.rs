@@ -4,7 +4,10 @@
 //! uses true-time delayers and phase shifters. This facade re-exports the layers
 //! ([`nf_channel`], [`hybrid_array`], [`fim_crb`], [`ap_mle`], [`manifold_opt`], [`beamfocus`]) and
 //! holds what the `nfloc` CLI is made of: the TOML scenario configuration (defaults: the paper's
-//! Table I), analog presets and files, and the commands.
+//! Table I), analog presets and files, the size limits checked before a run starts
+//! ([`limits`]) and the commands. Every error is an [`NflocError`]; its
+//! [`NflocError::is_usage`] separates what the user supplied (exit status 2) from what failed
+//! while computing (exit status 1).
 //!
 //! ```
 //! use nfloc::{Config, crb::{BoundSeries, crb_rows}, analog::{AnalogPreset, preset}};
@@ -20,6 +23,7 @@ pub mod crb;
 pub mod design;
 mod error;
 pub mod figure;
+pub mod limits;
 pub mod locate;
 
 pub use ap_mle;

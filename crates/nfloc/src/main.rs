@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use clap::{Args, Parser, Subcommand};
 use nfloc::analog::{AnalogFile, AnalogPreset, preset};
 use nfloc::crb::{BoundSeries, crb_rows, crb_table};
+use nfloc::limits::{Limits, Workload};
 use nfloc::{Config, NflocError};
 
 #[derive(Parser)]
@@ -192,15 +193,16 @@ fn run_crb(args: &CrbArgs) -> Result<String, NflocError> {
     let s = &args.scenario;
     let config = load_config(&s.config)?;
     if args.print_config {
-        return Ok(config.to_toml());
+        return config.to_toml();
     }
-    let setup = config.setup()?;
     let bounds = BoundSeries::parse_list(&args.bound)?;
+    let snrs = if s.snr_db.is_empty() { vec![config.signal.snr_db] } else { s.snr_db.clone() };
+    config.check_limits(&Workload::Bounds { rows: bounds.len() * snrs.len() }, &Limits::from_env()?)?;
+    let setup = config.setup()?;
     let analog = match &s.analog_file {
         Some(path) => AnalogFile::load(path, &setup)?,
         None => preset(&setup, s.analog, s.focus_user, s.seed)?,
     };
-    let snrs = if s.snr_db.is_empty() { vec![config.signal.snr_db] } else { s.snr_db.clone() };
     let rows = crb_rows(&setup, &analog, &bounds, &snrs)?;
     Ok(if args.json {
         rows.iter().map(|r| r.to_json().to_string() + "\n").collect()
@@ -212,11 +214,6 @@ fn run_crb(args: &CrbArgs) -> Result<String, NflocError> {
 fn run_locate(args: &LocateArgs) -> Result<String, NflocError> {
     let s = &args.scenario;
     let config = load_config(&s.config)?;
-    let setup = config.setup()?;
-    let analog = match &s.analog_file {
-        Some(path) => AnalogFile::load(path, &setup)?,
-        None => preset(&setup, s.analog, s.focus_user, s.seed)?,
-    };
     if args.trials == 0 {
         return Err(NflocError::InvalidArgument { name: "--trials", message: "must be at least 1".into() });
     }
@@ -224,6 +221,13 @@ fn run_locate(args: &LocateArgs) -> Result<String, NflocError> {
         return Err(NflocError::InvalidArgument { name: "--threads", message: "must be at least 1".into() });
     }
     let snrs = if s.snr_db.is_empty() { vec![config.signal.snr_db] } else { s.snr_db.clone() };
+    let work = Workload::Locate { snrs: snrs.len(), trials: args.trials, threads: args.threads };
+    config.check_limits(&work, &Limits::from_env()?)?;
+    let setup = config.setup()?;
+    let analog = match &s.analog_file {
+        Some(path) => AnalogFile::load(path, &setup)?,
+        None => preset(&setup, s.analog, s.focus_user, s.seed)?,
+    };
     for &x in &snrs {
         nf_channel::Snr::from_db(x)?;
     }
@@ -254,6 +258,7 @@ fn run_locate(args: &LocateArgs) -> Result<String, NflocError> {
 fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
     use nfloc::design::{DesignPositions, DesignRequest, design, parse_ttd_update, write_atomic};
     let config = load_config(&args.config)?;
+    config.check_limits(&Workload::Design { rounds: args.max_rounds }, &Limits::from_env()?)?;
     let setup = config.setup()?;
     let objective =
         beamfocus::Objective::from_name(&args.objective).ok_or_else(|| NflocError::InvalidArgument {
@@ -401,7 +406,7 @@ fn main() -> ExitCode {
         }
         Err(e) => {
             eprintln!("error: {e}");
-            ExitCode::from(if e.is_usage() { 2 } else { 1 })
+            ExitCode::from(e.exit_code())
         }
     }
 }

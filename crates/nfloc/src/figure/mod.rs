@@ -221,14 +221,15 @@ fn io_err(path: &Path) -> impl Fn(std::io::Error) -> NflocError + '_ {
 
 /// Reads a parts file: its spec and every complete unit line (a torn last line is dropped).
 fn read_parts(path: &Path) -> Result<(Spec, BTreeMap<usize, UnitOut>), NflocError> {
-    let bad = |message: String| NflocError::InvalidArgument { name: "parts file", message };
-    let text = std::fs::read_to_string(path).map_err(|e| bad(format!("{}: {e}", path.display())))?;
+    let bad = |message: String| NflocError::PartsFile { path: path.display().to_string(), message };
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| NflocError::Read { path: path.display().to_string(), source })?;
     let mut lines = text.split_inclusive('\n');
     let header: Header = lines
         .next()
         .filter(|l| l.ends_with('\n'))
         .and_then(|l| serde_json::from_str(l).ok())
-        .ok_or_else(|| bad(format!("{}: no valid header line", path.display())))?;
+        .ok_or_else(|| bad("no valid header line".into()))?;
     let mut done = BTreeMap::new();
     for l in lines {
         if !l.ends_with('\n') {
@@ -293,12 +294,21 @@ pub fn run_figure(
     dir: &Path,
 ) -> Result<FigureReport, NflocError> {
     let t0 = Instant::now();
-    config.setup()?;
     if opts.trials == Some(0) {
         return Err(NflocError::InvalidArgument { name: "--trials", message: "must be at least 1".into() });
     }
-    std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let (spec, plan, units) = spec_for(fig, config, opts);
+    // The largest M of any scheme or x value (`rmse-vs-m` sets M to x).
+    let x_m = if fig == Figure::RmseVsM { plan.xs.iter().copied().fold(0.0, f64::max) as usize } else { 0 };
+    let work = crate::limits::Workload::Figure {
+        points: plan.xs.len() * plan.schemes.len(),
+        trials: plan.trials,
+        max_subcarriers: plan.schemes.iter().filter_map(|s| s.subcarriers).fold(x_m, usize::max),
+        threads: opts.threads,
+    };
+    config.check_limits(&work, &crate::limits::Limits::from_env()?)?;
+    config.setup()?;
+    std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let path = parts_path(dir, fig);
     let mut done = BTreeMap::new();
     if opts.resume && path.exists() {
@@ -346,7 +356,7 @@ pub fn run_figure(
         Some(n) => rayon::ThreadPoolBuilder::new()
             .num_threads(n.max(1))
             .build()
-            .map_err(|e| NflocError::InvalidArgument { name: "--threads", message: e.to_string() })?
+            .map_err(|source| NflocError::ThreadPool { threads: n.max(1), source })?
             .install(work)?,
         None => work()?,
     };
@@ -663,15 +673,12 @@ fn git_revision() -> String {
 
 /// Reads a figure's table back from its CSV (for `reproduce` and the claims).
 pub fn read_table(path: &Path) -> Result<Vec<BTreeMap<String, String>>, NflocError> {
-    let mut r = csv::Reader::from_path(path).map_err(|e| NflocError::InvalidArgument {
-        name: "csv",
-        message: format!("{}: {e}", path.display()),
-    })?;
-    let headers =
-        r.headers().map_err(|e| NflocError::InvalidArgument { name: "csv", message: e.to_string() })?.clone();
+    let bad = |e: csv::Error| NflocError::Table { path: path.display().to_string(), message: e.to_string() };
+    let mut r = csv::Reader::from_path(path).map_err(bad)?;
+    let headers = r.headers().map_err(bad)?.clone();
     r.records()
         .map(|rec| {
-            let rec = rec.map_err(|e| NflocError::InvalidArgument { name: "csv", message: e.to_string() })?;
+            let rec = rec.map_err(bad)?;
             Ok(headers.iter().zip(rec.iter()).map(|(h, v)| (h.to_string(), v.to_string())).collect())
         })
         .collect()
