@@ -116,3 +116,52 @@ fn mismatched_combiner_is_an_error() {
     let q = Combiner::new(&AnalogConfig::unit(Partition::new(128, 8, 16).unwrap(), 5e-9).unwrap(), sc.band());
     assert!(matches!(expected_fim(&sc, &q, Bound::KnownPilot), Err(CrbError::Mismatch { .. })));
 }
+
+#[test]
+fn a_partition_whose_product_overflows_is_an_error_not_a_panic() {
+    let e = Partition::new(256, usize::MAX, 2).unwrap_err();
+    assert!(matches!(e, HybridError::PartitionDoesNotDivide { .. }), "{e}");
+    assert!(e.is_input_error());
+}
+
+#[test]
+fn zero_snapshots_is_an_invalid_parameter_of_the_bound() {
+    let sc = Scenario::table_i();
+    let q = Combiner::new(&AnalogConfig::unit(Partition::new(256, 8, 16).unwrap(), 5e-9).unwrap(), sc.band());
+    let e = fim_crb::fisher_information(
+        &sc,
+        &q,
+        Bound::KnownPilot,
+        fim_crb::PilotModel::Expected { snapshots: 0 },
+    )
+    .unwrap_err();
+    assert!(matches!(e, CrbError::InvalidParameter { name: "snapshots", .. }), "{e}");
+    assert!(e.is_input_error());
+}
+
+/// Each variant says what failed: dependent steering vectors are a numerical failure of their
+/// own (not an "empty search region"), and the layers classify input errors against failures.
+#[test]
+fn dependent_steering_in_the_estimator_is_its_own_runtime_failure() {
+    use ap_mle::{MleError, Projector};
+    let sc = Scenario::table_i();
+    let q = Combiner::new(&AnalogConfig::unit(Partition::new(256, 8, 16).unwrap(), 5e-9).unwrap(), sc.band());
+    let same = [Polar::new(6.0, 0.3), Polar::new(6.0, 0.3)];
+    let e = Projector::complement_of(sc.ula(), &q, &same).unwrap_err();
+    assert!(matches!(e, MleError::DependentSteering { subcarrier: 0 }), "{e}");
+    assert!(!e.is_input_error());
+    assert!(e.to_string().contains("linearly dependent"), "{e}");
+    // Input errors of every layer, and failures.
+    assert!(MleError::EmptyRegion("x".into()).is_input_error());
+    assert!(!MleError::ThreadPool { threads: 2, reason: "x".into() }.is_input_error());
+    assert!(!CrbError::DependentSteering { subcarrier: 0 }.is_input_error());
+    assert!(!CrbError::SingularFim { cond: f64::INFINITY, reason: "x" }.is_input_error());
+    assert!(MleError::Crb(CrbError::NotIdentifiable { users: 8, rf_chains: 8 }).is_input_error());
+    assert!(!MleError::Crb(CrbError::DependentSteering { subcarrier: 1 }).is_input_error());
+    assert!(ChannelError::NoUsers.is_input_error());
+    assert!(
+        !beamfocus::DesignError::UndefinedAtStart { objective: "x", reason: "y".into() }.is_input_error()
+    );
+    assert!(!beamfocus::DesignError::Opt(manifold_opt::OptError::NonFiniteStart).is_input_error());
+    assert!(beamfocus::DesignError::NoUsers.is_input_error());
+}

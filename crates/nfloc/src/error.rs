@@ -112,8 +112,8 @@ pub enum NflocError {
     },
     /// The run would need more memory than the limit (docs/decisions.md, "Size limits").
     #[error(
-        "this scenario needs about {} of memory ({what}); the limit is {}; set {} to raise it",
-        crate::limits::format_bytes(*.needed_bytes),
+        "this scenario needs {}; the limit is {}; set {} to raise it (largest part: {what})",
+        crate::limits::format_estimate(*.needed_bytes),
         crate::limits::format_bytes(*.limit_bytes),
         crate::limits::MEMORY_LIMIT_VAR
     )]

@@ -26,8 +26,8 @@ pub const MEMORY_LIMIT_VAR: &str = "NFLOC_MAX_MEMORY_GIB";
 pub const WORK_LIMIT_VAR: &str = "NFLOC_MAX_WORK";
 /// Default memory limit, GiB.
 pub const DEFAULT_MAX_MEMORY_GIB: f64 = 8.0;
-/// Default work limit, operations: about 35 hours of one core at [`OPS_PER_SECOND`], 100 times
-/// the full `reproduce` run's largest figure.
+/// Default work limit, operations: about 35 hours of one core at [`OPS_PER_SECOND`], about 300
+/// times the estimate of the full `reproduce` run's largest figure (`rmse-vs-snr`, 3.5e12).
 pub const DEFAULT_MAX_WORK_OPS: f64 = 1e15;
 /// Operations per second of one core used to turn a work estimate into a duration in messages
 /// (calibrated: `nfloc locate` at Table I is estimated at 1.0e8 operations per trial and ran
@@ -286,7 +286,7 @@ impl Config {
             return Err(NflocError::MemoryLimit {
                 needed_bytes: e.memory_bytes,
                 limit_bytes: limits.max_memory_bytes,
-                what: format!("largest: {}", e.largest_part),
+                what: e.largest_part,
             });
         }
         if !(e.work_ops <= limits.max_work_ops) {
@@ -310,6 +310,11 @@ pub fn format_bytes(bytes: u64) -> String {
         u += 1;
     }
     if u == 0 { format!("{bytes} B") } else { format!("{} {}", format_sig(v), UNITS[u]) }
+}
+
+/// An estimate of `bytes`: `about 34.0 GiB`, or `more than 16 EiB` when it saturated.
+pub fn format_estimate(bytes: u64) -> String {
+    if bytes == u64::MAX { format_bytes(bytes) } else { format!("about {}", format_bytes(bytes)) }
 }
 
 /// A positive number with 3 significant digits: `34.0`, `8.00`, `512`, `3.20e16`.
@@ -371,7 +376,7 @@ mod tests {
         assert_eq!(e.memory_bytes, u64::MAX);
         let big = Limits { max_memory_bytes: u64::MAX, max_work_ops: f64::MAX };
         let err = c.check_limits(&Workload::Bounds { rows: 1 }, &big).unwrap_err();
-        assert!(err.to_string().contains("more than 16 EiB"), "{err}");
+        assert!(err.to_string().starts_with("this scenario needs more than 16 EiB;"), "{err}");
     }
 
     #[test]
@@ -382,8 +387,8 @@ mod tests {
         // 64·2³⁰ + 16·8·16 + 2·48·2³⁰ + 2·64·8·12 bytes = 160 GiB (+ 14 KiB).
         assert_eq!(
             err.to_string(),
-            "this scenario needs about 160 GiB of memory (largest: the users' element geometry, \
-             48·K·N bytes); the limit is 8.00 GiB; set NFLOC_MAX_MEMORY_GIB to raise it"
+            "this scenario needs about 160 GiB; the limit is 8.00 GiB; set NFLOC_MAX_MEMORY_GIB to \
+             raise it (largest part: the users' element geometry, 48·K·N bytes)"
         );
         let mut c = Config::default();
         c.band.subcarriers = 1000;

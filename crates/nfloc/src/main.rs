@@ -241,13 +241,15 @@ fn run_locate(args: &LocateArgs) -> Result<String, NflocError> {
         threads: args.threads,
         ..Default::default()
     };
-    // Rows are printed as soon as each SNR finishes.
+    // Rows are printed as soon as each SNR finishes; the header with the first row, so that
+    // nothing is printed when the first SNR fails.
     use std::io::Write;
     let json = args.json;
-    if !json {
-        println!("{}", nfloc::locate::locate_header());
-    }
+    let mut header = !json;
     nfloc::locate::locate_rows(&setup, &analog, &snrs, &params, |row| {
+        if std::mem::take(&mut header) {
+            println!("{}", nfloc::locate::locate_header());
+        }
         let line = if json { row.to_json().to_string() } else { nfloc::locate::locate_line(row) };
         println!("{line}");
         let _ = std::io::stdout().flush();

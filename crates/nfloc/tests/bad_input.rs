@@ -58,6 +58,7 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
     let dir = scratch();
     let d = |name: &str| dir.join(name).display().to_string();
     let mut cases: Vec<Case> = Vec::new();
+    let mut env_cases: Vec<Case> = Vec::new();
     let mut add = |class: &'static str, a: Vec<String>, code: i32, word: &'static str| {
         cases.push(Case { class, args: a, env: Vec::new(), code, word });
     };
@@ -142,28 +143,28 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         2,
         "NFLOC_MAX_WORK",
     );
-    cases.push(Case {
+    env_cases.push(Case {
         class: "memory limit lowered by NFLOC_MAX_MEMORY_GIB",
         args: args(&["crb"]),
         env: vec![("NFLOC_MAX_MEMORY_GIB", "1e-6")],
         code: 2,
         word: "the limit is 1.05 KiB",
     });
-    cases.push(Case {
+    env_cases.push(Case {
         class: "work limit lowered by NFLOC_MAX_WORK",
         args: args(&["crb"]),
         env: vec![("NFLOC_MAX_WORK", "1000")],
         code: 2,
         word: "NFLOC_MAX_WORK",
     });
-    cases.push(Case {
+    env_cases.push(Case {
         class: "NFLOC_MAX_MEMORY_GIB not a number",
         args: args(&["crb"]),
         env: vec![("NFLOC_MAX_MEMORY_GIB", "lots")],
         code: 2,
         word: "NFLOC_MAX_MEMORY_GIB",
     });
-    cases.push(Case {
+    env_cases.push(Case {
         class: "NFLOC_MAX_WORK not positive",
         args: args(&["crb"]),
         env: vec![("NFLOC_MAX_WORK", "0")],
@@ -211,7 +212,7 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         ("analog file negative delay", broken(&|v| v["delays_s"][0][0] = (-1e-12).into()), "outside [0"),
         (
             "analog file huge phase (not finite)",
-            broken(&|v| v["phases_rad"][0] = serde_json::json!(1e400)),
+            broken(&|v| v["phases_rad"][0] = 12345.5.into()).replace("12345.5", "1e400"),
             "analog file",
         ),
     ];
@@ -374,8 +375,12 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         1,
         "linearly dependent",
     );
-    let p = write(&dir, "far.toml", "[[users]]\nrange_m = 1e12\nangle_rad = 0.3\n");
-    add("a user 1e12 m away (singular FIM)", args(&["crb", "--config", &p]), 1, "singular");
+    add(
+        "design for two users assumed at one position",
+        args(&["design", "--objective", "peb-conditional", "--at", "4,4;4,4", "--out", &out]),
+        1,
+        "undefined",
+    );
     let file = write(&dir, "a-file", "x");
     add(
         "output directory under a file",
@@ -393,9 +398,11 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
     );
 
     // --- run them all ---
+    cases.extend(env_cases);
     assert!(cases.len() >= 40, "only {} classes", cases.len());
     let mut failures = Vec::new();
-    let mut table = String::from("| class | exit | message word |\n|---|---|---|\n");
+    let mut table =
+        String::from("| class | exit | message word | first line of stderr |\n|---|---|---|---|\n");
     for c in &cases {
         let t0 = Instant::now();
         let out = nfloc(&c.args, &c.env);
@@ -421,7 +428,8 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         if !why.is_empty() {
             failures.push(format!("{}: {} (args {:?})\n  stderr: {err}", c.class, why.join("; "), c.args));
         }
-        table += &format!("| {} | {} | `{}` |\n", c.class, c.code, c.word);
+        let first: String = err.lines().next().unwrap_or("").chars().take(160).collect();
+        table += &format!("| {} | {} | `{}` | {} |\n", c.class, c.code, c.word, first.replace('|', "\\|"));
     }
     println!("{} classes\n\n{table}", cases.len());
     assert!(
