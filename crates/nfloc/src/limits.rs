@@ -178,6 +178,7 @@ fn base_terms(s: &Sizes) -> Vec<(&'static str, u64)> {
             "the users' combined steering vectors and derivatives, 64·K·N_d·M bytes",
             mul(&[64, s.k, s.nd, s.m]),
         ),
+        ("the Fisher information and its factorisations, 128·K² bytes", mul(&[128, s.k, s.k])),
     ]
 }
 
@@ -206,20 +207,28 @@ fn design_terms(s: &Sizes) -> Vec<(&'static str, u64)> {
     ]
 }
 
-/// Operations of one bound: `64 K M N` (the fused kernel over every element and subcarrier).
+/// Operations of one bound: `64 K M N` (the fused kernel over every element and subcarrier)
+/// and `80 K³` (the eigendecomposition of the `2K × 2K` FIM).
 fn bound_ops(s: &Sizes) -> f64 {
-    64.0 * (s.k as f64) * (s.m as f64) * (s.n as f64)
+    let k = s.k as f64;
+    64.0 * k * (s.m as f64) * (s.n as f64) + 80.0 * k * k * k
+}
+
+/// `K! · K`: the matching of estimates to users tries every permutation (docs/decisions.md 18).
+fn matching_ops(k: u64) -> f64 {
+    (1..=k).fold(k as f64, |a, i| a * i as f64)
 }
 
 /// Operations of one Monte Carlo trial: per user the coarse stage (`4` subcarriers × `R` rings ×
 /// `N_d` FFTs of length `P`, `5 P log₂P` each) and the refinement (about 200 likelihood and
-/// gradient evaluations of `64 M N`), plus synthesis and covariances (`8 M N_d L (K + N_d)`).
+/// gradient evaluations of `64 M N`), plus synthesis and covariances (`8 M N_d L (K + N_d)`) and
+/// the matching of estimates to users (`K! · K`).
 fn trial_ops(s: &Sizes) -> f64 {
     let (n, m, nd, k, l) = (s.n as f64, s.m as f64, s.nd as f64, s.k as f64, s.l as f64);
     let (r, p) = (s.rings as f64, s.p as f64);
     let coarse = 4.0 * r * nd * 5.0 * p * p.log2().max(1.0);
     let refine = 200.0 * 64.0 * m * n;
-    k * (coarse + refine) + 8.0 * m * nd * l * (k + nd)
+    k * (coarse + refine) + 8.0 * m * nd * l * (k + nd) + matching_ops(s.k)
 }
 
 /// Operations of one design of at most `rounds` rounds: about 200 objective and gradient
@@ -356,10 +365,11 @@ mod tests {
     fn table_i_is_small_and_the_formulas_add_up() {
         let c = Config::default();
         let e = c.estimate(&Workload::Bounds { rows: 1 });
-        // 64·256 + 16·8·16 + 2·48·256 + 2·64·8·12 bytes.
-        assert_eq!(e.memory_bytes, 64 * 256 + 16 * 8 * 16 + 2 * 48 * 256 + 2 * 64 * 8 * 12);
-        assert_eq!(e.work_ops, 64.0 * 2.0 * 12.0 * 256.0);
-        // The coarse search at Table I: k_c D²/π = 6283.2 · 0.1275²/π = 32.5 -> 34 rings of 256.
+        // 64·256 + 16·8·16 + 2·48·256 + 2·64·8·12 + 128·2² bytes.
+        assert_eq!(e.memory_bytes, 64 * 256 + 16 * 8 * 16 + 2 * 48 * 256 + 2 * 64 * 8 * 12 + 128 * 4);
+        assert_eq!(e.work_ops, 64.0 * 2.0 * 12.0 * 256.0 + 80.0 * 8.0);
+        assert_eq!(matching_ops(4), 96.0);
+        // The coarse search at Table I: k_c D²/π = 6287.6 · 0.1275²/π = 32.5 -> 34 rings of 256.
         let s = Sizes::of(&c, 12);
         assert_eq!((s.rings, s.p), (34, 256));
         // One trial: 1.0e8 operations (the calibration of OPS_PER_SECOND).
@@ -384,7 +394,7 @@ mod tests {
         let mut c = Config::default();
         c.array.elements = 1 << 30;
         let err = c.check_limits(&Workload::Bounds { rows: 2 }, &Limits::default()).unwrap_err();
-        // 64·2³⁰ + 16·8·16 + 2·48·2³⁰ + 2·64·8·12 bytes = 160 GiB (+ 14 KiB).
+        // 64·2³⁰ + 16·8·16 + 2·48·2³⁰ + 2·64·8·12 + 128·2² bytes = 160 GiB (+ 15 KiB).
         assert_eq!(
             err.to_string(),
             "this scenario needs about 160 GiB; the limit is 8.00 GiB; set NFLOC_MAX_MEMORY_GIB to \

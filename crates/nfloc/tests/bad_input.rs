@@ -143,6 +143,25 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         2,
         "NFLOC_MAX_WORK",
     );
+    let many: String =
+        (0..40).map(|k| format!("[[users]]\nrange_m = {}\nangle_rad = 0.1\n", 4.0 + k as f64)).collect();
+    let p = write(&dir, "many-users.toml", &format!("[hybrid]\nrf_chains = 64\nttds_per_chain = 4\n{many}"));
+    add(
+        "locate 40 users (40! matchings, work limit)",
+        args(&["locate", "--config", &p, "--trials", "1"]),
+        2,
+        "NFLOC_MAX_WORK",
+    );
+    let many: String = (0..30000)
+        .map(|k| format!("[[users]]\nrange_m = {}\nangle_rad = 0.1\n", 4.0 + k as f64 * 1e-3))
+        .collect();
+    let p = write(&dir, "huge-k.toml", &many);
+    add(
+        "crb for 30000 users (FIM memory)",
+        args(&["crb", "--config", &p, "--bound", "known-pilot"]),
+        2,
+        "Fisher information",
+    );
     env_cases.push(Case {
         class: "memory limit lowered by NFLOC_MAX_MEMORY_GIB",
         args: args(&["crb"]),
