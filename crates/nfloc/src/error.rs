@@ -84,6 +84,20 @@ pub enum NflocError {
         /// What is wrong.
         message: String,
     },
+    /// `nfloc merge` was given shards that do not hold every unit of a figure.
+    #[error(
+        "cannot merge {figure}: {missing} of {units} units missing (first: {first}); run the missing shards"
+    )]
+    MissingUnits {
+        /// The figure.
+        figure: &'static str,
+        /// Units missing.
+        missing: usize,
+        /// Units of the figure.
+        units: usize,
+        /// The first missing unit (0-based).
+        first: usize,
+    },
     /// A figure's table (`NAME.csv`) cannot be read or parsed.
     #[error("invalid figure table {path}: {message}")]
     Table {
@@ -155,6 +169,7 @@ impl NflocError {
             | NflocError::AnalogFile { .. }
             | NflocError::InvalidArgument { .. }
             | NflocError::PartsFile { .. }
+            | NflocError::MissingUnits { .. }
             | NflocError::Table { .. }
             | NflocError::InvalidEnv { .. }
             | NflocError::MemoryLimit { .. }

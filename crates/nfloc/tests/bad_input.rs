@@ -367,7 +367,7 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         2,
         "different specification",
     );
-    add("merge a missing directory", args(&["merge", &d("no-such-dir"), "--out", &d("merged")]), 2, "merge");
+    add("merge a missing directory", args(&["merge", &d("no-such-dir"), "--out", &d("merged")]), 2, "DIRS");
     let empty = d("empty");
     std::fs::create_dir_all(&empty).unwrap();
     add(

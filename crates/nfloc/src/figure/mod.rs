@@ -396,7 +396,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<FigureReport>, NflocErr
     let mut by_fig: BTreeMap<Figure, (Spec, BTreeMap<usize, UnitOut>)> = BTreeMap::new();
     for d in dirs {
         let entries = std::fs::read_dir(d).map_err(|e| NflocError::InvalidArgument {
-            name: "merge",
+            name: "DIRS",
             message: format!("{}: {e}", d.display()),
         })?;
         let mut names: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
@@ -411,9 +411,9 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<FigureReport>, NflocErr
             let (spec, units) = read_parts(&p)?;
             let entry = by_fig.entry(fig).or_insert_with(|| (spec.clone(), BTreeMap::new()));
             if entry.0 != spec {
-                return Err(NflocError::InvalidArgument {
-                    name: "merge",
-                    message: format!("{} has a different specification from the other shards", p.display()),
+                return Err(NflocError::PartsFile {
+                    path: p.display().to_string(),
+                    message: "it has a different specification from the other shards".into(),
                 });
             }
             entry.1.extend(units);
@@ -421,7 +421,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<FigureReport>, NflocErr
     }
     if by_fig.is_empty() {
         return Err(NflocError::InvalidArgument {
-            name: "merge",
+            name: "DIRS",
             message: "no *.parts.jsonl in the directories".into(),
         });
     }
@@ -430,15 +430,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<FigureReport>, NflocErr
     for (fig, (spec, done)) in by_fig {
         let missing: Vec<usize> = (0..spec.units).filter(|u| !done.contains_key(u)).collect();
         if !missing.is_empty() {
-            return Err(NflocError::InvalidArgument {
-                name: "merge",
-                message: format!(
-                    "{}: {} of {} units missing (first: {})",
-                    fig.name(),
-                    missing.len(),
-                    spec.units,
-                    missing[0]
-                ),
+            return Err(NflocError::MissingUnits {
+                figure: fig.name(),
+                missing: missing.len(),
+                units: spec.units,
+                first: missing[0],
             });
         }
         let plan = experiments::plan(fig, spec.quick, Some(spec.trials).filter(|&t| t > 0));
