@@ -295,6 +295,12 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
     );
     add("design --max-rounds 0", args(&["design", "--max-rounds", "0", "--out", &out]), 2, "--max-rounds");
     add("design without --out", args(&["design"]), 2, "--out");
+    add(
+        "design --max-rounds 1e15 (work limit)",
+        args(&["design", "--max-rounds", "1000000000000000", "--out", &out]),
+        2,
+        "NFLOC_MAX_WORK",
+    );
     let fig_out = d("figs");
     for (class, shard) in [
         ("--shard 0/2", "0/2"),
@@ -323,6 +329,12 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         args(&["figure", "crb-vs-snr", "--threads", "0", "--out", &fig_out]),
         2,
         "--threads",
+    );
+    add(
+        "figure --trials 1e12 (work limit)",
+        args(&["figure", "rmse-vs-snr", "--trials", "1000000000000", "--out", &fig_out]),
+        2,
+        "NFLOC_MAX_WORK",
     );
 
     // --- --resume and merge misuses (empty shards write only the header: no computation) ---

@@ -297,7 +297,8 @@ pub fn run_figure(
     if opts.trials == Some(0) {
         return Err(NflocError::InvalidArgument { name: "--trials", message: "must be at least 1".into() });
     }
-    let (spec, plan, units) = spec_for(fig, config, opts);
+    // The limits first: the list of units alone grows with the trials.
+    let plan = experiments::plan(fig, opts.quick, opts.trials);
     // The largest M of any scheme or x value (`rmse-vs-m` sets M to x).
     let x_m = if fig == Figure::RmseVsM { plan.xs.iter().copied().fold(0.0, f64::max) as usize } else { 0 };
     let work = crate::limits::Workload::Figure {
@@ -307,6 +308,7 @@ pub fn run_figure(
         threads: opts.threads,
     };
     config.check_limits(&work, &crate::limits::Limits::from_env()?)?;
+    let (spec, plan, units) = spec_for(fig, config, opts);
     config.setup()?;
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let path = parts_path(dir, fig);
