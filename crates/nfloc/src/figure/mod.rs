@@ -302,12 +302,9 @@ fn unit_problem(u: &UnitOut, spec: &Spec, units: &[Unit]) -> Option<String> {
 fn read_parts(path: &Path) -> Result<Parts, NflocError> {
     let bytes = std::fs::read(path)
         .map_err(|source| NflocError::Read { path: path.display().to_string(), source })?;
-    let bad_header = || NflocError::InvalidArgument {
-        name: "parts file",
-        message: format!(
-            "{}: line 1 is not the header of a parts file of this nfloc version; remove the file",
-            path.display()
-        ),
+    let bad_header = || NflocError::PartsFile {
+        path: path.display().to_string(),
+        message: "line 1 is not the header of a parts file of this nfloc version; remove the file".into(),
     };
     let mut lines = bytes.split_inclusive(|&b| b == b'\n');
     let header: Header = lines
@@ -482,12 +479,23 @@ pub fn run_figure(
     dir: &Path,
 ) -> Result<FigureReport, NflocError> {
     let t0 = Instant::now();
-    config.setup()?;
     if opts.trials == Some(0) {
         return Err(NflocError::InvalidArgument { name: "--trials", message: "must be at least 1".into() });
     }
-    std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+    // The limits first: the list of units alone grows with the trials.
+    let plan = experiments::plan(fig, opts.quick, opts.trials);
+    // The largest M of any scheme or x value (`rmse-vs-m` sets M to x).
+    let x_m = if fig == Figure::RmseVsM { plan.xs.iter().copied().fold(0.0, f64::max) as usize } else { 0 };
+    let work = crate::limits::Workload::Figure {
+        points: plan.xs.len() * plan.schemes.len(),
+        trials: plan.trials,
+        max_subcarriers: plan.schemes.iter().filter_map(|s| s.subcarriers).fold(x_m, usize::max),
+        threads: opts.threads,
+    };
+    config.check_limits(&work, &crate::limits::Limits::from_env()?)?;
     let (spec, plan, units) = spec_for(fig, config, opts);
+    config.setup()?;
+    std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let path = parts_path(dir, fig);
     let abort_after = test_abort_after()?;
     let mut done = BTreeMap::new();
@@ -558,7 +566,7 @@ pub fn run_figure(
         Some(n) => rayon::ThreadPoolBuilder::new()
             .num_threads(n.max(1))
             .build()
-            .map_err(|e| NflocError::InvalidArgument { name: "--threads", message: e.to_string() })?
+            .map_err(|source| NflocError::ThreadPool { threads: n.max(1), source })?
             .install(work)?,
         None => work()?,
     };
@@ -611,7 +619,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<FigureReport>, NflocErr
     // Per figure: the spec, the file it came from, and each unit with the file it came from.
     type Found = (Spec, PathBuf, BTreeMap<usize, (UnitOut, PathBuf)>);
     let mut by_fig: BTreeMap<Figure, Found> = BTreeMap::new();
-    let usage = |message: String| NflocError::InvalidArgument { name: "merge", message };
+    let usage = |message: String| NflocError::InvalidArgument { name: "DIRS", message };
     for d in dirs {
         let entries = std::fs::read_dir(d).map_err(|source| match source.kind() {
             std::io::ErrorKind::NotFound | std::io::ErrorKind::NotADirectory => {
@@ -650,12 +658,14 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<FigureReport>, NflocErr
             }
             let entry = by_fig.entry(fig).or_insert_with(|| (parts.spec.clone(), p.clone(), BTreeMap::new()));
             if entry.0 != parts.spec {
-                return Err(usage(format!(
-                    "{} has a different {} from {}",
-                    p.display(),
-                    spec_difference(&parts.spec, &entry.0, "there", &format!("in {}", entry.1.display())),
-                    entry.1.display()
-                )));
+                return Err(NflocError::PartsFile {
+                    path: p.display().to_string(),
+                    message: format!(
+                        "it has a different specification from the other shards: {} from {}",
+                        spec_difference(&parts.spec, &entry.0, "there", &format!("in {}", entry.1.display())),
+                        entry.1.display()
+                    ),
+                });
             }
             for (i, u) in parts.done {
                 match entry.2.get(&i) {
@@ -685,13 +695,12 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<FigureReport>, NflocErr
         let done: BTreeMap<usize, UnitOut> = found.into_iter().map(|(i, (u, _))| (i, u)).collect();
         let missing: Vec<usize> = (0..spec.units).filter(|u| !done.contains_key(u)).collect();
         if !missing.is_empty() {
-            return Err(usage(format!(
-                "{}: {} of {} units missing (first: {})",
-                fig.name(),
-                missing.len(),
-                spec.units,
-                missing[0]
-            )));
+            return Err(NflocError::MissingUnits {
+                figure: fig.name(),
+                missing: missing.len(),
+                units: spec.units,
+                first: missing[0],
+            });
         }
         let plan = experiments::plan(fig, spec.quick, Some(spec.trials).filter(|&t| t > 0));
         write_parts(&parts_path(out, fig), &spec, &done)?;
@@ -926,15 +935,12 @@ fn git_revision() -> String {
 
 /// Reads a figure's table back from its CSV (for `reproduce` and the claims).
 pub fn read_table(path: &Path) -> Result<Vec<BTreeMap<String, String>>, NflocError> {
-    let mut r = csv::Reader::from_path(path).map_err(|e| NflocError::InvalidArgument {
-        name: "csv",
-        message: format!("{}: {e}", path.display()),
-    })?;
-    let headers =
-        r.headers().map_err(|e| NflocError::InvalidArgument { name: "csv", message: e.to_string() })?.clone();
+    let bad = |e: csv::Error| NflocError::Table { path: path.display().to_string(), message: e.to_string() };
+    let mut r = csv::Reader::from_path(path).map_err(bad)?;
+    let headers = r.headers().map_err(bad)?.clone();
     r.records()
         .map(|rec| {
-            let rec = rec.map_err(|e| NflocError::InvalidArgument { name: "csv", message: e.to_string() })?;
+            let rec = rec.map_err(bad)?;
             Ok(headers.iter().zip(rec.iter()).map(|(h, v)| (h.to_string(), v.to_string())).collect())
         })
         .collect()
