@@ -274,7 +274,7 @@ impl Combiner {
         // AVX2 + FMA where present); every helper is inlined into it. Fused multiply-adds are
         // written out (`mul_add_f64s`) and pulp's scalar fallback computes them exactly fused
         // too, so the result is the same on every instruction set, bit for bit.
-        pulp::Arch::new()
+        nf_channel::simd::arch()
             .dispatch(Kernel { comb: self, e, wrng, wt, derivs, scratch: std::mem::take(scratch), out })
             .restore(scratch);
     }

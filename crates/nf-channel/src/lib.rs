@@ -21,6 +21,7 @@ mod geometry;
 pub mod phasor;
 mod scenario;
 pub mod signal;
+pub mod simd;
 pub mod steering;
 
 pub use band::Band;

@@ -105,9 +105,10 @@ fn horner_tail<S: pulp::Simd>(simd: S, z: S::f64s, mut p: S::f64s, coeffs: [f64;
 #[track_caller]
 pub fn phasors_neg(phi: &[f64], re: &mut [f64], im: &mut [f64]) {
     assert!(phi.len() == re.len() && phi.len() == im.len(), "equal lengths");
-    // Compiled for the best instruction set found at run time (pulp), so the branch-free
-    // kernel runs 4-wide with FMA where the CPU has AVX2.
-    pulp::Arch::new().dispatch(
+    // Compiled for the instruction set of `simd::arch()` (the widest found at run time unless
+    // NFLOC_SIMD forces one), so the branch-free kernel vectorises; plain IEEE operations
+    // without contraction, so every width gives the same bits.
+    crate::simd::arch().dispatch(
         #[inline(always)]
         || {
             for ((p, r), i) in phi.iter().zip(re.iter_mut()).zip(im.iter_mut()) {
@@ -182,11 +183,19 @@ mod tests {
                 simd_values(simd, self.0)
             }
         }
-        let native = pulp::Arch::new().dispatch(Native(&xs));
+        // Every instruction set this CPU has (the process-wide choice may be forced to scalar).
         let scalar = simd_values(pulp::Scalar::new(), &xs);
         let bits = |(s, c): (f64, f64)| (s.to_bits(), c.to_bits());
-        let same = native.iter().zip(&scalar).filter(|&(a, b)| bits(*a) == bits(*b)).count();
-        assert_eq!(same, xs.len(), "instruction sets disagree");
+        let mut native = scalar.clone();
+        for isa in crate::simd::Isa::ALL {
+            let Some(arch) = isa.arch() else { continue };
+            let out = arch.dispatch(Native(&xs));
+            let same = out.iter().zip(&scalar).filter(|&(a, b)| bits(*a) == bits(*b)).count();
+            assert_eq!(same, xs.len(), "{} and scalar disagree", isa.name());
+            if isa == crate::simd::Isa::Native {
+                native = out;
+            }
+        }
         let mut worst: f64 = 0.0;
         for (&x, &(s, c)) in xs.iter().zip(&native) {
             let (s0, c0) = sin_cos(x);

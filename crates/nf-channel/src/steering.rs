@@ -56,7 +56,7 @@ impl UserGeometry {
         }
         self.update_distances(ula, user);
         let (s, c) = user.angle_rad.sin_cos();
-        pulp::Arch::new().dispatch(Derivatives {
+        crate::simd::arch().dispatch(Derivatives {
             d: user.range_m,
             s,
             c,
@@ -78,7 +78,7 @@ impl UserGeometry {
         self.dist_m.resize(n, 0.0);
         self.excess_m.resize(n, 0.0);
         let (s, c) = user.angle_rad.sin_cos();
-        pulp::Arch::new().dispatch(Distances {
+        crate::simd::arch().dispatch(Distances {
             d: user.range_m,
             s,
             c,
