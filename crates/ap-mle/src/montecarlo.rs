@@ -117,27 +117,42 @@ pub fn match_users(truth: &[Polar], est: &[Polar]) -> Vec<Polar> {
     best.iter().map(|&j| est[j]).collect()
 }
 
-/// Runs `params.trials` trials of synthesis + Algorithm 1 for `sc` through `analog`.
-pub fn run(sc: &Scenario, analog: &AnalogConfig, params: &McParams) -> Result<McSummary, MleError> {
-    let comb = Combiner::new(analog, sc.band());
-    let region = params.region.unwrap_or_else(|| SearchRegion::default_for(sc.ula(), sc.band()));
-    region.validate()?;
-    let k = sc.users().len();
-    if params.trials == 0 {
-        return Err(MleError::InvalidParameter { name: "trials", value: 0.0, constraint: "must be >= 1" });
+/// The validated set-up of a batch: what every trial shares.
+struct Batch<'a> {
+    sc: &'a Scenario,
+    comb: Combiner,
+    region: SearchRegion,
+    params: &'a McParams,
+}
+
+impl<'a> Batch<'a> {
+    /// Validates `params` for `sc` (errors here, not inside the parallel loop).
+    fn new(sc: &'a Scenario, analog: &AnalogConfig, params: &'a McParams) -> Result<Self, MleError> {
+        let comb = Combiner::new(analog, sc.band());
+        let region = params.region.unwrap_or_else(|| SearchRegion::default_for(sc.ula(), sc.band()));
+        region.validate()?;
+        let k = sc.users().len();
+        if params.trials == 0 {
+            return Err(MleError::InvalidParameter {
+                name: "trials",
+                value: 0.0,
+                constraint: "must be >= 1",
+            });
+        }
+        let _ = Localizer::new(sc.ula(), &comb, params.ap.clone())?;
+        if k >= comb.partition().rf_chains() {
+            return Err(MleError::TooManyUsers { users: k, rf_chains: comb.partition().rf_chains() });
+        }
+        Ok(Self { sc, comb, region, params })
     }
-    // Validate once (errors here, not inside the parallel loop).
-    let _ = Localizer::new(sc.ula(), &comb, params.ap.clone())?;
-    if k >= comb.partition().rf_chains() {
-        return Err(MleError::TooManyUsers { users: k, rf_chains: comb.partition().rf_chains() });
-    }
-    let cond = expected_fim(sc, &comb, Bound::Conditional)?.peb()?;
-    let known = expected_fim(sc, &comb, Bound::KnownPilot)?.peb()?;
-    let one = |loc: &mut Localizer, t: usize| -> Result<TrialOutcome, MleError> {
+
+    /// Trial `t`: synthesis from `trial_rng(seed, t)` and Algorithm 1 with `loc`.
+    fn trial(&self, loc: &mut Localizer, t: usize) -> Result<TrialOutcome, MleError> {
+        let (sc, comb) = (self.sc, &self.comb);
         let t0 = Instant::now();
-        let mut rng = trial_rng(params.seed, t as u64);
-        let obs = synthesize(sc, &comb, &mut rng);
-        let (est, _) = loc.localize(sc.ula(), &comb, &obs, k, &region)?;
+        let mut rng = trial_rng(self.params.seed, t as u64);
+        let obs = synthesize(sc, comb, &mut rng);
+        let (est, _) = loc.localize(sc.ula(), comb, &obs, sc.users().len(), &self.region)?;
         let est = match_users(sc.users(), &est);
         let errors_xy_m = est
             .iter()
@@ -148,15 +163,39 @@ pub fn run(sc: &Scenario, analog: &AnalogConfig, params: &McParams) -> Result<Mc
             })
             .collect();
         Ok(TrialOutcome { trial: t, estimates: est, errors_xy_m, seconds: t0.elapsed().as_secs_f64() })
-    };
+    }
+}
+
+/// Runs `params.trials` trials of synthesis + Algorithm 1 for `sc` through `analog`.
+pub fn run(sc: &Scenario, analog: &AnalogConfig, params: &McParams) -> Result<McSummary, MleError> {
+    run_observed(sc, analog, params, &|| {})
+}
+
+/// [`run`], calling `on_job()` on the worker thread at the start of every rayon job (each job
+/// builds one [`Localizer`] and runs a contiguous range of trials with it). For tests and
+/// diagnostics of how a batch was split over the threads (e.g. recording
+/// `rayon::current_thread_index()`); the results never depend on it.
+pub fn run_observed(
+    sc: &Scenario,
+    analog: &AnalogConfig,
+    params: &McParams,
+    on_job: &(dyn Fn() + Sync),
+) -> Result<McSummary, MleError> {
+    let batch = Batch::new(sc, analog, params)?;
+    let comb = &batch.comb;
+    let cond = expected_fim(sc, comb, Bound::Conditional)?.peb()?;
+    let known = expected_fim(sc, comb, Bound::KnownPilot)?.peb()?;
     let work = || -> Result<Vec<TrialOutcome>, MleError> {
         (0..params.trials)
             .into_par_iter()
             // Fewer, larger jobs: each job builds one Localizer (FFT plan, caches).
             .with_min_len(4)
             .map_init(
-                || Localizer::new(sc.ula(), &comb, params.ap.clone()).expect("validated above"),
-                |loc, t| one(loc, t),
+                || {
+                    on_job();
+                    Localizer::new(sc.ula(), comb, params.ap.clone()).expect("validated above")
+                },
+                |loc, t| batch.trial(loc, t),
             )
             .collect()
     };
@@ -169,6 +208,30 @@ pub fn run(sc: &Scenario, analog: &AnalogConfig, params: &McParams) -> Result<Mc
         None => work()?,
     };
     Ok(summarize(outcomes, &cond.per_user_m, cond.user_mean_m, known.user_mean_m, params.outlier_factor))
+}
+
+/// Trial `t` of the batch `params` run alone, with a fresh [`Localizer`]: bit for bit the
+/// outcome of trial `t` in [`run`] (apart from its wall time), whatever the thread count and
+/// whichever trials ran before it in its job. Useful to look again at one trial (an outlier).
+///
+/// # Errors
+/// As [`run`], and [`MleError::InvalidParameter`] if `t ≥ params.trials`.
+pub fn run_trial(
+    sc: &Scenario,
+    analog: &AnalogConfig,
+    params: &McParams,
+    t: usize,
+) -> Result<TrialOutcome, MleError> {
+    let batch = Batch::new(sc, analog, params)?;
+    if t >= params.trials {
+        return Err(MleError::InvalidParameter {
+            name: "trial",
+            value: t as f64,
+            constraint: "must be below the number of trials",
+        });
+    }
+    let mut loc = Localizer::new(sc.ula(), &batch.comb, params.ap.clone())?;
+    batch.trial(&mut loc, t)
 }
 
 fn summarize(

@@ -260,5 +260,5 @@ pub(crate) fn rayleigh_sum<'a>(forms: &[PackedHermitian], vectors: impl Fn(usize
             total
         }
     }
-    pulp::Arch::new().dispatch(Op { forms, vectors })
+    nf_channel::simd::arch().dispatch(Op { forms, vectors })
 }

@@ -372,7 +372,7 @@ impl CoarseSearch {
                                 chains[pp * nd + i] = v * shift[i * p + pp];
                             }
                         }
-                        pulp::Arch::new().dispatch(CoarseForms {
+                        nf_channel::simd::arch().dispatch(CoarseForms {
                             rp,
                             chains: &chains,
                             need: &need,

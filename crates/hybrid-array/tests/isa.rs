@@ -25,8 +25,7 @@ fn outputs(out: &CombinedSteering) -> Vec<u64> {
 
 #[test]
 fn combined_steering_is_bit_identical_across_instruction_sets() {
-    let isas: Vec<Isa> =
-        [Isa::Native, Isa::Avx2, Isa::Avx512].into_iter().filter(|i| i.is_available()).collect();
+    let isas = Isa::vector_choices();
     let names: Vec<&str> = isas.iter().map(|i| i.resolved_name().unwrap_or("?")).collect();
     eprintln!("compared with scalar: {names:?}");
     // (N, N_d, N_t): N_d = 1..64 around the widths; N with and without tails of 4 and 8.

@@ -94,6 +94,21 @@ impl Isa {
         self.arch().is_some()
     }
 
+    /// The choices this CPU can run other than [`Isa::Scalar`], one per distinct instruction
+    /// set, `Native` first: on an AVX-512 CPU `[Native, Avx2]`, on an AVX2 one `[Native]`
+    /// (`Native` is the scalar fallback itself on a CPU without AVX2). For tests that compare
+    /// every width with the scalar fallback.
+    pub fn vector_choices() -> Vec<Isa> {
+        let mut out: Vec<Isa> = Vec::new();
+        for isa in [Isa::Native, Isa::Avx2, Isa::Avx512] {
+            let name = isa.resolved_name();
+            if name.is_some() && out.iter().all(|i| i.resolved_name() != name) {
+                out.push(isa);
+            }
+        }
+        out
+    }
+
     /// The concrete instruction set this choice runs on here: `"avx512"`, `"avx2"` or
     /// `"scalar"` (`Native` resolved; `None` if unavailable).
     pub fn resolved_name(self) -> Option<&'static str> {

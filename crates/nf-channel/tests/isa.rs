@@ -13,8 +13,7 @@ const LENGTHS: [usize; 14] = [1, 2, 3, 4, 5, 7, 8, 9, 15, 16, 17, 33, 63, 256];
 /// The vector instruction sets this CPU has, to compare against `Isa::Scalar` (at least
 /// `Native`, which is the scalar fallback itself on a CPU without AVX2).
 fn vector_isas() -> Vec<Isa> {
-    let isas: Vec<Isa> =
-        [Isa::Native, Isa::Avx2, Isa::Avx512].into_iter().filter(|i| i.is_available()).collect();
+    let isas = Isa::vector_choices();
     let names: Vec<&str> = isas.iter().map(|i| i.resolved_name().unwrap_or("?")).collect();
     eprintln!("compared with scalar: {names:?}");
     isas
