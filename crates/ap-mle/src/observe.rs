@@ -240,7 +240,9 @@ fn tree_sum(mut x: [f64; PACKED_MAX_CHAINS]) -> f64 {
 
 /// `Σ_m Re(a_mᴴ R_m a_m) / a_mᴴ a_m` over the subcarriers of `forms` (terms with `a_m = 0`
 /// omitted), `a_m = vectors(m)`: the per-user likelihood of MODEL §6. One dispatch for all
-/// subcarriers, compiled for the instruction set found at run time (pulp).
+/// subcarriers, compiled for the instruction set of `nf_channel::simd::arch()` (the widest found
+/// at run time unless `NFLOC_SIMD` forces one; every choice gives the same bits, tested in
+/// `tests/isa.rs`).
 pub(crate) fn rayleigh_sum<'a>(forms: &[PackedHermitian], vectors: impl Fn(usize) -> &'a [c64]) -> f64 {
     struct Op<'f, F> {
         forms: &'f [PackedHermitian],

@@ -463,7 +463,8 @@ impl CoarseSearch {
 
 /// The exact coarse statistic `āᴴRā/āᴴā` at every needed `u` sample, `ā` the chain outputs of
 /// the sample with one projection pass (enough for a coarse statistic), compiled for the
-/// instruction set found at run time (pulp).
+/// instruction set of `nf_channel::simd::arch()` (the widest found at run time unless
+/// `NFLOC_SIMD` forces one; every choice gives the same bits, tested in `tests/isa.rs`).
 struct CoarseForms<'a> {
     rp: &'a PackedHermitian,
     chains: &'a [c64],

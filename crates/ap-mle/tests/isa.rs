@@ -21,6 +21,22 @@ fn vector_isas() -> Vec<Isa> {
     isas
 }
 
+/// Under `NFLOC_SIMD` (as `.ci/scalar-check` runs this file), the kernels really run on the
+/// instruction set it names: a misspelt or ignored variable fails here instead of letting a
+/// comparison of a run with itself pass.
+#[test]
+fn env_choice_is_honoured() {
+    use nf_channel::simd::{ENV_VAR, active, env_isa};
+    let Ok(value) = std::env::var(ENV_VAR) else { return };
+    let isa = env_isa().unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(isa, Isa::parse(&value).unwrap());
+    assert_eq!(Some(active()), isa.resolved_name(), "{ENV_VAR}={value}");
+    // Rayon workers (the Monte Carlo threads) use the same choice.
+    let on_worker = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(active);
+    assert_eq!(Some(on_worker), isa.resolved_name(), "{ENV_VAR}={value} on a rayon worker");
+    eprintln!("{ENV_VAR}={value}: kernels on {}", active());
+}
+
 /// `f` on `isa`.
 fn on<R>(isa: Isa, f: impl FnOnce() -> R) -> R {
     with_isa(isa, f).expect("available")

@@ -10,6 +10,10 @@
 //! Subcarrier phasors use the recurrence `b_{m+1,n} = b_{m,n} · exp(−j2π (B/M)(d_{k,n} − d_k)/c)`,
 //! exact because the `f_m` are equally spaced; it is re-seeded from an exact exponential every
 //! [`RESYNC_EVERY`] subcarriers so that rounding cannot accumulate.
+//!
+//! The kernel is dispatched through `nf_channel::simd::arch()`: the widest instruction set of the
+//! CPU unless `NFLOC_SIMD` forces one (`scalar`, `avx2`, `avx512`); every choice gives the same
+//! bits (docs/decisions.md entries 25 and 27; tested in `tests/isa.rs`).
 
 use faer::c64;
 use nf_channel::{SPEED_OF_LIGHT_M_PER_S, UserGeometry};
@@ -270,8 +274,8 @@ impl Combiner {
             v.resize(if derivs { n } else { 0 }, 0.0);
         }
         sums.resize(2 * nd, 0.0);
-        // The whole kernel is compiled for the best instruction set found at run time (pulp:
-        // AVX2 + FMA where present); every helper is inlined into it. Fused multiply-adds are
+        // The whole kernel is compiled for the instruction set of `simd::arch()` (the best found
+        // at run time unless NFLOC_SIMD forces one); every helper is inlined into it. Fused multiply-adds are
         // written out (`mul_add_f64s`) and pulp's scalar fallback computes them exactly fused
         // too, so the result is the same on every instruction set, bit for bit.
         nf_channel::simd::arch()

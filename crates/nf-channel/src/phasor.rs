@@ -5,6 +5,10 @@
 //! product `q·(π/2)_hi` is exact for `|q| < 2²¹`), then the fdlibm minimax polynomials
 //! `__kernel_sin`/`__kernel_cos` on `r`, and the quadrant selected exactly from the integer
 //! bits of `q`. [`sin_cos_simd`] is the same for pulp kernels, with fused multiply-adds.
+//!
+//! [`phasors_neg`] is dispatched through [`crate::simd::arch`]: the widest instruction set of the
+//! CPU unless `NFLOC_SIMD` forces one (`scalar`, `avx2`, `avx512`; see [`crate::simd`]); every
+//! choice gives the same bits (tested in `tests/isa.rs`).
 
 const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
 // fdlibm's constants, bit-exact: π/2 = P1 + P2 + P3 (33 + 33 + 53 bits), and the minimax

@@ -4,6 +4,11 @@
 //! `α_{m,k} = c / (4π f_m d_k)`. For accuracy the phase is split as
 //! `exp(−j2π f_m d_k / c) · exp(−j2π f_m (d_{k,n} − d_k) / c)`: the first factor is common to
 //! the whole array, the second is computed from the cancellation-free excess distance.
+//!
+//! The distance and derivative loops of [`UserGeometry`] are pulp operations dispatched through
+//! [`crate::simd::arch`] (the widest instruction set unless `NFLOC_SIMD` forces one; see
+//! [`crate::simd`]); plain IEEE operations and explicit `mul_add`, so every choice gives the same
+//! bits on both branches of the distance kernel (tested in `tests/isa.rs`).
 
 #![allow(non_snake_case)]
 
