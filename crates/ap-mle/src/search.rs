@@ -583,3 +583,49 @@ pub fn refine(
     }
     Refined { position: x, value: f, iterations: it }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nf_channel::simd::{Isa, with_isa};
+
+    /// The coarse statistics themselves (not only the candidates they rank): [`CoarseForms`]
+    /// dispatched on every width this CPU has gives exactly the bits of pulp's scalar fallback,
+    /// for chain counts of one, two and four vectors of 4 and 8 lanes and the scalar loop.
+    #[test]
+    fn coarse_statistics_are_bit_identical_across_instruction_sets() {
+        for nd in [2usize, 3, 4, 5, 8, 12, 16] {
+            // A Hermitian R (Gram of a fixed pseudo-random matrix) and chain outputs for 37 u samples.
+            let v = |i: usize| c64::new((0.37 * i as f64).sin(), (1.13 * i as f64 + 0.5).cos());
+            let x = faer::Mat::<c64>::from_fn(nd, nd + 3, |i, j| v(i * 31 + j));
+            let r = &x * x.adjoint();
+            let rp = PackedHermitian::new(&r);
+            let samples = 37;
+            let chains: Vec<c64> = (0..samples * nd).map(|i| v(7 * i + 3)).collect();
+            let need: Vec<bool> = (0..samples).map(|i| i % 5 != 3).collect();
+            let proj = Projector::identity(nd);
+            let run = |isa: Isa| {
+                with_isa(isa, || {
+                    let (mut a, mut stat) = (vec![c64::new(0.0, 0.0); nd], vec![-1.0; samples]);
+                    let op = CoarseForms {
+                        rp: &rp,
+                        chains: &chains,
+                        need: &need,
+                        proj: &proj,
+                        m: 0,
+                        a: &mut a,
+                        stat: &mut stat,
+                    };
+                    nf_channel::simd::arch().dispatch(op);
+                    stat.iter().map(|s| s.to_bits()).collect::<Vec<u64>>()
+                })
+                .expect("available")
+            };
+            let scalar = run(Isa::Scalar);
+            assert!(scalar.iter().zip(&need).all(|(s, &n)| !n || f64::from_bits(*s) > 0.0), "N_d = {nd}");
+            for isa in Isa::vector_choices() {
+                assert_eq!(run(isa), scalar, "N_d = {nd}: {} differs from scalar", isa.name());
+            }
+        }
+    }
+}
