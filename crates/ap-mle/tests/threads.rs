@@ -14,17 +14,19 @@ use ap_mle::montecarlo::{McParams, McSummary, TrialOutcome, run_observed, run_tr
 use hybrid_array::{AnalogConfig, Partition};
 use nf_channel::{Band, Polar, Scenario, Snr, Ula, trial_rng};
 
-/// Two users, 32 elements, 4 chains, 3 subcarriers, 16 snapshots, 10 dB: a few ms per trial.
+/// Two users, 64 elements (default search region 0.5–1.99 m: the Fraunhofer distance; with 32
+/// elements it would be empty but for 1 nm and every range estimate would sit on its bound),
+/// 8 random chains, 3 subcarriers, 16 snapshots, 20 dB: a few ms per trial.
 fn cheap() -> (Scenario, AnalogConfig) {
     let sc = Scenario::new(
-        Ula::new(32, 5e-4).unwrap(),
+        Ula::new(64, 5e-4).unwrap(),
         Band::new(300e9, 30e9, 3).unwrap(),
-        vec![Polar::new(0.6, 0.3), Polar::new(0.9, -0.4)],
+        vec![Polar::new(0.8, 0.25), Polar::new(1.3, -0.35)],
         16,
-        Snr::from_db(10.0).unwrap(),
+        Snr::from_db(20.0).unwrap(),
     )
     .unwrap();
-    let a = AnalogConfig::random(Partition::new(32, 4, 4).unwrap(), 5e-9, &mut trial_rng(3, 0)).unwrap();
+    let a = AnalogConfig::random(Partition::new(64, 8, 4).unwrap(), 5e-9, &mut trial_rng(3, 0)).unwrap();
     (sc, a)
 }
 
@@ -81,6 +83,11 @@ fn results_do_not_depend_on_thread_count_and_each_trial_is_the_trial_alone() {
     for o in &one.outcomes {
         assert!(o.estimates.iter().all(|p| p.range_m.is_finite() && p.angle_rad.is_finite()));
     }
+    // The estimator works here (most users within 10 cm), so ranges and angles both vary.
+    let close = one.outcomes.iter().flat_map(|o| &o.errors_xy_m).filter(|e| e[0].hypot(e[1]) < 0.1).count();
+    assert!(close > TRIALS, "only {close} of {} users within 10 cm", 2 * TRIALS);
+    let ranges: BTreeSet<u64> = one.outcomes.iter().map(|o| o.estimates[0].range_m.to_bits()).collect();
+    assert!(ranges.len() > TRIALS / 2, "only {} distinct ranges", ranges.len());
     let reference: Vec<_> = one.outcomes.iter().map(trial_bits).collect();
     assert_eq!(reference.iter().map(|t| t.0).collect::<Vec<_>>(), (0..TRIALS).collect::<Vec<_>>());
     for threads in [2, 3] {
