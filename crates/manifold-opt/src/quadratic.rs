@@ -144,17 +144,20 @@ impl Problem<c64> for QuadraticForm<'_> {
 /// `aᴴRa`, written for any problem through its gradient: `a ← −egrad/|egrad|` elementwise
 /// (`egrad = −2Ra` for [`QuadraticForm::maximize_dense`]). Monotone when `R + μI ⪰ 0`; it stops when
 /// the relative improvement of an iteration is below `rel_tol`, or when a step would not
-/// improve (then the previous point is kept).
+/// improve (then the previous point is kept). Optionally it also stops when its observed linear
+/// rate, the ratio of two successive gains, reaches [`PhasePowerIteration::max_rate`] (off by
+/// default): the warm-start rule of [`PowerThenCg`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PhasePowerIteration {
     max_iterations: usize,
     rel_tol: f64,
     shift: f64,
+    max_rate: f64,
 }
 
 impl Default for PhasePowerIteration {
     fn default() -> Self {
-        Self { max_iterations: 10_000, rel_tol: 1e-14, shift: 0.0 }
+        Self { max_iterations: 10_000, rel_tol: 1e-14, shift: 0.0, max_rate: f64::INFINITY }
     }
 }
 
@@ -167,6 +170,20 @@ impl PhasePowerIteration {
     /// Relative-improvement tolerance (≥ 0).
     pub fn rel_tol(mut self, v: f64) -> Result<Self, OptError> {
         self.rel_tol = nonneg("rel_tol", v)?;
+        Ok(self)
+    }
+    /// Stop once the gain of an iteration is at least `rate` times the gain of the one before
+    /// (checked from the third iteration on), i.e. once the iteration's linear convergence is
+    /// slower than `rate` per step. `rate` must be in `(0, 1]`; by default the rule is off.
+    pub fn max_rate(mut self, rate: f64) -> Result<Self, OptError> {
+        if !(rate > 0.0 && rate <= 1.0) {
+            return Err(OptError::InvalidParameter {
+                name: "max_rate",
+                value: rate,
+                constraint: "must be in (0, 1]",
+            });
+        }
+        self.max_rate = rate;
         Ok(self)
     }
     /// Diagonal shift `μ ≥ 0` that makes `R + μI ⪰ 0` (it leaves the optimiser unchanged since
@@ -208,6 +225,7 @@ impl Solver<ComplexCircle> for PhasePowerIteration {
             armijo_margin: 0.0,
         });
         let (mut x_new, mut eg_new) = (vec![c64::new(0.0, 0.0); n], vec![c64::new(0.0, 0.0); n]);
+        let (mut prev_gain, mut slow) = (f64::INFINITY, 0usize);
         while info.iterations < self.max_iterations {
             for ((xn, &e), &xi) in x_new.iter_mut().zip(&eg).zip(&x) {
                 // −egrad/2 = (R a) for maximisation; add the shift μ a.
@@ -235,10 +253,15 @@ impl Solver<ComplexCircle> for PhasePowerIteration {
                 step,
                 armijo_margin: gain,
             });
-            if gain <= self.rel_tol * p.cost_scale(f) {
+            // Observed linear rate; a gain larger than the one before (ratio > 1, common in the
+            // first iterations) says nothing about the asymptotic rate and resets the count.
+            let ratio = gain / prev_gain;
+            slow = if (self.max_rate..=1.0).contains(&ratio) { slow + 1 } else { 0 };
+            if gain <= self.rel_tol * p.cost_scale(f) || slow >= 2 {
                 info.stop = StopReason::CostChange;
                 break;
             }
+            prev_gain = gain;
         }
         info.grad_norm = grad_norm(&x, &eg, &mut g);
         info.seconds = t0.elapsed().as_secs_f64();
@@ -248,9 +271,13 @@ impl Solver<ComplexCircle> for PhasePowerIteration {
 
 /// Phase power iterations as a warm start, then conjugate gradient: the power method makes fast
 /// progress at one product per iteration and CG converges superlinearly near the optimum. The
-/// default switches when one power iteration gains less than `1e-8` of the cost's scale (at most
-/// 500 iterations): on the shared reference instances this minimises the total number of
-/// products with `R` (measured over switch points 1e-2…1e-12). Counts add up over both stages.
+/// default switches when one power iteration gains less than `1e-8` of the cost's scale, or when
+/// two successive gain ratios lie in `[0.95, 1]` (the power method has become a slow linear
+/// iteration, as on full-rank `R` where its rate is set by the spectrum and it would crawl), or
+/// after 500 iterations. On the low-rank and physics reference instances the relative-gain rule
+/// fires first and minimises the total number of products with `R` (measured over switch points
+/// 1e-2…1e-12); on the full-rank ones the rate rule fires after a few tens of iterations and
+/// halves the products (docs/decisions.md). Counts add up over both stages.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PowerThenCg {
     /// Power stage (its `rel_tol` is the switch criterion).
@@ -266,6 +293,8 @@ impl Default for PowerThenCg {
                 .rel_tol(1e-8)
                 .expect("valid")
                 .max_iterations(500)
+                .expect("valid")
+                .max_rate(0.95)
                 .expect("valid"),
             cg: ConjugateGradient::default(),
         }
