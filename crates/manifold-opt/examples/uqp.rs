@@ -79,11 +79,8 @@ fn main() {
         "power+cg" => {
             let mut v = PowerThenCg { cg: cg(BetaRule::HestenesStiefel), ..Default::default() };
             if let Some(sw) = get("--switch").and_then(|s| s.parse::<f64>().ok()) {
-                v.power = PhasePowerIteration::default()
-                    .rel_tol(sw)
-                    .expect("valid switch")
-                    .max_iterations(500)
-                    .expect("valid");
+                // The default's other switch rules (rate, iteration cap) are kept.
+                v.power = v.power.rel_tol(sw).expect("valid switch");
             }
             Choice::PowerCg(v)
         }

@@ -6,7 +6,9 @@
 //! on every instance. Missing data fails the test.
 
 use manifold_opt::instance::UqpInstance;
-use manifold_opt::{ComplexCircle, Manifold, PowerThenCg, Problem, QuadraticForm, Solver};
+use manifold_opt::{
+    ComplexCircle, Manifold, PhasePowerIteration, PowerThenCg, Problem, QuadraticForm, Solver,
+};
 
 /// Relative shortfall allowed against Pymanopt's objective: the reference test's `1e-9`, far
 /// above the rounding of `aᴴRa` (`N²·ε·|R|` ≈ `1e-11` relative here) and far below the gaps
@@ -66,4 +68,28 @@ fn default_on_full_rank_instances() {
             s.info.iterations, rec["pymanopt_cg"]["iterations"]
         );
     }
+}
+
+/// The rate rule: out-of-range rates are typed errors; on a full-rank instance it ends the power
+/// stage after a few tens of iterations where the gain rule alone would run to the cap of 500.
+#[test]
+fn power_rate_rule() {
+    for bad in [0.0, -0.5, 1.5, f64::NAN, f64::INFINITY] {
+        assert!(PhasePowerIteration::default().max_rate(bad).is_err(), "max_rate({bad}) accepted");
+    }
+    assert!(PhasePowerIteration::default().max_rate(1.0).is_ok());
+    let d = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let inst = UqpInstance::from_file(&d.join("fullrank_N256_seed1.json")).unwrap();
+    let m = ComplexCircle::new(inst.dim());
+    let gain_only = PhasePowerIteration::default().rel_tol(1e-8).unwrap().max_iterations(500).unwrap();
+    let with_rate = gain_only.max_rate(0.95).unwrap();
+    let run = |v: &PhasePowerIteration| {
+        v.solve(&m, &mut QuadraticForm::maximize_dense(inst.r.as_ref()), &inst.a0).unwrap()
+    };
+    let (a, b) = (run(&gain_only), run(&with_rate));
+    assert_eq!(a.info.iterations, 500, "the gain rule alone should crawl to the cap");
+    assert!(b.info.iterations >= 3 && b.info.iterations < 100, "{} iterations", b.info.iterations);
+    // Both are ascents from a0, and the longer run is at least as high (the iteration is monotone).
+    let f0 = QuadraticForm::maximize_dense(inst.r.as_ref()).value(&inst.a0);
+    assert!(-b.cost > f0 && -a.cost >= -b.cost, "f(a0) = {f0}, {} and {}", -b.cost, -a.cost);
 }
