@@ -145,8 +145,8 @@ impl Problem<c64> for QuadraticForm<'_> {
 /// (`egrad = −2Ra` for [`QuadraticForm::maximize_dense`]). Monotone when `R + μI ⪰ 0`; it stops when
 /// the relative improvement of an iteration is below `rel_tol`, or when a step would not
 /// improve (then the previous point is kept). Optionally it also stops when its observed linear
-/// rate, the ratio of two successive gains, reaches [`PhasePowerIteration::max_rate`] (off by
-/// default): the warm-start rule of [`PowerThenCg`].
+/// rate, the ratio of successive gains, is slower than [`PhasePowerIteration::max_rate`] (off by
+/// default; the warm-start rule of [`PowerThenCg`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PhasePowerIteration {
     max_iterations: usize,
@@ -172,9 +172,11 @@ impl PhasePowerIteration {
         self.rel_tol = nonneg("rel_tol", v)?;
         Ok(self)
     }
-    /// Stop once the gain of an iteration is at least `rate` times the gain of the one before
-    /// (checked from the third iteration on), i.e. once the iteration's linear convergence is
-    /// slower than `rate` per step. `rate` must be in `(0, 1]`; by default the rule is off.
+    /// Stop once, in two successive iterations, the gain is at least `rate` times (and at most
+    /// once) the gain of the iteration before, i.e. once the iteration's linear convergence is
+    /// slower than `rate` per step (so it stops after 3 iterations at the earliest; a gain
+    /// larger than the one before resets the count). `rate` must be in `(0, 1]`; by default the
+    /// rule is off.
     pub fn max_rate(mut self, rate: f64) -> Result<Self, OptError> {
         if !(rate > 0.0 && rate <= 1.0) {
             return Err(OptError::InvalidParameter {
