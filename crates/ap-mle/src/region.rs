@@ -33,13 +33,20 @@ pub enum SearchRegion {
     },
 }
 
+/// The smallest far range of [`SearchRegion::default_for`], metres (4 × its near range of 0.5 m).
+pub const MIN_DEFAULT_RANGE_MAX_M: f64 = 2.0;
+
 impl SearchRegion {
     /// The default: the front half-plane between 0.5 m and the Fraunhofer distance
-    /// (angles within 1 mrad of endfire excluded).
+    /// `d_F = 2D²/λ_c` (docs/model.md §1), angles within 1 mrad of endfire excluded. For an array
+    /// whose `d_F` is below 2 m the range interval is `[0.5 m, 2 m]` instead: a factor of 4 in
+    /// range, so that the region is never degenerate (it used to collapse to `[0.5 m, 0.5 m + 1 nm]`
+    /// for `d_F < 0.5 m`, pinning every range estimate at 0.5 m) and users just beyond a small
+    /// array's `d_F` lie inside it (docs/decisions.md, "Default search region").
     pub fn default_for(ula: &Ula, band: &Band) -> Self {
         SearchRegion::Polar {
             range_min_m: 0.5,
-            range_max_m: ula.fraunhofer_distance_m(band.carrier_hz()).max(0.5 + 1e-9),
+            range_max_m: ula.fraunhofer_distance_m(band.carrier_hz()).max(MIN_DEFAULT_RANGE_MAX_M),
             angle_min_rad: -FRAC_PI_2 + 1e-3,
             angle_max_rad: FRAC_PI_2 - 1e-3,
         }
@@ -127,5 +134,33 @@ impl SearchRegion {
                 )
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn range(r: SearchRegion) -> (f64, f64) {
+        match r {
+            SearchRegion::Polar { range_min_m, range_max_m, .. } => (range_min_m, range_max_m),
+            SearchRegion::Cartesian { .. } => panic!("the default region is polar"),
+        }
+    }
+
+    /// The default spans `[0.5 m, d_F]` where `d_F ≥ 2 m` (Table I: 32.5 m) and `[0.5 m, 2 m]`
+    /// for smaller arrays (32 elements at 300 GHz: `d_F` = 0.48 m), never a single range.
+    #[test]
+    fn default_region_is_never_degenerate() {
+        let band = Band::new(300e9, 30e9, 12).unwrap();
+        let table_i = Ula::new(256, 5e-4).unwrap();
+        let (lo, hi) = range(SearchRegion::default_for(&table_i, &band));
+        assert_eq!((lo, hi), (0.5, table_i.fraunhofer_distance_m(300e9)));
+        assert!((hi - 32.5).abs() < 0.1, "d_F = {hi} m");
+        let small = Ula::new(32, 5e-4).unwrap();
+        assert!(small.fraunhofer_distance_m(300e9) < 0.5);
+        let r = SearchRegion::default_for(&small, &band);
+        assert_eq!(range(r), (0.5, MIN_DEFAULT_RANGE_MAX_M));
+        assert!(r.validate().is_ok());
     }
 }

@@ -233,21 +233,6 @@ fn fast_and_exact_synthesis_agree_in_distribution() {
     }
 }
 
-#[test]
-fn results_do_not_depend_on_thread_count() {
-    let sc = Scenario::table_i().with_snr(Snr::from_db(10.0).unwrap());
-    let p = Partition::new(256, 8, 16).unwrap();
-    let a = presets::ps_focus(sc.ula(), sc.band(), p, 5e-9, sc.users()[0]).unwrap();
-    let base = McParams { trials: 6, seed: 9, ..Default::default() };
-    let one = run(&sc, &a, &McParams { threads: Some(1), ..base.clone() }).unwrap();
-    let two = run(&sc, &a, &McParams { threads: Some(2), ..base }).unwrap();
-    let est = |s: &ap_mle::montecarlo::McSummary| {
-        s.outcomes.iter().map(|o| o.estimates.clone()).collect::<Vec<_>>()
-    };
-    assert_eq!(est(&one), est(&two));
-    assert_eq!(one.rmse_m.to_bits(), two.rmse_m.to_bits());
-}
-
 /// The standard deviation of `efficiency = (1/K) Σ_k RMSE_k / PEB` estimated from the trials
 /// themselves (delta method: `RMSE_k = sqrt(MSE_k)`, `cov(RMSE_a, RMSE_b) ≈ cov(e²_a, e²_b) /
 /// (4 T RMSE_a RMSE_b)` with the sample covariance of the per-trial squared errors).

@@ -182,6 +182,15 @@ pub fn single_user_peb_map(
             got: v.len(),
         });
     }
+    if let NoiseReference::Fixed(v) = noise
+        && let Some(&bad) = v.iter().find(|s| !(s.is_finite() && **s > 0.0))
+    {
+        return Err(CrbError::InvalidParameter {
+            name: "noise variance",
+            value: bad,
+            constraint: "must be finite and > 0 on every subcarrier",
+        });
+    }
     Ok(points
         .par_iter()
         .with_min_len(64)

@@ -141,4 +141,13 @@ fn map_does_not_depend_on_threads_and_rejects_mismatched_inputs() {
     let other = Ula::new(32, 5e-4).unwrap();
     let e = single_user_peb_map(&other, &comb, &pts, Bound::KnownPilot, SNAPSHOTS, &noise).unwrap_err();
     assert!(matches!(e, CrbError::Mismatch { expected: 32, got: 64, .. }), "{e}");
+    // A noise variance that is not a finite positive number, on any subcarrier.
+    for bad in [f64::NAN, 0.0, -1e-12, f64::INFINITY] {
+        let mut v = vec![1e-12; 8];
+        v[5] = bad;
+        let e =
+            single_user_peb_map(&ula, &comb, &pts, Bound::KnownPilot, SNAPSHOTS, &NoiseReference::Fixed(v))
+                .unwrap_err();
+        assert!(matches!(e, CrbError::InvalidParameter { name: "noise variance", .. }), "{bad}: {e}");
+    }
 }

@@ -433,6 +433,11 @@ fn run_claims(args: &ClaimsArgs) -> ExitCode {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // A misspelt NFLOC_SIMD would otherwise leave the native kernels in force unnoticed.
+    if let Err(e) = nfloc::nf_channel::simd::env_isa() {
+        eprintln!("error: invalid environment variable {e}");
+        return ExitCode::from(2);
+    }
     let result = match &cli.command {
         Command::Crb(args) => run_crb(args),
         Command::Locate(args) => run_locate(args),

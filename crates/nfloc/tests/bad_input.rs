@@ -190,6 +190,13 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         code: 2,
         word: "NFLOC_MAX_WORK",
     });
+    env_cases.push(Case {
+        class: "NFLOC_SIMD not an instruction set",
+        args: args(&["crb"]),
+        env: vec![("NFLOC_SIMD", "sse9")],
+        code: 2,
+        word: "NFLOC_SIMD",
+    });
 
     // --- analog files: missing, not JSON, wrong lengths, off the grid, out of range ---
     let base = analog_json();

@@ -314,3 +314,50 @@ fn prior_sigma_moves_the_assumed_positions_reproducibly() {
         .fold(0.0, f64::max);
     assert!(worst < 1e-6, "sigma 0 vs no flag: phases differ by up to {worst} rad");
 }
+
+/// `nfloc locate` prints the same bytes on 1, 2 and 3 threads (wall times blanked) over 64
+/// trials: enough that rayon really splits the batch (`with_min_len(4)`: up to 16 jobs; the split
+/// itself is proven in ap-mle's `tests/threads.rs`). A cheap 64-element scenario keeps it fast.
+#[test]
+fn locate_prints_the_same_bytes_on_1_2_and_3_threads() {
+    let cfg = tmp(
+        "threads.toml",
+        "[array]\nelements = 64\n[band]\nsubcarriers = 4\n[hybrid]\nrf_chains = 8\nttds_per_chain = 4\n\
+         [signal]\nsnapshots = 16\n[[users]]\nrange_m = 0.8\nangle_rad = 0.3\n[[users]]\nrange_m = 1.2\nangle_rad = -0.4\n",
+    );
+    let run = |threads: &str| {
+        let out = nfloc(&[
+            "locate",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--analog",
+            "random",
+            "--snr-db",
+            "10",
+            "20",
+            "--trials",
+            "64",
+            "--json",
+            "--threads",
+            threads,
+        ]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        json_lines(&out)
+            .into_iter()
+            .map(|mut r| {
+                r["seconds_per_trial"] = serde_json::Value::Null;
+                r.to_string()
+            })
+            .collect::<Vec<_>>()
+    };
+    let one = run("1");
+    assert_eq!(one.len(), 2);
+    for row in &one {
+        let v: serde_json::Value = serde_json::from_str(row).unwrap();
+        assert!(v["rmse_m"].as_f64().is_some_and(f64::is_finite), "no RMSE in {row}");
+        assert_eq!(v["trials"], 64);
+    }
+    for t in ["2", "3"] {
+        assert_eq!(run(t), one, "--threads {t} differs from --threads 1");
+    }
+}
