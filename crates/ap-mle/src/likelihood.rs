@@ -8,7 +8,7 @@
 //! `∂b/∂θ = −jk_m (∂d_{k,n}/∂θ) b`.
 
 use faer::{Mat, c64};
-use hybrid_array::{CombineScratch, CombinedSteering, Combiner, RangeColumn};
+use hybrid_array::{CombineScratch, CombinedSteering, Combiner, RangeColumn, orthonormalize, project_out};
 use nf_channel::steering::wavenumber;
 use nf_channel::{Polar, Ula, UserGeometry};
 
@@ -79,28 +79,11 @@ impl Projector {
             }
         }
         for m in 0..mm {
-            let blk = &mut basis[m * r * nd..(m + 1) * r * nd];
-            for j in 0..r {
-                let (done, rest) = blk.split_at_mut(j * nd);
-                let v = &mut rest[..nd];
-                let n0 = v.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
-                for _ in 0..2 {
-                    for i in 0..j {
-                        let ui = &done[i * nd..(i + 1) * nd];
-                        let p = dot(ui, v);
-                        for (vv, uu) in v.iter_mut().zip(ui) {
-                            *vv -= p * uu;
-                        }
-                    }
-                }
-                let n1 = v.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
-                if !(n1 > 1e-10 * n0) {
-                    return Err(MleError::EmptyRegion(format!(
-                        "users' combined steering vectors are dependent on subcarrier {m}"
-                    )));
-                }
-                v.iter_mut().for_each(|z| *z /= n1);
-            }
+            orthonormalize(&mut basis[m * r * nd..(m + 1) * r * nd], nd, None).map_err(|e| {
+                MleError::EmptyRegion(format!(
+                    "users' combined steering vectors are dependent on subcarrier {m}: {e}"
+                ))
+            })?;
         }
         Ok(Self { rf_chains: nd, rank: r, basis })
     }
@@ -137,19 +120,7 @@ impl Projector {
             return;
         }
         let nd = self.rf_chains;
-        for _ in 0..2 {
-            for j in 0..self.rank {
-                let lo = (m * self.rank + j) * nd;
-                let u = &self.basis[lo..lo + nd];
-                let p = dot(u, x);
-                for (xv, uv) in x.iter_mut().zip(u) {
-                    *xv -= p * uv;
-                }
-            }
-            if self.rank == 0 {
-                break;
-            }
-        }
+        project_out(&self.basis[m * self.rank * nd..(m + 1) * self.rank * nd], nd, x, None);
     }
 }
 

@@ -4,7 +4,7 @@
 #![allow(non_snake_case)]
 
 use faer::{Mat, c64};
-use hybrid_array::{CombineScratch, CombinedSteering, Combiner, RangeColumn};
+use hybrid_array::{CombineScratch, CombinedSteering, Combiner, RangeColumn, orthonormalize, project_out};
 use nf_channel::steering::{common_phase, path_gain, wavenumber};
 use nf_channel::{Pilots, Polar, Scenario, Ula, UserGeometry};
 
@@ -243,19 +243,10 @@ impl FimWorkspace {
                 }
             }
             if bound == Bound::Conditional {
-                orthonormalize(&mut self.u, nd, k_users)
-                    .map_err(|()| CrbError::DependentSteering { subcarrier: m })?;
-                for _ in 0..2 {
-                    for j in 0..np {
-                        for k in 0..k_users {
-                            let uk = &self.u[k * nd..(k + 1) * nd];
-                            let yj = &mut self.y[j * nd..(j + 1) * nd];
-                            let proj: c64 = uk.iter().zip(yj.iter()).map(|(a, b)| a.conj() * b).sum();
-                            for (yv, uv) in yj.iter_mut().zip(uk) {
-                                *yv -= proj * uv;
-                            }
-                        }
-                    }
+                orthonormalize(&mut self.u[..k_users * nd], nd, None)
+                    .map_err(|_| CrbError::DependentSteering { subcarrier: m })?;
+                for j in 0..np {
+                    project_out(&self.u[..k_users * nd], nd, &mut self.y[j * nd..(j + 1) * nd], None);
                 }
             }
             for i in 0..np {
@@ -290,36 +281,6 @@ impl FimWorkspace {
         self.fim_into(ula, comb, users, noise_var, bound, pilots, &mut buf)?;
         Ok(FisherInfo::from_polar(users.to_vec(), Mat::from_fn(np, np, |i, j| buf[i * np + j])))
     }
-}
-
-/// In-place classical Gram–Schmidt with reorthogonalisation of the `k` columns (length `n`,
-/// column-major) of `u`. Fails if a column is dependent on the previous ones to 1e-12.
-fn orthonormalize(u: &mut [c64], n: usize, k: usize) -> Result<(), ()> {
-    for j in 0..k {
-        let (done, rest) = u.split_at_mut(j * n);
-        let v = &mut rest[..n];
-        let norm0 = v.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
-        if !(norm0 > 0.0 && norm0.is_finite()) {
-            return Err(());
-        }
-        for _ in 0..2 {
-            for i in 0..j {
-                let ui = &done[i * n..(i + 1) * n];
-                let proj: c64 = ui.iter().zip(v.iter()).map(|(a, b)| a.conj() * b).sum();
-                for (vv, uv) in v.iter_mut().zip(ui) {
-                    *vv -= proj * uv;
-                }
-            }
-        }
-        let norm = v.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
-        if norm <= 1e-12 * norm0 {
-            return Err(());
-        }
-        for vv in v.iter_mut() {
-            *vv /= norm;
-        }
-    }
-    Ok(())
 }
 
 /// The FIM of `bound` for a scenario's users, its noise variances (MODEL §5) and `pilots`.

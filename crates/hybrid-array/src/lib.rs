@@ -23,6 +23,7 @@ mod analog;
 mod combined;
 mod combiner;
 mod error;
+pub mod orth;
 mod partition;
 pub mod presets;
 
@@ -30,4 +31,5 @@ pub use analog::AnalogConfig;
 pub use combined::{CombineScratch, CombinedSteering, RESYNC_EVERY, RangeColumn};
 pub use combiner::Combiner;
 pub use error::HybridError;
+pub use orth::{OrthoError, orthonormalize, project_out};
 pub use partition::Partition;
