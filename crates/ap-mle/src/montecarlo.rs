@@ -133,22 +133,7 @@ pub fn run(sc: &Scenario, analog: &AnalogConfig, params: &McParams) -> Result<Mc
     }
     let cond = expected_fim(sc, &comb, Bound::Conditional)?.peb()?;
     let known = expected_fim(sc, &comb, Bound::KnownPilot)?.peb()?;
-    let one = |loc: &mut Localizer, t: usize| -> Result<TrialOutcome, MleError> {
-        let t0 = Instant::now();
-        let mut rng = trial_rng(params.seed, t as u64);
-        let obs = synthesize(sc, &comb, &mut rng);
-        let (est, _) = loc.localize(sc.ula(), &comb, &obs, k, &region)?;
-        let est = match_users(sc.users(), &est);
-        let errors_xy_m = est
-            .iter()
-            .zip(sc.users())
-            .map(|(e, u)| {
-                let (a, b) = (e.to_cartesian(), u.to_cartesian());
-                [a.x_m - b.x_m, a.y_m - b.y_m]
-            })
-            .collect();
-        Ok(TrialOutcome { trial: t, estimates: est, errors_xy_m, seconds: t0.elapsed().as_secs_f64() })
-    };
+    let one = |loc: &mut Localizer, t: usize| run_trial(sc, &comb, loc, &region, params.seed, t);
     let work = || -> Result<Vec<TrialOutcome>, MleError> {
         (0..params.trials)
             .into_par_iter()
@@ -168,7 +153,118 @@ pub fn run(sc: &Scenario, analog: &AnalogConfig, params: &McParams) -> Result<Mc
             .install(work)?,
         None => work()?,
     };
-    Ok(summarize(outcomes, &cond.per_user_m, cond.user_mean_m, known.user_mean_m, params.outlier_factor))
+    summarize(outcomes, &cond.per_user_m, cond.user_mean_m, known.user_mean_m, params.outlier_factor)
+}
+
+/// One Monte Carlo trial (docs/model.md §9): synthesis of the observation of `sc` through `comb`
+/// on the stream `trial_rng(seed, trial)`, Algorithm 1 for `K = sc.users().len()` users in
+/// `region`, and the estimates matched to the true users ([`match_users`]). The trial loop of
+/// [`run`]; figures that need more than its summary call it per trial.
+pub fn run_trial(
+    sc: &Scenario,
+    comb: &Combiner,
+    loc: &mut Localizer,
+    region: &SearchRegion,
+    seed: u64,
+    trial: usize,
+) -> Result<TrialOutcome, MleError> {
+    let t0 = Instant::now();
+    let mut rng = trial_rng(seed, trial as u64);
+    let obs = synthesize(sc, comb, &mut rng);
+    let (est, _) = loc.localize(sc.ula(), comb, &obs, sc.users().len(), region)?;
+    let est = match_users(sc.users(), &est);
+    let errors_xy_m = est
+        .iter()
+        .zip(sc.users())
+        .map(|(e, u)| {
+            let (a, b) = (e.to_cartesian(), u.to_cartesian());
+            [a.x_m - b.x_m, a.y_m - b.y_m]
+        })
+        .collect();
+    Ok(TrialOutcome { trial, estimates: est, errors_xy_m, seconds: t0.elapsed().as_secs_f64() })
+}
+
+/// The RMSE over users of docs/model.md §9: squared position errors `|p_k − p̂_k|²` (m²) are
+/// pushed one trial at a time (every trial has the same `K` users), and
+/// `RMSE_k = sqrt((1/T) Σ_t |p_k − p̂_k|²)`, `RMSE = (1/K) Σ_k RMSE_k`.
+///
+/// The sums run in push order from zero, so the result is the same bits as any loop that adds
+/// the trials in that order.
+///
+/// ```
+/// use ap_mle::montecarlo::RmseOverUsers;
+/// let mut acc = RmseOverUsers::new(2);
+/// acc.push(&[1.0, 4.0]).unwrap();
+/// acc.push(&[1.0, 4.0]).unwrap();
+/// assert_eq!(acc.per_user_m().unwrap(), vec![1.0, 2.0]);
+/// assert_eq!(acc.rmse_m().unwrap(), 1.5);
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct RmseOverUsers {
+    sum_sq_m2: Vec<f64>,
+    trials: usize,
+}
+
+impl RmseOverUsers {
+    /// An empty accumulator for `users` users.
+    pub fn new(users: usize) -> Self {
+        Self { sum_sq_m2: vec![0.0; users], trials: 0 }
+    }
+
+    /// Adds one trial's squared errors (m², one per user). Errors if the number of users differs
+    /// or an entry is negative or not finite (then nothing is added).
+    pub fn push(&mut self, sq_errors_m2: &[f64]) -> Result<(), MleError> {
+        if sq_errors_m2.len() != self.sum_sq_m2.len() {
+            return Err(MleError::Mismatch {
+                what: "squared errors per trial vs users",
+                expected: self.sum_sq_m2.len(),
+                got: sq_errors_m2.len(),
+            });
+        }
+        if let Some(&bad) = sq_errors_m2.iter().find(|e| !(e.is_finite() && **e >= 0.0)) {
+            return Err(MleError::InvalidParameter {
+                name: "squared error",
+                value: bad,
+                constraint: "must be finite and >= 0 m²",
+            });
+        }
+        for (s, e) in self.sum_sq_m2.iter_mut().zip(sq_errors_m2) {
+            *s += e;
+        }
+        self.trials += 1;
+        Ok(())
+    }
+
+    /// Number of trials pushed.
+    pub fn trials(&self) -> usize {
+        self.trials
+    }
+
+    /// `RMSE_k`, metres, per user. Errors before the first trial or with no users.
+    pub fn per_user_m(&self) -> Result<Vec<f64>, MleError> {
+        if self.trials == 0 {
+            return Err(MleError::InvalidParameter {
+                name: "trials",
+                value: 0.0,
+                constraint: "must be >= 1",
+            });
+        }
+        if self.sum_sq_m2.is_empty() {
+            return Err(MleError::NoUsers);
+        }
+        let t = self.trials as f64;
+        Ok(self.sum_sq_m2.iter().map(|s| (s / t).sqrt()).collect())
+    }
+
+    /// `(1/K) Σ_k RMSE_k`, metres.
+    pub fn rmse_m(&self) -> Result<f64, MleError> {
+        Ok(user_mean(&self.per_user_m()?))
+    }
+}
+
+/// `(1/K) Σ_k v_k` summed in user order (the user average of docs/model.md §9).
+fn user_mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len() as f64
 }
 
 fn summarize(
@@ -177,28 +273,28 @@ fn summarize(
     peb_cond: f64,
     peb_known: f64,
     outlier_factor: f64,
-) -> McSummary {
+) -> Result<McSummary, MleError> {
     let t = outcomes.len() as f64;
     let k = peb_k.len();
-    let mut ms = vec![0.0; k];
+    let mut acc = RmseOverUsers::new(k);
     let mut bias = vec![[0.0; 2]; k];
     let mut outliers = 0usize;
     for o in &outcomes {
+        let e2: Vec<f64> = o.errors_xy_m.iter().map(|e| e[0] * e[0] + e[1] * e[1]).collect();
+        acc.push(&e2)?;
         for (u, e) in o.errors_xy_m.iter().enumerate() {
-            let e2 = e[0] * e[0] + e[1] * e[1];
-            ms[u] += e2;
             bias[u][0] += e[0];
             bias[u][1] += e[1];
-            if e2.sqrt() > outlier_factor * peb_k[u] {
+            if e2[u].sqrt() > outlier_factor * peb_k[u] {
                 outliers += 1;
             }
         }
     }
-    let rmse_per_user_m: Vec<f64> = ms.iter().map(|s| (s / t).sqrt()).collect();
-    let rmse_m = rmse_per_user_m.iter().sum::<f64>() / k as f64;
+    let rmse_per_user_m = acc.per_user_m()?;
+    let rmse_m = user_mean(&rmse_per_user_m);
     let mut secs: Vec<f64> = outcomes.iter().map(|o| o.seconds).collect();
     secs.sort_by(f64::total_cmp);
-    McSummary {
+    Ok(McSummary {
         trials: outcomes.len(),
         rmse_m,
         efficiency: rmse_m / peb_cond,
@@ -211,5 +307,5 @@ fn summarize(
         peb_known_pilot_m: peb_known,
         seconds_per_trial: secs[secs.len() / 2],
         outcomes,
-    }
+    })
 }

@@ -5,7 +5,7 @@
 //! new setting, and repeat `K_t` times. Each iteration records the setting used, the estimates
 //! (matched to the users), their errors and both bounds of that setting at the true positions.
 
-use ap_mle::montecarlo::match_users;
+use ap_mle::montecarlo::{RmseOverUsers, match_users};
 use ap_mle::{ApInfo, ApParams, Localizer, SearchRegion, synthesize};
 use fim_crb::{Bound, expected_fim};
 use hybrid_array::{AnalogConfig, Combiner, Partition};
@@ -175,18 +175,23 @@ pub fn alternating_monte_carlo(
         .collect()
 }
 
-/// RMSE per iteration over realisations (MODEL §9: `(1/K) Σ_k sqrt(mean_trials |p_k − p̂_k|²)`).
-pub fn rmse_per_iteration(runs: &[Vec<AlternatingIteration>]) -> Vec<f64> {
-    let Some(first) = runs.first() else { return Vec::new() };
+/// RMSE per iteration over realisations (docs/model.md §9: `(1/K) Σ_k sqrt(mean_trials |p_k − p̂_k|²)`,
+/// by [`RmseOverUsers`]). Errors if the runs differ in their numbers of iterations or users.
+pub fn rmse_per_iteration(runs: &[Vec<AlternatingIteration>]) -> Result<Vec<f64>, DesignError> {
+    let Some(first) = runs.first() else { return Ok(Vec::new()) };
     (0..first.len())
         .map(|it| {
-            let k = first[it].errors_m.len();
-            (0..k)
-                .map(|u| {
-                    (runs.iter().map(|r| r[it].errors_m[u].powi(2)).sum::<f64>() / runs.len() as f64).sqrt()
-                })
-                .sum::<f64>()
-                / k as f64
+            let mut acc = RmseOverUsers::new(first[it].errors_m.len());
+            for r in runs {
+                let row = r.get(it).ok_or(DesignError::Mismatch {
+                    what: "iterations of a run",
+                    expected: first.len(),
+                    got: r.len(),
+                })?;
+                let sq: Vec<f64> = row.errors_m.iter().map(|e| e.powi(2)).collect();
+                acc.push(&sq)?;
+            }
+            Ok(acc.rmse_m()?)
         })
         .collect()
 }

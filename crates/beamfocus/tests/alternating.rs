@@ -33,7 +33,7 @@ fn algorithm_2_improves_on_its_random_start_and_is_deterministic() {
         runs[1].iter().map(|i| i.errors_m.clone()).collect::<Vec<_>>()
     );
     assert_eq!(again[0][2].analog, runs[1][2].analog);
-    let rmse = rmse_per_iteration(&runs);
+    let rmse = rmse_per_iteration(&runs).unwrap();
     assert_eq!(rmse.len(), 3);
     assert!(rmse.iter().all(|v| v.is_finite() && *v > 0.0));
     // A prior start designs at perturbed positions.

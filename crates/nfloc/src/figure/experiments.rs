@@ -464,9 +464,8 @@ fn algorithm_1(
     let mut loc = ap_mle::Localizer::new(sc.ula(), &comb, ap_mle::ApParams::default())?;
     trials
         .map(|t| {
-            let obs = ap_mle::synthesize(sc, &comb, &mut trial_rng(seed, t as u64));
-            let (est, _) = loc.localize(sc.ula(), &comb, &obs, sc.users().len(), &region)?;
-            Ok(sq_errors(sc.users(), &ap_mle::montecarlo::match_users(sc.users(), &est)))
+            let o = ap_mle::montecarlo::run_trial(sc, &comb, &mut loc, &region, seed, t)?;
+            Ok(sq_errors(sc.users(), &o.estimates))
         })
         .collect()
 }
