@@ -22,8 +22,8 @@
 use std::f64::consts::TAU;
 
 use faer::c64;
-use fim_crb::MAX_CONDITION;
-use hybrid_array::{AnalogConfig, Partition};
+use fim_crb::{Bound, MAX_CONDITION};
+use hybrid_array::{AnalogConfig, OrthoError, Partition, orthonormalize, project_out};
 use nf_channel::steering::{common_phase, path_gain, wavenumber};
 use nf_channel::{Band, Polar, Ula, UserGeometry};
 
@@ -36,6 +36,13 @@ pub(crate) const CURV: usize = 3;
 const KINDS: usize = 4;
 
 const ZERO: c64 = c64 { re: 0.0, im: 0.0 };
+
+/// What `DesignContext::evaluate` computes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Want {
+    Value,
+    ValueAndGradient,
+}
 
 /// Everything a design needs that does not change while `A` and `T` do: the band, the partition,
 /// the assumed users, the noise variances and snapshots of the bound, and the element-level
@@ -288,7 +295,7 @@ impl DesignContext {
         let p = Point::from_config(analog);
         self.set_delays(&p.delays, &mut ws);
         self.forward(objective, &p.ps, &mut ws);
-        let loss = self.loss(objective, &mut ws, false).map_err(|Undefined(reason)| {
+        let loss = self.loss(objective, &mut ws).map_err(|Undefined(reason)| {
             DesignError::UndefinedAtStart { objective: objective.name(), reason }
         })?;
         Ok(objective.loss_of(loss))
@@ -305,7 +312,7 @@ impl DesignContext {
         let p = Point::from_config(analog);
         self.set_delays(&p.delays, &mut ws);
         self.forward(objective, &p.ps, &mut ws);
-        let loss = self.loss(objective, &mut ws, true).map_err(|Undefined(reason)| {
+        let loss = self.loss_and_grad(objective, &mut ws).map_err(|Undefined(reason)| {
             DesignError::UndefinedAtStart { objective: objective.name(), reason }
         })?;
         let mut egrad = vec![ZERO; p.ps.len()];
@@ -362,14 +369,18 @@ impl DesignContext {
         }
     }
 
-    /// The loss (minimised quantity) from `ws.y`; with `grad`, also `ws.g = ∂ℓ/∂ȳ` (the `G` of
-    /// the module docs).
-    pub(crate) fn loss(
-        &self,
-        objective: Objective,
-        ws: &mut Workspace,
-        grad: bool,
-    ) -> Result<f64, Undefined> {
+    /// The loss (minimised quantity) from `ws.y`.
+    pub(crate) fn loss(&self, objective: Objective, ws: &mut Workspace) -> Result<f64, Undefined> {
+        self.evaluate(objective, ws, Want::Value)
+    }
+
+    /// The loss from `ws.y` and its gradient `ws.g = ∂ℓ/∂ȳ` (the `G` of the module docs).
+    pub(crate) fn loss_and_grad(&self, objective: Objective, ws: &mut Workspace) -> Result<f64, Undefined> {
+        self.evaluate(objective, ws, Want::ValueAndGradient)
+    }
+
+    fn evaluate(&self, objective: Objective, ws: &mut Workspace, want: Want) -> Result<f64, Undefined> {
+        let grad = want == Want::ValueAndGradient;
         let (mm, cc, nd, kk) =
             (self.subcarriers(), self.cols(), self.partition.rf_chains(), self.users.len());
         if grad {
@@ -393,8 +404,8 @@ impl DesignContext {
             }
             return Ok(-v);
         }
-        let cond = objective.is_conditional();
-        self.project(cond, ws)?;
+        let bound = objective.bound();
+        self.project(bound, ws)?;
         // Per-user 2×2 FIMs.
         let mut fim = vec![[0.0f64; 3]; kk];
         for m in 0..mm {
@@ -448,13 +459,14 @@ impl DesignContext {
             Objective::Paper => unreachable!("handled above"),
         };
         if grad {
-            self.fim_backward(cond, &psi, ws);
+            self.fim_backward(bound, &psi, ws);
         }
         Ok(loss)
     }
 
     /// `z` (and for the Conditional bound `U`, `R`, `β`) from `y`.
-    fn project(&self, cond: bool, ws: &mut Workspace) -> Result<(), Undefined> {
+    fn project(&self, bound: Bound, ws: &mut Workspace) -> Result<(), Undefined> {
+        let cond = bound == Bound::Conditional;
         let (mm, cc, nd, kk) =
             (self.subcarriers(), self.cols(), self.partition.rf_chains(), self.users.len());
         ws.z.resize(mm * 2 * kk * nd, ZERO);
@@ -481,49 +493,19 @@ impl DesignContext {
                 u[k * nd..(k + 1) * nd].copy_from_slice(&ws.y[src..src + nd]);
             }
             // Classical Gram–Schmidt, twice, keeping R (A = U R).
-            for j in 0..kk {
-                let (done, rest) = u.split_at_mut(j * nd);
-                let v = &mut rest[..nd];
-                let norm0 = v.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
-                if !(norm0 > 0.0 && norm0.is_finite()) {
-                    return Err(Undefined(format!("user {j} has no combined gain on subcarrier {m}")));
+            orthonormalize(u, nd, Some(&mut *r)).map_err(|e| match e {
+                OrthoError::ZeroColumn { index } => {
+                    Undefined(format!("user {index} has no combined gain on subcarrier {m}"))
                 }
-                for _ in 0..2 {
-                    for i in 0..j {
-                        let ui = &done[i * nd..(i + 1) * nd];
-                        let pr: c64 = ui.iter().zip(v.iter()).map(|(a, b)| a.conj() * b).sum();
-                        r[i * kk + j] += pr;
-                        for (vv, uu) in v.iter_mut().zip(ui) {
-                            *vv -= pr * uu;
-                        }
-                    }
+                OrthoError::DependentColumn { .. } => {
+                    Undefined(format!("users' combined steering vectors are dependent on subcarrier {m}"))
                 }
-                let norm = v.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
-                if norm <= 1e-12 * norm0 {
-                    return Err(Undefined(format!(
-                        "users' combined steering vectors are dependent on subcarrier {m}"
-                    )));
-                }
-                r[j * kk + j] = c64::new(norm, 0.0);
-                for vv in v.iter_mut() {
-                    *vv /= norm;
-                }
-            }
+            })?;
             // z ← P⊥ y (twice), β = R⁻¹ (Uᴴ y).
             for j in 0..2 * kk {
                 let z = &mut ws.z[(m * 2 * kk + j) * nd..(m * 2 * kk + j + 1) * nd];
                 let coef = &mut ws.beta[(m * 2 * kk + j) * kk..(m * 2 * kk + j + 1) * kk];
-                coef.fill(ZERO);
-                for _ in 0..2 {
-                    for k in 0..kk {
-                        let uk = &u[k * nd..(k + 1) * nd];
-                        let pr: c64 = uk.iter().zip(z.iter()).map(|(a, b)| a.conj() * b).sum();
-                        coef[k] += pr;
-                        for (zz, uu) in z.iter_mut().zip(uk) {
-                            *zz -= pr * uu;
-                        }
-                    }
-                }
+                project_out(u, nd, z, Some(&mut *coef));
                 for k in (0..kk).rev() {
                     let s: c64 = ((k + 1)..kk).map(|q| r[k * kk + q] * coef[q]).sum();
                     coef[k] = (coef[k] - s) / r[k * kk + k];
@@ -535,7 +517,8 @@ impl DesignContext {
 
     /// `G` from `ψ = ∂ℓ/∂F` (module docs): `G_z = 2 c_m Σ ψ z`; Conditional steering columns
     /// `G_{A,k} = −Σ_j G_{z_j} conj(β_{j,k})`.
-    fn fim_backward(&self, cond: bool, psi: &[[f64; 3]], ws: &mut Workspace) {
+    fn fim_backward(&self, bound: Bound, psi: &[[f64; 3]], ws: &mut Workspace) {
+        let cond = bound == Bound::Conditional;
         let (mm, cc, nd, kk) =
             (self.subcarriers(), self.cols(), self.partition.rf_chains(), self.users.len());
         let range = if cond { CURV } else { RANGE };

@@ -72,6 +72,13 @@ impl Objective {
         matches!(self, Objective::TraceConditional | Objective::PebConditional)
     }
 
+    /// The bound whose FIM it is built on (docs/model.md §7): `Conditional` for the Conditional
+    /// objectives, `KnownPilot` for the others (the paper's objective is a KnownPilot-style
+    /// quadratic form in the range and angle columns).
+    pub fn bound(self) -> fim_crb::Bound {
+        if self.is_conditional() { fim_crb::Bound::Conditional } else { fim_crb::Bound::KnownPilot }
+    }
+
     /// The unit of its value.
     pub fn unit(self) -> &'static str {
         match self {

@@ -20,17 +20,19 @@
 //!   if the loss decreases, so no step ever makes the objective worse.
 //! - Alternate until the relative improvement of one PS + TTD round is below a tolerance.
 
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::TAU;
 use std::time::Instant;
 
-use faer::{Mat, c64};
+use faer::c64;
 use hybrid_array::AnalogConfig;
-use manifold_opt::{
-    Armijo, BetaRule, ComplexCircle, ConjugateGradient, Problem, QuadraticForm, Solver, StoppingCriteria,
-};
+use manifold_opt::{Armijo, BetaRule, ConjugateGradient, StoppingCriteria};
 
-use crate::context::{ANGLE, Point, RANGE, STEER, Undefined, Workspace, ttd_phasor};
+use crate::context::{Point, Undefined, Workspace};
 use crate::{DesignContext, DesignError, Objective};
+
+mod ps;
+mod search;
+mod ttd;
 
 const ZERO: c64 = c64 { re: 0.0, im: 0.0 };
 
@@ -193,9 +195,8 @@ pub fn design(
         if delays_matter {
             let tt = Instant::now();
             info.ttd_accepted += match options.ttd_update {
-                TtdUpdate::DelayAndPhase => st.ttd_coordinate(true)?,
-                TtdUpdate::DelayOnly => st.ttd_coordinate(false)?,
                 TtdUpdate::Gradient => st.ttd_gradient()?,
+                coordinate => st.ttd_coordinate(coordinate)?,
             };
             info.ttd_seconds += tt.elapsed().as_secs_f64();
         }
@@ -256,7 +257,7 @@ impl<'a> State<'a> {
         let mut ws = Workspace::default();
         ctx.set_delays(&point.delays, &mut ws);
         ctx.forward(objective, &point.ps, &mut ws);
-        let loss = ctx.loss(objective, &mut ws, false).map_err(|Undefined(reason)| {
+        let loss = ctx.loss(objective, &mut ws).map_err(|Undefined(reason)| {
             DesignError::UndefinedAtStart { objective: objective.name(), reason }
         })?;
         Ok(Self { ctx, objective, point, ws, loss })
@@ -264,7 +265,7 @@ impl<'a> State<'a> {
 
     fn refresh(&mut self) -> Result<f64, Undefined> {
         self.ctx.forward(self.objective, &self.point.ps, &mut self.ws);
-        self.ctx.loss(self.objective, &mut self.ws, false)
+        self.ctx.loss(self.objective, &mut self.ws)
     }
 
     /// [`Self::refresh`] at a point that was defined before the last rounding step; a point that
@@ -283,258 +284,6 @@ impl<'a> State<'a> {
                 .and_then(|s| s.rel_cost_change(1e-12))
                 .expect("valid stopping criteria"),
         )
-    }
-
-    fn ps_step(&mut self, options: &DesignOptions) -> Result<(), DesignError> {
-        let before = self.point.ps.clone();
-        if self.objective.is_quadratic() {
-            self.ps_quadratic(options)?;
-        } else {
-            let mut prob = FullProblem {
-                ctx: self.ctx,
-                objective: self.objective,
-                ws: self.ws.clone(),
-                egrad_ps: vec![ZERO; self.point.ps.len()],
-            };
-            let sol = self.cg(options.ps_iterations).solve(
-                &ComplexCircle::new(self.point.ps.len()),
-                &mut prob,
-                &self.point.ps,
-            )?;
-            if sol.cost < self.loss {
-                self.point.ps = sol.point;
-            }
-        }
-        match self.refresh() {
-            Ok(l) if l <= self.loss => self.loss = l,
-            _ => {
-                // Rounding in the final re-evaluation must never make a step worse.
-                self.point.ps = before;
-                self.resync()?;
-            }
-        }
-        Ok(())
-    }
-
-    /// The quadratic terms `(m, columns, weight)` with `ℓ = −Σ w |Σ_c y_{m,c}|²`.
-    fn quadratic_terms(&self) -> Vec<(usize, [Option<usize>; 2], f64)> {
-        let ctx = self.ctx;
-        let mut t = Vec::new();
-        for m in 0..ctx.subcarriers() {
-            for (k, u) in ctx.users().iter().enumerate() {
-                let (r, a) = (ctx.col(RANGE, k), ctx.col(ANGLE, k));
-                match self.objective {
-                    Objective::Paper => t.push((m, [Some(r), Some(a)], 1.0)),
-                    Objective::TraceKnown => {
-                        let w = ctx.fim_weight(m);
-                        t.push((m, [Some(r), None], w));
-                        t.push((m, [Some(a), None], w / u.range_m.powi(2)));
-                    }
-                    _ => unreachable!("not a quadratic objective"),
-                }
-            }
-        }
-        t
-    }
-
-    fn ps_quadratic(&mut self, options: &DesignOptions) -> Result<(), DesignError> {
-        let ctx = self.ctx;
-        let part = ctx.partition();
-        let (e, ns, gg) = (part.elements_per_chain(), part.elements_per_ttd(), part.ttds());
-        let terms = self.quadratic_terms();
-        let mc = ctx.subcarriers() / 2;
-        let solver = self.cg(options.ps_iterations);
-        let manifold = ComplexCircle::new(e);
-        for i in 0..part.rf_chains() {
-            let lo = i * e;
-            // R_i = Σ_j w_j u_j u_jᴴ, u_p = conj(τ_{m,g(n)} Σ_c x_{m,c,n}), n = lo + p.
-            let u = Mat::from_fn(e, terms.len(), |p, j| {
-                let (m, cols, _) = terms[j];
-                let n = lo + p;
-                let x: c64 = cols.iter().flatten().map(|&c| ctx.column(m, c)[n]).sum();
-                (self.ws.tau[m * gg + n / ns] * x).conj()
-            });
-            let mut uw = u.clone();
-            for (j, t) in terms.iter().enumerate() {
-                for p in 0..e {
-                    uw[(p, j)] *= t.2;
-                }
-            }
-            let r = &uw * u.adjoint();
-            let mut q = QuadraticForm::maximize_dense(r.as_ref());
-            let current = self.point.ps[lo..lo + e].to_vec();
-            let mut starts = vec![current.clone()];
-            if options.multi_start {
-                starts.push(vec![c64::new(1.0, 0.0); e]);
-                for k in 0..ctx.users().len() {
-                    let x = ctx.column(mc, ctx.col(STEER, k));
-                    starts.push(
-                        (0..e)
-                            .map(|p| {
-                                let n = lo + p;
-                                let v = self.ws.tau[mc * gg + n / ns] * x[n];
-                                c64::from_polar(1.0, -v.arg())
-                            })
-                            .collect(),
-                    );
-                }
-            }
-            let mut best = (q.value(&current), current);
-            for s in &starts {
-                let sol = solver.solve(&manifold, &mut q, s)?;
-                let v = q.value(&sol.point);
-                if v > best.0 {
-                    best = (v, sol.point);
-                }
-            }
-            self.point.ps[lo..lo + e].copy_from_slice(&best.1);
-        }
-        Ok(())
-    }
-
-    /// Coordinate-wise TTD step over every delay; returns the number of accepted updates.
-    fn ttd_coordinate(&mut self, with_phase: bool) -> Result<usize, DesignError> {
-        let ctx = self.ctx;
-        let cols: Vec<usize> = DesignContext::kinds(self.objective)
-            .iter()
-            .flat_map(|&kind| (0..ctx.users().len()).map(move |k| ctx.col(kind, k)))
-            .collect();
-        let accepted = (0..ctx.partition().ttds()).filter(|&q| self.ttd_update(q, with_phase, &cols)).count();
-        // Re-synchronise Y with the updated h and τ (removes the rounding of the in-place updates).
-        if accepted > 0 {
-            renormalise(&mut self.point.ps);
-            self.loss = self.resync()?;
-        }
-        Ok(accepted)
-    }
-
-    /// Updates delay `q` (and with `with_phase` the common phase of its sub-array); returns
-    /// whether the update was accepted (the exact loss decreased).
-    fn ttd_update(&mut self, q: usize, with_phase: bool, cols: &[usize]) -> bool {
-        let ctx = self.ctx;
-        let part = ctx.partition();
-        let (mm, cc, nd, gg, ns) =
-            (ctx.subcarriers(), ctx.cols(), part.rf_chains(), part.ttds(), part.elements_per_ttd());
-        let i = q / part.ttds_per_chain();
-        let freqs = ctx.frequencies();
-        let nc = cols.len();
-        // Y' = Y − τ h (saving Y's chain-i entries).
-        let mut saved = vec![ZERO; mm * nc];
-        for m in 0..mm {
-            for (j, &c) in cols.iter().enumerate() {
-                let yi = (m * cc + c) * nd + i;
-                saved[m * nc + j] = self.ws.y[yi];
-                self.ws.y[yi] -= self.ws.tau[m * gg + q] * self.ws.h[(m * cc + c) * gg + q];
-            }
-        }
-        let restore = |ws: &mut Workspace| {
-            for m in 0..mm {
-                for (j, &c) in cols.iter().enumerate() {
-                    ws.y[(m * cc + c) * nd + i] = saved[m * nc + j];
-                }
-            }
-        };
-        if ctx.loss(self.objective, &mut self.ws, true).is_err() {
-            // Without the sub-array the objective is undefined: linearise at Y instead.
-            restore(&mut self.ws);
-            if ctx.loss(self.objective, &mut self.ws, true).is_err() {
-                return false;
-            }
-            for m in 0..mm {
-                for &c in cols {
-                    self.ws.y[(m * cc + c) * nd + i] -=
-                        self.ws.tau[m * gg + q] * self.ws.h[(m * cc + c) * gg + q];
-                }
-            }
-        }
-        let beta: Vec<c64> = (0..mm)
-            .map(|m| {
-                cols.iter()
-                    .map(|&c| self.ws.g[(m * cc + c) * nd + i].conj() * self.ws.h[(m * cc + c) * gg + q])
-                    .sum()
-            })
-            .collect();
-        let t_max = ctx.max_delay_s();
-        let (t_new, psi) = if with_phase {
-            let (t, p) = max_envelope(freqs, &beta, t_max.min(1.0 / (freqs[1] - freqs[0])));
-            (t, PI - p.arg())
-        } else {
-            (min_real_part(freqs, &beta, t_max), 0.0)
-        };
-        let rot = c64::from_polar(1.0, psi);
-        for m in 0..mm {
-            let tau = ttd_phasor(freqs[m], t_new) * rot;
-            for &c in cols {
-                self.ws.y[(m * cc + c) * nd + i] += tau * self.ws.h[(m * cc + c) * gg + q];
-            }
-        }
-        match ctx.loss(self.objective, &mut self.ws, false) {
-            Ok(l) if l < self.loss => {
-                self.loss = l;
-                self.point.delays[q] = t_new;
-                for m in 0..mm {
-                    self.ws.tau[m * gg + q] = ttd_phasor(freqs[m], t_new);
-                    for &c in cols {
-                        self.ws.h[(m * cc + c) * gg + q] *= rot;
-                    }
-                }
-                for a in &mut self.point.ps[q * ns..(q + 1) * ns] {
-                    *a *= rot;
-                }
-                true
-            }
-            _ => {
-                restore(&mut self.ws);
-                false
-            }
-        }
-    }
-
-    /// Projected gradient descent on all delays jointly; returns the accepted steps.
-    fn ttd_gradient(&mut self) -> Result<usize, DesignError> {
-        let ctx = self.ctx;
-        let t_max = ctx.max_delay_s();
-        let f_max = ctx.frequencies().iter().copied().fold(0.0, f64::max);
-        let mut accepted = 0;
-        for _ in 0..20 {
-            ctx.set_delays(&self.point.delays, &mut self.ws);
-            ctx.forward(self.objective, &self.point.ps, &mut self.ws);
-            if ctx.loss(self.objective, &mut self.ws, true).is_err() {
-                break;
-            }
-            let grad = ctx.delay_gradient(self.objective, &self.ws);
-            let gmax = grad.iter().fold(0.0f64, |a, g| a.max(g.abs()));
-            if !(gmax > 0.0) {
-                break;
-            }
-            // First trial: the largest delay moves by an eighth of a carrier period.
-            let slope: f64 = grad.iter().map(|g| g * g).sum();
-            let mut s = 1.0 / (8.0 * f_max * gmax);
-            let mut done = false;
-            for _ in 0..30 {
-                let trial: Vec<f64> =
-                    self.point.delays.iter().zip(&grad).map(|(t, g)| (t - s * g).clamp(0.0, t_max)).collect();
-                ctx.set_delays(&trial, &mut self.ws);
-                ctx.forward(self.objective, &self.point.ps, &mut self.ws);
-                if let Ok(l) = ctx.loss(self.objective, &mut self.ws, false)
-                    && l <= self.loss - 1e-4 * s * slope
-                    && l < self.loss
-                {
-                    self.loss = l;
-                    self.point.delays = trial;
-                    accepted += 1;
-                    done = true;
-                    break;
-                }
-                s *= 0.5;
-            }
-            if !done {
-                break;
-            }
-        }
-        ctx.set_delays(&self.point.delays, &mut self.ws);
-        self.loss = self.resync()?;
-        Ok(accepted)
     }
 
     fn to_config(&self, template: &AnalogConfig) -> Result<AnalogConfig, DesignError> {
@@ -558,160 +307,11 @@ fn renormalise(ps: &mut [c64]) {
     }
 }
 
-/// The full objective as a function of the phase shifters, delays fixed (for manifold-opt).
-struct FullProblem<'a> {
-    ctx: &'a DesignContext,
-    objective: Objective,
-    ws: Workspace,
-    egrad_ps: Vec<c64>,
-}
-
-impl Problem<c64> for FullProblem<'_> {
-    fn cost_and_egrad(&mut self, x: &[c64], egrad: &mut [c64]) -> f64 {
-        self.ctx.forward(self.objective, x, &mut self.ws);
-        match self.ctx.loss(self.objective, &mut self.ws, true) {
-            Ok(l) => {
-                self.ctx.backward_ps(self.objective, &mut self.ws, &mut self.egrad_ps);
-                egrad.copy_from_slice(&self.egrad_ps);
-                l
-            }
-            Err(_) => {
-                egrad.fill(ZERO);
-                f64::INFINITY
-            }
-        }
-    }
-}
-
-/// `Σ_m β_m z^m` by Horner's rule.
-fn horner(beta: &[c64], z: c64) -> c64 {
-    beta.iter().rev().fold(ZERO, |acc, b| acc * z + b)
-}
-
-/// `P(t) = Σ_m β_m e^{j2π f_m t} = e^{j2π f_0 t} Σ_m β_m z^m`, `z = e^{j2π Δf t}` (the `f_m` are
-/// equally spaced, MODEL §2): two exponentials and `M` products instead of `M` exponentials.
-fn trig_sum(freqs: &[f64], beta: &[c64], t: f64) -> c64 {
-    let mm = freqs.len();
-    if mm == 1 {
-        return beta[0] * ttd_phasor(freqs[0], t);
-    }
-    let df = (freqs[mm - 1] - freqs[0]) / (mm - 1) as f64;
-    ttd_phasor(freqs[0], t) * horner(beta, ttd_phasor(df, t))
-}
-
-/// `|P(t)|²` (the common carrier factor has unit modulus).
-fn envelope2(freqs: &[f64], beta: &[c64], t: f64) -> f64 {
-    let mm = freqs.len();
-    let df = (freqs[mm - 1] - freqs[0]) / (mm - 1) as f64;
-    horner(beta, ttd_phasor(df, t)).norm_sqr()
-}
-
-/// Golden-section search for the maximum of `f` on `[lo, hi]` (60 iterations: the bracket shrinks
-/// by `0.618⁶⁰ ≈ 3·10⁻¹³`).
-fn golden_max(lo: f64, hi: f64, f: impl Fn(f64) -> f64) -> (f64, f64) {
-    let r = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut a, mut b) = (lo, hi);
-    let mut x1 = b - r * (b - a);
-    let mut x2 = a + r * (b - a);
-    let (mut f1, mut f2) = (f(x1), f(x2));
-    for _ in 0..60 {
-        if f1 >= f2 {
-            b = x2;
-            x2 = x1;
-            f2 = f1;
-            x1 = b - r * (b - a);
-            f1 = f(x1);
-        } else {
-            a = x1;
-            x1 = x2;
-            f1 = f2;
-            x2 = a + r * (b - a);
-            f2 = f(x2);
-        }
-    }
-    if f1 >= f2 { (x1, f1) } else { (x2, f2) }
-}
-
-/// `argmax_{t ∈ [0, t_hi]} |P(t)|` and `P` there. The envelope is a trigonometric polynomial of
-/// degree `M − 1` in `Δf·t`: a grid of 8 points per period of its highest harmonic, then
-/// golden-section refinement of every grid local maximum (two peaks of nearly equal height can
-/// swap order on the grid).
-pub(crate) fn max_envelope(freqs: &[f64], beta: &[c64], t_hi: f64) -> (f64, c64) {
-    let mm = freqs.len();
-    let span = freqs[mm - 1] - freqs[0];
-    if !(t_hi > 0.0 && span > 0.0) {
-        return (0.0, trig_sum(freqs, beta, 0.0));
-    }
-    let q = ((8.0 * span * t_hi).ceil() as usize).max(8);
-    let step = t_hi / q as f64;
-    let v: Vec<f64> = (0..=q).map(|j| envelope2(freqs, beta, j as f64 * step)).collect();
-    let (mut best_t, mut best_v) = (0.0, f64::NEG_INFINITY);
-    for j in 0..=q {
-        let left = j == 0 || v[j - 1] <= v[j];
-        let right = j == q || v[j + 1] <= v[j];
-        if !(left && right) {
-            continue;
-        }
-        let t0 = j as f64 * step;
-        let (lo, hi) = ((t0 - step).max(0.0), (t0 + step).min(t_hi));
-        let (t, val) = golden_max(lo, hi, |t| envelope2(freqs, beta, t));
-        let (t, val) = if val >= v[j] { (t, val) } else { (t0, v[j]) };
-        if val > best_v {
-            (best_t, best_v) = (t, val);
-        }
-    }
-    (best_t, trig_sum(freqs, beta, best_t))
-}
-
-/// `argmin_{t ∈ [0, t_max]} Re P(t)`: a grid of 10 points per period of the highest subcarrier
-/// (phasor recurrence, re-seeded every 64 points), then golden-section refinement of every grid
-/// local minimum within `1 − cos(π/10) ≈ 4.9 %` of `Σ|β_m|` of the best grid value (a grid of
-/// that density cannot miss a peak by more).
-pub(crate) fn min_real_part(freqs: &[f64], beta: &[c64], t_max: f64) -> f64 {
-    let f_max = freqs.iter().copied().fold(0.0, f64::max);
-    if !(t_max > 0.0) {
-        return 0.0;
-    }
-    let q = ((10.0 * f_max * t_max).ceil() as usize).max(8);
-    let step = t_max / q as f64;
-    let w: Vec<c64> = freqs.iter().map(|&f| ttd_phasor(f, step)).collect();
-    let mut z: Vec<c64> = beta.to_vec();
-    let mut v = Vec::with_capacity(q + 1);
-    for j in 0..=q {
-        if j % 64 == 0 && j > 0 {
-            let t = j as f64 * step;
-            for ((zv, &f), b) in z.iter_mut().zip(freqs).zip(beta) {
-                *zv = b * ttd_phasor(f, t);
-            }
-        }
-        v.push(z.iter().map(|c| c.re).sum::<f64>());
-        for (zv, wv) in z.iter_mut().zip(&w) {
-            *zv *= wv;
-        }
-    }
-    let grid_best = v.iter().copied().fold(f64::INFINITY, f64::min);
-    let slack = (1.0 - (std::f64::consts::PI / 10.0).cos()) * beta.iter().map(|b| b.norm()).sum::<f64>();
-    let (mut best_t, mut best_v) = (0.0, f64::INFINITY);
-    for j in 0..=q {
-        let left = j == 0 || v[j - 1] >= v[j];
-        let right = j == q || v[j + 1] >= v[j];
-        if !(left && right && v[j] <= grid_best + slack) {
-            continue;
-        }
-        let t0 = j as f64 * step;
-        let (lo, hi) = ((t0 - step).max(0.0), (t0 + step).min(t_max));
-        let (t, neg) = golden_max(lo, hi, |t| -trig_sum(freqs, beta, t).re);
-        let (t, val) = if -neg <= v[j] { (t, -neg) } else { (t0, v[j]) };
-        if val < best_v {
-            (best_t, best_v) = (t, val);
-        }
-    }
-    best_t
-}
-
 #[cfg(test)]
 mod tests {
+    use super::search::{max_envelope, min_real_part, trig_sum};
     use super::*;
+    use crate::context::{ANGLE, Point, RANGE};
 
     /// The envelope search against a dense brute force: 200 random trigonometric sums with
     /// `M = 12`, Table I frequencies; the brute force samples 40 000 points over one `1/Δf`.
@@ -779,7 +379,7 @@ mod tests {
         let mut ws = Workspace::default();
         ctx.set_delays(&p.delays, &mut ws);
         ctx.forward(obj, &p.ps, &mut ws);
-        ctx.loss(obj, &mut ws, false).unwrap()
+        ctx.loss(obj, &mut ws).unwrap()
     }
 
     /// One delay-and-phase update against a dense brute force over `(t, ψ)` for the quadratic
@@ -805,7 +405,7 @@ mod tests {
                     .iter()
                     .flat_map(|&kind| (0..2).map(move |k| kind * 2 + k))
                     .collect();
-                st.ttd_update(q, true, &cols);
+                st.ttd_update(q, TtdUpdate::DelayAndPhase, &cols);
                 let ours = loss_with(&ctx, obj, &st.point, q, st.point.delays[q], 0.0);
                 assert!((ours - st.loss).abs() <= 1e-12 * ours.abs());
                 let period = 1.0 / spacing;
@@ -848,7 +448,7 @@ mod tests {
             let base = st.point.clone();
             let cols: Vec<usize> =
                 [RANGE, ANGLE].iter().flat_map(|&kind| (0..2).map(move |k| kind * 2 + k)).collect();
-            st.ttd_update(q, false, &cols);
+            st.ttd_update(q, TtdUpdate::DelayOnly, &cols);
             let ours = st.loss;
             let n = (100.0 * f_max * t_max) as usize;
             let brute = (0..=n)
