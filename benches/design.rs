@@ -11,6 +11,11 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use hybrid_array::Partition;
 use nf_channel::Scenario;
 
+/// The [`beamfocus::Setup`] of a scenario, partition and `t_max`.
+fn setup(sc: &nf_channel::Scenario, p: hybrid_array::Partition, t_max_s: f64) -> beamfocus::Setup {
+    beamfocus::Setup::new(sc.clone(), p, t_max_s).expect("a valid setup")
+}
+
 fn benches(c: &mut Criterion) {
     let sc = Scenario::table_i();
     let p = Partition::new(256, 8, 16).unwrap();
@@ -18,20 +23,22 @@ fn benches(c: &mut Criterion) {
     g.sample_size(10);
     let o = DesignOptions::default();
     g.bench_function("optimal_paper", |b| {
-        b.iter(|| build_scheme(&Scheme::Optimal, &sc, p, 5e-9, Objective::Paper, &o).unwrap())
+        b.iter(|| build_scheme(&Scheme::Optimal, &setup(&sc, p, 5e-9), Objective::Paper, &o).unwrap())
     });
     let plain = DesignOptions { ttd_update: TtdUpdate::DelayOnly, ..Default::default() };
     g.bench_function("optimal_paper_delay_only", |b| {
-        b.iter(|| build_scheme(&Scheme::Optimal, &sc, p, 5e-9, Objective::Paper, &plain).unwrap())
+        b.iter(|| build_scheme(&Scheme::Optimal, &setup(&sc, p, 5e-9), Objective::Paper, &plain).unwrap())
     });
     g.bench_function("optimal_peb-conditional", |b| {
-        b.iter(|| build_scheme(&Scheme::Optimal, &sc, p, 5e-9, Objective::PebConditional, &o).unwrap())
+        b.iter(|| {
+            build_scheme(&Scheme::Optimal, &setup(&sc, p, 5e-9), Objective::PebConditional, &o).unwrap()
+        })
     });
     g.finish();
     let ctx =
         DesignContext::new(sc.ula(), sc.band(), p, 5e-9, sc.users(), &sc.noise_variances(), sc.snapshots())
             .unwrap();
-    let a = build_scheme(&Scheme::Optimal, &sc, p, 5e-9, Objective::Paper, &o).unwrap().analog;
+    let a = build_scheme(&Scheme::Optimal, &setup(&sc, p, 5e-9), Objective::Paper, &o).unwrap().analog;
     c.bench_function("objective/peb-conditional_gradient", |b| {
         b.iter(|| ctx.gradient(Objective::PebConditional, &a).unwrap())
     });

@@ -8,6 +8,11 @@ use fim_crb::{Bound, expected_fim};
 use hybrid_array::{AnalogConfig, Combiner, Partition};
 use nf_channel::{Scenario, Snr};
 
+/// The [`beamfocus::Setup`] of a scenario, partition and `t_max`.
+fn setup(sc: &nf_channel::Scenario, p: hybrid_array::Partition, t_max_s: f64) -> beamfocus::Setup {
+    beamfocus::Setup::new(sc.clone(), p, t_max_s).expect("a valid setup")
+}
+
 fn pebs(sc: &Scenario, a: &AnalogConfig) -> [f64; 4] {
     let comb = Combiner::new(a, sc.band());
     let mut out = [f64::INFINITY; 4];
@@ -45,7 +50,7 @@ fn main() {
             Scheme::Prior { sigma_m: 0.5, seed: 1 },
             Scheme::Prior { sigma_m: 1.0, seed: 1 },
         ] {
-            let d = build_scheme(&scheme, &sc, p, t_max, obj, &opts).unwrap();
+            let d = build_scheme(&scheme, &setup(&sc, p, t_max), obj, &opts).unwrap();
             let info = d.info.unwrap();
             let label = match scheme {
                 Scheme::Prior { sigma_m, .. } => format!("prior({sigma_m}) {}", obj.name()),
@@ -55,12 +60,13 @@ fn main() {
         }
     }
     for scheme in [Scheme::PsFocus { user: 0 }, Scheme::TtdFocus { user: 0 }] {
-        let d = build_scheme(&scheme, &sc, p, t_max, Objective::Paper, &opts).unwrap();
+        let d = build_scheme(&scheme, &setup(&sc, p, t_max), Objective::Paper, &opts).unwrap();
         show(scheme.name(), pebs(&sc, &d.analog), 0.0, 0);
     }
     let mut mean = [0.0; 4];
     for seed in 0..draws as u64 {
-        let d = build_scheme(&Scheme::Random { seed }, &sc, p, t_max, Objective::Paper, &opts).unwrap();
+        let d =
+            build_scheme(&Scheme::Random { seed }, &setup(&sc, p, t_max), Objective::Paper, &opts).unwrap();
         let v = pebs(&sc, &d.analog);
         for j in 0..4 {
             mean[j] += v[j] / draws as f64;

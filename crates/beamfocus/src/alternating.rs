@@ -8,12 +8,12 @@
 use ap_mle::montecarlo::{RmseOverUsers, match_users};
 use ap_mle::{ApInfo, ApParams, Localizer, SearchRegion, synthesize};
 use fim_crb::{Bound, expected_fim};
-use hybrid_array::{AnalogConfig, Combiner, Partition};
+use hybrid_array::{AnalogConfig, Combiner};
 use nf_channel::{Polar, Scenario, trial_rng};
 use rand::Rng;
 use rayon::prelude::*;
 
-use crate::{DesignContext, default_starts};
+use crate::{DesignContext, Setup, default_starts};
 use crate::{DesignError, DesignOptions, Objective, design_at, design_best_of, perturb_positions};
 
 /// How Algorithm 2 chooses its first analog setting.
@@ -85,19 +85,18 @@ fn user_mean_peb(sc: &Scenario, comb: &Combiner, bound: Bound) -> f64 {
 /// Runs Algorithm 2 for one realisation, drawing everything (start setting, prior errors,
 /// pilots and noise of every observation) from `rng`.
 pub fn alternating_localization<R: Rng + ?Sized>(
-    sc: &Scenario,
-    partition: Partition,
-    max_delay_s: f64,
+    setup: &Setup,
     params: &AlternatingParams,
     rng: &mut R,
 ) -> Result<Vec<AlternatingIteration>, DesignError> {
+    let (sc, partition, max_delay_s) = (&setup.scenario, setup.partition, setup.max_delay_s);
     let region = params.region.unwrap_or_else(|| SearchRegion::default_for(sc.ula(), sc.band()));
     let k = sc.users().len();
     let mut analog = match params.start {
         AlternatingStart::Random => AnalogConfig::random(partition, max_delay_s, rng)?,
         AlternatingStart::Prior { sigma_m } => {
             let at = perturb_positions(sc.ula(), sc.users(), sigma_m, rng)?;
-            design_at(sc, partition, max_delay_s, max_delay_s, at, params.objective, &params.design)?.analog
+            design_at(setup, max_delay_s, at, params.objective, &params.design)?.analog
         }
     };
     let mut out = Vec::with_capacity(params.iterations + 1);
@@ -121,7 +120,7 @@ pub fn alternating_localization<R: Rng + ?Sized>(
         if it == params.iterations {
             break;
         }
-        analog = redesign(sc, partition, max_delay_s, &est, &analog, params)?;
+        analog = redesign(setup, &est, &analog, params)?;
     }
     Ok(out)
 }
@@ -130,13 +129,12 @@ pub fn alternating_localization<R: Rng + ?Sized>(
 /// "update A, then T") and the default starts; the current setting is kept when the objective is
 /// undefined at the estimate (e.g. two estimates on top of each other).
 fn redesign(
-    sc: &Scenario,
-    partition: Partition,
-    max_delay_s: f64,
+    setup: &Setup,
     est: &[Polar],
     current: &AnalogConfig,
     params: &AlternatingParams,
 ) -> Result<AnalogConfig, DesignError> {
+    let (sc, partition, max_delay_s) = (&setup.scenario, setup.partition, setup.max_delay_s);
     let nv = nf_channel::signal::noise_variances(&sc.band().frequencies_hz(), est, sc.snr());
     let ctx = match DesignContext::new(sc.ula(), sc.band(), partition, max_delay_s, est, &nv, sc.snapshots())
     {
@@ -162,16 +160,14 @@ fn redesign(
 /// `trial_rng(seed, t)` and trials are collected in order, so the result does not depend on the
 /// thread count.
 pub fn alternating_monte_carlo(
-    sc: &Scenario,
-    partition: Partition,
-    max_delay_s: f64,
+    setup: &Setup,
     params: &AlternatingParams,
     trials: std::ops::Range<usize>,
     seed: u64,
 ) -> Result<Vec<Vec<AlternatingIteration>>, DesignError> {
     trials
         .into_par_iter()
-        .map(|t| alternating_localization(sc, partition, max_delay_s, params, &mut trial_rng(seed, t as u64)))
+        .map(|t| alternating_localization(setup, params, &mut trial_rng(seed, t as u64)))
         .collect()
 }
 

@@ -30,6 +30,7 @@ mod design;
 mod error;
 mod objective;
 mod schemes;
+mod setup;
 
 pub use alternating::{
     AlternatingIteration, AlternatingParams, AlternatingStart, alternating_localization,
@@ -43,3 +44,4 @@ pub use schemes::{
     PRIOR_STREAM, PositionedDesign, RANDOM_ANALOG_STREAM, Scheme, SchemeDesign, build_scheme, default_starts,
     design_at, perturb_positions, split_focus,
 };
+pub use setup::Setup;

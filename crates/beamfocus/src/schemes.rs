@@ -3,11 +3,11 @@
 
 use hybrid_array::{AnalogConfig, Partition, presets};
 use nf_channel::signal::noise_variances;
-use nf_channel::{Band, Cartesian, Polar, Scenario, Ula, trial_rng};
+use nf_channel::{Band, Cartesian, Polar, Ula, trial_rng};
 use rand::{Rng, RngExt};
 use rand_distr::StandardNormal;
 
-use crate::{DesignContext, DesignError, DesignInfo, DesignOptions, Objective, design_best_of};
+use crate::{DesignContext, DesignError, DesignInfo, DesignOptions, Objective, Setup, design_best_of};
 
 /// The random stream that draws a `random` analog setting from a seed; it never coincides with a
 /// Monte Carlo trial's stream (trials use `0, 1, 2, …`).
@@ -156,17 +156,17 @@ pub fn perturb_positions<R: Rng + ?Sized>(
         .collect()
 }
 
-/// Builds a scheme for a scenario, partition and `t_max`; the designed schemes use `objective`
-/// and `options`, with the noise variances of the scenario's SNR at the assumed positions (the
-/// design itself does not depend on the SNR: every expected FIM scales with it).
+/// Builds a scheme for a [`Setup`] (scenario, partition, `t_max`); the designed schemes use
+/// `objective` and `options`, with the noise variances of the scenario's SNR at the assumed
+/// positions (the design itself does not depend on the SNR: every expected FIM scales with it;
+/// docs/model.md §8).
 pub fn build_scheme(
     scheme: &Scheme,
-    sc: &Scenario,
-    partition: Partition,
-    max_delay_s: f64,
+    setup: &Setup,
     objective: Objective,
     options: &DesignOptions,
 ) -> Result<SchemeDesign, DesignError> {
+    let (sc, partition, max_delay_s) = (&setup.scenario, setup.partition, setup.max_delay_s);
     let (ula, band) = (sc.ula(), sc.band());
     let user = |k: usize| {
         sc.users().get(k).copied().ok_or(DesignError::Mismatch {
@@ -176,7 +176,7 @@ pub fn build_scheme(
         })
     };
     let designed = |at: Vec<Polar>, t_design: f64| {
-        design_at(sc, partition, max_delay_s, t_design, at, objective, options).map(|d| SchemeDesign {
+        design_at(setup, t_design, at, objective, options).map(|d| SchemeDesign {
             analog: d.analog,
             positions: d.positions,
             info: Some(d.info),
@@ -232,18 +232,17 @@ pub struct PositionedDesign {
     pub info: DesignInfo,
 }
 
-/// Designs for the scenario's partition at assumed positions `at`, with delays limited to
-/// `t_design ≤ max_delay_s` in the design (`0`: phase shifters only) and the setting returned for
-/// `max_delay_s`; starts from [`default_starts`] and keeps the best (MODEL §8).
+/// Designs for the setup's partition at assumed positions `at`, with delays limited to
+/// `t_design ≤ t_max` in the design (`0`: phase shifters only) and the setting returned for the
+/// setup's `t_max`; starts from [`default_starts`] and keeps the best (docs/model.md §8).
 pub fn design_at(
-    sc: &Scenario,
-    partition: Partition,
-    max_delay_s: f64,
+    setup: &Setup,
     t_design: f64,
     at: Vec<Polar>,
     objective: Objective,
     options: &DesignOptions,
 ) -> Result<PositionedDesign, DesignError> {
+    let (sc, partition, max_delay_s) = (&setup.scenario, setup.partition, setup.max_delay_s);
     if !(t_design.is_finite() && (0.0..=max_delay_s).contains(&t_design)) {
         return Err(DesignError::InvalidParameter {
             name: "design t_max",

@@ -5,12 +5,17 @@ use beamfocus::{AlternatingParams, AlternatingStart, alternating_monte_carlo, rm
 use hybrid_array::Partition;
 use nf_channel::{Scenario, Snr};
 
+/// The [`beamfocus::Setup`] of a scenario, partition and `t_max`.
+fn setup(sc: &nf_channel::Scenario, p: hybrid_array::Partition, t_max_s: f64) -> beamfocus::Setup {
+    beamfocus::Setup::new(sc.clone(), p, t_max_s).expect("a valid setup")
+}
+
 #[test]
 fn algorithm_2_improves_on_its_random_start_and_is_deterministic() {
     let sc = Scenario::table_i().with_snr(Snr::from_db(10.0).unwrap());
     let p = Partition::new(256, 8, 16).unwrap();
     let params = AlternatingParams { iterations: 2, ..Default::default() };
-    let runs = alternating_monte_carlo(&sc, p, 5e-9, &params, 0..2, 5).unwrap();
+    let runs = alternating_monte_carlo(&setup(&sc, p, 5e-9), &params, 0..2, 5).unwrap();
     assert_eq!(runs.len(), 2);
     for r in &runs {
         assert_eq!(r.len(), 3);
@@ -27,7 +32,7 @@ fn algorithm_2_improves_on_its_random_start_and_is_deterministic() {
         assert!(!r[0].ap.steps.is_empty());
     }
     // The same seed and trial range give the same numbers; a sub-range gives the same trials.
-    let again = alternating_monte_carlo(&sc, p, 5e-9, &params, 1..2, 5).unwrap();
+    let again = alternating_monte_carlo(&setup(&sc, p, 5e-9), &params, 1..2, 5).unwrap();
     assert_eq!(
         again[0].iter().map(|i| i.errors_m.clone()).collect::<Vec<_>>(),
         runs[1].iter().map(|i| i.errors_m.clone()).collect::<Vec<_>>()
@@ -42,7 +47,7 @@ fn algorithm_2_improves_on_its_random_start_and_is_deterministic() {
         start: AlternatingStart::Prior { sigma_m: 0.5 },
         ..Default::default()
     };
-    let r = alternating_monte_carlo(&sc, p, 5e-9, &prior, 0..1, 5).unwrap();
+    let r = alternating_monte_carlo(&setup(&sc, p, 5e-9), &prior, 0..1, 5).unwrap();
     assert_eq!(r[0].len(), 1);
     assert!(r[0][0].peb_conditional_m < runs[0][0].peb_conditional_m);
 }
@@ -56,9 +61,13 @@ fn algorithm_1_finds_the_side_lobe_user_of_the_phase_only_design() {
     let sc = nf_channel::Scenario::table_i().with_snr(nf_channel::Snr::from_db(20.0).unwrap());
     let p = hybrid_array::Partition::new(256, 8, 16).unwrap();
     let o = beamfocus::DesignOptions::default();
-    let d =
-        beamfocus::build_scheme(&beamfocus::Scheme::PsOnly, &sc, p, 5e-9, beamfocus::Objective::Paper, &o)
-            .unwrap();
+    let d = beamfocus::build_scheme(
+        &beamfocus::Scheme::PsOnly,
+        &setup(&sc, p, 5e-9),
+        beamfocus::Objective::Paper,
+        &o,
+    )
+    .unwrap();
     let s = run(&sc, &d.analog, &McParams { trials: 30, seed: 5, ..Default::default() }).unwrap();
     assert_eq!(s.outlier_fraction, 0.0, "rmse per user {:?}", s.rmse_per_user_m);
     // The test can fail: with as few candidates for the later user as for the first, it does.

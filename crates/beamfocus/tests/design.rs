@@ -11,6 +11,11 @@ use nf_channel::signal::noise_variances;
 use nf_channel::{Band, Polar, Scenario, Snr, Ula};
 use rand::SeedableRng;
 
+/// The [`beamfocus::Setup`] of a scenario, partition and `t_max`.
+fn setup(sc: &nf_channel::Scenario, p: hybrid_array::Partition, t_max_s: f64) -> beamfocus::Setup {
+    beamfocus::Setup::new(sc.clone(), p, t_max_s).expect("a valid setup")
+}
+
 fn small() -> (Ula, DesignContext) {
     let ula = Ula::new(32, 0.5e-3).unwrap();
     let band = Band::new(300e9, 30e9, 4).unwrap();
@@ -61,23 +66,26 @@ fn designs_are_deterministic() {
     let p = Partition::new(256, 8, 16).unwrap();
     let o = DesignOptions::default();
     for scheme in [Scheme::Prior { sigma_m: 0.5, seed: 3 }, Scheme::Random { seed: 3 }] {
-        let a = build_scheme(&scheme, &sc, p, 5e-9, Objective::Paper, &o).unwrap();
-        let b = build_scheme(&scheme, &sc, p, 5e-9, Objective::Paper, &o).unwrap();
+        let a = build_scheme(&scheme, &setup(&sc, p, 5e-9), Objective::Paper, &o).unwrap();
+        let b = build_scheme(&scheme, &setup(&sc, p, 5e-9), Objective::Paper, &o).unwrap();
         assert_eq!(a.analog, b.analog);
         assert_eq!(a.positions, b.positions);
     }
     let a =
-        build_scheme(&Scheme::Prior { sigma_m: 0.5, seed: 3 }, &sc, p, 5e-9, Objective::Paper, &o).unwrap();
+        build_scheme(&Scheme::Prior { sigma_m: 0.5, seed: 3 }, &setup(&sc, p, 5e-9), Objective::Paper, &o)
+            .unwrap();
     let c =
-        build_scheme(&Scheme::Prior { sigma_m: 0.5, seed: 4 }, &sc, p, 5e-9, Objective::Paper, &o).unwrap();
+        build_scheme(&Scheme::Prior { sigma_m: 0.5, seed: 4 }, &setup(&sc, p, 5e-9), Objective::Paper, &o)
+            .unwrap();
     assert_ne!(a.positions, c.positions);
     // σ = 0 designs at the true positions.
     let z =
-        build_scheme(&Scheme::Prior { sigma_m: 0.0, seed: 9 }, &sc, p, 5e-9, Objective::Paper, &o).unwrap();
-    let opt = build_scheme(&Scheme::Optimal, &sc, p, 5e-9, Objective::Paper, &o).unwrap();
+        build_scheme(&Scheme::Prior { sigma_m: 0.0, seed: 9 }, &setup(&sc, p, 5e-9), Objective::Paper, &o)
+            .unwrap();
+    let opt = build_scheme(&Scheme::Optimal, &setup(&sc, p, 5e-9), Objective::Paper, &o).unwrap();
     assert_eq!(z.analog, opt.analog);
     // PS-only has no delays.
-    let ps = build_scheme(&Scheme::PsOnly, &sc, p, 5e-9, Objective::Paper, &o).unwrap();
+    let ps = build_scheme(&Scheme::PsOnly, &setup(&sc, p, 5e-9), Objective::Paper, &o).unwrap();
     assert!(ps.analog.delays_s().iter().all(|&t| t == 0.0));
     assert_eq!(ps.analog.max_delay_s(), 5e-9);
 }
@@ -87,20 +95,25 @@ fn scheme_errors_are_typed() {
     let sc = Scenario::table_i();
     let p = Partition::new(256, 8, 16).unwrap();
     let o = DesignOptions::default();
-    let e = build_scheme(&Scheme::Prior { sigma_m: -1.0, seed: 1 }, &sc, p, 5e-9, Objective::Paper, &o);
-    assert!(matches!(e, Err(DesignError::InvalidParameter { name: "sigma_m", .. })));
-    let e = build_scheme(&Scheme::TtdFocus { user: 2 }, &sc, p, 5e-9, Objective::Paper, &o);
-    assert!(matches!(e, Err(DesignError::Mismatch { .. })));
     let e =
-        build_scheme(&Scheme::At { users: vec![Polar::new(5.0, 0.1)] }, &sc, p, 5e-9, Objective::Paper, &o);
+        build_scheme(&Scheme::Prior { sigma_m: -1.0, seed: 1 }, &setup(&sc, p, 5e-9), Objective::Paper, &o);
+    assert!(matches!(e, Err(DesignError::InvalidParameter { name: "sigma_m", .. })));
+    let e = build_scheme(&Scheme::TtdFocus { user: 2 }, &setup(&sc, p, 5e-9), Objective::Paper, &o);
+    assert!(matches!(e, Err(DesignError::Mismatch { .. })));
+    let e = build_scheme(
+        &Scheme::At { users: vec![Polar::new(5.0, 0.1)] },
+        &setup(&sc, p, 5e-9),
+        Objective::Paper,
+        &o,
+    );
     assert!(matches!(e, Err(DesignError::Mismatch { .. })));
     let bad = DesignOptions { max_alternations: 0, ..Default::default() };
-    assert!(build_scheme(&Scheme::Optimal, &sc, p, 5e-9, Objective::Paper, &bad).is_err());
+    assert!(build_scheme(&Scheme::Optimal, &setup(&sc, p, 5e-9), Objective::Paper, &bad).is_err());
     let bad = DesignOptions { rel_tol: f64::NAN, ..Default::default() };
-    assert!(build_scheme(&Scheme::Optimal, &sc, p, 5e-9, Objective::Paper, &bad).is_err());
+    assert!(build_scheme(&Scheme::Optimal, &setup(&sc, p, 5e-9), Objective::Paper, &bad).is_err());
     // K = N_d with a Conditional objective.
     let sc2 = sc.with_users((0..8).map(|k| Polar::new(6.0 + k as f64, 0.1 * k as f64)).collect()).unwrap();
-    let e = build_scheme(&Scheme::Optimal, &sc2, p, 5e-9, Objective::PebConditional, &o);
+    let e = build_scheme(&Scheme::Optimal, &setup(&sc2, p, 5e-9), Objective::PebConditional, &o);
     assert!(matches!(e, Err(DesignError::NotIdentifiable { users: 8, rf_chains: 8 })));
 }
 
@@ -116,13 +129,14 @@ fn table_i_bars() {
     let sc = Scenario::table_i().with_snr(Snr::from_db(-10.0).unwrap());
     let p = Partition::new(256, 8, 16).unwrap();
     let o = DesignOptions::default();
-    let paper = build_scheme(&Scheme::Optimal, &sc, p, 5e-9, Objective::Paper, &o).unwrap();
-    let ps_only = build_scheme(&Scheme::PsOnly, &sc, p, 5e-9, Objective::Paper, &o).unwrap();
+    let paper = build_scheme(&Scheme::Optimal, &setup(&sc, p, 5e-9), Objective::Paper, &o).unwrap();
+    let ps_only = build_scheme(&Scheme::PsOnly, &setup(&sc, p, 5e-9), Objective::Paper, &o).unwrap();
     let kp = peb(&sc, &paper.analog, Bound::KnownPilot);
     assert!(kp < peb(&sc, &ps_only.analog, Bound::KnownPilot));
     let random_mean = (0..100u64)
         .map(|seed| {
-            let r = build_scheme(&Scheme::Random { seed }, &sc, p, 5e-9, Objective::Paper, &o).unwrap();
+            let r =
+                build_scheme(&Scheme::Random { seed }, &setup(&sc, p, 5e-9), Objective::Paper, &o).unwrap();
             peb(&sc, &r.analog, Bound::KnownPilot)
         })
         .sum::<f64>()
@@ -133,11 +147,11 @@ fn table_i_bars() {
     for obj in
         [Objective::TraceKnown, Objective::TraceConditional, Objective::PebKnown, Objective::PebConditional]
     {
-        let d = build_scheme(&Scheme::Optimal, &sc, p, 5e-9, obj, &o).unwrap();
+        let d = build_scheme(&Scheme::Optimal, &setup(&sc, p, 5e-9), obj, &o).unwrap();
         let (ours, theirs) = (ctx.value(obj, &d.analog).unwrap(), ctx.value(obj, &paper.analog).unwrap());
         assert!(loss(obj, ours) < loss(obj, theirs), "{obj}: {ours} vs paper design {theirs}");
     }
-    let pc = build_scheme(&Scheme::Optimal, &sc, p, 5e-9, Objective::PebConditional, &o).unwrap();
+    let pc = build_scheme(&Scheme::Optimal, &setup(&sc, p, 5e-9), Objective::PebConditional, &o).unwrap();
     let ratio = peb(&sc, &paper.analog, Bound::Conditional) / peb(&sc, &pc.analog, Bound::Conditional);
     assert!(ratio > 1.2, "peb-conditional gains only {ratio}");
     assert!(!default_starts(sc.ula(), &ctx, Objective::PebConditional).unwrap().is_empty());

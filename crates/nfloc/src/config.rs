@@ -115,16 +115,9 @@ impl Default for Config {
     }
 }
 
-/// A validated configuration: the physical scenario, the partition and `t_max`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Setup {
-    /// Array, band, users, snapshots, SNR.
-    pub scenario: Scenario,
-    /// The hybrid partition.
-    pub partition: Partition,
-    /// `t_max`, seconds.
-    pub max_delay_s: f64,
-}
+/// A validated configuration: the physical scenario, the partition and `t_max` (the struct is
+/// beamfocus's, which every design and Algorithm 2 take).
+pub use beamfocus::Setup;
 
 impl Config {
     /// Parses TOML text (`path` is only used in messages).

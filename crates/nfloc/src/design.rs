@@ -97,7 +97,7 @@ pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(PositionedDesign, A
             ),
         });
     }
-    let d = design_at(sc, setup.partition, setup.max_delay_s, t_design, at, req.objective, &req.options)?;
+    let d = design_at(setup, t_design, at, req.objective, &req.options)?;
     let info = &d.info;
     let comb = Combiner::new(&d.analog, sc.band());
     let mut pebs = serde_json::Map::new();

@@ -246,13 +246,11 @@ pub(crate) fn setup_at(
 
 /// The fixed analog setting of a non-alternating scheme.
 pub(crate) fn analog_for(setup: &Setup, kind: Kind) -> Result<AnalogConfig, NflocError> {
-    let sc = &setup.scenario;
-    let (p, t) = (setup.partition, setup.max_delay_s);
     let o = DesignOptions::default();
     Ok(match kind {
-        Kind::Optimal => build_scheme(&Scheme::Optimal, sc, p, t, Objective::Paper, &o)?.analog,
-        Kind::PhaseOnly => build_scheme(&Scheme::PsOnly, sc, p, t, Objective::Paper, &o)?.analog,
-        Kind::Random => build_scheme(&Scheme::Random { seed: 1 }, sc, p, t, Objective::Paper, &o)?.analog,
+        Kind::Optimal => build_scheme(&Scheme::Optimal, setup, Objective::Paper, &o)?.analog,
+        Kind::PhaseOnly => build_scheme(&Scheme::PsOnly, setup, Objective::Paper, &o)?.analog,
+        Kind::Random => build_scheme(&Scheme::Random { seed: 1 }, setup, Objective::Paper, &o)?.analog,
         Kind::Alternating(_) | Kind::AlternatingPeb => unreachable!("Algorithm 2 has no fixed setting"),
     })
 }
@@ -335,14 +333,7 @@ pub(crate) fn run_unit(
                     let mut per_iter: Vec<Vec<Vec<f64>>> = vec![Vec::new(); iters];
                     let mut pebs_it: Vec<Vec<[f64; 2]>> = vec![Vec::new(); iters];
                     for t in unit.trials.clone() {
-                        let sc = &setup.scenario;
-                        let run = alternating_localization(
-                            sc,
-                            setup.partition,
-                            setup.max_delay_s,
-                            &params,
-                            &mut trial_rng(seed, t as u64),
-                        )?;
+                        let run = alternating_localization(&setup, &params, &mut trial_rng(seed, t as u64))?;
                         for (i, it) in run.iter().enumerate() {
                             per_iter[i].push(it.errors_m.iter().map(|e| e * e).collect());
                             pebs_it[i].push([it.peb_known_m, it.peb_conditional_m]);
@@ -371,7 +362,7 @@ pub(crate) fn run_unit(
             let steps: Vec<Vec<Polar>> = match def.kind {
                 Kind::Alternating(_) => {
                     let params = AlternatingParams { iterations: plan.xs.len() - 1, ..Default::default() };
-                    alternating_localization(sc, setup.partition, setup.max_delay_s, &params, &mut rng)?
+                    alternating_localization(&setup, &params, &mut rng)?
                         .into_iter()
                         .map(|i| i.estimates)
                         .collect()
