@@ -309,3 +309,47 @@ fn summarize(
         outcomes,
     })
 }
+
+#[cfg(test)]
+mod rmse_tests {
+    use super::*;
+
+    /// Against the closed form on hand-made errors, and bit for bit against the loop it replaced
+    /// (sum in trial order, divide, square root, user mean).
+    #[test]
+    fn rmse_over_users_matches_closed_form_and_the_former_loop() {
+        let trials: Vec<[f64; 3]> =
+            (0..7).map(|t| [0.1 * t as f64, 1e-3 / (t + 1) as f64, 2.5e-2 + t as f64 * 1e-4]).collect();
+        let mut acc = RmseOverUsers::new(3);
+        for e in &trials {
+            acc.push(&[e[0] * e[0], e[1] * e[1], e[2] * e[2]]).unwrap();
+        }
+        assert_eq!(acc.trials(), 7);
+        let mut ms = [0.0; 3];
+        for e in &trials {
+            for u in 0..3 {
+                ms[u] += e[u] * e[u];
+            }
+        }
+        let former: Vec<f64> = ms.iter().map(|s| (s / 7.0).sqrt()).collect();
+        let per_user = acc.per_user_m().unwrap();
+        assert_eq!(per_user, former);
+        assert_eq!(acc.rmse_m().unwrap(), former.iter().sum::<f64>() / 3.0);
+        // User 0: errors 0, 0.1, …, 0.6 m: sqrt(Σ (0.1 t)² / 7) = 0.1·sqrt(91/7) = 0.1·sqrt(13).
+        assert!((per_user[0] - 0.1 * 13f64.sqrt()).abs() <= 1e-15);
+    }
+
+    #[test]
+    fn rmse_over_users_rejects_bad_input() {
+        let mut acc = RmseOverUsers::new(2);
+        assert!(acc.per_user_m().is_err(), "no trial yet");
+        assert!(matches!(acc.push(&[1.0]), Err(MleError::Mismatch { expected: 2, got: 1, .. })));
+        assert!(acc.push(&[1.0, f64::NAN]).is_err());
+        assert!(acc.push(&[-1.0, 1.0]).is_err());
+        assert!(acc.push(&[f64::INFINITY, 1.0]).is_err());
+        assert_eq!(acc.trials(), 0, "a rejected trial adds nothing");
+        acc.push(&[4.0, 9.0]).unwrap();
+        assert_eq!(acc.per_user_m().unwrap(), vec![2.0, 3.0]);
+        assert!(RmseOverUsers::new(0).rmse_m().is_err());
+    }
+}

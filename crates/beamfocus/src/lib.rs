@@ -10,16 +10,16 @@
 //!   for the quadratic objectives) and the TTD step (coordinate-wise 1-D search that resolves the
 //!   carrier period, with or without a common sub-array phase, or a joint gradient step); the
 //!   objective never gets worse ([`DesignInfo::values`]);
-//! - [`Scheme`]: `optimal`, `ps-only`, `random`, the focus presets and `prior(σ)`;
+//! - [`Scheme`]: `optimal`, `ps-only`, `random`, the focus presets and `prior(σ)`, built for a
+//!   [`Setup`] (scenario, partition, `t_max`);
 //! - [`alternating_localization`]: Algorithm 2 (localise, redesign at the estimate, observe anew).
 //!
 //! ```
-//! use beamfocus::{DesignOptions, Objective, Scheme, build_scheme};
+//! use beamfocus::{DesignOptions, Objective, Scheme, Setup, build_scheme};
 //! use hybrid_array::Partition;
 //! use nf_channel::Scenario;
-//! let sc = Scenario::table_i();
-//! let p = Partition::new(256, 8, 16).unwrap();
-//! let d = build_scheme(&Scheme::Optimal, &sc, p, 5e-9, Objective::Paper, &DesignOptions::default()).unwrap();
+//! let setup = Setup::new(Scenario::table_i(), Partition::new(256, 8, 16).unwrap(), 5e-9).unwrap();
+//! let d = build_scheme(&Scheme::Optimal, &setup, Objective::Paper, &DesignOptions::default()).unwrap();
 //! let info = d.info.unwrap();
 //! assert!(info.values.windows(2).all(|w| w[1] >= w[0]));
 //! ```
