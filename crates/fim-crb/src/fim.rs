@@ -118,8 +118,8 @@ impl FimWorkspace {
     ///
     /// KnownPilot: `F = (2/(N_t N_s)) Σ_m σ_m⁻² Re{(G_mᴴ Q_mᴴ Q_m G_m) ∘ P̃}`.
     /// Conditional: `F = (2/(N_t N_s)) Σ_m σ_m⁻² Re{(Ḋ_mᴴ P⊥_m Ḋ_m) ∘ Π̃_m}`, formed as
-    /// `(P⊥Ḋ)ᴴ(P⊥Ḋ)` from an orthonormal basis of `Ā_m` (classical Gram–Schmidt, twice) with the
-    /// curvature-only range column (MODEL §7, numerics).
+    /// `(P⊥Ḋ)ᴴ(P⊥Ḋ)` from an orthonormal basis of `Ā_m` (`hybrid_array::orth`: classical
+    /// Gram–Schmidt, twice) with the curvature-only range column (docs/model.md §7, numerics).
     #[allow(clippy::too_many_arguments)]
     pub fn fim_into(
         &mut self,

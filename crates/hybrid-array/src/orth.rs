@@ -23,8 +23,8 @@ use num_complex::Complex64 as c64;
 
 /// A column whose residual after projecting out the previous ones is at most this fraction of
 /// its own norm is dependent ([`OrthoError::DependentColumn`]). docs/decisions.md explains the
-/// value: about 4500 unit roundoffs, well above the rounding residual of an exactly dependent
-/// column (`≈ √N_d · 2⁻⁵²`) and far below any geometry the bounds or estimators use.
+/// value: about 4500 machine epsilons (`2⁻⁵²`), well above the rounding residual of an exactly
+/// dependent column (`≈ √N_d · 2⁻⁵²`) and far below any geometry the bounds or estimators use.
 pub const DEPENDENCE_THRESHOLD: f64 = 1e-12;
 
 /// Why a set of columns has no orthonormal basis.
