@@ -10,7 +10,7 @@
 use std::collections::BTreeSet;
 use std::sync::Mutex;
 
-use ap_mle::montecarlo::{McParams, McSummary, TrialOutcome, run_observed, run_trial};
+use ap_mle::montecarlo::{McParams, McSummary, TrialOutcome, run_observed, run_single_trial};
 use hybrid_array::{AnalogConfig, Partition};
 use nf_channel::{Band, Polar, Scenario, Snr, Ula, trial_rng};
 
@@ -106,9 +106,9 @@ fn results_do_not_depend_on_thread_count_and_each_trial_is_the_trial_alone() {
     // trials of its job).
     let params = McParams { trials: TRIALS, seed: 9, ..Default::default() };
     for (t, r) in reference.iter().enumerate() {
-        let alone = run_trial(&sc, &a, &params, t).unwrap();
+        let alone = run_single_trial(&sc, &a, &params, t).unwrap();
         assert_eq!(&trial_bits(&alone), r, "trial {t} alone differs from the batch");
     }
     // And a trial outside the batch is an error, not a panic.
-    assert!(run_trial(&sc, &a, &params, TRIALS).is_err());
+    assert!(run_single_trial(&sc, &a, &params, TRIALS).is_err());
 }
