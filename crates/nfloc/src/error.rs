@@ -56,6 +56,10 @@ pub enum NflocError {
     /// An error of the design layer.
     #[error(transparent)]
     Design(#[from] beamfocus::DesignError),
+    /// The claims of a run folder could not be checked (`nfloc claims`, `reproduce`): a folder
+    /// that is not a directory (usage), a figure CSV that is missing or unreadable (runtime).
+    #[error(transparent)]
+    Claims(#[from] crate::figure::ClaimsError),
     /// A result could not be formatted (CSV, JSON): a failure of the program, not of the input.
     #[error("cannot format the output: {0}")]
     Output(String),
@@ -183,6 +187,7 @@ impl NflocError {
             NflocError::Crb(e) => e.is_input_error(),
             NflocError::Mle(e) => e.is_input_error(),
             NflocError::Design(e) => e.is_input_error(),
+            NflocError::Claims(e) => e.is_usage(),
         }
     }
 

@@ -67,6 +67,33 @@ impl Limits {
     }
 }
 
+/// Checks `NFLOC_SIMD` ([`nf_channel::simd::ENV_VAR`]): a value that is not an instruction set
+/// of this CPU is a usage error ([`NflocError::InvalidEnv`]), not a silent fall-back to the
+/// native kernels.
+pub fn check_simd_env() -> Result<(), NflocError> {
+    use nf_channel::simd::{ENV_VAR, SimdError};
+    match nf_channel::simd::env_isa() {
+        Ok(_) => Ok(()),
+        Err(e) => Err(NflocError::InvalidEnv {
+            name: ENV_VAR,
+            value: match &e {
+                SimdError::UnknownValue(v) => v.clone(),
+                SimdError::Unavailable(isa) => (*isa).to_string(),
+                SimdError::NotUnicode => {
+                    std::env::var_os(ENV_VAR).unwrap_or_default().to_string_lossy().into()
+                }
+                _ => e.to_string(),
+            },
+            constraint: match e {
+                SimdError::Unavailable(_) => {
+                    "must be an instruction set this CPU has (native, scalar, avx2, avx512)"
+                }
+                _ => "must be one of native, scalar, avx2, avx512",
+            },
+        }),
+    }
+}
+
 fn env_positive(name: &'static str) -> Result<Option<f64>, NflocError> {
     let Some(value) = std::env::var_os(name) else { return Ok(None) };
     let value = value.to_string_lossy().into_owned();

@@ -425,8 +425,9 @@ fn run_claims(args: &ClaimsArgs) -> ExitCode {
             if rep.problems.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) }
         }
         Err(e) => {
+            let e = NflocError::from(e);
             eprintln!("error: {e}");
-            ExitCode::from(if e.is_usage() { 2 } else { 1 })
+            ExitCode::from(e.exit_code())
         }
     }
 }
@@ -434,9 +435,9 @@ fn run_claims(args: &ClaimsArgs) -> ExitCode {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // A misspelt NFLOC_SIMD would otherwise leave the native kernels in force unnoticed.
-    if let Err(e) = nfloc::nf_channel::simd::env_isa() {
-        eprintln!("error: invalid environment variable {e}");
-        return ExitCode::from(2);
+    if let Err(e) = nfloc::limits::check_simd_env() {
+        eprintln!("error: {e}");
+        return ExitCode::from(e.exit_code());
     }
     let result = match &cli.command {
         Command::Crb(args) => run_crb(args),

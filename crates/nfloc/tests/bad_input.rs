@@ -370,6 +370,24 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         2,
         "--resume",
     );
+    // A header edited to claim 1e12 trials: refused by the limits before its units are listed.
+    let huge = d("huge-header");
+    std::fs::create_dir_all(&huge).unwrap();
+    let header = std::fs::read_to_string(Path::new(&s1).join("crb-vs-snr.parts.jsonl")).unwrap();
+    let header = header.lines().next().unwrap().to_string();
+    let edited = header.replacen("\"figure\":\"crb-vs-snr\"", "\"figure\":\"rmse-vs-snr\"", 1).replacen(
+        "\"trials\":0",
+        "\"trials\":1000000000000",
+        1,
+    );
+    assert_ne!(edited, header, "the header format changed: {header}");
+    write(Path::new(&huge), "rmse-vs-snr.parts.jsonl", &format!("{edited}\n"));
+    add(
+        "merge a parts file whose header claims 1e12 trials",
+        args(&["merge", &huge, "--out", &d("huge-out")]),
+        2,
+        "NFLOC_MAX_WORK",
+    );
     let torn = d("torn");
     std::fs::create_dir_all(&torn).unwrap();
     write(Path::new(&torn), "crb-vs-snr.parts.jsonl", "{\"spec\": 3}\n");

@@ -67,13 +67,12 @@ impl ClaimsError {
     /// True for an error in what the user typed (exit status 2); false for a missing or
     /// unreadable file (exit status 1).
     pub fn is_usage(&self) -> bool {
-        matches!(self, ClaimsError::NotADirectory { .. })
-    }
-}
-
-impl From<ClaimsError> for NflocError {
-    fn from(e: ClaimsError) -> Self {
-        NflocError::Output(e.to_string())
+        match self {
+            ClaimsError::NotADirectory { .. } => true,
+            ClaimsError::MissingCsv { .. }
+            | ClaimsError::UnreadableCsv { .. }
+            | ClaimsError::MissingScheme { .. } => false,
+        }
     }
 }
 

@@ -239,11 +239,32 @@ fn test_abort_after() -> Result<Option<usize>, NflocError> {
     let Some(v) = std::env::var_os(TEST_ABORT_ENV) else { return Ok(None) };
     match v.to_str().and_then(|s| s.trim().parse::<usize>().ok()).filter(|&n| n >= 1) {
         Some(n) => Ok(Some(n)),
-        None => Err(NflocError::InvalidArgument {
+        None => Err(NflocError::InvalidEnv {
             name: TEST_ABORT_ENV,
-            message: format!("{v:?} is not a unit count >= 1 (this variable is a test hook; unset it)"),
+            value: v.to_string_lossy().into_owned(),
+            constraint: "must be a unit count >= 1 (this variable is a test hook; unset it)",
         }),
     }
+}
+
+/// The size limits of a figure run (docs/decisions.md, "Size limits"), checked before its list
+/// of units is built (that list alone grows with the trials): from the command line in
+/// [`run_figure`], from a parts file's header in `read_parts`.
+fn check_figure_limits(
+    fig: Figure,
+    config: &Config,
+    plan: &experiments::Plan,
+    threads: Option<usize>,
+) -> Result<(), NflocError> {
+    // The largest M of any scheme or x value (`rmse-vs-m` sets M to x).
+    let x_m = if fig == Figure::RmseVsM { plan.xs.iter().copied().fold(0.0, f64::max) as usize } else { 0 };
+    let work = crate::limits::Workload::Figure {
+        points: plan.xs.len() * plan.schemes.len(),
+        trials: plan.trials,
+        max_subcarriers: plan.schemes.iter().filter_map(|s| s.subcarriers).fold(x_m, usize::max),
+        threads,
+    };
+    config.check_limits(&work, &crate::limits::Limits::from_env()?).map(|_| ())
 }
 
 /// A complete line of a parts file that cannot be used.
@@ -314,6 +335,8 @@ fn read_parts(path: &Path) -> Result<Parts, NflocError> {
         .ok_or_else(bad_header)?;
     let spec = header.spec;
     let plan = experiments::plan(spec.figure, spec.quick, Some(spec.trials).filter(|&t| t > 0));
+    // A header is input too: its trial count must pass the limits before its units are listed.
+    check_figure_limits(spec.figure, &spec.config, &plan, None)?;
     let units = experiments::units(spec.figure, &plan);
     if units.len() != spec.units {
         return Err(bad_header());
@@ -483,21 +506,12 @@ pub fn run_figure(
         return Err(NflocError::InvalidArgument { name: "--trials", message: "must be at least 1".into() });
     }
     // The limits first: the list of units alone grows with the trials.
-    let plan = experiments::plan(fig, opts.quick, opts.trials);
-    // The largest M of any scheme or x value (`rmse-vs-m` sets M to x).
-    let x_m = if fig == Figure::RmseVsM { plan.xs.iter().copied().fold(0.0, f64::max) as usize } else { 0 };
-    let work = crate::limits::Workload::Figure {
-        points: plan.xs.len() * plan.schemes.len(),
-        trials: plan.trials,
-        max_subcarriers: plan.schemes.iter().filter_map(|s| s.subcarriers).fold(x_m, usize::max),
-        threads: opts.threads,
-    };
-    config.check_limits(&work, &crate::limits::Limits::from_env()?)?;
+    check_figure_limits(fig, config, &experiments::plan(fig, opts.quick, opts.trials), opts.threads)?;
+    let abort_after = test_abort_after()?;
     let (spec, plan, units) = spec_for(fig, config, opts);
     config.setup()?;
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let path = parts_path(dir, fig);
-    let abort_after = test_abort_after()?;
     let mut done = BTreeMap::new();
     let mut repaired_lines = 0;
     if opts.resume && path.exists() {
