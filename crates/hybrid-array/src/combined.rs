@@ -13,7 +13,7 @@
 //!
 //! The kernel is dispatched through `nf_channel::simd::arch()`: the widest instruction set of the
 //! CPU unless `NFLOC_SIMD` forces one (`scalar`, `avx2`, `avx512`); every choice gives the same
-//! bits (docs/decisions.md entries 25 and 27; tested in `tests/isa.rs`).
+//! bits (docs/decisions.md entries 25 and 38; tested in `tests/isa.rs`).
 
 use faer::c64;
 use nf_channel::{SPEED_OF_LIGHT_M_PER_S, UserGeometry};

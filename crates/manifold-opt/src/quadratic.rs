@@ -279,7 +279,7 @@ impl Solver<ComplexCircle> for PhasePowerIteration {
 /// after 500 iterations. On the low-rank and physics reference instances the relative-gain rule
 /// fires first and minimises the total number of products with `R` (measured over switch points
 /// 1e-2…1e-12); on the full-rank ones the rate rule fires after a few tens of iterations and
-/// halves the products (docs/decisions.md). Counts add up over both stages.
+/// halves the products (docs/decisions.md entry 39). Counts add up over both stages.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PowerThenCg {
     /// Power stage (its `rel_tol` is the switch criterion).

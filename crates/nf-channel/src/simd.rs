@@ -5,7 +5,7 @@
 //! through [`arch`] instead of `pulp::Arch::new()`. By default that is the widest instruction set
 //! the CPU has (AVX-512, else AVX2 + FMA, else pulp's scalar fallback). The kernels are written
 //! so that every lane does the same IEEE arithmetic whatever the width (fused multiply-adds
-//! written out, fixed summation orders; docs/decisions.md entries 25–27), so the choice never
+//! written out, fixed summation orders; docs/decisions.md entries 25, 26 and 38), so the choice never
 //! changes a bit of any result; this module exists to *test* that claim.
 //!
 //! **`NFLOC_SIMD`** (read once, at the first dispatch of the process) forces the choice:

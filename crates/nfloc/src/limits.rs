@@ -359,14 +359,14 @@ pub fn format_sig(v: f64) -> String {
         return format!("{v}");
     }
     let a = v.abs();
-    if a != 0.0 && !(1e-3..1e5).contains(&a) {
+    if a == 0.0 {
+        "0".to_string()
+    } else if !(1e-3..1e5).contains(&a) {
         format!("{v:.2e}")
-    } else if a >= 100.0 {
-        format!("{v:.0}")
-    } else if a >= 10.0 {
-        format!("{v:.1}")
     } else {
-        format!("{v:.2}")
+        // Three significant digits: as many decimals as the magnitude leaves.
+        let decimals = (2 - a.log10().floor() as i32).max(0) as usize;
+        format!("{v:.decimals$}")
     }
 }
 
@@ -444,6 +444,11 @@ mod tests {
         assert_eq!(format_bytes(8 << 30), "8.00 GiB");
         assert_eq!(format_bytes(34 << 30), "34.0 GiB");
         assert_eq!(format_sig(3.2e16), "3.20e16");
+        assert_eq!(format_sig(0.004), "0.00400");
+        assert_eq!(format_sig(0.0123), "0.0123");
+        assert_eq!(format_sig(512.0), "512");
+        assert_eq!(format_sig(12345.0), "12345");
+        assert_eq!(format_sig(0.0), "0");
         assert_eq!(format_duration(7200.0), "about 2.00 h of one core");
     }
 }

@@ -306,13 +306,10 @@ fn prior_sigma_moves_the_assumed_positions_reproducibly() {
         assert!(dist(p, t) < 1e-12, "sigma 0: designed at {p:?}, not at the true {t:?}");
     }
     // |e^{jx} − e^{jy}| = 2|sin((x − y)/2)|: insensitive to a 2π wrap.
-    let worst = z
-        .phases_rad
-        .iter()
-        .zip(&plain.phases_rad)
-        .map(|(x, y)| 2.0 * (0.5 * (x - y)).sin().abs())
-        .fold(0.0, f64::max);
-    assert!(worst < 1e-6, "sigma 0 vs no flag: phases differ by up to {worst} rad");
+    for (n, (x, y)) in z.phases_rad.iter().zip(&plain.phases_rad).enumerate() {
+        let gap = 2.0 * (0.5 * (x - y)).sin().abs();
+        assert!(gap < 1e-6, "sigma 0 vs no flag: phase {n} differs by {gap} rad");
+    }
 }
 
 /// `nfloc locate` prints the same bytes on 1, 2 and 3 threads (wall times blanked) over 64

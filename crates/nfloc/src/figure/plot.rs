@@ -664,8 +664,8 @@ macro_rules! both {
     }};
 }
 
-fn e(x: &dyn std::fmt::Debug) -> String {
-    format!("{x:?}")
+fn e(x: &dyn std::fmt::Display) -> String {
+    x.to_string()
 }
 
 const FONT: &str = "sans-serif";
