@@ -81,7 +81,7 @@ pub fn small_scenario() -> (Scenario, Partition) {
 }
 
 /// Central differences of the steering vector in d, θ, x, y against the analytic derivatives
-/// (MODEL §3). Steps: `h_d = h_x = h_y = 1e-7 m`, `h_θ = 1e-8 rad`. At `k = 6.6e3 rad/m` the
+/// (docs/model.md §3). Steps: `h_d = h_x = h_y = 1e-7 m`, `h_θ = 1e-8 rad`. At `k = 6.6e3 rad/m` the
 /// truncation error is `(k h)²/6 ≈ 7e-8` relative and rounding is `ε·k d/(k h) ≈ 2e-8`, so
 /// 1e-6 has margin while a wrong factor of 1 + 1e-5 (or a sign) fails.
 pub fn derivative_checks() -> Vec<Check> {
@@ -364,7 +364,7 @@ pub fn cartesian_check() -> Vec<Check> {
     )]
 }
 
-/// MODEL §7 reference magnitudes (total PEB, Table I, K = 2) within ±10 %, and the paper-style
+/// docs/model.md §7 reference magnitudes (total PEB, Table I, K = 2) within ±10 %, and the paper-style
 /// reading of the paper's remarks (random analog, −20 dB: ≈ 0.06 m with M = 12, ≈ 0.25 m with
 /// M = 1, user-averaged, L = 1) within ±30 % (they are read off a figure).
 pub fn reference_magnitude_checks() -> Vec<Check> {
@@ -387,7 +387,7 @@ pub fn reference_magnitude_checks() -> Vec<Check> {
     .into_iter()
     .map(|(n, got, want)| {
         Check::new(
-            &format!("MODEL ref: {n}"),
+            &format!("docs/model.md ref: {n}"),
             (got / want - 1.0).abs(),
             0.10,
             format!("{got:.4} m vs {want} m"),

@@ -1,5 +1,5 @@
 //! Algorithm 1 of the paper: maximum-likelihood localisation by alternating projection
-//! (MODEL.md §6). Users are added one at a time (global coarse-to-fine search with the users
+//! (docs/model.md §6). Users are added one at a time (global coarse-to-fine search with the users
 //! found so far projected out), then AP sweeps refine each user with the others projected out
 //! until no estimate moves by more than `tol_m` or `max_sweeps` sweeps have run.
 

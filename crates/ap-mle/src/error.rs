@@ -6,7 +6,7 @@ use thiserror::Error;
 #[derive(Debug, Clone, PartialEq, Error)]
 #[non_exhaustive]
 pub enum MleError {
-    /// Identifiability needs `K ≤ N_d − 1` (MODEL §6).
+    /// Identifiability needs `K ≤ N_d − 1` (docs/model.md §6).
     #[error("cannot localise {users} users with {rf_chains} RF chains: need K <= N_d - 1")]
     TooManyUsers {
         /// `K`.

@@ -1,7 +1,7 @@
 //! # ap-mle
 //!
 //! Maximum-likelihood localisation by alternating projection (the paper's Algorithm 1,
-//! MODEL.md §6) on top of the channel, combiner and bound layers:
+//! docs/model.md §6) on top of the channel, combiner and bound layers:
 //! - [`Observation`]: sample covariances `R_m` from combined snapshots, synthesised with noise
 //!   drawn directly in `N_d` dimensions ([`synthesize`]) or exactly per element
 //!   ([`synthesize_exact`]);

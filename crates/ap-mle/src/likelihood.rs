@@ -1,8 +1,8 @@
-//! The concentrated log-likelihood of MODEL.md §6 and its per-user alternating-projection form,
+//! The concentrated log-likelihood of docs/model.md §6 and its per-user alternating-projection form,
 //! with the analytic gradient, evaluated through the fused combined-steering kernel.
 //!
 //! `J(η) = Σ_m tr(P[S_m(η)] R_m)`. For user `k` with the others fixed,
-//! `J = J(η_{−k}) + Σ_m s̄ᴴ R_m s̄ / s̄ᴴ s̄`, `s̄ = P⊥_{m,−k} Q_m s_{m,k}` (paper eq. logp_d2). The
+//! `J = J(η_{−k}) + Σ_m s̄ᴴ R_m s̄ / s̄ᴴ s̄`, `s̄ = P⊥_{m,−k} Q_m s_{m,k}` (paper eq. (19)). The
 //! common phase and amplitude of `s_{m,k}` drop out, so the kernel's phasor
 //! `b_n = exp(−jk_m(d_{k,n} − d_k))` is used, with `∂b/∂d = −jk_m (∂d_{k,n}/∂d − 1) b` and
 //! `∂b/∂θ = −jk_m (∂d_{k,n}/∂θ) b`.
@@ -219,7 +219,7 @@ impl UserLikelihood {
     }
 }
 
-/// `J(η) = Σ_m tr(P[S_m(η)] R_m)` for all users at once (MODEL §6).
+/// `J(η) = Σ_m tr(P[S_m(η)] R_m)` for all users at once (docs/model.md §6).
 pub fn concentrated_log_likelihood(
     ula: &Ula,
     comb: &Combiner,

@@ -1,7 +1,7 @@
 //! The Monte Carlo harness: independent trials of synthesis + Algorithm 1 in parallel, each on
 //! its own random stream `trial_rng(seed, trial)`, collected in trial order so that every number
 //! is bit-identical whatever the thread count; RMSE, per-user RMSE, bias and outliers
-//! (MODEL.md §9) against both bounds.
+//! (docs/model.md §9) against both bounds.
 
 use std::time::Instant;
 
@@ -56,7 +56,7 @@ pub struct TrialOutcome {
     pub seconds: f64,
 }
 
-/// Summary statistics of a run (MODEL §9).
+/// Summary statistics of a run (docs/model.md §9).
 #[derive(Debug, Clone, PartialEq)]
 pub struct McSummary {
     /// Number of trials.

@@ -1,4 +1,4 @@
-//! Observations: combined snapshots and their sample covariances (MODEL.md §4–5).
+//! Observations: combined snapshots and their sample covariances (docs/model.md §4–5).
 
 #![allow(non_snake_case)]
 
@@ -105,9 +105,9 @@ pub fn combined_channels(sc: &Scenario, comb: &Combiner) -> Vec<Vec<Vec<c64>>> {
     h
 }
 
-/// Synthesises one observation (fast path): pilots `c_k(l)` (MODEL §5), then per subcarrier and
+/// Synthesises one observation (fast path): pilots `c_k(l)` (docs/model.md §5), then per subcarrier and
 /// snapshot the combined noise drawn directly in `N_d` dimensions, since `Q_m z_m ~
-/// CN(0, σ_m² N_t N_s I)` exactly (MODEL §4–5). Draw order: pilots (user-major), then noise
+/// CN(0, σ_m² N_t N_s I)` exactly (docs/model.md §4–5). Draw order: pilots (user-major), then noise
 /// (subcarrier, snapshot, chain). Cost O(N M K + M L N_d K).
 pub fn synthesize<R: Rng + ?Sized>(sc: &Scenario, comb: &Combiner, rng: &mut R) -> Observation {
     let pilots = Pilots::random(sc.users().len(), sc.snapshots(), rng);
@@ -239,7 +239,7 @@ fn tree_sum(mut x: [f64; PACKED_MAX_CHAINS]) -> f64 {
 }
 
 /// `Σ_m Re(a_mᴴ R_m a_m) / a_mᴴ a_m` over the subcarriers of `forms` (terms with `a_m = 0`
-/// omitted), `a_m = vectors(m)`: the per-user likelihood of MODEL §6. One dispatch for all
+/// omitted), `a_m = vectors(m)`: the per-user likelihood of docs/model.md §6. One dispatch for all
 /// subcarriers, compiled for the instruction set of `nf_channel::simd::arch()` (the widest found
 /// at run time unless `NFLOC_SIMD` forces one; every choice gives the same bits, tested in
 /// `tests/isa.rs`).

@@ -1,4 +1,4 @@
-//! Coarse-to-fine search for one user (MODEL.md §6): a coarse stage on the Fresnel
+//! Coarse-to-fine search for one user (docs/model.md §6): a coarse stage on the Fresnel
 //! approximation with FFTs over `sin θ` per range ring, then Newton refinement on the exact model.
 //!
 //! **Coarse stage.** With `u = sin θ` and the curvature `c = cos²θ/(2d)`, the Fresnel phasor
@@ -504,7 +504,7 @@ pub struct Refined {
 }
 
 /// Damped Newton on the exact per-user likelihood from `start`, kept inside `region`, in the
-/// coordinates `(w, θ)` with `w = 1/d`: range rings are about uniform in `1/d` (MODEL §6), so the
+/// coordinates `(w, θ)` with `w = 1/d`: range rings are about uniform in `1/d` (docs/model.md §6), so the
 /// likelihood is far closer to quadratic in `w` than in `d` and Newton takes few steps from a
 /// coarse ring. The Hessian is a central difference of the analytic gradient
 /// (`∂f/∂w = −d² ∂f/∂d`) at every iterate; a step is limited to a quarter beamwidth in angle and a

@@ -1,4 +1,4 @@
-//! Alternating localisation and beamfocusing (the paper's Algorithm 2, MODEL.md §6, §8–9).
+//! Alternating localisation and beamfocusing (the paper's Algorithm 2, docs/model.md §6, §8–9).
 //!
 //! Start from a random analog setting (or a `prior(σ)` design), observe and estimate with
 //! Algorithm 1, redesign the phase shifters and delays at the estimate, observe anew through the
@@ -66,7 +66,7 @@ pub struct AlternatingIteration {
     pub iteration: usize,
     /// The analog setting the observation went through.
     pub analog: AnalogConfig,
-    /// Estimates, matched to the users (MODEL §9).
+    /// Estimates, matched to the users (docs/model.md §9).
     pub estimates: Vec<Polar>,
     /// `|p_k − p̂_k|`, metres.
     pub errors_m: Vec<f64>,

@@ -1,6 +1,6 @@
 //! The design context: element-level channel columns at the assumed positions, the structured
 //! forward map `Y_m = Q_m X_m`, every objective's value and its gradient with respect to `Y_m`,
-//! and the chain rule back to the phase shifters and the delays (MODEL.md §3–4, §7–8).
+//! and the chain rule back to the phase shifters and the delays (docs/model.md §3–4, §7–8).
 //!
 //! Columns of `X_m` for user `k` (unit-amplitude steering `ā = ρ b`, `ρ = exp(−j k_m d_k)`,
 //! `b_n = exp(−j k_m (d_{k,n} − d_k))`, `k_m = 2π f_m / c`, `α = α_{m,k}`):
@@ -8,7 +8,7 @@
 //! - `RANGE`: `∂s/∂d = α ā (−1/d − j k_m ∂d_{k,n}/∂d)` (KnownPilot, paper's `D_m`);
 //! - `ANGLE`: `∂s/∂θ = α ā (−j k_m ∂d_{k,n}/∂θ)` (both bounds, paper's `B_m`);
 //! - `CURV`: `α ā (−j k_m (∂d_{k,n}/∂d − 1))`, the Conditional range column: it differs from
-//!   `α ∂ā/∂d` by a multiple of `ā`, which `P⊥` removes (MODEL §7 numerics).
+//!   `α ∂ā/∂d` by a multiple of `ā`, which `P⊥` removes (docs/model.md §7 numerics).
 //!
 //! With `c_m = 2L / (N_t N_s σ_m²)` and `z` the derivative columns (`Q_m` applied; for the
 //! Conditional bound projected by `P⊥_m`), both expected FIMs are block diagonal over users:
@@ -116,7 +116,7 @@ pub(crate) struct Workspace {
 
 impl DesignContext {
     /// A context for designing `partition` with delays in `[0, max_delay_s]` at the assumed
-    /// `users`, with noise variances `noise_var` (one per subcarrier, MODEL §5) and `snapshots`
+    /// `users`, with noise variances `noise_var` (one per subcarrier, docs/model.md §5) and `snapshots`
     /// (the `L` of the expected FIMs).
     pub fn new(
         ula: &Ula,
@@ -288,7 +288,7 @@ impl DesignContext {
         Ok(())
     }
 
-    /// The objective's value at `analog` (MODEL §8; sense and units in [`Objective`]).
+    /// The objective's value at `analog` (docs/model.md §8; sense and units in [`Objective`]).
     pub fn value(&self, objective: Objective, analog: &AnalogConfig) -> Result<f64, DesignError> {
         self.check(objective, analog)?;
         let mut ws = Workspace::default();

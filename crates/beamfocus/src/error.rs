@@ -36,7 +36,7 @@ pub enum DesignError {
     /// A design was asked to run from no start point.
     #[error("a design needs at least one start point")]
     NoStarts,
-    /// The Conditional objectives need `K < N_d` (MODEL §6–7).
+    /// The Conditional objectives need `K < N_d` (docs/model.md §6–7).
     #[error("the conditional objectives need fewer users than RF chains: K = {users}, N_d = {rf_chains}")]
     NotIdentifiable {
         /// `K`.

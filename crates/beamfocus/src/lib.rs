@@ -1,6 +1,6 @@
 //! # beamfocus
 //!
-//! Analog coefficient design for localisation (paper §IV, MODEL.md §8): choose the phase shifters
+//! Analog coefficient design for localisation (paper §IV, docs/model.md §8): choose the phase shifters
 //! `A` and the true-time delays `T_m` that make localisation of users at assumed positions best.
 //!
 //! - [`Objective`]: the paper's trace objective `Σ_m ‖Q_m(D_m + B_m)‖_F²` exactly as written, the

@@ -1,11 +1,11 @@
-//! The named design objectives of MODEL.md §8 and the issue "beamfocus".
+//! The named design objectives of docs/model.md §8 and the issue "beamfocus".
 
 /// A design objective. Every one is a function of the combined derivative matrices
-/// `Y_m = Q_m X_m` at the assumed positions (MODEL §3–4, §7–8).
+/// `Y_m = Q_m X_m` at the assumed positions (docs/model.md §3–4, §7–8).
 ///
 /// | name | criterion | sense | units |
 /// |---|---|---|---|
-/// | `paper` | `Σ_m tr(T_m A U_m U_mᴴ Aᴴ T_mᴴ)`, `U_m = D_m + B_m` (paper eq. max_pro2) | max | mixed, as the paper writes it |
+/// | `paper` | `Σ_m tr(T_m A U_m U_mᴴ Aᴴ T_mᴴ)`, `U_m = D_m + B_m` (paper eq. (36)) | max | mixed, as the paper writes it |
 /// | `trace-known` | `tr F_E` of the KnownPilot FIM | max | 1/m² |
 /// | `trace-conditional` | `tr F_E` of the Conditional FIM | max | 1/m² |
 /// | `peb-known` | `sqrt(tr F_E⁻¹)` of the KnownPilot FIM | min | m |
@@ -14,7 +14,7 @@
 /// The traces are of the **Cartesian** FIM `F_E = Jᵀ F J`: with `J J ᵀ = diag(1, 1/d_k²)` per
 /// user (the rows of `∂η/∂p` are orthogonal), `tr F_E = Σ_k F_{d_k d_k} + F_{θ_k θ_k}/d_k²`, the
 /// trace in range and arc length `d_k θ_k`, so both terms are in 1/m² (docs/design.md). The PEBs
-/// are the total `sqrt(tr F_E⁻¹)` of MODEL §7 with the expected pilot Gram (`P = L·I`): the
+/// are the total `sqrt(tr F_E⁻¹)` of docs/model.md §7 with the expected pilot Gram (`P = L·I`): the
 /// design is made before any pilot is sent.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Objective {
@@ -62,7 +62,7 @@ impl Objective {
     }
 
     /// Whether it is a quadratic form in the phase shifters for fixed delays (then the PS step is
-    /// block diagonal over RF chains and the TTD step is exact, MODEL §8).
+    /// block diagonal over RF chains and the TTD step is exact, docs/model.md §8).
     pub fn is_quadratic(self) -> bool {
         matches!(self, Objective::Paper | Objective::TraceKnown)
     }

@@ -1,4 +1,4 @@
-//! The analog schemes the experiments name (MODEL.md §9): `optimal`, `ps-only`, `random`, the
+//! The analog schemes the experiments name (docs/model.md §9): `optimal`, `ps-only`, `random`, the
 //! focus presets, `prior(σ)`, and a design at explicit positions.
 
 use hybrid_array::{AnalogConfig, Partition, presets};
@@ -107,7 +107,7 @@ pub fn split_focus(
 
 /// The starts of an alternation: the split focus, and for the objectives that are not quadratic
 /// (whose PS step has no per-chain multi-start) also a true-time-delay focus on each user
-/// (MODEL §8: the PEB objectives get stuck from random starts and do well from focused ones).
+/// (docs/model.md §8: the PEB objectives get stuck from random starts and do well from focused ones).
 pub fn default_starts(
     ula: &Ula,
     ctx: &DesignContext,

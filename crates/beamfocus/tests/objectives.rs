@@ -105,7 +105,7 @@ fn paper_dense(case: &Case, a: &AnalogConfig) -> f64 {
 }
 
 /// Both the design context and fim-crb are f64 evaluations of the same expected FIM through
-/// different code (per-element columns and sums here, the fused phasor recurrence there); MODEL §7
+/// different code (per-element columns and sums here, the fused phasor recurrence there); docs/model.md §7
 /// expects the Conditional FIM to 1e-9 relative, so the objectives must agree to that.
 #[test]
 fn objectives_match_independent_fim() {

@@ -18,7 +18,7 @@ pub enum CrbError {
         /// What makes it so, in words.
         reason: &'static str,
     },
-    /// The Conditional bound needs `K < N_d` (MODEL §7): at `K = N_d` the amplitudes absorb every
+    /// The Conditional bound needs `K < N_d` (docs/model.md §7): at `K = N_d` the amplitudes absorb every
     /// perturbation.
     #[error("the conditional bound needs fewer users than RF chains: K = {users}, N_d = {rf_chains}")]
     NotIdentifiable {

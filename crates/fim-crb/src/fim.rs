@@ -1,4 +1,4 @@
-//! The Fisher information of MODEL.md §7: the KnownPilot bound (paper eqs. fim-block1…4) and
+//! The Fisher information of docs/model.md §7: the KnownPilot bound (paper eqs. (29)–(32)) and
 //! the Conditional (Stoica–Nehorai) bound that matches the estimator of §6.
 
 #![allow(non_snake_case)]
@@ -10,10 +10,10 @@ use nf_channel::{Pilots, Polar, Scenario, Ula, UserGeometry};
 
 use crate::CrbError;
 
-/// Which bound: the two named bounds of MODEL §7.
+/// Which bound: the two named bounds of docs/model.md §7.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Bound {
-    /// Pilots, amplitudes and carrier phase known (the paper's CRB, eqs. fim-block1…4).
+    /// Pilots, amplitudes and carrier phase known (the paper's CRB, eqs. (29)–(32)).
     KnownPilot,
     /// Each user's complex amplitude per subcarrier and snapshot is an unknown nuisance
     /// (deterministic Stoica–Nehorai form): the bound that Algorithm 1 is compared with.
@@ -30,7 +30,7 @@ impl Bound {
     }
 }
 
-/// How the pilot sequence enters the FIM (MODEL §7).
+/// How the pilot sequence enters the FIM (docs/model.md §7).
 #[derive(Debug, Clone, Copy)]
 pub enum PilotModel<'a> {
     /// The expected pilot Gram `P = L·I` (and `Π_m = L·diag(α_{m,k}²)`), `L` snapshots.
@@ -72,7 +72,7 @@ impl FisherInfo {
         &self.polar
     }
 
-    /// The Jacobian `J = ∂η/∂p` (`2K × 2K`, rows `[d.., θ..]`, columns `[x.., y..]`, MODEL §3).
+    /// The Jacobian `J = ∂η/∂p` (`2K × 2K`, rows `[d.., θ..]`, columns `[x.., y..]`, docs/model.md §3).
     pub fn jacobian(&self) -> Mat<f64> {
         let k = self.users.len();
         let mut J = Mat::zeros(2 * k, 2 * k);
@@ -86,7 +86,7 @@ impl FisherInfo {
         J
     }
 
-    /// The Cartesian FIM `F_E = Jᵀ F J` in `p = [x_0..x_{K−1}, y_0..y_{K−1}]` (MODEL §3, erratum 6).
+    /// The Cartesian FIM `F_E = Jᵀ F J` in `p = [x_0..x_{K−1}, y_0..y_{K−1}]` (docs/model.md §3, §13.6).
     pub fn cartesian(&self) -> Mat<f64> {
         let J = self.jacobian();
         J.transpose() * &self.polar * &J
@@ -287,7 +287,7 @@ impl FimWorkspace {
     }
 }
 
-/// The FIM of `bound` for a scenario's users, its noise variances (MODEL §5) and `pilots`.
+/// The FIM of `bound` for a scenario's users, its noise variances (docs/model.md §5) and `pilots`.
 ///
 /// ```
 /// use fim_crb::{Bound, PilotModel, fisher_information};
@@ -315,7 +315,7 @@ pub fn fisher_information(
     FimWorkspace::new().fim(sc.ula(), comb, sc.users(), &sc.noise_variances(), bound, pilots)
 }
 
-/// The FIM with the expected pilot Gram and the scenario's `L` (MODEL §7 expected form).
+/// The FIM with the expected pilot Gram and the scenario's `L` (docs/model.md §7 expected form).
 pub fn expected_fim(sc: &Scenario, comb: &Combiner, bound: Bound) -> Result<FisherInfo, CrbError> {
     fisher_information(sc, comb, bound, PilotModel::Expected { snapshots: sc.snapshots() })
 }

@@ -1,8 +1,8 @@
 //! # fim-crb
 //!
 //! Fisher information and position error bounds for near-field wideband localisation with a
-//! hybrid array (MODEL.md §7). Two bounds, always named:
-//! - [`Bound::KnownPilot`]: the paper's CRB (eqs. fim-block1…4): pilots, amplitudes and carrier
+//! hybrid array (docs/model.md §7). Two bounds, always named:
+//! - [`Bound::KnownPilot`]: the paper's CRB (eqs. (29)–(32)): pilots, amplitudes and carrier
 //!   phase known; it carries carrier-phase ranging information far below what Algorithm 1 reaches;
 //! - [`Bound::Conditional`]: the deterministic (Stoica–Nehorai) bound with an unknown complex
 //!   amplitude per user, subcarrier and snapshot, the one Algorithm 1 is compared with.
@@ -11,7 +11,7 @@
 //! `F_E = Jᵀ F J`; total, per-user and user-averaged PEB; polar standard deviations; and a
 //! `K = 1` fast path for PEB maps ([`single_user_peb_map`]).
 //!
-//! A "paper-style CRB" (KnownPilot, `L = 1`, user-averaged; MODEL §7) is
+//! A "paper-style CRB" (KnownPilot, `L = 1`, user-averaged; docs/model.md §7) is
 //! [`Bound::KnownPilot`] with [`PilotModel::Expected`]`{ snapshots: 1 }` and
 //! [`PositionErrorBound::user_mean_m`].
 

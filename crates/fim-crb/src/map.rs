@@ -12,7 +12,7 @@ use crate::{Bound, CrbError, MAX_CONDITION};
 /// Which noise level a map uses at each point.
 #[derive(Debug, Clone, PartialEq)]
 pub enum NoiseReference {
-    /// `σ_m² = α_m(p)² / SNR` at each point `p` (MODEL §5 with K = 1): the SNR per antenna is the
+    /// `σ_m² = α_m(p)² / SNR` at each point `p` (docs/model.md §5 with K = 1): the SNR per antenna is the
     /// same everywhere, so the map shows geometry and analog design, not path loss.
     PerPoint(Snr),
     /// Fixed `σ_m²` (one per subcarrier) for every point: the map then includes path loss.

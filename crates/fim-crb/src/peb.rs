@@ -1,4 +1,4 @@
-//! Position error bounds from a Fisher information matrix (MODEL.md §7): total and per-user PEB,
+//! Position error bounds from a Fisher information matrix (docs/model.md §7): total and per-user PEB,
 //! polar standard deviations; singular or ill-conditioned FIMs give a typed error, never NaN.
 
 #![allow(non_snake_case)]
@@ -18,7 +18,7 @@ pub struct PositionErrorBound {
     pub total_m: f64,
     /// Per user `sqrt` of the trace of its `2×2` block of `F_E⁻¹`.
     pub per_user_m: Vec<f64>,
-    /// `(1/K) Σ_k PEB_k`: the bound on the RMSE of MODEL §9.
+    /// `(1/K) Σ_k PEB_k`: the bound on the RMSE of docs/model.md §9.
     pub user_mean_m: f64,
     /// `sqrt([F⁻¹]_{d_k d_k})`, metres.
     pub std_range_m: Vec<f64>,
@@ -87,7 +87,7 @@ impl FisherInfo {
         Ok(&T * &C * T.transpose())
     }
 
-    /// Total and per-user PEB with polar standard deviations (MODEL §7).
+    /// Total and per-user PEB with polar standard deviations (docs/model.md §7).
     pub fn peb(&self) -> Result<PositionErrorBound, CrbError> {
         let Cp = self.crb_polar()?;
         let Ce = self.crb_cartesian()?;

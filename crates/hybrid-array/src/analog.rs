@@ -1,4 +1,4 @@
-//! Analog settings: unit-modulus phase shifters and bounded true-time delays (MODEL.md §4).
+//! Analog settings: unit-modulus phase shifters and bounded true-time delays (docs/model.md §4).
 
 use faer::c64;
 use rand::{Rng, RngExt};
@@ -88,7 +88,7 @@ impl AnalogConfig {
         Self::new(partition, phases, delays, max_delay_s)
     }
 
-    /// The fully digital array: `N_d = N`, `Q_m = I` (MODEL §4).
+    /// The fully digital array: `N_d = N`, `Q_m = I` (docs/model.md §4).
     pub fn fully_digital(elements: usize) -> Result<Self, HybridError> {
         Self::unit(Partition::fully_digital(elements)?, 0.0)
     }

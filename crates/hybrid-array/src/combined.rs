@@ -1,5 +1,5 @@
 //! Combined steering: `Q_m` applied to a user's steering phasor and its derivative weightings
-//! for every subcarrier in one fused O(N M) pass (MODEL.md §3–4).
+//! for every subcarrier in one fused O(N M) pass (docs/model.md §3–4).
 //!
 //! For user `k` let `b_{m,n} = exp(−j 2π f_m (d_{k,n} − d_k)/c)` (the steering phasor without its
 //! common phase `ρ_{m,k} = exp(−j2π f_m d_k/c)` and gain `α_{m,k}`). The kernel returns, per `m`,
@@ -30,7 +30,7 @@ pub enum RangeColumn {
     Full,
     /// `w_n = ∂d_{k,n}/∂d_k − 1`: only the wavefront-curvature part. It differs from the true
     /// column by a multiple of the steering vector, which a projection orthogonal to the
-    /// steering vector removes (MODEL §7, numerics).
+    /// steering vector removes (docs/model.md §7, numerics).
     Curvature,
     /// Skip the derivative columns (`q1 = q2 = 0`): steering only.
     None,

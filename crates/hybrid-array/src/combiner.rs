@@ -1,4 +1,4 @@
-//! The structured combiner `Q_m = T_m A` of MODEL.md §4, applied in O(N) per subcarrier.
+//! The structured combiner `Q_m = T_m A` of docs/model.md §4, applied in O(N) per subcarrier.
 
 #![allow(non_snake_case)]
 
@@ -10,7 +10,7 @@ use nf_channel::Band;
 use crate::{AnalogConfig, Partition};
 
 /// The combiners `Q_m` of all subcarriers of a band for one analog configuration:
-/// `Q_m[i, n] = exp(+j2π f_m t_{i,l(n)}) · a_n` if `i = i(n)`, else 0 (MODEL §4).
+/// `Q_m[i, n] = exp(+j2π f_m t_{i,l(n)}) · a_n` if `i = i(n)`, else 0 (docs/model.md §4).
 ///
 /// It stores `a_n` and the `M × N_d N_t` TTD phasors, never the dense `N_d × N` matrices.
 ///
@@ -106,7 +106,7 @@ impl Combiner {
         &self.ttd[m * g..(m + 1) * g]
     }
 
-    /// `out ← Q_m x`: `y_i = Σ_l exp(j2πf_m t_{i,l}) Σ_{n∈(i,l)} a_n x_n` (paper eq. y_i), O(N).
+    /// `out ← Q_m x`: `y_i = Σ_l exp(j2πf_m t_{i,l}) Σ_{n∈(i,l)} a_n x_n` (paper eq. (10)), O(N).
     ///
     /// # Panics
     /// If `x.len() ≠ N` or `out.len() ≠ N_d`.

@@ -13,7 +13,7 @@ pub enum HybridError {
         /// Which count.
         name: &'static str,
     },
-    /// `N_d · N_t` does not divide `N` (MODEL §4).
+    /// `N_d · N_t` does not divide `N` (docs/model.md §4).
     #[error(
         "the partition does not divide the array: N = {elements} is not a multiple of rf_chains × ttds_per_chain = {rf_chains} × {ttds_per_chain}"
     )]

@@ -1,6 +1,6 @@
 //! # hybrid-array
 //!
-//! The TTD + phase-shifter hybrid array of MODEL.md §4: the partition `N = N_d N_t N_s`, analog
+//! The TTD + phase-shifter hybrid array of docs/model.md §4: the partition `N = N_d N_t N_s`, analog
 //! settings that cannot hold an invalid value, the structured combiner `Q_m = T_m A` applied in
 //! O(N) per subcarrier (never densely on a hot path), the fused combined-steering kernel that
 //! the bound and estimation layers share, and the named presets.

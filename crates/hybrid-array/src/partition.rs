@@ -1,9 +1,9 @@
-//! The partition `N = N_d · N_t · N_s` of MODEL.md §4.
+//! The partition `N = N_d · N_t · N_s` of docs/model.md §4.
 
 use crate::HybridError;
 
 /// How `N` elements are wired to `N_d` RF chains through `N_t` TTDs per chain, each TTD
-/// feeding `N_s` contiguous elements (MODEL §4).
+/// feeding `N_s` contiguous elements (docs/model.md §4).
 ///
 /// Element `n` belongs to chain `i(n) = n / (N_t N_s)` and to TTD `l(n) = (n / N_s) mod N_t`;
 /// its TTD group index is `g(n) = n / N_s = i·N_t + l`.
@@ -43,7 +43,7 @@ impl Partition {
         Ok(Self { rf_chains, ttds_per_chain, elements_per_ttd: elements / groups })
     }
 
-    /// The fully digital partition `N_d = N, N_t = N_s = 1` (MODEL §4).
+    /// The fully digital partition `N_d = N, N_t = N_s = 1` (docs/model.md §4).
     pub fn fully_digital(elements: usize) -> Result<Self, HybridError> {
         Self::new(elements, elements, 1)
     }

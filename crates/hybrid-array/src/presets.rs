@@ -1,5 +1,5 @@
 //! Named analog presets: unit, random, fully digital, phase-shifter focus and true-time-delay
-//! focus (MODEL.md §4, §8).
+//! focus (docs/model.md §4, §8).
 
 use std::f64::consts::TAU;
 
@@ -8,8 +8,8 @@ use nf_channel::{Band, Polar, SPEED_OF_LIGHT_M_PER_S, Ula, UserGeometry};
 use crate::{AnalogConfig, HybridError, Partition};
 
 /// Phase-shifter focus on `point` at the carrier: `t = 0`, `a_n = exp(+j 2π f_c d_n / c)`
-/// (MODEL §7 reference magnitudes; issue "ps-focus"). Coherent at `f_c` only: it splits the beam at the
-/// band edges.
+/// (docs/model.md §7 reference magnitudes; issue "ps-focus"). Coherent at `f_c` only: it splits the beam at
+/// the band edges.
 pub fn ps_focus(
     ula: &Ula,
     band: &Band,
@@ -23,7 +23,7 @@ pub fn ps_focus(
     AnalogConfig::new(partition, phases, vec![0.0; partition.ttds()], max_delay_s)
 }
 
-/// True-time-delay focus on `point` (MODEL §8, sign check), in closed form.
+/// True-time-delay focus on `point` (docs/model.md §8, sign check), in closed form.
 ///
 /// With `τ_n = d_n / c`, `n0(i,l)` the first element of TTD `(i,l)` and `τ_i = min_l τ_{n0(i,l)}`:
 /// - delays `t_{i,l} = min(τ_{n0(i,l)} − τ_i, t_max)`;

@@ -1,6 +1,6 @@
 //! Quadratic forms `f(a) = Re(aᴴ R a)` on the complex circle: the problem (dense `R` or
 //! `R = Σ_j w_j · v_j v_jᴴ` given by a few vectors), the phase power iteration and the
-//! power-then-CG solver, the phase-shifter sub-problem of MODEL.md §8.
+//! power-then-CG solver, the phase-shifter sub-problem of docs/model.md §8.
 
 use std::time::Instant;
 

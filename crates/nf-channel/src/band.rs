@@ -1,10 +1,10 @@
-//! The OFDM subcarrier grid of MODEL.md §2.
+//! The OFDM subcarrier grid of docs/model.md §2.
 
 use crate::ChannelError;
 use crate::geometry::positive_finite;
 
 /// `M` subcarriers over bandwidth `B` around carrier `f_c`, with bin centres
-/// `f_m = f_c + (m − (M−1)/2)·B/M`, `m = 0..M−1` (MODEL §2). `M = 1` gives `f_c`.
+/// `f_m = f_c + (m − (M−1)/2)·B/M`, `m = 0..M−1` (docs/model.md §2). `M = 1` gives `f_c`.
 ///
 /// ```
 /// use nf_channel::Band;

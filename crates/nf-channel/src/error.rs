@@ -35,7 +35,7 @@ pub enum ChannelError {
         /// The value given.
         value: usize,
     },
-    /// A user is not in front of the array (`d > 0`, `|θ| < π/2`, MODEL §1).
+    /// A user is not in front of the array (`d > 0`, `|θ| < π/2`, docs/model.md §1).
     #[error(
         "user {user}: position (range {range_m} m, angle {angle_rad} rad) is not in front of the array: need range > 0 and |angle| < pi/2"
     )]

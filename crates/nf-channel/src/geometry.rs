@@ -1,13 +1,13 @@
-//! Geometry of MODEL.md §1: the uniform linear array on the Y axis, user positions in polar
+//! Geometry of docs/model.md §1: the uniform linear array on the Y axis, user positions in polar
 //! and Cartesian coordinates, and the exact element distances.
 
 use crate::ChannelError;
 
-/// Speed of light in vacuum, m/s (MODEL §1).
+/// Speed of light in vacuum, m/s (docs/model.md §1).
 pub const SPEED_OF_LIGHT_M_PER_S: f64 = 299_792_458.0;
 
-/// A uniform linear array on the Y axis: element `n` at `(0, r_n)`, `r_n = n·Δ` (MODEL §1,
-/// erratum 2). Element 0 is the reference point, at the origin.
+/// A uniform linear array on the Y axis: element `n` at `(0, r_n)`, `r_n = n·Δ` (docs/model.md §1,
+/// §13.2). Element 0 is the reference point, at the origin.
 ///
 /// ```
 /// use nf_channel::Ula;
@@ -57,7 +57,7 @@ impl Ula {
         (self.elements - 1) as f64 * self.spacing_m
     }
 
-    /// Fraunhofer distance `d_F = 2 D² / λ_c`, `λ_c = c / f_c`, metres (MODEL §1).
+    /// Fraunhofer distance `d_F = 2 D² / λ_c`, `λ_c = c / f_c`, metres (docs/model.md §1).
     pub fn fraunhofer_distance_m(&self, carrier_hz: f64) -> f64 {
         let d = self.aperture_m();
         2.0 * d * d * carrier_hz / SPEED_OF_LIGHT_M_PER_S
@@ -65,7 +65,7 @@ impl Ula {
 }
 
 /// A user position in polar coordinates about element 0: range `d` (m) and angle `θ` (rad)
-/// measured from the +X axis, the array broadside (MODEL §1).
+/// measured from the +X axis, the array broadside (docs/model.md §1).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Polar {
     /// Range `d_k` to element 0, metres.
@@ -89,7 +89,7 @@ impl Polar {
         Self { range_m, angle_rad }
     }
 
-    /// `p = (d cos θ, d sin θ)` (MODEL §1).
+    /// `p = (d cos θ, d sin θ)` (docs/model.md §1).
     pub fn to_cartesian(self) -> Cartesian {
         let (s, c) = self.angle_rad.sin_cos();
         Cartesian { x_m: self.range_m * c, y_m: self.range_m * s }
@@ -97,7 +97,7 @@ impl Polar {
 
     /// Jacobian `∂p/∂η` of `p = (x, y)` with respect to `η = (d, θ)`:
     /// `[[cos θ, −d sin θ], [sin θ, d cos θ]]` (rows x, y; columns d, θ). Its inverse is the
-    /// `J = ∂η/∂p` of MODEL §3.
+    /// `J = ∂η/∂p` of docs/model.md §3.
     pub fn jacobian_cartesian_wrt_polar(self) -> [[f64; 2]; 2] {
         let (s, c) = self.angle_rad.sin_cos();
         let d = self.range_m;
@@ -105,7 +105,7 @@ impl Polar {
     }
 
     /// Jacobian `J = ∂η/∂p` (rows d, θ; columns x, y):
-    /// `[[cos θ, sin θ], [−sin θ / d, cos θ / d]]` (MODEL §3).
+    /// `[[cos θ, sin θ], [−sin θ / d, cos θ / d]]` (docs/model.md §3).
     pub fn jacobian_polar_wrt_cartesian(self) -> [[f64; 2]; 2] {
         let (s, c) = self.angle_rad.sin_cos();
         let d = self.range_m;
@@ -141,7 +141,7 @@ impl Cartesian {
         Self { x_m, y_m }
     }
 
-    /// `d = |p|`, `θ = atan2(y, x)` (MODEL §1).
+    /// `d = |p|`, `θ = atan2(y, x)` (docs/model.md §1).
     pub fn to_polar(self) -> Polar {
         Polar { range_m: self.x_m.hypot(self.y_m), angle_rad: self.y_m.atan2(self.x_m) }
     }
@@ -152,7 +152,7 @@ impl Cartesian {
     }
 }
 
-/// Exact element distance `d_{k,n} = sqrt(d² + r_n² − 2 d r_n sin θ)` (MODEL §1), metres.
+/// Exact element distance `d_{k,n} = sqrt(d² + r_n² − 2 d r_n sin θ)` (docs/model.md §1), metres.
 pub fn element_distance_m(user: Polar, r_n: f64) -> f64 {
     let d = user.range_m;
     let s = user.angle_rad.sin();
@@ -162,7 +162,7 @@ pub fn element_distance_m(user: Polar, r_n: f64) -> f64 {
 }
 
 /// `d_{k,n} − d_k` computed without cancellation as `(r_n² − 2 d r_n sin θ)/(d_{k,n} + d)`
-/// (MODEL §7, numerics), metres. `dist_m` is `d_{k,n}`.
+/// (docs/model.md §7, numerics), metres. `dist_m` is `d_{k,n}`.
 pub fn element_distance_excess_m(user: Polar, r_n: f64, dist_m: f64) -> f64 {
     let d = user.range_m;
     r_n * (r_n - 2.0 * d * user.angle_rad.sin()) / (dist_m + d)

@@ -1,7 +1,7 @@
 //! # nf-channel
 //!
 //! The near-field wideband OFDM channel of an `N`-element uniform linear array and `K`
-//! single-antenna users (MODEL.md §1–3, §5): geometry, subcarriers, steering vectors with
+//! single-antenna users (docs/model.md §1–3, §5): geometry, subcarriers, steering vectors with
 //! their exact derivatives in polar and Cartesian coordinates, pilots, noise, snapshots and a
 //! reproducible random-stream scheme for Monte Carlo trials.
 //!

@@ -3,10 +3,10 @@
 use crate::signal::{Snr, noise_variances};
 use crate::{Band, ChannelError, Polar, Ula};
 
-/// A near-field localisation scenario (MODEL §1, §2, §5): the array, the band, the users, the
+/// A near-field localisation scenario (docs/model.md §1, §2, §5): the array, the band, the users, the
 /// number of snapshots `L` and the SNR. The hybrid partition belongs to `hybrid-array`.
 ///
-/// Its default is the paper's Table I (MODEL §9):
+/// Its default is the paper's Table I (docs/model.md §9):
 /// ```
 /// use nf_channel::Scenario;
 /// let s = Scenario::default();
@@ -89,7 +89,7 @@ impl Scenario {
         self.band.frequencies_hz()
     }
 
-    /// Noise variances `σ_m²` (MODEL §5).
+    /// Noise variances `σ_m²` (docs/model.md §5).
     pub fn noise_variances(&self) -> Vec<f64> {
         noise_variances(&self.frequencies_hz(), &self.users, self.snr)
     }

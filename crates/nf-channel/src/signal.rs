@@ -1,4 +1,4 @@
-//! Pilots, noise and snapshots of MODEL.md §5, with reproducible per-trial random streams.
+//! Pilots, noise and snapshots of docs/model.md §5, with reproducible per-trial random streams.
 
 #![allow(non_snake_case)]
 
@@ -22,7 +22,7 @@ pub fn trial_rng(seed: u64, trial: u64) -> TrialRng {
     rng
 }
 
-/// A signal-to-noise ratio per antenna and per subcarrier (MODEL §5).
+/// A signal-to-noise ratio per antenna and per subcarrier (docs/model.md §5).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Snr {
     linear: f64,
@@ -57,7 +57,7 @@ impl Snr {
     }
 }
 
-/// Per-subcarrier noise variances `σ_m² = (Σ_k α_{m,k}²) / SNR_lin` (MODEL §5).
+/// Per-subcarrier noise variances `σ_m² = (Σ_k α_{m,k}²) / SNR_lin` (docs/model.md §5).
 pub fn noise_variances(freqs_hz: &[f64], users: &[Polar], snr: Snr) -> Vec<f64> {
     freqs_hz
         .iter()
@@ -73,7 +73,7 @@ pub fn complex_gaussian<R: Rng + ?Sized>(rng: &mut R, variance: f64) -> c64 {
     c64::new(s * re, s * im)
 }
 
-/// Pilot symbols `c_k(l)`: `K × L`, unit modulus (MODEL §5). The same symbol is sent on every
+/// Pilot symbols `c_k(l)`: `K × L`, unit modulus (docs/model.md §5). The same symbol is sent on every
 /// subcarrier.
 #[derive(Debug, Clone)]
 pub struct Pilots {
@@ -121,14 +121,14 @@ impl Pilots {
         self.symbols.ncols()
     }
 
-    /// Pilot Gram `P_{ab} = Σ_l c_a(l)* c_b(l)` (MODEL §7), `K × K`; `E[P] = L·I`.
+    /// Pilot Gram `P_{ab} = Σ_l c_a(l)* c_b(l)` (docs/model.md §7), `K × K`; `E[P] = L·I`.
     pub fn gram(&self) -> Mat<c64> {
         let C = &self.symbols;
         C.conjugate() * C.transpose()
     }
 }
 
-/// Element-domain snapshots `x_m(l) = Σ_k s_{m,k} c_k(l) + z_m(l)` (MODEL §5): one `N × L`
+/// Element-domain snapshots `x_m(l) = Σ_k s_{m,k} c_k(l) + z_m(l)` (docs/model.md §5): one `N × L`
 /// matrix per subcarrier, noise `z ~ CN(0, σ_m² I_N)`. Noise draw order: subcarrier, snapshot,
 /// element. This is the exact, slow path (N-dimensional noise); reduced-dimension synthesis
 /// belongs to the layers that know the combiner.

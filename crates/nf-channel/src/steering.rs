@@ -1,4 +1,4 @@
-//! Steering vectors of MODEL.md §3 and their exact derivatives.
+//! Steering vectors of docs/model.md §3 and their exact derivatives.
 //!
 //! `s_{m,k,n} = α_{m,k} exp(−j v_{m,k,n})`, `v_{m,k,n} = 2π f_m d_{k,n} / c`,
 //! `α_{m,k} = c / (4π f_m d_k)`. For accuracy the phase is split as
@@ -28,7 +28,7 @@ pub struct UserGeometry {
     derivatives: bool,
     /// `d_{k,n}`, metres.
     pub dist_m: Vec<f64>,
-    /// `d_{k,n} − d_k` (cancellation-free, MODEL §7), metres.
+    /// `d_{k,n} − d_k` (cancellation-free, docs/model.md §7), metres.
     pub excess_m: Vec<f64>,
     /// `∂d_{k,n}/∂d_k = (d_k − r_n sin θ_k)/d_{k,n}` (dimensionless).
     pub ddist_drange: Vec<f64>,
@@ -115,7 +115,7 @@ impl UserGeometry {
     }
 }
 
-/// Path gain `α_{m,k} = c / (4π f_m d_k)` (MODEL §3), one for the whole array.
+/// Path gain `α_{m,k} = c / (4π f_m d_k)` (docs/model.md §3), one for the whole array.
 pub fn path_gain(freq_hz: f64, range_m: f64) -> f64 {
     SPEED_OF_LIGHT_M_PER_S / (4.0 * PI * freq_hz * range_m)
 }
@@ -131,7 +131,7 @@ pub fn common_phase(freq_hz: f64, range_m: f64) -> c64 {
     c64::new(c, -s)
 }
 
-/// Steering vector `s_{m,k}` (MODEL §3), length `N`.
+/// Steering vector `s_{m,k}` (docs/model.md §3), length `N`.
 pub fn steering(geom: &UserGeometry, freq_hz: f64) -> Col<c64> {
     let u = geom.user();
     let scale = common_phase(freq_hz, u.range_m) * path_gain(freq_hz, u.range_m);
@@ -142,7 +142,7 @@ pub fn steering(geom: &UserGeometry, freq_hz: f64) -> Col<c64> {
     })
 }
 
-/// Steering vector and its exact polar derivatives `(s, ∂s/∂d, ∂s/∂θ)` (MODEL §3):
+/// Steering vector and its exact polar derivatives `(s, ∂s/∂d, ∂s/∂θ)` (docs/model.md §3):
 /// `∂s/∂d = s·(−1/d − j(2πf/c) ∂d_{k,n}/∂d)`, `∂s/∂θ = s·(−j(2πf/c) ∂d_{k,n}/∂θ)`.
 pub fn steering_polar_derivatives(geom: &UserGeometry, freq_hz: f64) -> [Col<c64>; 3] {
     let s = steering(geom, freq_hz);
@@ -154,7 +154,7 @@ pub fn steering_polar_derivatives(geom: &UserGeometry, freq_hz: f64) -> [Col<c64
 }
 
 /// Steering vector and its Cartesian derivatives `(s, ∂s/∂x, ∂s/∂y)` by the chain rule
-/// `∂/∂x = cos θ ∂/∂d − (sin θ/d) ∂/∂θ`, `∂/∂y = sin θ ∂/∂d + (cos θ/d) ∂/∂θ` (MODEL §3).
+/// `∂/∂x = cos θ ∂/∂d − (sin θ/d) ∂/∂θ`, `∂/∂y = sin θ ∂/∂d + (cos θ/d) ∂/∂θ` (docs/model.md §3).
 pub fn steering_cartesian_derivatives(geom: &UserGeometry, freq_hz: f64) -> [Col<c64>; 3] {
     let [s, sd, st] = steering_polar_derivatives(geom, freq_hz);
     let J = geom.user().jacobian_polar_wrt_cartesian();

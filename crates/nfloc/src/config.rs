@@ -1,4 +1,4 @@
-//! The scenario configuration file (TOML) with Table I as every default (MODEL.md §9).
+//! The scenario configuration file (TOML) with Table I as every default (docs/model.md §9).
 //!
 //! Unknown keys and wrong types are parse errors that name the key; invalid values are
 //! errors that name the key and the constraint.
@@ -54,7 +54,7 @@ pub struct SignalConfig {
     pub snr_db: f64,
 }
 
-/// `[[users]]`: one user in polar coordinates (MODEL §1).
+/// `[[users]]`: one user in polar coordinates (docs/model.md §1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct UserConfig {

@@ -7,7 +7,7 @@ use serde_json::json;
 
 use crate::{NflocError, Setup};
 
-/// The three bound series of MODEL §7 that the CLI offers.
+/// The three bound series of docs/model.md §7 that the CLI offers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum BoundSeries {
     /// KnownPilot, expected form, the scenario's `L`.

@@ -1,4 +1,4 @@
-//! `nfloc design`: analog coefficients designed for localisation (MODEL.md §8), written as an
+//! `nfloc design`: analog coefficients designed for localisation (docs/model.md §8), written as an
 //! analog file with the design's record in its metadata.
 
 use std::path::Path;

@@ -45,7 +45,7 @@ fn crb_json_has_one_line_per_snr_and_bound() {
         }
         assert_eq!(r["peb_per_user_m"].as_array().unwrap().len(), 2);
     }
-    // MODEL §7 reference: unit, -20 dB, KnownPilot ≈ 0.038 m, Conditional ≈ 34 m.
+    // docs/model.md §7 reference: unit, -20 dB, KnownPilot ≈ 0.038 m, Conditional ≈ 34 m.
     let kp = rows[0]["peb_m"].as_f64().unwrap();
     let co = rows[1]["peb_m"].as_f64().unwrap();
     assert!((kp / 0.038 - 1.0).abs() < 0.1 && (co / 34.0 - 1.0).abs() < 0.1, "{kp} {co}");

@@ -1,9 +1,9 @@
-//! Alternating design of the phase shifters and the delays (paper §IV-B, MODEL.md §8).
+//! Alternating design of the phase shifters and the delays (paper §IV-B, docs/model.md §8).
 //!
 //! - **PS step** (delays fixed). Quadratic objectives (`paper`, `trace-known`): the form in `a` is
 //!   block diagonal over RF chains, `ℓ = −Σ_i a_iᴴ R_i a_i` with `R_i = Σ_j w_j u_j u_jᴴ`
-//!   (paper eq. max_pro2.2); each `R_i` (`N_t N_s` square) is maximised on the complex circle by
-//!   Riemannian CG (Polak–Ribière+, Armijo; paper eqs. b_update…deta_b) from several starts
+//!   (paper eq. (38)); each `R_i` (`N_t N_s` square) is maximised on the complex circle by
+//!   Riemannian CG (Polak–Ribière+, Armijo; paper eqs. (39)–(42)) from several starts
 //!   (the current phases, all ones, a carrier focus on each user) and the best is kept. Other
 //!   objectives: the same CG on the full objective over all `N` phases, from the current point.
 //! - **TTD step** (phases fixed), one delay at a time. With the sub-array's contribution `h` taken
@@ -39,7 +39,7 @@ const ZERO: c64 = c64 { re: 0.0, im: 0.0 };
 /// How the TTD step updates the delays.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum TtdUpdate {
-    /// Each delay with a common phase of its sub-array: `max_t |P(t)|` (MODEL §8: monotone,
+    /// Each delay with a common phase of its sub-array: `max_t |P(t)|` (docs/model.md §8: monotone,
     /// converges in a few alternations). The default.
     DelayAndPhase,
     /// The paper's coordinate-wise 1-D search on each delay alone, resolving the carrier period.
@@ -70,7 +70,7 @@ pub struct DesignOptions {
     pub ttd_update: TtdUpdate,
     /// CG iterations per PS solve.
     pub ps_iterations: usize,
-    /// Multi-start the per-chain PS solves of the quadratic objectives (MODEL §8).
+    /// Multi-start the per-chain PS solves of the quadratic objectives (docs/model.md §8).
     pub multi_start: bool,
 }
 
@@ -148,13 +148,13 @@ impl DesignInfo {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Design {
     /// The analog setting, delays canonical (each chain's smallest delay at 0, which changes no
-    /// objective: MODEL §8).
+    /// objective: docs/model.md §8).
     pub analog: AnalogConfig,
     /// The record of the alternation.
     pub info: DesignInfo,
 }
 
-/// Alternates PS and TTD steps from `start` (MODEL §8).
+/// Alternates PS and TTD steps from `start` (docs/model.md §8).
 ///
 /// ```
 /// use beamfocus::{DesignContext, DesignOptions, Objective, design};

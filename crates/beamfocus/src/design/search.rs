@@ -12,7 +12,7 @@ pub(super) fn horner(beta: &[c64], z: c64) -> c64 {
 }
 
 /// `P(t) = Σ_m β_m e^{j2π f_m t} = e^{j2π f_0 t} Σ_m β_m z^m`, `z = e^{j2π Δf t}` (the `f_m` are
-/// equally spaced, MODEL §2): two exponentials and `M` products instead of `M` exponentials.
+/// equally spaced, docs/model.md §2): two exponentials and `M` products instead of `M` exponentials.
 pub(super) fn trig_sum(freqs: &[f64], beta: &[c64], t: f64) -> c64 {
     let mm = freqs.len();
     if mm == 1 {

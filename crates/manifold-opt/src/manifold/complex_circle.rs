@@ -6,7 +6,7 @@ use rand::{Rng, RngExt};
 
 use super::Manifold;
 
-/// The product of `n` unit circles in `C`, the phase-shifter manifold (MODEL §8).
+/// The product of `n` unit circles in `C`, the phase-shifter manifold (docs/model.md §8).
 ///
 /// - tangent space at `a`: `{u : Re(conj(a_i) u_i) = 0}`;
 /// - projection `P_a(v)_i = v_i − Re(conj(a_i) v_i) a_i`;

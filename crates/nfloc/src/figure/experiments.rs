@@ -1,4 +1,4 @@
-//! The experiments of the paper's figures (MODEL.md §9): their x values, schemes, and what one
+//! The experiments of the paper's figures (docs/model.md §9): their x values, schemes, and what one
 //! unit of work computes.
 
 use beamfocus::{
@@ -58,7 +58,7 @@ pub(crate) struct Plan {
 /// the per-unit design is amortised.
 pub(crate) const CHUNK: usize = 10;
 
-/// Heatmap grid side (full run) and cell size: 200 × 200 cells of 0.1 m (MODEL §9); quick: 50 × 50.
+/// Heatmap grid side (full run) and cell size: 200 × 200 cells of 0.1 m (docs/model.md §9); quick: 50 × 50.
 pub(crate) fn heatmap_side(quick: bool) -> usize {
     if quick { 50 } else { 200 }
 }

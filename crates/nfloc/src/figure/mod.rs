@@ -1,5 +1,5 @@
 //! `nfloc figure`, `nfloc merge`, `nfloc reproduce`: the paper's figures as data and pictures,
-//! in runs that never lose finished work (MODEL.md §9; docs/figures.md).
+//! in runs that never lose finished work (docs/model.md §9; docs/figures.md).
 //!
 //! A figure is a fixed list of **units** (a scheme × an x value × a block of trials, or a column
 //! of the heatmap). Each finished unit is appended as one JSON line to `DIR/NAME.parts.jsonl`
@@ -36,7 +36,7 @@ use serde_json::{Value, json};
 use crate::design::write_atomic;
 use crate::{Config, NflocError};
 
-/// The figures of the paper (MODEL §9).
+/// The figures of the paper (docs/model.md §9).
 #[derive(
     Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, clap::ValueEnum, Serialize, Deserialize,
 )]
