@@ -126,7 +126,7 @@ pub fn crb_table(rows: &[CrbRow]) -> String {
     let mut out = head + "\n";
     for r in rows {
         out.push_str(&format!(
-            "{:>8.2}  {:<12} {:>12.5e} {:>12.5e}",
+            "{:>8.2}  {:<12} {:>12.3e} {:>12.3e}",
             r.snr_db,
             r.bound.name(),
             r.peb.total_m,
@@ -134,7 +134,7 @@ pub fn crb_table(rows: &[CrbRow]) -> String {
         ));
         for i in 0..k {
             out.push_str(&format!(
-                " {:>12.5e} {:>12.5e} {:>12.5e}",
+                " {:>12.3e} {:>12.3e} {:>12.3e}",
                 r.peb.per_user_m[i], r.peb.std_range_m[i], r.peb.std_angle_rad[i]
             ));
         }

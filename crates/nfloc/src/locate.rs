@@ -68,7 +68,7 @@ pub fn locate_header() -> String {
 pub fn locate_line(r: &LocateRow) -> String {
     let s = &r.summary;
     format!(
-        "{:>8.2} {:>7} {:>12.5e} {:>12.5e} {:>12.5e} {:>8.3} {:>9.4} {:>10.2}",
+        "{:>8.2} {:>7} {:>12.3e} {:>12.3e} {:>12.3e} {:>8.3} {:>9.4} {:>10.2}",
         r.snr_db,
         s.trials,
         s.rmse_m,

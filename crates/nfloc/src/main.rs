@@ -310,19 +310,30 @@ fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
         serde_json::Value::Object(m.clone()).to_string() + "\n"
     } else {
         let b = &m["bounds_at_true_positions"];
+        let sig =
+            |v: &serde_json::Value| v.as_f64().map_or_else(|| "n/a".to_string(), nfloc::limits::format_sig);
+        let objective = m["objective"].as_str().unwrap_or("");
+        // PEB objectives are in metres, the Cartesian FIM traces in 1/m²; the paper's objective
+        // adds 1/m to 1/rad (docs/model.md §13.8) and has no unit.
+        let unit = if objective.starts_with("peb") {
+            " m"
+        } else if objective.starts_with("trace") {
+            " m⁻²"
+        } else {
+            ""
+        };
         format!(
-            "wrote {}\nobjective {} ({}): {} after {} rounds ({}), {:.3} s\n\
+            "wrote {}\nobjective {objective} ({}): {}{unit} after {} rounds ({}), {:.3} s\n\
              at the true positions, SNR {} dB: KnownPilot PEB {} m, Conditional PEB {} m (total)\n",
             args.out.display(),
-            m["objective"].as_str().unwrap_or(""),
             m["scheme"].as_str().unwrap_or(""),
-            m["value"],
+            sig(&m["value"]),
             m["rounds"],
             if m["converged"] == serde_json::Value::Bool(true) { "converged" } else { "round limit" },
             m["design_seconds"].as_f64().unwrap_or(f64::NAN),
             m["snr_db"],
-            b["peb_known_pilot_m"],
-            b["peb_conditional_m"],
+            sig(&b["peb_known_pilot_m"]),
+            sig(&b["peb_conditional_m"]),
         )
     })
 }
