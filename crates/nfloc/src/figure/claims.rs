@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 use thiserror::Error;
 
-use super::Figure;
+use super::{Figure, TIDY_COLUMNS};
 use crate::NflocError;
 
 /// The factor of the 95 % interval written by the figures (`rmse ± 1.96 se`, docs/figures.md).
@@ -446,18 +446,6 @@ impl Csv {
         self.number(line, rec, col)?.ok_or_else(|| self.bad(line, format!("empty {col}")))
     }
 }
-
-const TIDY_COLUMNS: [&str; 9] = [
-    "x",
-    "scheme",
-    "trials",
-    "rmse_m",
-    "rmse_ci95_lo_m",
-    "rmse_ci95_hi_m",
-    "peb_known_pilot_m",
-    "peb_conditional_m",
-    "peb_paper_style_m",
-];
 
 fn read_tidy(path: &Path) -> Result<Vec<TidyRow>, ClaimsError> {
     let csv = read_csv(path, &TIDY_COLUMNS)?;

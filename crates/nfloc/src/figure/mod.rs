@@ -226,6 +226,20 @@ fn parts_path(dir: &Path, fig: Figure) -> PathBuf {
     dir.join(format!("{}.parts.jsonl", fig.name()))
 }
 
+/// The columns of a figure's tidy table (`NAME.csv`, docs/figures.md), written by the figures
+/// and read by the claims.
+pub const TIDY_COLUMNS: [&str; 9] = [
+    "x",
+    "scheme",
+    "trials",
+    "rmse_m",
+    "rmse_ci95_lo_m",
+    "rmse_ci95_hi_m",
+    "peb_known_pilot_m",
+    "peb_conditional_m",
+    "peb_paper_style_m",
+];
+
 fn io_err(path: &Path) -> impl Fn(std::io::Error) -> NflocError + '_ {
     move |source| NflocError::Write { path: path.display().to_string(), source }
 }
@@ -767,7 +781,7 @@ fn rmse_ci(sq: &[Vec<f64>]) -> (Option<f64>, Option<(f64, f64)>) {
             var += g[a] * g[b] * cov;
         }
     }
-    let half = 1.96 * (var / n as f64).sqrt();
+    let half = claims::CI95_Z * (var / n as f64).sqrt();
     (Some(rmse), Some(((rmse - half).max(0.0), rmse + half)))
 }
 
@@ -892,18 +906,7 @@ fn write_outputs(
         }
         _ => {
             let t = table(spec, done);
-            w.write_record([
-                "x",
-                "scheme",
-                "trials",
-                "rmse_m",
-                "rmse_ci95_lo_m",
-                "rmse_ci95_hi_m",
-                "peb_known_pilot_m",
-                "peb_conditional_m",
-                "peb_paper_style_m",
-            ])
-            .map_err(output_err)?;
+            w.write_record(TIDY_COLUMNS).map_err(output_err)?;
             for r in &t {
                 w.write_record([
                     format!("{}", r.x),
