@@ -1490,12 +1490,12 @@ mod tests {
         let da = ((a * (1.0 + h)) / b - (a * (1.0 - h)) / b) / (2.0 * a * h);
         let db = (a / (b * (1.0 + h)) - a / (b * (1.0 - h))) / (2.0 * b * h);
         let want = (da * sa).hypot(db * sb);
-        let Noise::StdErr(got) = r.noise else { panic!("noise {:?}", r.noise) };
+        let Noise::StdErr(got) = r.noise else { panic!("the noise is not a standard error") };
         assert!((r.value - 2.5).abs() < 1e-15);
         assert!((got / want - 1.0).abs() < 1e-8, "{got} vs {want}");
         // A bound in the denominator adds no noise.
         let r = Estimate::ratio(Estimate::with_se(a, sa), Estimate::exact(b));
-        let Noise::StdErr(got) = r.noise else { panic!("noise {:?}", r.noise) };
+        let Noise::StdErr(got) = r.noise else { panic!("the noise is not a standard error") };
         assert!((got / (sa / b) - 1.0).abs() < 1e-15, "{got}");
         assert_eq!(Estimate::ratio(Estimate::exact(a), Estimate::exact(b)).noise, Noise::Exact);
     }
