@@ -48,7 +48,7 @@ if [[ -z ${NFLOC:-} ]]; then
 		NFLOC=${SLURM_SUBMIT_DIR:-.}/target/release/nfloc
 	fi
 fi
-command -v "$NFLOC" >/dev/null || fail "nfloc binary '$NFLOC' not found: set NFLOC=/path/to/nfloc (cargo build --release -p nfloc builds target/release/nfloc)"
+command -v "$NFLOC" >/dev/null || fail "nfloc binary '$NFLOC' not found: set NFLOC=/path/to/nfloc (cargo build --release -p nfloc-cli builds target/release/nfloc)"
 
 [[ -n ${SLURM_ARRAY_TASK_ID:-} ]] || fail "not an array task: submit with sbatch --array=1-N"
 I=$SLURM_ARRAY_TASK_ID

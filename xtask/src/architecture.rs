@@ -10,8 +10,51 @@ use std::process::Command;
 use anyhow::{Context, bail};
 use nfloc_suite::checks::Check;
 
-const LAYERS: [&str; 7] =
-    ["nf-channel", "hybrid-array", "fim-crb", "ap-mle", "manifold-opt", "beamfocus", "nfloc"];
+/// The workspace's crates from the lowest layer up (docs/ARCHITECTURE.md).
+const LAYERS: [&str; 10] = [
+    "nf-channel",
+    "hybrid-array",
+    "fim-crb",
+    "ap-mle",
+    "manifold-opt",
+    "beamfocus",
+    "nfloc",
+    "nfloc-experiments",
+    "nfloc-cli",
+    "nfloc-py",
+];
+
+/// What the facade must not pull into its users: the command-line, plotting, progress-bar and
+/// CSV stacks (they belong to `nfloc-experiments` and `nfloc-cli`).
+const NOT_IN_FACADE: [&str; 5] = ["clap", "plotters", "indicatif", "csv", "dejavu"];
+
+/// The facade's normal (not dev) dependencies, from `cargo metadata`.
+fn facade_dependencies() -> anyhow::Result<Vec<String>> {
+    let v = metadata()?;
+    let pkg = v["packages"]
+        .as_array()
+        .context("packages")?
+        .iter()
+        .find(|p| p["name"] == "nfloc")
+        .context("no package nfloc")?;
+    Ok(pkg["dependencies"]
+        .as_array()
+        .context("dependencies")?
+        .iter()
+        .filter(|d| d["kind"].is_null())
+        .filter_map(|d| d["name"].as_str().map(String::from))
+        .collect())
+}
+
+fn metadata() -> anyhow::Result<serde_json::Value> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out =
+        Command::new(cargo).args(["metadata", "--format-version", "1", "--no-deps", "--offline"]).output()?;
+    if !out.status.success() {
+        bail!("cargo metadata failed: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    Ok(serde_json::from_slice(&out.stdout)?)
+}
 
 fn declared(doc: &str) -> anyhow::Result<BTreeSet<(String, String)>> {
     let start = doc.find("<!-- edges -->").context("no <!-- edges --> block in docs/ARCHITECTURE.md")?;
@@ -35,13 +78,7 @@ fn declared(doc: &str) -> anyhow::Result<BTreeSet<(String, String)>> {
 }
 
 fn actual() -> anyhow::Result<BTreeSet<(String, String)>> {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let out =
-        Command::new(cargo).args(["metadata", "--format-version", "1", "--no-deps", "--offline"]).output()?;
-    if !out.status.success() {
-        bail!("cargo metadata failed: {}", String::from_utf8_lossy(&out.stderr));
-    }
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout)?;
+    let v = metadata()?;
     let mut set = BTreeSet::new();
     for pkg in v["packages"].as_array().context("packages")? {
         let name = pkg["name"].as_str().unwrap_or_default();
@@ -74,6 +111,14 @@ pub fn check() -> anyhow::Result<Vec<Check>> {
         .filter(|(a, b)| rank(b) >= rank(a) || (a == "manifold-opt"))
         .map(|(a, b)| format!("{a}->{b}"))
         .collect();
+    // Only the binaries (the CLI and the Python module) use the experiment engine.
+    let engine_users: Vec<_> = got
+        .iter()
+        .filter(|(a, b)| b == "nfloc-experiments" && a != "nfloc-cli" && a != "nfloc-py")
+        .map(|(a, _)| a.clone())
+        .collect();
+    let facade = facade_dependencies()?;
+    let heavy: Vec<&str> = NOT_IN_FACADE.iter().copied().filter(|h| facade.iter().any(|d| d == h)).collect();
     Ok(vec![
         Check {
             name: "ARCHITECTURE.md edges = cargo metadata".into(),
@@ -86,6 +131,18 @@ pub fn check() -> anyhow::Result<Vec<Check>> {
             measured: downward.len() as f64,
             tolerance: 0.0,
             detail: format!("violations {downward:?}"),
+        },
+        Check {
+            name: "only the binaries depend on nfloc-experiments".into(),
+            measured: engine_users.len() as f64,
+            tolerance: 0.0,
+            detail: format!("other users {engine_users:?}"),
+        },
+        Check {
+            name: "the nfloc facade has no CLI/plotting stack".into(),
+            measured: heavy.len() as f64,
+            tolerance: 0.0,
+            detail: format!("of {NOT_IN_FACADE:?} the facade depends on {heavy:?}"),
         },
     ])
 }

@@ -51,11 +51,6 @@ impl Objective {
         }
     }
 
-    /// Parses a CLI name.
-    pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|o| o.name() == name)
-    }
-
     /// Whether the objective is maximised (the traces and the paper's) or minimised (the PEBs).
     pub fn maximise(self) -> bool {
         matches!(self, Objective::Paper | Objective::TraceKnown | Objective::TraceConditional)
@@ -94,8 +89,4 @@ impl Objective {
     }
 }
 
-impl std::fmt::Display for Objective {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
+nf_channel::impl_named!(Objective);

@@ -21,6 +21,9 @@ pub enum Bound {
 }
 
 impl Bound {
+    /// Every bound, in the order they are listed.
+    pub const ALL: [Bound; 2] = [Bound::KnownPilot, Bound::Conditional];
+
     /// The CLI name: `known-pilot` or `conditional`.
     pub fn name(self) -> &'static str {
         match self {
@@ -29,6 +32,8 @@ impl Bound {
         }
     }
 }
+
+nf_channel::impl_named!(Bound);
 
 /// How the pilot sequence enters the FIM (docs/model.md §7).
 #[derive(Debug, Clone, Copy)]

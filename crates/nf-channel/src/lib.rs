@@ -18,6 +18,7 @@
 mod band;
 mod error;
 mod geometry;
+pub mod names;
 pub mod phasor;
 mod scenario;
 pub mod signal;

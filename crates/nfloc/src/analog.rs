@@ -13,7 +13,7 @@ use crate::{NflocError, Setup};
 pub const ANALOG_STREAM: u64 = beamfocus::RANDOM_ANALOG_STREAM;
 
 /// Named analog presets (`--analog`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum AnalogPreset {
     /// `a = 1`, `t = 0`.
     Unit,
@@ -26,6 +26,30 @@ pub enum AnalogPreset {
     /// True-time-delay focus on the focus user (hybrid_array::presets::ttd_focus).
     TtdFocus,
 }
+
+impl AnalogPreset {
+    /// Every preset, in the order they are listed.
+    pub const ALL: [AnalogPreset; 5] = [
+        AnalogPreset::Unit,
+        AnalogPreset::Random,
+        AnalogPreset::FullyDigital,
+        AnalogPreset::PsFocus,
+        AnalogPreset::TtdFocus,
+    ];
+
+    /// The CLI name (`--analog`).
+    pub fn name(self) -> &'static str {
+        match self {
+            AnalogPreset::Unit => "unit",
+            AnalogPreset::Random => "random",
+            AnalogPreset::FullyDigital => "fully-digital",
+            AnalogPreset::PsFocus => "ps-focus",
+            AnalogPreset::TtdFocus => "ttd-focus",
+        }
+    }
+}
+
+nf_channel::impl_named!(AnalogPreset);
 
 /// Builds a preset for a validated setup; `focus_user` is 0-based.
 pub fn preset(

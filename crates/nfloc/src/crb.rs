@@ -20,6 +20,10 @@ pub enum BoundSeries {
 }
 
 impl BoundSeries {
+    /// Every series, in the order they are listed.
+    pub const ALL: [BoundSeries; 3] =
+        [BoundSeries::KnownPilot, BoundSeries::Conditional, BoundSeries::PaperStyle];
+
     /// CLI name.
     pub fn name(self) -> &'static str {
         match self {
@@ -34,16 +38,11 @@ impl BoundSeries {
         s.split(',')
             .map(str::trim)
             .filter(|t| !t.is_empty())
-            .map(|t| match t {
-                "known-pilot" => Ok(BoundSeries::KnownPilot),
-                "conditional" => Ok(BoundSeries::Conditional),
-                "paper-style" => Ok(BoundSeries::PaperStyle),
-                other => Err(NflocError::InvalidArgument {
+            .map(|t| {
+                t.parse::<BoundSeries>().map_err(|e| NflocError::InvalidArgument {
                     name: "--bound",
-                    message: format!(
-                        "unknown bound {other:?}; expected known-pilot, conditional or paper-style"
-                    ),
-                }),
+                    message: format!("unknown bound {:?}; expected {}", e.given, e.expected_text()),
+                })
             })
             .collect::<Result<Vec<_>, _>>()
             .and_then(|v| {
@@ -66,6 +65,8 @@ impl BoundSeries {
         Ok(fisher_information(&sc, comb, bound, PilotModel::Expected { snapshots: l })?.peb()?)
     }
 }
+
+nf_channel::impl_named!(BoundSeries);
 
 /// One output row of `nfloc crb`.
 #[derive(Debug, Clone, PartialEq)]

@@ -145,13 +145,10 @@ pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(PositionedDesign, A
 
 /// Parses a TTD update name.
 pub fn parse_ttd_update(s: &str) -> Result<TtdUpdate, NflocError> {
-    [TtdUpdate::DelayAndPhase, TtdUpdate::DelayOnly, TtdUpdate::Gradient]
-        .into_iter()
-        .find(|t| t.name() == s)
-        .ok_or_else(|| NflocError::InvalidArgument {
-            name: "--ttd-update",
-            message: format!("unknown {s:?}; expected delay-and-phase, delay-only or gradient"),
-        })
+    s.parse().map_err(|e: nf_channel::names::UnknownName| NflocError::InvalidArgument {
+        name: "--ttd-update",
+        message: e.to_string(),
+    })
 }
 
 /// Writes `text` to `path` atomically (a temporary file in the same directory, then a rename).

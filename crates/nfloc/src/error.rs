@@ -56,10 +56,6 @@ pub enum NflocError {
     /// An error of the design layer.
     #[error(transparent)]
     Design(#[from] beamfocus::DesignError),
-    /// The claims of a run folder could not be checked (`nfloc claims`, `reproduce`): a folder
-    /// that is not a directory (usage), a figure CSV that is missing or unreadable (runtime).
-    #[error(transparent)]
-    Claims(#[from] crate::figure::ClaimsError),
     /// A result could not be formatted (CSV, JSON): a failure of the program, not of the input.
     #[error("cannot format the output: {0}")]
     Output(String),
@@ -78,37 +74,6 @@ pub enum NflocError {
         path: String,
         /// The I/O error.
         source: std::io::Error,
-    },
-    /// A parts file (`NAME.parts.jsonl`, read by `--resume` and `nfloc merge`) is not one the
-    /// program wrote.
-    #[error("invalid parts file {path}: {message}")]
-    PartsFile {
-        /// The path.
-        path: String,
-        /// What is wrong.
-        message: String,
-    },
-    /// `nfloc merge` was given shards that do not hold every unit of a figure.
-    #[error(
-        "cannot merge {figure}: {missing} of {units} units missing (first: {first}); run the missing shards"
-    )]
-    MissingUnits {
-        /// The figure.
-        figure: &'static str,
-        /// Units missing.
-        missing: usize,
-        /// Units of the figure.
-        units: usize,
-        /// The first missing unit (0-based).
-        first: usize,
-    },
-    /// A figure's table (`NAME.csv`) cannot be read or parsed.
-    #[error("invalid figure table {path}: {message}")]
-    Table {
-        /// The path.
-        path: String,
-        /// What is wrong.
-        message: String,
     },
     /// The worker thread pool could not be started.
     #[error("cannot start a pool of {threads} worker threads: {source}")]
@@ -172,9 +137,6 @@ impl NflocError {
             | NflocError::InvalidConfig(_)
             | NflocError::AnalogFile { .. }
             | NflocError::InvalidArgument { .. }
-            | NflocError::PartsFile { .. }
-            | NflocError::MissingUnits { .. }
-            | NflocError::Table { .. }
             | NflocError::InvalidEnv { .. }
             | NflocError::MemoryLimit { .. }
             | NflocError::WorkLimit { .. } => true,
@@ -187,7 +149,6 @@ impl NflocError {
             NflocError::Crb(e) => e.is_input_error(),
             NflocError::Mle(e) => e.is_input_error(),
             NflocError::Design(e) => e.is_input_error(),
-            NflocError::Claims(e) => e.is_usage(),
         }
     }
 

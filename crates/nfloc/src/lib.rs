@@ -3,9 +3,11 @@
 //! Near-field wideband localisation with terahertz extremely large arrays whose hybrid front end
 //! uses true-time delayers and phase shifters. This facade re-exports the layers
 //! ([`nf_channel`], [`hybrid_array`], [`fim_crb`], [`ap_mle`], [`manifold_opt`], [`beamfocus`]) and
-//! holds what the `nfloc` CLI is made of: the TOML scenario configuration (defaults: the paper's
-//! Table I), analog presets and files, the size limits checked before a run starts
-//! ([`limits`]) and the commands. Every error is an [`NflocError`]; its
+//! adds what a study of a scenario needs above them: the TOML scenario configuration (defaults:
+//! the paper's Table I), analog presets and files, the size limits checked before a run starts
+//! ([`limits`]), and the computations behind the `nfloc crb`, `locate` and `design` commands. It
+//! carries no command-line, plotting or progress-bar stack: the figures are in the
+//! `nfloc-experiments` crate and the binary in `nfloc-cli` (docs/ARCHITECTURE.md). Every error is an [`NflocError`]; its
 //! [`NflocError::is_usage`] separates what the user supplied (exit status 2) from what failed
 //! while computing (exit status 1).
 //!
@@ -22,7 +24,6 @@ mod config;
 pub mod crb;
 pub mod design;
 mod error;
-pub mod figure;
 pub mod limits;
 pub mod locate;
 

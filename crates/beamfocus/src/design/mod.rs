@@ -49,6 +49,9 @@ pub enum TtdUpdate {
 }
 
 impl TtdUpdate {
+    /// Every update, the default first.
+    pub const ALL: [TtdUpdate; 3] = [TtdUpdate::DelayAndPhase, TtdUpdate::DelayOnly, TtdUpdate::Gradient];
+
     /// The CLI name.
     pub fn name(self) -> &'static str {
         match self {
@@ -58,6 +61,8 @@ impl TtdUpdate {
         }
     }
 }
+
+nf_channel::impl_named!(TtdUpdate);
 
 /// Options of the alternation.
 #[derive(Debug, Clone, PartialEq)]

@@ -10,14 +10,16 @@
 //! has no Monte Carlo noise (`se = 0`). A check is INCONCLUSIVE when its threshold lies within
 //! 2 standard errors of our value (docs/model.md §9 defines the RMSE; docs/claims.md the rule).
 
-use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use thiserror::Error;
 
-use super::{Figure, TIDY_COLUMNS};
-use crate::NflocError;
+use nfloc::design::write_atomic;
+
+use crate::engine::TIDY_COLUMNS;
+use crate::experiment::SchemeId;
+use crate::{ExperimentError, Figure};
 
 /// The factor of the 95 % interval written by the figures (`rmse ± 1.96 se`, docs/figures.md).
 pub const CI95_Z: f64 = 1.96;
@@ -365,16 +367,9 @@ pub fn fmt_pm(value: f64, se: f64) -> String {
     format!("{v} ± {s}")
 }
 
-fn fmt_x(fig: Figure, x: f64) -> String {
-    let v = if x.fract() == 0.0 && x.abs() < 1e15 { format!("{x:.0}") } else { fmt_sig(x, 4) };
-    match fig {
-        Figure::RmseVsSnr | Figure::CrbVsSnr => format!("{v} dB"),
-        Figure::Convergence => format!("iteration {v}"),
-        Figure::RmseVsNt => format!("N_t = {v}"),
-        Figure::RmseVsM => format!("M = {v}"),
-        Figure::Track => format!("step {v}"),
-        Figure::Heatmap => v,
-    }
+/// An x value of figure `fig` as the claims print it ([`Experiment::x_text`]).
+pub(crate) fn fmt_x(fig: Figure, x: f64) -> String {
+    fig.experiment().x_text(x)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -383,24 +378,24 @@ fn fmt_x(fig: Figure, x: f64) -> String {
 /// One row of a tidy table (`x, scheme, trials, rmse_m, rmse_ci95_lo_m, rmse_ci95_hi_m,
 /// peb_known_pilot_m, peb_conditional_m, peb_paper_style_m`).
 #[derive(Debug, Clone)]
-struct TidyRow {
-    x: f64,
-    scheme: String,
-    rmse: Option<f64>,
+pub(crate) struct TidyRow {
+    pub(crate) x: f64,
+    pub(crate) scheme: String,
+    pub(crate) rmse: Option<f64>,
     /// The standard error recovered from the interval (None: empty interval cells).
-    se: Option<f64>,
-    peb_known: Option<f64>,
-    peb_cond: Option<f64>,
-    peb_paper: Option<f64>,
+    pub(crate) se: Option<f64>,
+    pub(crate) peb_known: Option<f64>,
+    pub(crate) peb_cond: Option<f64>,
+    pub(crate) peb_paper: Option<f64>,
 }
 
-struct Csv {
-    path: PathBuf,
-    headers: Vec<String>,
-    records: Vec<(u64, csv::StringRecord)>,
+pub(crate) struct Csv {
+    pub(crate) path: PathBuf,
+    pub(crate) headers: Vec<String>,
+    pub(crate) records: Vec<(u64, csv::StringRecord)>,
 }
 
-fn read_csv(path: &Path, required: &[&str]) -> Result<Csv, ClaimsError> {
+pub(crate) fn read_csv(path: &Path, required: &[&str]) -> Result<Csv, ClaimsError> {
     let bad = |message: String| ClaimsError::UnreadableCsv { path: path.to_path_buf(), message };
     let mut r = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
     let headers: Vec<String> =
@@ -424,14 +419,19 @@ impl Csv {
         ClaimsError::UnreadableCsv { path: self.path.clone(), message: format!("line {line}: {message}") }
     }
 
-    fn cell<'a>(&self, rec: &'a csv::StringRecord, col: &str) -> &'a str {
+    pub(crate) fn cell<'a>(&self, rec: &'a csv::StringRecord, col: &str) -> &'a str {
         let i = self.headers.iter().position(|h| h == col).expect("required columns are checked on reading");
         rec.get(i).unwrap_or("")
     }
 
     /// A numeric cell: empty is `None` (not applicable or singular, docs/figures.md); anything
     /// else must parse as a number that is not NaN.
-    fn number(&self, line: u64, rec: &csv::StringRecord, col: &str) -> Result<Option<f64>, ClaimsError> {
+    pub(crate) fn number(
+        &self,
+        line: u64,
+        rec: &csv::StringRecord,
+        col: &str,
+    ) -> Result<Option<f64>, ClaimsError> {
         let s = self.cell(rec, col).trim();
         if s.is_empty() {
             return Ok(None);
@@ -442,12 +442,12 @@ impl Csv {
         }
     }
 
-    fn required(&self, line: u64, rec: &csv::StringRecord, col: &str) -> Result<f64, ClaimsError> {
+    pub(crate) fn required(&self, line: u64, rec: &csv::StringRecord, col: &str) -> Result<f64, ClaimsError> {
         self.number(line, rec, col)?.ok_or_else(|| self.bad(line, format!("empty {col}")))
     }
 }
 
-fn read_tidy(path: &Path) -> Result<Vec<TidyRow>, ClaimsError> {
+pub(crate) fn read_tidy(path: &Path) -> Result<Vec<TidyRow>, ClaimsError> {
     let csv = read_csv(path, &TIDY_COLUMNS)?;
     let mut rows = Vec::new();
     for (line, rec) in &csv.records {
@@ -489,32 +489,40 @@ fn read_tidy(path: &Path) -> Result<Vec<TidyRow>, ClaimsError> {
 }
 
 /// A figure's file: read, absent or unreadable.
-enum Loaded<T> {
+pub(crate) enum Loaded<T> {
     Ok(T),
     /// Why not (already recorded as a problem).
     Failed(String),
 }
 
-struct Ctx<'a> {
-    dir: &'a Path,
-    problems: Vec<ClaimsError>,
+/// What the claims of a folder are read with: the folder and the problems found so far (missing
+/// or unreadable files, missing schemes), each reported once.
+pub struct Ctx<'a> {
+    pub(crate) dir: &'a Path,
+    pub(crate) problems: Vec<ClaimsError>,
 }
 
 impl Ctx<'_> {
-    fn path(&self, f: Figure) -> PathBuf {
+    pub(crate) fn path(&self, f: Figure) -> PathBuf {
         self.dir.join(format!("{}.csv", f.name()))
     }
 
-    fn load<T>(&mut self, f: Figure, read: impl Fn(&Path) -> Result<T, ClaimsError>) -> Loaded<T> {
+    pub(crate) fn load<T>(&mut self, f: Figure, read: impl Fn(&Path) -> Result<T, ClaimsError>) -> Loaded<T> {
         let path = self.path(f);
         if !path.is_file() {
-            self.problems.push(ClaimsError::MissingCsv { path, figure: f.name() });
+            let e = ClaimsError::MissingCsv { path, figure: f.name() };
+            // Two figures' claims may read one file: report it once.
+            if !self.problems.contains(&e) {
+                self.problems.push(e);
+            }
             return Loaded::Failed(format!("{}.csv is missing", f.name()));
         }
         match read(&path) {
             Ok(t) => Loaded::Ok(t),
             Err(e) => {
-                self.problems.push(e);
+                if !self.problems.contains(&e) {
+                    self.problems.push(e);
+                }
                 Loaded::Failed(format!("{}.csv is unreadable", f.name()))
             }
         }
@@ -522,7 +530,13 @@ impl Ctx<'_> {
 
     /// The rows of one scheme sorted by x; an absent scheme is a problem, a repeated x is not
     /// checkable.
-    fn series<'t>(&mut self, f: Figure, t: &'t [TidyRow], scheme: &str) -> Result<Vec<&'t TidyRow>, String> {
+    pub(crate) fn series<'t>(
+        &mut self,
+        f: Figure,
+        t: &'t [TidyRow],
+        scheme: impl SchemeId,
+    ) -> Result<Vec<&'t TidyRow>, String> {
+        let scheme = scheme.label();
         let mut v: Vec<&TidyRow> = t.iter().filter(|r| r.scheme == scheme).collect();
         if v.is_empty() {
             let e = ClaimsError::MissingScheme { path: self.path(f), scheme: scheme.to_string() };
@@ -540,14 +554,14 @@ impl Ctx<'_> {
 }
 
 /// The RMSE of a row with its standard error.
-fn rmse_of(f: Figure, r: &TidyRow) -> Result<Estimate, String> {
+pub(crate) fn rmse_of(f: Figure, r: &TidyRow) -> Result<Estimate, String> {
     let at = fmt_x(f, r.x);
     let v = r.rmse.ok_or_else(|| format!("empty rmse_m of \"{}\" at {at}", r.scheme))?;
     let se = r.se.ok_or_else(|| format!("no confidence interval for \"{}\" at {at}", r.scheme))?;
     Ok(Estimate::with_se(v, se))
 }
 
-fn bound_of(f: Figure, r: &TidyRow, which: Bound) -> Result<Estimate, String> {
+pub(crate) fn bound_of(f: Figure, r: &TidyRow, which: Bound) -> Result<Estimate, String> {
     let (v, col) = match which {
         Bound::KnownPilot => (r.peb_known, "peb_known_pilot_m"),
         Bound::Conditional => (r.peb_cond, "peb_conditional_m"),
@@ -557,13 +571,13 @@ fn bound_of(f: Figure, r: &TidyRow, which: Bound) -> Result<Estimate, String> {
 }
 
 #[derive(Clone, Copy)]
-enum Bound {
+pub(crate) enum Bound {
     KnownPilot,
     Conditional,
     PaperStyle,
 }
 
-fn pm(e: &Result<Estimate, String>, unit: &str) -> String {
+pub(crate) fn pm(e: &Result<Estimate, String>, unit: &str) -> String {
     match e {
         Ok(Estimate { value, noise: Noise::StdErr(s) }) => format!("{}{unit}", fmt_pm(*value, *s)),
         Ok(e) => format!("{}{unit}", fmt_sig(e.value, 3)),
@@ -571,14 +585,17 @@ fn pm(e: &Result<Estimate, String>, unit: &str) -> String {
     }
 }
 
-fn ratio_of(a: &Result<Estimate, String>, b: &Result<Estimate, String>) -> Result<Estimate, String> {
+pub(crate) fn ratio_of(
+    a: &Result<Estimate, String>,
+    b: &Result<Estimate, String>,
+) -> Result<Estimate, String> {
     match (a, b) {
         (Ok(a), Ok(b)) => Ok(Estimate::ratio(*a, *b)),
         (Err(e), _) | (_, Err(e)) => Err(e.clone()),
     }
 }
 
-fn check(
+pub(crate) fn check(
     quantity: String,
     unit: &'static str,
     threshold: Threshold,
@@ -588,292 +605,18 @@ fn check(
 }
 
 // ---------------------------------------------------------------------------------------------
-// The claims.
-
-const C1_WORDS: &str = "the CRB for localization estimation is significantly reduced only when the user's true position is near the focal point of Q";
-const C2_WORDS: &str =
-    "Algorithm 1 achieves a more accurate initial position estimate compared to Algorithm 2";
-const C3_WORDS: &str = "the RMSE of the proposed alternate scheme gradually converges from the level of the random scheme towards close to that of the optimal scheme";
-const C4_WORDS: &str = "Once the initial error is small enough, e.g., 0.5 m, it can achieve the almost same performance as the optimal scheme";
-const C5_WORDS: &str = "the localization accuracy has been improved from decimeter level to centimeter level";
-const C6_WORDS: &str =
-    "the random scheme exhibits the highest RMSE compared to the other schemes in low SNR scenarios";
-const C7_WORDS: &str = "the PSs-only scheme would close to the optimal scheme in the narrowband case";
-const C8_WORDS: &str = "in the wideband case, scenarios characterized by high SNRs, the proposed optimal localization scheme closely approaches the performance level of the CRB";
-const C9_WORDS: &str = "in low SNR environments, the former demonstrates around 40% of the performance enhancement achieved by the latter";
-const C10_WORDS: &str = "the single-carrier scheme ... exhibited the worst performance in high SNR scenarios";
-const C11_WORDS: &str = "The comparison of these CRB values mirrors the trends observed in the RMSE performance of their corresponding schemes";
-const C12_WORDS: &str = "The proposed optimal scheme demonstrates improved performance with increasing N_t ... the performance of the random scheme and the phase-only scheme remains unaffected";
-const C13_WORDS: &str = "the performance of all schemes improves as the number of sub-carriers increases";
-
-/// The schemes of the RMSE-vs-SNR figure that C6 compares.
-const SNR_SCHEMES: [&str; 6] =
-    ["Optimal", "Random", "Phase-only", "Single-carrier", "Optimal 2", "Phase-only 2"];
-/// The wideband schemes and the single carrier (C10, C11).
-const WIDE_SCHEMES: [&str; 4] = ["Optimal", "Random", "Phase-only", "Single-carrier"];
-
-/// Checks every claim of docs/claims.md against the CSV files in `dir`. Every claim is returned:
-/// one whose file is missing or unreadable is NOT CHECKABLE and the file is listed in
-/// [`ClaimsReport::problems`].
-///
-/// # Errors
-/// [`ClaimsError::NotADirectory`] if `dir` is not a directory.
-pub fn check_claims(dir: &Path) -> Result<ClaimsReport, ClaimsError> {
-    if !dir.is_dir() {
-        return Err(ClaimsError::NotADirectory { path: dir.to_path_buf() });
-    }
-    let mut cx = Ctx { dir, problems: Vec::new() };
-    let mut out = Vec::new();
-    out.push(claim_c1(&mut cx));
-    out.push(claim_c2(&mut cx));
-    out.extend(claims_convergence(&mut cx));
-    let snr = cx.load(Figure::RmseVsSnr, read_tidy);
-    out.extend(claims_rmse_vs_snr(&mut cx, &snr));
-    out.push(claim_c11(&mut cx, &snr));
-    out.push(claim_c12(&mut cx));
-    out.push(claim_c13(&mut cx));
-    Ok(ClaimsReport { claims: out, problems: cx.problems })
-}
-
-/// A claim whose every check failed for one reason.
-fn unchecked(
-    id: &'static str,
-    figure: Figure,
-    words: &'static str,
-    threshold: String,
-    why: String,
-) -> ClaimResult {
-    ClaimResult {
-        id,
-        figure,
-        words,
-        threshold,
-        checks: vec![check("the data".into(), "", Threshold::AtLeast(0.0), Err(why))],
-        data: String::new(),
-    }
-}
-
-fn claim_c1(cx: &mut Ctx) -> ClaimResult {
-    let f = Figure::Heatmap;
-    let threshold = "KnownPilot PEB map (the paper's CRB, expected, L = 256) at the points 6–10 m from the array: the smallest PEB there ≤ 1.5 m from the focal point, and the median there / the smallest ≥ 3 (bounds: no Monte Carlo noise)".to_string();
-    let read = |p: &Path| -> Result<Vec<(f64, f64, Option<f64>)>, ClaimsError> {
-        let csv = read_csv(p, &["x_m", "y_m", "peb_known_pilot_m"])?;
-        csv.records
-            .iter()
-            .map(|(l, r)| {
-                Ok((
-                    csv.required(*l, r, "x_m")?,
-                    csv.required(*l, r, "y_m")?,
-                    csv.number(*l, r, "peb_known_pilot_m")?,
-                ))
-            })
-            .collect()
-    };
-    let t = match cx.load(f, read) {
-        Loaded::Ok(t) => t,
-        Loaded::Failed(why) => return unchecked("C1", f, C1_WORDS, threshold, why),
-    };
-    // Within the annulus 6–10 m around the focal range (closer points are better localised by
-    // wavefront curvature alone, whatever Q does). Singular cells (empty) are left out.
-    let pts: Vec<(f64, f64, f64)> = t
-        .iter()
-        .filter_map(|&(x, y, p)| Some((x, y, p?)))
-        .filter(|p| (6.0..=10.0).contains(&p.0.hypot(p.1)))
-        .collect();
-    let focus = super::experiments::HEATMAP_FOCUS.to_cartesian();
-    let (dist, spread, data) = if pts.is_empty() {
-        let why = "no cell 6–10 m from the array has a KnownPilot PEB".to_string();
-        (Err(why.clone()), Err(why), String::new())
-    } else {
-        let best = pts.iter().copied().fold((0.0, 0.0, f64::INFINITY), |a, b| if b.2 < a.2 { b } else { a });
-        let mut sorted: Vec<f64> = pts.iter().map(|p| p.2).collect();
-        sorted.sort_by(f64::total_cmp);
-        let median = sorted[sorted.len() / 2];
-        let d = (best.0 - focus.x_m).hypot(best.1 - focus.y_m);
-        (
-            Ok(Estimate::exact(d)),
-            Ok(Estimate::exact(median / best.2)),
-            format!(
-                "smallest PEB {} m at ({}, {}) m; median {} m over {} cells; focal point ({}, {}) m",
-                fmt_sig(best.2, 3),
-                fmt_sig(best.0, 3),
-                fmt_sig(best.1, 3),
-                fmt_sig(median, 3),
-                pts.len(),
-                fmt_sig(focus.x_m, 3),
-                fmt_sig(focus.y_m, 3)
-            ),
-        )
-    };
-    ClaimResult {
-        id: "C1",
-        figure: f,
-        words: C1_WORDS,
-        threshold,
-        checks: vec![
-            check(
-                "distance of the smallest PEB from the focal point".into(),
-                " m",
-                Threshold::AtMost(1.5),
-                dist,
-            ),
-            check("median PEB / smallest PEB".into(), "", Threshold::AtLeast(3.0), spread),
-        ],
-        data,
-    }
-}
-
-fn claim_c2(cx: &mut Ctx) -> ClaimResult {
-    let f = Figure::Track;
-    let threshold = "in the plotted realisation (−10 dB), the users' mean error at step 0: Algorithm 1 (Optimal Q) / Algorithm 2 (random start) < 1".to_string();
-    let read = |p: &Path| -> Result<Vec<(f64, String, f64)>, ClaimsError> {
-        let csv = read_csv(p, &["step", "scheme", "user", "error_m"])?;
-        csv.records
-            .iter()
-            .map(|(l, r)| {
-                Ok((
-                    csv.required(*l, r, "step")?,
-                    csv.cell(r, "scheme").to_string(),
-                    csv.required(*l, r, "error_m")?,
-                ))
-            })
-            .collect()
-    };
-    let t = match cx.load(f, read) {
-        Loaded::Ok(t) => t,
-        Loaded::Failed(why) => return unchecked("C2", f, C2_WORDS, threshold, why),
-    };
-    let mut err0 = |s: &str| -> Result<Estimate, String> {
-        let all: Vec<&(f64, String, f64)> = t.iter().filter(|r| r.1 == s).collect();
-        if all.is_empty() {
-            cx.problems.push(ClaimsError::MissingScheme { path: cx.path(f), scheme: s.into() });
-            return Err(format!("no rows for \"{s}\" in track.csv"));
-        }
-        let v: Vec<f64> = all.iter().filter(|r| r.0 == 0.0).map(|r| r.2).collect();
-        if v.is_empty() {
-            return Err(format!("no step 0 for \"{s}\""));
-        }
-        Ok(Estimate { value: v.iter().sum::<f64>() / v.len() as f64, noise: Noise::OneRealisation })
-    };
-    let (a1, a2) = (err0("Algorithm 1 (Optimal)"), err0("Algorithm 2"));
-    let data = format!("step-0 mean error: Algorithm 1 {}, Algorithm 2 {}", pm(&a1, " m"), pm(&a2, " m"));
-    ClaimResult {
-        id: "C2",
-        figure: f,
-        words: C2_WORDS,
-        threshold,
-        checks: vec![check(
-            "error(Algorithm 1) / error(Algorithm 2)".into(),
-            "",
-            Threshold::Below(1.0),
-            ratio_of(&a1, &a2),
-        )],
-        data,
-    }
-}
-
-fn claims_convergence(cx: &mut Ctx) -> Vec<ClaimResult> {
-    let f = Figure::Convergence;
-    let t3 = "RMSE (docs/model.md §9) at −5 dB: Alternating at iteration 0 / Random in [0.5, 2], and Alternating at the last iteration / Optimal ≤ 1.5".to_string();
-    let t4 = "RMSE at −5 dB: Alternating (sigma = 0.5 m) at the last iteration / Optimal ≤ 1.2".to_string();
-    let t5 = "RMSE of Alternating at −5 dB: iteration 0 ≥ 0.1 m and the last iteration < 0.1 m".to_string();
-    let t = match cx.load(f, read_tidy) {
-        Loaded::Ok(t) => t,
-        Loaded::Failed(why) => {
-            return vec![
-                unchecked("C3", f, C3_WORDS, t3, why.clone()),
-                unchecked("C4", f, C4_WORDS, t4, why.clone()),
-                unchecked("C5", f, C5_WORDS, t5, why),
-            ];
-        }
-    };
-    let alt = cx.series(f, &t, "Alternating");
-    let rnd = cx.series(f, &t, "Random");
-    let opt = cx.series(f, &t, "Optimal");
-    let s05 = cx.series(f, &t, "Alternating (sigma = 0.5 m)");
-    // Random and Optimal do not iterate: their value at iteration 0 is the reference.
-    let first = |s: &Result<Vec<&TidyRow>, String>| -> Result<Estimate, String> {
-        let s = s.as_ref().map_err(Clone::clone)?;
-        rmse_of(f, s[0])
-    };
-    let last = |s: &Result<Vec<&TidyRow>, String>| -> Result<Estimate, String> {
-        let s = s.as_ref().map_err(Clone::clone)?;
-        if s.len() < 2 {
-            return Err(format!("\"{}\" has fewer than 2 iterations", s[0].scheme));
-        }
-        rmse_of(f, s[s.len() - 1])
-    };
-    let last_x =
-        alt.as_ref().ok().map(|s| fmt_x(f, s[s.len() - 1].x)).unwrap_or_else(|| "the last iteration".into());
-    let (a0, an, r, o, s) = (first(&alt), last(&alt), first(&rnd), first(&opt), last(&s05));
-    let data = format!(
-        "RMSE: Alternating {} (iteration 0) -> {} ({last_x}); Random {}; Optimal {}; Alternating (sigma = 0.5 m) {} ({last_x})",
-        pm(&a0, " m"),
-        pm(&an, " m"),
-        pm(&r, " m"),
-        pm(&o, " m"),
-        pm(&s, " m")
-    );
-    vec![
-        ClaimResult {
-            id: "C3",
-            figure: f,
-            words: C3_WORDS,
-            threshold: t3,
-            checks: vec![
-                check(
-                    "Alternating (iteration 0) / Random".into(),
-                    "",
-                    Threshold::Within(0.5, 2.0),
-                    ratio_of(&a0, &r),
-                ),
-                check(
-                    format!("Alternating ({last_x}) / Optimal"),
-                    "",
-                    Threshold::AtMost(1.5),
-                    ratio_of(&an, &o),
-                ),
-            ],
-            data: data.clone(),
-        },
-        ClaimResult {
-            id: "C4",
-            figure: f,
-            words: C4_WORDS,
-            threshold: t4,
-            checks: vec![check(
-                format!("Alternating (sigma = 0.5 m, {last_x}) / Optimal"),
-                "",
-                Threshold::AtMost(1.2),
-                ratio_of(&s, &o),
-            )],
-            data: data.clone(),
-        },
-        ClaimResult {
-            id: "C5",
-            figure: f,
-            words: C5_WORDS,
-            threshold: t5,
-            checks: vec![
-                check("RMSE(Alternating, iteration 0)".into(), " m", Threshold::AtLeast(0.1), a0),
-                check(format!("RMSE(Alternating, {last_x})"), " m", Threshold::Below(0.1), an),
-            ],
-            data,
-        },
-    ]
-}
 
 /// The row of each scheme at the lowest (`lowest = true`) or highest x; the schemes must agree
 /// on that x.
-fn rows_at<'t>(
+pub(crate) fn rows_at<'t>(
     cx: &mut Ctx,
     f: Figure,
     t: &'t [TidyRow],
-    schemes: &[&str],
+    schemes: &[impl SchemeId],
     lowest: bool,
 ) -> Result<Vec<&'t TidyRow>, String> {
     let mut out = Vec::new();
-    for s in schemes {
+    for &s in schemes {
         let v = cx.series(f, t, s)?;
         out.push(if lowest { v[0] } else { v[v.len() - 1] });
     }
@@ -888,7 +631,8 @@ fn rows_at<'t>(
 }
 
 /// Checks "`target` is worse (higher RMSE) than each of `others`" at the given rows.
-fn worst_checks(f: Figure, rows: &[&TidyRow], target: &str) -> (Vec<Check>, String) {
+pub(crate) fn worst_checks(f: Figure, rows: &[&TidyRow], target: impl SchemeId) -> (Vec<Check>, String) {
+    let target = target.label();
     let at = fmt_x(f, rows[0].x);
     let t = rows.iter().find(|r| r.scheme == target).expect("target is among the rows");
     let checks = rows
@@ -913,318 +657,44 @@ fn worst_checks(f: Figure, rows: &[&TidyRow], target: &str) -> (Vec<Check>, Stri
     (checks, data)
 }
 
-fn claims_rmse_vs_snr(cx: &mut Ctx, snr: &Loaded<Vec<TidyRow>>) -> Vec<ClaimResult> {
-    let f = Figure::RmseVsSnr;
-    let t6 = "RMSE at the lowest SNR: Random / each of Optimal, Phase-only, Single-carrier, Optimal 2, Phase-only 2 > 1".to_string();
-    let t7 = "RMSE(Phase-only 2) / RMSE(Optimal 2) (B = 300 MHz) in [0.8, 1.25] at every SNR (points paired by SNR)".to_string();
-    let t8a = "read against the Conditional PEB of the Optimal setting (the estimator-matched bound): RMSE / PEB ≤ 1.2 at the highest SNR".to_string();
-    let t8b = "read against the KnownPilot PEB (the paper's CRB, expected, L = 256) of the Optimal setting: RMSE / PEB ≤ 1.2 at the highest SNR".to_string();
-    let t8c = "read against the paper-style CRB (KnownPilot, L = 1: what the paper plots) of the Optimal setting: RMSE / CRB ≤ 1.2 at the highest SNR".to_string();
-    let t9 = "RMSE gain 1 − RMSE(Optimal) / RMSE(Phase-only) at the lowest SNR in [0.25, 0.55]".to_string();
-    let t10 = "RMSE at the highest SNR: Single-carrier / each of Optimal, Random, Phase-only > 1".to_string();
-    let t = match snr {
-        Loaded::Ok(t) => t,
-        Loaded::Failed(why) => {
-            return [
-                ("C6", C6_WORDS, t6),
-                ("C7", C7_WORDS, t7),
-                ("C8a", C8_WORDS, t8a),
-                ("C8b", C8_WORDS, t8b),
-                ("C8c", C8_WORDS, t8c),
-                ("C9", C9_WORDS, t9),
-                ("C10", C10_WORDS, t10),
-            ]
-            .into_iter()
-            .map(|(id, w, th)| unchecked(id, f, w, th, why.clone()))
-            .collect();
-        }
-    };
-    let mut out = Vec::new();
-
-    let (checks, data) = match rows_at(cx, f, t, &SNR_SCHEMES, true) {
-        Ok(rows) => worst_checks(f, &rows, "Random"),
-        Err(why) => {
-            (vec![check("Random / the others".into(), "", Threshold::Above(1.0), Err(why))], String::new())
-        }
-    };
-    out.push(ClaimResult { id: "C6", figure: f, words: C6_WORDS, threshold: t6, checks, data });
-
-    // C7: the two narrowband series paired by x (never by position).
-    let (o2, p2) = (cx.series(f, t, "Optimal 2"), cx.series(f, t, "Phase-only 2"));
-    let checks = match (o2, p2) {
-        (Ok(o2), Ok(p2)) => {
-            // Every SNR of either series; one present in only one of them is not checkable.
-            let key = |r: &&TidyRow| r.x.to_bits();
-            let (o_by, p_by): (BTreeMap<u64, &TidyRow>, BTreeMap<u64, &TidyRow>) =
-                (o2.iter().map(|r| (key(r), *r)).collect(), p2.iter().map(|r| (key(r), *r)).collect());
-            let mut xs: Vec<f64> = o2.iter().chain(&p2).map(|r| r.x).collect();
-            xs.sort_by(f64::total_cmp);
-            xs.dedup();
-            xs.iter()
-                .map(|&x| {
-                    let est = match (o_by.get(&x.to_bits()), p_by.get(&x.to_bits())) {
-                        (Some(o), Some(p)) => ratio_of(&rmse_of(f, p), &rmse_of(f, o)),
-                        (None, _) => Err("no Optimal 2 point there".to_string()),
-                        (_, None) => Err("no Phase-only 2 point there".to_string()),
-                    };
-                    check(format!("ratio at {}", fmt_x(f, x)), "", Threshold::Within(0.8, 1.25), est)
-                })
-                .collect()
-        }
-        (Err(e), _) | (_, Err(e)) => {
-            vec![check("Phase-only 2 / Optimal 2".into(), "", Threshold::Within(0.8, 1.25), Err(e))]
-        }
-    };
-    let data = match (cx.series(f, t, "Phase-only 2"), cx.series(f, t, "Optimal 2")) {
-        (Ok(p2), Ok(o2)) => {
-            let one = |v: &[&TidyRow]| {
-                v.iter()
-                    .map(|r| format!("{} {}", fmt_x(f, r.x), pm(&rmse_of(f, r), " m")))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            };
-            format!("RMSE of Phase-only 2: {}; of Optimal 2: {}", one(&p2), one(&o2))
-        }
-        _ => String::new(),
-    };
-    out.push(ClaimResult { id: "C7", figure: f, words: C7_WORDS, threshold: t7, checks, data });
-
-    // C8: the Optimal setting at its highest SNR against each bound.
-    let hi = cx.series(f, t, "Optimal").map(|v| v[v.len() - 1]);
-    let c8 = |id, words, threshold: String, b: Bound, name: &str| {
-        let (est, data) = match &hi {
-            Ok(r) => {
-                let (rm, pb) = (rmse_of(f, r), bound_of(f, r, b));
-                (
-                    ratio_of(&rm, &pb),
-                    format!("at {}: RMSE {}, {name} {}", fmt_x(f, r.x), pm(&rm, " m"), pm(&pb, " m")),
-                )
-            }
-            Err(e) => (Err(e.clone()), String::new()),
-        };
-        ClaimResult {
-            id,
-            figure: f,
-            words,
-            threshold,
-            checks: vec![check(format!("RMSE / {name}"), "", Threshold::AtMost(1.2), est)],
-            data,
-        }
-    };
-    out.push(c8("C8a", C8_WORDS, t8a, Bound::Conditional, "Conditional PEB"));
-    out.push(c8("C8b", C8_WORDS, t8b, Bound::KnownPilot, "KnownPilot PEB"));
-    out.push(c8("C8c", C8_WORDS, t8c, Bound::PaperStyle, "paper-style CRB"));
-
-    // C9: the gain of the TTDs over phase shifters only at the lowest SNR.
-    let (est, data) = match rows_at(cx, f, t, &["Optimal", "Phase-only"], true) {
-        Ok(r) => {
-            let (o, p) = (rmse_of(f, r[0]), rmse_of(f, r[1]));
-            (
-                ratio_of(&o, &p).map(Estimate::one_minus),
-                format!(
-                    "RMSE at {}: Optimal {}, Phase-only {}",
-                    fmt_x(f, r[0].x),
-                    pm(&o, " m"),
-                    pm(&p, " m")
-                ),
-            )
-        }
-        Err(e) => (Err(e), String::new()),
-    };
-    out.push(ClaimResult {
-        id: "C9",
-        figure: f,
-        words: C9_WORDS,
-        threshold: t9,
-        checks: vec![check("gain".into(), "", Threshold::Within(0.25, 0.55), est)],
-        data,
-    });
-
-    let (checks, data) = match rows_at(cx, f, t, &WIDE_SCHEMES, false) {
-        Ok(rows) => worst_checks(f, &rows, "Single-carrier"),
-        Err(why) => (
-            vec![check("Single-carrier / the others".into(), "", Threshold::Above(1.0), Err(why))],
-            String::new(),
-        ),
-    };
-    out.push(ClaimResult { id: "C10", figure: f, words: C10_WORDS, threshold: t10, checks, data });
-    out
-}
-
-fn claim_c11(cx: &mut Ctx, snr: &Loaded<Vec<TidyRow>>) -> ClaimResult {
-    let f = Figure::CrbVsSnr;
-    let threshold = "at the highest SNR, Optimal, Random, Phase-only, Single-carrier in the order of their Conditional PEB (crb-vs-snr.csv): for each pair, RMSE(larger bound) / RMSE(smaller bound) > 1 (rmse-vs-snr.csv); the paper-style CRB order is reported too".to_string();
-    let crb = cx.load(f, read_tidy);
-    let (t, c) = match (snr, &crb) {
-        (Loaded::Ok(t), Loaded::Ok(c)) => (t, c),
-        (Loaded::Failed(w), _) | (_, Loaded::Failed(w)) => {
-            return unchecked("C11", f, C11_WORDS, threshold, w.clone());
-        }
-    };
-    let rows = rows_at(cx, Figure::RmseVsSnr, t, &WIDE_SCHEMES, false);
-    let bounds = rows_at(cx, f, c, &WIDE_SCHEMES, false);
-    let (rows, bounds) = match (rows, bounds) {
-        (Ok(r), Ok(b)) if r[0].x == b[0].x => (r, b),
-        (Ok(r), Ok(b)) => {
-            let why = format!(
-                "the highest SNRs differ: {} (RMSE) vs {} (bounds)",
-                fmt_x(f, r[0].x),
-                fmt_x(f, b[0].x)
-            );
-            return unchecked("C11", f, C11_WORDS, threshold, why);
-        }
-        (Err(e), _) | (_, Err(e)) => return unchecked("C11", f, C11_WORDS, threshold, e),
-    };
-    let at = fmt_x(f, rows[0].x);
-    let order = |vals: &[(usize, f64)]| {
-        let mut v = vals.to_vec();
-        v.sort_by(|a, b| a.1.total_cmp(&b.1));
-        v.iter().map(|(i, _)| WIDE_SCHEMES[*i]).collect::<Vec<_>>().join(" < ")
-    };
-    let cond: Result<Vec<(usize, f64)>, String> = bounds
-        .iter()
-        .enumerate()
-        .map(|(i, r)| bound_of(f, r, Bound::Conditional).map(|e| (i, e.value)))
-        .collect();
-    let paper: Vec<(usize, f64)> =
-        bounds.iter().enumerate().filter_map(|(i, r)| r.peb_paper.map(|v| (i, v))).collect();
-    let rm: Vec<(usize, f64)> = rows.iter().enumerate().filter_map(|(i, r)| r.rmse.map(|v| (i, v))).collect();
-    let checks = match &cond {
-        Err(e) => vec![check("the Conditional PEB order".into(), "", Threshold::Above(1.0), Err(e.clone()))],
-        Ok(cond) => {
-            let mut by_bound = cond.clone();
-            by_bound.sort_by(|a, b| a.1.total_cmp(&b.1));
-            let mut checks = Vec::new();
-            for (n, &(i, _)) in by_bound.iter().enumerate() {
-                for &(j, _) in &by_bound[n + 1..] {
-                    checks.push(check(
-                        format!("{} / {}", WIDE_SCHEMES[j], WIDE_SCHEMES[i]),
-                        "",
-                        Threshold::Above(1.0),
-                        ratio_of(&rmse_of(Figure::RmseVsSnr, rows[j]), &rmse_of(Figure::RmseVsSnr, rows[i])),
-                    ));
-                }
-            }
-            checks
-        }
-    };
-    let data = format!(
-        "at {at}: RMSE order {}; Conditional PEB order {}; paper-style order {}",
-        order(&rm),
-        cond.as_ref().map(|c| order(c)).unwrap_or_else(|_| "n/a".into()),
-        order(&paper)
-    );
-    ClaimResult { id: "C11", figure: f, words: C11_WORDS, threshold, checks, data }
-}
-
-fn claim_c12(cx: &mut Ctx) -> ClaimResult {
-    let f = Figure::RmseVsNt;
-    let threshold = "RMSE at −5 dB: Optimal at the largest N_t / at the smallest < 1; Phase-only's largest / smallest RMSE across N_t ≤ 1.3".to_string();
-    let t = match cx.load(f, read_tidy) {
-        Loaded::Ok(t) => t,
-        Loaded::Failed(why) => return unchecked("C12", f, C12_WORDS, threshold, why),
-    };
-    fn two(s: Result<Vec<&TidyRow>, String>) -> Result<Vec<&TidyRow>, String> {
-        s.and_then(
-            |v| if v.len() < 2 { Err(format!("\"{}\" has fewer than 2 N_t", v[0].scheme)) } else { Ok(v) },
-        )
+/// Checks every claim of docs/claims.md against the CSV files in `dir`. Every claim is returned:
+/// one whose file is missing or unreadable is NOT CHECKABLE and the file is listed in
+/// [`ClaimsReport::problems`].
+///
+/// # Errors
+/// [`ClaimsError::NotADirectory`] if `dir` is not a directory.
+pub fn check_claims(dir: &Path) -> Result<ClaimsReport, ClaimsError> {
+    if !dir.is_dir() {
+        return Err(ClaimsError::NotADirectory { path: dir.to_path_buf() });
     }
-    let (o, p) = (two(cx.series(f, &t, "Optimal")), two(cx.series(f, &t, "Phase-only")));
-    let (opt_est, opt_q) = match &o {
-        Ok(o) => {
-            let (a, b) = (o[0], o[o.len() - 1]);
-            (
-                ratio_of(&rmse_of(f, b), &rmse_of(f, a)),
-                format!("Optimal at {} / at {}", fmt_x(f, b.x), fmt_x(f, a.x)),
-            )
-        }
-        Err(e) => (Err(e.clone()), "Optimal at the largest / at the smallest N_t".into()),
-    };
-    let (ps_est, ps_q) = match &p {
-        Ok(p) => {
-            let est: Result<Vec<(f64, Estimate)>, String> =
-                p.iter().map(|r| rmse_of(f, r).map(|e| (r.x, e))).collect();
-            match est {
-                Ok(v) => {
-                    // The largest (the last of equals) over the smallest (the first of equals):
-                    // two distinct points even when the series is flat.
-                    let hi = v.iter().copied().fold(v[0], |a, b| if b.1.value >= a.1.value { b } else { a });
-                    let lo = v.iter().copied().fold(v[0], |a, b| if b.1.value < a.1.value { b } else { a });
-                    (
-                        Ok(Estimate::ratio(hi.1, lo.1)),
-                        format!("Phase-only at {} / at {}", fmt_x(f, hi.0), fmt_x(f, lo.0)),
-                    )
-                }
-                Err(e) => (Err(e), "Phase-only largest / smallest".into()),
-            }
-        }
-        Err(e) => (Err(e.clone()), "Phase-only largest / smallest".into()),
-    };
-    let series_text = |s: &Result<Vec<&TidyRow>, String>, name: &str| match s {
-        Ok(v) => format!(
-            "{name} {}",
-            v.iter()
-                .map(|r| format!("{} {}", fmt_x(f, r.x), pm(&rmse_of(f, r), " m")))
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
-        Err(_) => format!("{name} n/a"),
-    };
+    let mut cx = Ctx { dir, problems: Vec::new() };
+    let mut out: Vec<ClaimResult> = Figure::ALL.iter().flat_map(|f| f.experiment().claims(&mut cx)).collect();
+    // docs/claims.md's order: by number (C1 … C13), whichever figure decides a claim.
+    out.sort_by_key(|c| claim_number(c.id));
+    Ok(ClaimsReport { claims: out, problems: cx.problems })
+}
+
+/// The number of a claim id (`C11` → 11, `C8b` → 8); ids without one sort last.
+fn claim_number(id: &str) -> u32 {
+    let digits: String = id.trim_start_matches('C').chars().take_while(char::is_ascii_digit).collect();
+    digits.parse().unwrap_or(u32::MAX)
+}
+
+/// A claim whose every check failed for one reason.
+pub(crate) fn unchecked(
+    id: &'static str,
+    figure: Figure,
+    words: &'static str,
+    threshold: String,
+    why: String,
+) -> ClaimResult {
     ClaimResult {
-        id: "C12",
-        figure: f,
-        words: C12_WORDS,
+        id,
+        figure,
+        words,
         threshold,
-        checks: vec![
-            check(opt_q, "", Threshold::Below(1.0), opt_est),
-            check(ps_q, "", Threshold::AtMost(1.3), ps_est),
-        ],
-        data: format!("RMSE: {}; {}", series_text(&o, "Optimal"), series_text(&p, "Phase-only")),
-    }
-}
-
-fn claim_c13(cx: &mut Ctx) -> ClaimResult {
-    let f = Figure::RmseVsM;
-    let threshold = "for each of Optimal (−5 dB), Optimal (−10 dB), Phase-only (−5 dB): RMSE at the largest M / at the smallest M (M = 1) < 1".to_string();
-    let t = match cx.load(f, read_tidy) {
-        Loaded::Ok(t) => t,
-        Loaded::Failed(why) => return unchecked("C13", f, C13_WORDS, threshold, why),
-    };
-    let mut checks = Vec::new();
-    let mut data = Vec::new();
-    for s in ["Optimal (-5 dB)", "Optimal (-10 dB)", "Phase-only (-5 dB)"] {
-        let c = match cx.series(f, &t, s) {
-            Ok(v) if v.len() >= 2 => {
-                let (a, b) = (v[0], v[v.len() - 1]);
-                let (ra, rb) = (rmse_of(f, a), rmse_of(f, b));
-                data.push(format!(
-                    "{s} {} ({}) -> {} ({})",
-                    pm(&ra, " m"),
-                    fmt_x(f, a.x),
-                    pm(&rb, " m"),
-                    fmt_x(f, b.x)
-                ));
-                check(
-                    format!("{s} at {} / at {}", fmt_x(f, b.x), fmt_x(f, a.x)),
-                    "",
-                    Threshold::Below(1.0),
-                    ratio_of(&rb, &ra),
-                )
-            }
-            Ok(_) => {
-                check(s.to_string(), "", Threshold::Below(1.0), Err(format!("\"{s}\" has fewer than 2 M")))
-            }
-            Err(e) => check(s.to_string(), "", Threshold::Below(1.0), Err(e)),
-        };
-        checks.push(c);
-    }
-    ClaimResult {
-        id: "C13",
-        figure: f,
-        words: C13_WORDS,
-        threshold,
-        checks,
-        data: format!("RMSE: {}", data.join("; ")),
+        checks: vec![check("the data".into(), "", Threshold::AtLeast(0.0), Err(why))],
+        data: String::new(),
     }
 }
 
@@ -1426,12 +896,13 @@ pub fn report_pages(dir: &Path, rep: &ClaimsReport) -> (String, String) {
 /// ([`report_pages`]).
 ///
 /// # Errors
-/// [`NflocError::Write`] if a file cannot be written.
-pub fn write_report(dir: &Path, rep: &ClaimsReport) -> Result<(), NflocError> {
+/// [`ExperimentError`] (an `NflocError::Write`) if a file cannot be written.
+pub fn write_report(dir: &Path, rep: &ClaimsReport) -> Result<(), ExperimentError> {
     let (m, h) = report_pages(dir, rep);
-    crate::design::write_atomic(&dir.join("claims.txt"), &claims_text(rep))?;
-    crate::design::write_atomic(&dir.join("README.md"), &m)?;
-    crate::design::write_atomic(&dir.join("index.html"), &h)
+    write_atomic(&dir.join("claims.txt"), &claims_text(rep))?;
+    write_atomic(&dir.join("README.md"), &m)?;
+    write_atomic(&dir.join("index.html"), &h)?;
+    Ok(())
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use nfloc::figure::{
+use nfloc_experiments::{
     ClaimResult, ClaimsError, ClaimsReport, Verdict, check_claims, claims_text, report_pages,
 };
 

@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
 
-use nfloc::figure::{Figure, read_table};
+use nfloc_experiments::{Figure, read_table};
 
 const TRIALS: usize = 2;
 

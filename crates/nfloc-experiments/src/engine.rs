@@ -13,80 +13,21 @@
 //! reported with its line number and `--resume` refuses unless `--repair` is given, which drops
 //! the damaged lines and runs their units again (docs/figures.md).
 
-mod claims;
-mod experiments;
-mod plot;
-
-pub use claims::{
-    Check, ClaimResult, ClaimsError, ClaimsReport, Estimate, Noise, Threshold, Verdict, check_claims,
-    claims_text, fmt_pm, fmt_sig, report_pages, write_report,
-};
-
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
+use std::sync::Mutex;
 use std::time::Instant;
 
-use hybrid_array::AnalogConfig;
+use nfloc::design::write_atomic;
+use nfloc::{Config, NflocError};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use serde_json::{Value, json};
+use serde_json::json;
 
-use crate::design::write_atomic;
-use crate::{Config, NflocError};
-
-/// The figures of the paper (docs/model.md §9).
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, clap::ValueEnum, Serialize, Deserialize,
-)]
-#[serde(rename_all = "kebab-case")]
-pub enum Figure {
-    /// PEB map of one user over 20 m × 20 m with Q focused on a fixed point, −10 dB.
-    Heatmap,
-    /// Estimates per step: Algorithm 1 (Q at the true positions) and Algorithm 2, −10 dB.
-    Track,
-    /// RMSE per iteration of Algorithm 2 (random start, prior errors), Random and Optimal, −5 dB.
-    Convergence,
-    /// RMSE vs SNR of the paper's six schemes, with the bounds of each.
-    RmseVsSnr,
-    /// The bounds vs SNR of the paper's six schemes.
-    CrbVsSnr,
-    /// RMSE vs TTDs per chain at −5 dB.
-    RmseVsNt,
-    /// RMSE vs subcarriers at −5 and −10 dB.
-    RmseVsM,
-}
-
-impl Figure {
-    /// Every figure, in the order `reproduce` runs them.
-    pub const ALL: [Figure; 7] = [
-        Figure::CrbVsSnr,
-        Figure::RmseVsSnr,
-        Figure::Heatmap,
-        Figure::Track,
-        Figure::Convergence,
-        Figure::RmseVsNt,
-        Figure::RmseVsM,
-    ];
-
-    /// The file stem (`rmse-vs-snr`, …).
-    pub fn name(self) -> &'static str {
-        match self {
-            Figure::Heatmap => "heatmap",
-            Figure::Track => "track",
-            Figure::Convergence => "convergence",
-            Figure::RmseVsSnr => "rmse-vs-snr",
-            Figure::CrbVsSnr => "crb-vs-snr",
-            Figure::RmseVsNt => "rmse-vs-nt",
-            Figure::RmseVsM => "rmse-vs-m",
-        }
-    }
-
-    fn from_name(s: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|f| f.name() == s)
-    }
-}
+use crate::claims::{CI95_Z, check_claims, write_report};
+use crate::experiment::{DesignCache, Finished, Plan, Row, Table, Unit, UnitContext};
+use crate::{ExperimentError, Figure};
 
 /// How to run a figure.
 #[derive(Debug, Clone, PartialEq)]
@@ -139,78 +80,39 @@ pub fn parse_shard(s: &str) -> Result<(usize, usize), NflocError> {
     Ok((i, n))
 }
 
-/// One unit of work.
-#[derive(Debug, Clone, PartialEq)]
-pub(crate) struct Unit {
-    pub scheme: usize,
-    /// The x index of a per-x unit (0 for units that cover every x).
-    pub x: usize,
-    pub trials: std::ops::Range<usize>,
-}
-
-/// One (x, scheme) result of a unit.
+/// One finished unit, as one line of the parts file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub(crate) struct Row {
-    pub x: usize,
-    pub scheme: usize,
-    pub first_trial: usize,
-    /// Squared position errors, per trial and user.
-    pub sq_err: Vec<Vec<f64>>,
-    pub peb_known_m: Option<f64>,
-    pub peb_conditional_m: Option<f64>,
-    pub peb_paper_style_m: Option<f64>,
-    /// Per-trial `[KnownPilot, Conditional]` user-averaged PEBs where the setting changes with
-    /// the trial (Algorithm 2); the table reports their mean over the trials (a singular trial
-    /// makes the mean `+∞`, reported as empty).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub trial_pebs: Vec<[f64; 2]>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub extra: Option<Value>,
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct UnitOut {
-    unit: usize,
-    rows: Vec<Row>,
+pub struct UnitOut {
+    /// The unit's index.
+    pub unit: usize,
+    /// Its rows.
+    pub rows: Vec<Row>,
 }
 
 /// Everything that determines a figure's numbers; a resumed run or a merged shard must match it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct Spec {
-    figure: Figure,
-    quick: bool,
-    trials: usize,
-    seed: u64,
-    config: Config,
-    xs: Vec<f64>,
-    schemes: Vec<String>,
-    units: usize,
+pub struct Spec {
+    /// The figure.
+    pub figure: Figure,
+    /// `--quick`.
+    pub quick: bool,
+    /// Trials per point (0: bounds only).
+    pub trials: usize,
+    /// The seed of every trial stream.
+    pub seed: u64,
+    /// The base configuration.
+    pub config: Config,
+    /// The x values.
+    pub xs: Vec<f64>,
+    /// The scheme names, in table order.
+    pub schemes: Vec<String>,
+    /// The number of units.
+    pub units: usize,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct Header {
     spec: Spec,
-}
-
-/// Designs computed once per (x, scheme) within a run (they are deterministic).
-#[derive(Default)]
-pub(crate) struct DesignCache(Mutex<HashMap<(usize, usize), Arc<AnalogConfig>>>);
-
-impl DesignCache {
-    pub(crate) fn get(
-        &self,
-        x: usize,
-        scheme: usize,
-        make: impl FnOnce() -> Result<AnalogConfig, NflocError>,
-    ) -> Result<Arc<AnalogConfig>, NflocError> {
-        // A poisoned lock only means another unit panicked; the cached designs stay valid.
-        if let Some(a) = self.0.lock().unwrap_or_else(std::sync::PoisonError::into_inner).get(&(x, scheme)) {
-            return Ok(a.clone());
-        }
-        let a = Arc::new(make()?);
-        self.0.lock().unwrap_or_else(std::sync::PoisonError::into_inner).insert((x, scheme), a.clone());
-        Ok(a)
-    }
 }
 
 fn output_err(e: impl std::fmt::Display) -> NflocError {
@@ -267,18 +169,18 @@ fn test_abort_after() -> Result<Option<usize>, NflocError> {
 fn check_figure_limits(
     fig: Figure,
     config: &Config,
-    plan: &experiments::Plan,
+    plan: &Plan,
     threads: Option<usize>,
 ) -> Result<(), NflocError> {
     // The largest M of any scheme or x value (`rmse-vs-m` sets M to x).
-    let x_m = if fig == Figure::RmseVsM { plan.xs.iter().copied().fold(0.0, f64::max) as usize } else { 0 };
-    let work = crate::limits::Workload::Figure {
+    let x_m = fig.experiment().max_subcarriers_on_x(plan);
+    let work = nfloc::limits::Workload::Figure {
         points: plan.xs.len() * plan.schemes.len(),
         trials: plan.trials,
         max_subcarriers: plan.schemes.iter().filter_map(|s| s.subcarriers).fold(x_m, usize::max),
         threads,
     };
-    config.check_limits(&work, &crate::limits::Limits::from_env()?).map(|_| ())
+    config.check_limits(&work, &nfloc::limits::Limits::from_env()?).map(|_| ())
 }
 
 /// A complete line of a parts file that cannot be used.
@@ -307,7 +209,7 @@ fn unit_problem(u: &UnitOut, spec: &Spec, units: &[Unit]) -> Option<String> {
         return Some(format!("unit {} does not exist (the figure has {})", u.unit, units.len()));
     };
     let side = spec.xs.len();
-    let x_count = if spec.figure == Figure::Heatmap { side * side } else { side };
+    let x_count = spec.figure.experiment().row_x_count(side);
     let users = spec.config.users.len();
     if u.rows.is_empty() || u.rows.len() > side.max(1) {
         return Some(format!("unit {} has {} rows", u.unit, u.rows.len()));
@@ -334,10 +236,10 @@ fn unit_problem(u: &UnitOut, spec: &Spec, units: &[Unit]) -> Option<String> {
 /// not UTF-8, not a unit record, does not fit the specification ([`unit_problem`]), or holds a
 /// unit that another line holds with different numbers (both lines are damaged then; an
 /// identical repeat is harmless and kept once).
-fn read_parts(path: &Path) -> Result<Parts, NflocError> {
+fn read_parts(path: &Path) -> Result<Parts, ExperimentError> {
     let bytes = std::fs::read(path)
         .map_err(|source| NflocError::Read { path: path.display().to_string(), source })?;
-    let bad_header = || NflocError::PartsFile {
+    let bad_header = || ExperimentError::PartsFile {
         path: path.display().to_string(),
         message: "line 1 is not the header of a parts file of this nfloc version; remove the file".into(),
     };
@@ -348,10 +250,10 @@ fn read_parts(path: &Path) -> Result<Parts, NflocError> {
         .and_then(|l| serde_json::from_slice(l).ok())
         .ok_or_else(bad_header)?;
     let spec = header.spec;
-    let plan = experiments::plan(spec.figure, spec.quick, Some(spec.trials).filter(|&t| t > 0));
+    let plan = spec.figure.experiment().plan(spec.quick, Some(spec.trials).filter(|&t| t > 0));
     // A header is input too: its trial count must pass the limits before its units are listed.
     check_figure_limits(spec.figure, &spec.config, &plan, None)?;
-    let units = experiments::units(spec.figure, &plan);
+    let units = spec.figure.experiment().units(&plan);
     if units.len() != spec.units {
         return Err(bad_header());
     }
@@ -492,9 +394,9 @@ pub struct FigureReport {
     pub seconds: f64,
 }
 
-fn spec_for(fig: Figure, config: &Config, opts: &FigureOptions) -> (Spec, experiments::Plan, Vec<Unit>) {
-    let plan = experiments::plan(fig, opts.quick, opts.trials);
-    let units = experiments::units(fig, &plan);
+fn spec_for(fig: Figure, config: &Config, opts: &FigureOptions) -> (Spec, Plan, Vec<Unit>) {
+    let plan = fig.experiment().plan(opts.quick, opts.trials);
+    let units = fig.experiment().units(&plan);
     let spec = Spec {
         figure: fig,
         quick: opts.quick,
@@ -502,7 +404,7 @@ fn spec_for(fig: Figure, config: &Config, opts: &FigureOptions) -> (Spec, experi
         seed: opts.seed,
         config: config.clone(),
         xs: plan.xs.clone(),
-        schemes: plan.schemes.iter().map(|s| s.name.clone()).collect(),
+        schemes: plan.schemes.iter().map(|s| s.name.to_string()).collect(),
         units: units.len(),
     };
     (spec, plan, units)
@@ -514,13 +416,16 @@ pub fn run_figure(
     config: &Config,
     opts: &FigureOptions,
     dir: &Path,
-) -> Result<FigureReport, NflocError> {
+) -> Result<FigureReport, ExperimentError> {
     let t0 = Instant::now();
     if opts.trials == Some(0) {
-        return Err(NflocError::InvalidArgument { name: "--trials", message: "must be at least 1".into() });
+        return Err(
+            NflocError::InvalidArgument { name: "--trials", message: "must be at least 1".into() }.into()
+        );
     }
+    let experiment = fig.experiment();
     // The limits first: the list of units alone grows with the trials.
-    check_figure_limits(fig, config, &experiments::plan(fig, opts.quick, opts.trials), opts.threads)?;
+    check_figure_limits(fig, config, &experiment.plan(opts.quick, opts.trials), opts.threads)?;
     let abort_after = test_abort_after()?;
     let (spec, plan, units) = spec_for(fig, config, opts);
     config.setup()?;
@@ -538,7 +443,8 @@ pub fn run_figure(
                     path.display(),
                     spec_difference(&parts.spec, &spec, "in the file", "now")
                 ),
-            });
+            }
+            .into());
         }
         if !parts.damaged.is_empty() && !opts.repair {
             return Err(NflocError::InvalidArgument {
@@ -547,7 +453,8 @@ pub fn run_figure(
                     "{}; add --repair to drop the damaged lines and run their units again (the file is unchanged)",
                     damage_message(&path, &parts.damaged)
                 ),
-            });
+            }
+            .into());
         }
         repaired_lines = parts.damaged.len();
         done = parts.done;
@@ -565,11 +472,12 @@ pub fn run_figure(
         Mutex::new((std::fs::OpenOptions::new().append(true).open(&path).map_err(io_err(&path))?, 0usize));
     let bar = progress_bar(opts.progress, pending.len() as u64, fig.name());
     let cache = DesignCache::default();
+    let cx = UnitContext { base: config, plan: &plan, seed: opts.seed, cache: &cache };
     let work = || -> Result<Vec<UnitOut>, NflocError> {
         pending
             .par_iter()
             .map(|&u| {
-                let rows = experiments::run_unit(fig, config, &plan, &units[u], opts.seed, &cache)?;
+                let rows = experiment.run_unit(&cx, &units[u])?;
                 let out = UnitOut { unit: u, rows };
                 let line = json_line(&out)?;
                 {
@@ -642,18 +550,19 @@ fn progress_bar(show: bool, len: u64, name: &str) -> indicatif::ProgressBar {
 /// with different specifications, damaged lines, units that differ between shards, no parts
 /// file at all, or missing units are usage errors naming the directory or file; a directory
 /// or parts file that cannot be read is an I/O error ([`NflocError::Read`]).
-pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<FigureReport>, NflocError> {
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<FigureReport>, ExperimentError> {
     let t0 = Instant::now();
     // Per figure: the spec, the file it came from, and each unit with the file it came from.
     type Found = (Spec, PathBuf, BTreeMap<usize, (UnitOut, PathBuf)>);
     let mut by_fig: BTreeMap<Figure, Found> = BTreeMap::new();
-    let usage = |message: String| NflocError::InvalidArgument { name: "DIRS", message };
+    let usage =
+        |message: String| ExperimentError::from(NflocError::InvalidArgument { name: "DIRS", message });
     for d in dirs {
         let entries = std::fs::read_dir(d).map_err(|source| match source.kind() {
             std::io::ErrorKind::NotFound | std::io::ErrorKind::NotADirectory => {
                 usage(format!("{}: {source}", d.display()))
             }
-            _ => NflocError::Read { path: d.display().to_string(), source },
+            _ => NflocError::Read { path: d.display().to_string(), source }.into(),
         })?;
         let mut names = Vec::new();
         for e in entries {
@@ -667,7 +576,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<FigureReport>, NflocErr
             else {
                 continue;
             };
-            let Some(fig) = Figure::from_name(stem) else { continue };
+            let Ok(fig) = stem.parse::<Figure>() else { continue };
             let parts = read_parts(&p)?;
             if parts.spec.figure != fig {
                 return Err(usage(format!(
@@ -686,7 +595,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<FigureReport>, NflocErr
             }
             let entry = by_fig.entry(fig).or_insert_with(|| (parts.spec.clone(), p.clone(), BTreeMap::new()));
             if entry.0 != parts.spec {
-                return Err(NflocError::PartsFile {
+                return Err(ExperimentError::PartsFile {
                     path: p.display().to_string(),
                     message: format!(
                         "it has a different specification from the other shards: {} from {}",
@@ -723,14 +632,14 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<FigureReport>, NflocErr
         let done: BTreeMap<usize, UnitOut> = found.into_iter().map(|(i, (u, _))| (i, u)).collect();
         let missing: Vec<usize> = (0..spec.units).filter(|u| !done.contains_key(u)).collect();
         if !missing.is_empty() {
-            return Err(NflocError::MissingUnits {
+            return Err(ExperimentError::MissingUnits {
                 figure: fig.name(),
                 missing: missing.len(),
                 units: spec.units,
                 first: missing[0],
             });
         }
-        let plan = experiments::plan(fig, spec.quick, Some(spec.trials).filter(|&t| t > 0));
+        let plan = fig.experiment().plan(spec.quick, Some(spec.trials).filter(|&t| t > 0));
         write_parts(&parts_path(out, fig), &spec, &done)?;
         let files = write_outputs(&spec, &plan, &done, out, t0.elapsed().as_secs_f64())?;
         reports.push(FigureReport {
@@ -748,14 +657,22 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<FigureReport>, NflocErr
 
 /// One row of a figure's table.
 #[derive(Debug, Clone, PartialEq)]
-pub(crate) struct TableRow {
+pub struct TableRow {
+    /// The x value.
     pub x: f64,
+    /// The scheme's name.
     pub scheme: String,
+    /// Trials behind the RMSE.
     pub trials: usize,
+    /// RMSE over users (docs/model.md §9), m.
     pub rmse: Option<f64>,
+    /// Its 95 % interval, m.
     pub ci: Option<(f64, f64)>,
+    /// User-averaged KnownPilot PEB, m.
     pub peb_known: Option<f64>,
+    /// User-averaged Conditional PEB, m.
     pub peb_cond: Option<f64>,
+    /// User-averaged paper-style PEB, m.
     pub peb_paper: Option<f64>,
 }
 
@@ -781,11 +698,13 @@ fn rmse_ci(sq: &[Vec<f64>]) -> (Option<f64>, Option<(f64, f64)>) {
             var += g[a] * g[b] * cov;
         }
     }
-    let half = claims::CI95_Z * (var / n as f64).sqrt();
+    let half = CI95_Z * (var / n as f64).sqrt();
     (Some(rmse), Some(((rmse - half).max(0.0), rmse + half)))
 }
 
-fn table(spec: &Spec, done: &BTreeMap<usize, UnitOut>) -> Vec<TableRow> {
+/// The rows of the tidy table: every (x, scheme) with its RMSE and bounds, scheme-major in the
+/// spec's order, then by x.
+pub fn table_rows(spec: &Spec, done: &BTreeMap<usize, UnitOut>) -> Vec<TableRow> {
     // Rows of every unit, in unit order, grouped by (x, scheme).
     let mut groups: BTreeMap<(usize, usize), Vec<&Row>> = BTreeMap::new();
     for u in done.values() {
@@ -826,106 +745,54 @@ fn table(spec: &Spec, done: &BTreeMap<usize, UnitOut>) -> Vec<TableRow> {
     out
 }
 
-fn opt(v: Option<f64>) -> String {
+/// A number as the CSVs write it (`{:e}`), or an empty cell.
+pub fn opt(v: Option<f64>) -> String {
     v.map_or(String::new(), |x| format!("{x:e}"))
 }
 
+/// The tidy table of a line figure ([`TIDY_COLUMNS`]; docs/figures.md) and its summary.
+pub fn tidy_table(f: &Finished) -> Table {
+    let t = table_rows(f.spec, f.done);
+    let records = t
+        .iter()
+        .map(|r| {
+            vec![
+                format!("{}", r.x),
+                r.scheme.clone(),
+                r.trials.to_string(),
+                opt(r.rmse),
+                opt(r.ci.map(|c| c.0)),
+                opt(r.ci.map(|c| c.1)),
+                opt(r.peb_known),
+                opt(r.peb_cond),
+                opt(r.peb_paper),
+            ]
+        })
+        .collect();
+    let summary = json!(t.iter().map(|r| json!({"x": r.x, "scheme": r.scheme, "rmse_m": r.rmse, "peb_known_pilot_m": r.peb_known, "peb_conditional_m": r.peb_cond, "peb_paper_style_m": r.peb_paper})).collect::<Vec<_>>());
+    Table { header: TIDY_COLUMNS.to_vec(), records, summary }
+}
+
+/// Writes a finished figure's `NAME.csv`, `NAME.json`, `NAME.png` and `NAME.svg`.
 fn write_outputs(
     spec: &Spec,
-    plan: &experiments::Plan,
+    plan: &Plan,
     done: &BTreeMap<usize, UnitOut>,
     dir: &Path,
     seconds: f64,
-) -> Result<Vec<PathBuf>, NflocError> {
-    let fig = spec.figure;
-    let name = fig.name();
-    let csv_path = dir.join(format!("{name}.csv"));
+) -> Result<Vec<PathBuf>, ExperimentError> {
+    let experiment = spec.figure.experiment();
+    let name = spec.figure.name();
+    let finished = Finished { spec, plan, done };
+    let table = experiment.table(&finished)?;
     let mut w = csv::Writer::from_writer(Vec::new());
-    let mut summary = Value::Null;
-    match fig {
-        Figure::Heatmap => {
-            let side = spec.xs.len();
-            let cell = 20.0 / side as f64;
-            w.write_record(["x_m", "y_m", "scheme", "peb_known_pilot_m", "peb_conditional_m"])
-                .map_err(output_err)?;
-            let mut pts = Vec::new();
-            for u in done.values() {
-                for r in &u.rows {
-                    pts.push((r.x, r.peb_known_m, r.peb_conditional_m));
-                }
-            }
-            pts.sort_by_key(|p| p.0);
-            for &(i, k, c) in &pts {
-                let (xi, yi) = (i / side, i % side);
-                w.write_record([
-                    format!("{}", (xi as f64 + 0.5) * cell),
-                    format!("{}", -10.0 + (yi as f64 + 0.5) * cell),
-                    spec.schemes[0].clone(),
-                    opt(k),
-                    opt(c),
-                ])
-                .map_err(output_err)?;
-            }
-            let best = pts
-                .iter()
-                .filter_map(|p| p.1.map(|v| (v, p.0)))
-                .fold((f64::INFINITY, 0), |a, b| if b.0 < a.0 { b } else { a });
-            summary = json!({"min_peb_known_pilot_m": best.0, "at_x_m": (best.1 / side) as f64 * cell + 0.5 * cell, "at_y_m": -10.0 + ((best.1 % side) as f64 + 0.5) * cell});
-            plot::heatmap(&dir.join(name), &pts, side, cell)?;
-        }
-        Figure::Track => {
-            w.write_record(["step", "scheme", "user", "x_m", "y_m", "error_m"]).map_err(output_err)?;
-            let mut rows: Vec<&Row> = done.values().flat_map(|u| u.rows.iter()).collect();
-            rows.sort_by_key(|r| (r.scheme, r.x));
-            for r in &rows {
-                let est: Vec<[f64; 2]> =
-                    r.extra.as_ref().and_then(|v| serde_json::from_value(v.clone()).ok()).unwrap_or_default();
-                for (k, e) in est.iter().enumerate() {
-                    w.write_record([
-                        r.x.to_string(),
-                        spec.schemes[r.scheme].clone(),
-                        k.to_string(),
-                        format!("{:e}", e[0]),
-                        format!("{:e}", e[1]),
-                        format!("{:e}", r.sq_err[0][k].sqrt()),
-                    ])
-                    .map_err(output_err)?;
-                }
-            }
-            let setup = spec.config.setup()?;
-            let truth: Vec<[f64; 2]> = setup
-                .scenario
-                .users()
-                .iter()
-                .map(|u| {
-                    let c = u.to_cartesian();
-                    [c.x_m, c.y_m]
-                })
-                .collect();
-            plot::track(&dir.join(name), &rows, &spec.schemes, &truth)?;
-        }
-        _ => {
-            let t = table(spec, done);
-            w.write_record(TIDY_COLUMNS).map_err(output_err)?;
-            for r in &t {
-                w.write_record([
-                    format!("{}", r.x),
-                    r.scheme.clone(),
-                    r.trials.to_string(),
-                    opt(r.rmse),
-                    opt(r.ci.map(|c| c.0)),
-                    opt(r.ci.map(|c| c.1)),
-                    opt(r.peb_known),
-                    opt(r.peb_cond),
-                    opt(r.peb_paper),
-                ])
-                .map_err(output_err)?;
-            }
-            summary = json!(t.iter().map(|r| json!({"x": r.x, "scheme": r.scheme, "rmse_m": r.rmse, "peb_known_pilot_m": r.peb_known, "peb_conditional_m": r.peb_cond, "peb_paper_style_m": r.peb_paper})).collect::<Vec<_>>());
-            plot::lines(&dir.join(name), fig, plan, &t)?;
-        }
+    w.write_record(&table.header).map_err(output_err)?;
+    for r in &table.records {
+        w.write_record(r).map_err(output_err)?;
     }
+    experiment.plot(&finished, &dir.join(name))?;
     let csv_bytes = w.into_inner().map_err(|e| output_err(e.to_string()))?;
+    let csv_path = dir.join(format!("{name}.csv"));
     write_atomic(&csv_path, std::str::from_utf8(&csv_bytes).map_err(output_err)?)?;
     let meta = json!({
         "figure": name,
@@ -933,7 +800,7 @@ fn write_outputs(
         "nfloc_version": env!("CARGO_PKG_VERSION"),
         "git_revision": git_revision(),
         "seconds": seconds,
-        "summary": summary,
+        "summary": table.summary,
     });
     let json_path = dir.join(format!("{name}.json"));
     write_atomic(&json_path, &(serde_json::to_string_pretty(&meta).map_err(output_err)? + "\n"))?;
@@ -951,8 +818,9 @@ fn git_revision() -> String {
 }
 
 /// Reads a figure's table back from its CSV (for `reproduce` and the claims).
-pub fn read_table(path: &Path) -> Result<Vec<BTreeMap<String, String>>, NflocError> {
-    let bad = |e: csv::Error| NflocError::Table { path: path.display().to_string(), message: e.to_string() };
+pub fn read_table(path: &Path) -> Result<Vec<BTreeMap<String, String>>, ExperimentError> {
+    let bad =
+        |e: csv::Error| ExperimentError::Table { path: path.display().to_string(), message: e.to_string() };
     let mut r = csv::Reader::from_path(path).map_err(bad)?;
     let headers = r.headers().map_err(bad)?.clone();
     r.records()
@@ -970,7 +838,7 @@ pub fn reproduce(
     opts: &FigureOptions,
     dir: &Path,
     mut on_done: impl FnMut(&FigureReport),
-) -> Result<Vec<FigureReport>, NflocError> {
+) -> Result<Vec<FigureReport>, ExperimentError> {
     let mut reps = Vec::new();
     for f in Figure::ALL {
         let r = run_figure(f, config, opts, dir)?;

@@ -1,6 +1,6 @@
 //! Every class of bad input the `nfloc` binary can be given, with its exit status (2: usage
 //! error, 1: runtime failure; README, "Exit codes and errors") and a word its message must hold.
-//! On every error stdout is empty and nothing panics. `cargo test -p nfloc --test bad_input --
+//! On every error stdout is empty and nothing panics. `cargo test -p nfloc-cli --test bad_input --
 //! --nocapture` prints the table as markdown.
 
 use std::path::{Path, PathBuf};

@@ -25,9 +25,10 @@ use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint};
 use plotters::prelude::*;
 use plotters::style::colors::colormaps::ViridisRGB;
 
-use super::experiments::Plan;
-use super::{Figure, Row, TableRow};
-use crate::NflocError;
+use nfloc::NflocError;
+
+use crate::engine::TableRow;
+use crate::experiment::{Plan, Row};
 
 /// The most decades labelled on a log axis; a wider axis labels every other decade.
 const MAX_DECADE_LABELS: usize = 10;
@@ -120,16 +121,21 @@ enum Marker {
 /// The bounds of the tables: Conditional, KnownPilot and paper-style (KnownPilot with `L = 1`,
 /// docs/model.md §7).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum BoundKind {
+pub enum BoundKind {
+    /// The Conditional PEB.
     Conditional,
+    /// The KnownPilot PEB.
     KnownPilot,
+    /// The paper-style PEB (KnownPilot, `L = 1`).
     PaperStyle,
 }
 
 impl BoundKind {
-    const ALL: [BoundKind; 3] = [BoundKind::Conditional, BoundKind::KnownPilot, BoundKind::PaperStyle];
+    /// Every bound, in legend order.
+    pub const ALL: [BoundKind; 3] = [BoundKind::Conditional, BoundKind::KnownPilot, BoundKind::PaperStyle];
 
-    fn name(self) -> &'static str {
+    /// The legend name.
+    pub fn name(self) -> &'static str {
         match self {
             BoundKind::Conditional => "Conditional PEB",
             BoundKind::KnownPilot => "KnownPilot PEB",
@@ -157,7 +163,7 @@ impl BoundKind {
 
 /// What a series shows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Kind {
+pub enum Kind {
     /// An estimator's RMSE (or an estimate track): solid, filled markers.
     Rmse,
     /// A bound: its dash pattern, hollow markers.
@@ -176,108 +182,67 @@ impl Kind {
 /// A series: legend text, the scheme it belongs to (its colour), what it is, points in data
 /// units.
 #[derive(Debug, Clone)]
-pub(crate) struct Series {
+pub struct Series {
+    /// Legend text.
     pub name: String,
+    /// The scheme (its colour and marker).
     pub scheme: String,
+    /// RMSE or bound.
     pub kind: Kind,
+    /// Points in data units.
     pub pts: Vec<(f64, f64)>,
 }
 
 /// A panel: an optional caption and its series.
 #[derive(Debug, Clone)]
-pub(crate) struct Panel {
+pub struct Panel {
+    /// The caption above the panel.
     pub caption: Option<String>,
+    /// The series drawn in it.
     pub series: Vec<Series>,
 }
 
-/// The panels of a line figure (RMSE and bounds against the figure's x).
-pub(crate) fn panels_for(fig: Figure, plan: &Plan, t: &[TableRow]) -> Vec<Panel> {
-    let names: Vec<String> = plan.schemes.iter().map(|s| s.name.clone()).collect();
-    let pts = |scheme: &str, f: &dyn Fn(&TableRow) -> Option<f64>| -> Vec<(f64, f64)> {
+impl Series {
+    /// The points of `scheme` in the table `t` read by `f` (positive finite values only).
+    fn points(scheme: &str, t: &[TableRow], f: &dyn Fn(&TableRow) -> Option<f64>) -> Vec<(f64, f64)> {
         t.iter()
             .filter(|r| r.scheme == scheme)
             .filter_map(|r| f(r).filter(|v| v.is_finite() && *v > 0.0).map(|v| (r.x, v)))
             .filter(|p| p.0.is_finite())
             .collect()
-    };
-    let rmse = |s: &str| Series {
-        name: s.to_string(),
-        scheme: s.to_string(),
-        kind: Kind::Rmse,
-        pts: pts(s, &|r| r.rmse),
-    };
-    let bound = |s: &str, b: BoundKind, name: String| Series {
-        name,
-        scheme: s.to_string(),
-        kind: Kind::Bound(b),
-        pts: pts(s, &|r| b.value(r)),
-    };
-    let mut panels = match fig {
-        Figure::CrbVsSnr => BoundKind::ALL
-            .iter()
-            .map(|&b| Panel {
-                caption: Some(match b {
-                    BoundKind::Conditional => "Conditional PEB".to_string(),
-                    BoundKind::KnownPilot => "KnownPilot PEB".to_string(),
-                    BoundKind::PaperStyle => "paper-style PEB (KnownPilot, L = 1)".to_string(),
-                }),
-                series: names.iter().map(|s| bound(s, b, s.clone())).collect(),
-            })
-            .collect(),
-        Figure::RmseVsSnr => {
-            let mut series: Vec<Series> = names.iter().map(|s| rmse(s)).collect();
-            if let Some(o) = names.first() {
-                for b in BoundKind::ALL {
-                    series.push(bound(o, b, format!("{o}: {}", b.name())));
-                }
-            }
-            vec![Panel { caption: None, series }]
-        }
-        Figure::Convergence => {
-            let fixed = |s: &str| matches!(s, "Optimal" | "Random");
-            let mut alt: Vec<Series> = names.iter().filter(|s| !fixed(s)).map(|s| rmse(s)).collect();
-            let mut refs = Vec::new();
-            for s in names.iter().filter(|s| fixed(s)) {
-                alt.push(rmse(s));
-                refs.push(rmse(s));
-                for b in [BoundKind::Conditional, BoundKind::KnownPilot] {
-                    refs.push(bound(s, b, format!("{s}: {}", b.name())));
-                }
-            }
-            vec![
-                Panel { caption: Some("Algorithm 2 (Optimal, Random for reference)".into()), series: alt },
-                Panel { caption: Some("Fixed settings and their bounds".into()), series: refs },
-            ]
-        }
-        _ => {
-            let mut series = Vec::new();
-            for s in &names {
-                series.push(rmse(s));
-                for b in [BoundKind::Conditional, BoundKind::KnownPilot] {
-                    series.push(bound(s, b, format!("{s}: {}", b.name())));
-                }
-            }
-            vec![Panel { caption: None, series }]
-        }
-    };
-    for p in &mut panels {
-        p.series.retain(|s| !s.pts.is_empty());
     }
-    panels.retain(|p| !p.series.is_empty());
-    panels
+
+    /// The RMSE of `scheme` (legend: the scheme's name).
+    pub fn rmse(scheme: &str, t: &[TableRow]) -> Series {
+        Series {
+            name: scheme.to_string(),
+            scheme: scheme.to_string(),
+            kind: Kind::Rmse,
+            pts: Series::points(scheme, t, &|r| r.rmse),
+        }
+    }
+
+    /// The bound `b` of `scheme`, with legend text `name`.
+    pub fn bound(scheme: &str, b: BoundKind, name: String, t: &[TableRow]) -> Series {
+        Series {
+            name,
+            scheme: scheme.to_string(),
+            kind: Kind::Bound(b),
+            pts: Series::points(scheme, t, &|r| b.value(r)),
+        }
+    }
 }
 
-/// Figure titles.
-fn title(fig: Figure) -> &'static str {
-    match fig {
-        Figure::CrbVsSnr => "Position error bounds vs SNR (user-averaged)",
-        Figure::RmseVsSnr => "RMSE of Algorithm 1 vs SNR",
-        Figure::RmseVsNt => "RMSE vs TTDs per RF chain (-5 dB)",
-        Figure::RmseVsM => "RMSE vs number of subcarriers",
-        Figure::Convergence => "RMSE per iteration of Algorithm 2 (-5 dB)",
-        Figure::Track => "Estimates per step (-10 dB)",
-        Figure::Heatmap => "KnownPilot PEB of one user, Q focused on (8 m, π/4), -10 dB",
+/// The panel of a line figure: each scheme's RMSE with its Conditional and KnownPilot PEBs.
+pub fn standard_panels(plan: &Plan, t: &[TableRow]) -> Vec<Panel> {
+    let mut series = Vec::new();
+    for s in plan.schemes.iter().map(|s| s.name) {
+        series.push(Series::rmse(s, t));
+        for b in [BoundKind::Conditional, BoundKind::KnownPilot] {
+            series.push(Series::bound(s, b, format!("{s}: {}", b.name()), t));
+        }
     }
+    vec![Panel { caption: None, series }]
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -908,17 +873,27 @@ fn inside(p: (f64, f64), x: &Axis, y: &Axis) -> bool {
     p.0 >= x.lo && p.0 <= x.hi && p.1 >= y.lo && p.1 <= y.hi
 }
 
+/// How a line figure's x axis is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum XAxis {
+    /// Linear, ticks at round values.
+    Linear,
+    /// Linear, ticks only at integers (iterations, steps).
+    Integer,
+    /// Logarithmic, ticks at the plan's x values that the data use (`N_t`, `M`).
+    LogAtValues,
+}
+
 /// The x axis of a line figure over the data `xs`.
-fn x_axis(fig: Figure, plan: &Plan, xs: &[f64]) -> Axis {
+fn x_axis(plan: &Plan, xs: &[f64]) -> Axis {
     let (min, max) = xs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, &v| (a.0.min(v), a.1.max(v)));
-    match fig {
-        Figure::RmseVsNt | Figure::RmseVsM if plan.x_log => {
+    match plan.x_axis {
+        XAxis::LogAtValues => {
             let used: Vec<f64> = plan.xs.iter().copied().filter(|v| xs.contains(v)).collect();
             Axis::log_at(if used.is_empty() { xs } else { &used })
         }
-        Figure::Convergence => Axis::linear(min, max, true),
-        _ if plan.x_log => Axis::log_at(xs),
-        _ => Axis::linear(min, max, false),
+        XAxis::Integer => Axis::linear(min, max, true),
+        XAxis::Linear => Axis::linear(min, max, false),
     }
 }
 
@@ -946,9 +921,11 @@ fn layout(n: usize, lw: u32) -> ((u32, u32), (usize, usize), bool) {
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn draw_lines<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
-    fig: Figure,
+    title: &str,
+    shared_y: bool,
     plan: &Plan,
     panels: &[Panel],
     legend: &[LegendItem],
@@ -956,7 +933,7 @@ fn draw_lines<DB: DrawingBackend>(
     slot: &dyn Fn(&str) -> usize,
 ) -> Result<(), String> {
     let (size, (rows, cols), legend_in_cell) = layout(panels.len(), lw);
-    let body = root.titled(title(fig), (FONT, 26)).map_err(|x| e(&x))?;
+    let body = root.titled(title, (FONT, 26)).map_err(|x| e(&x))?;
     let (grid, side) = if legend_in_cell {
         (body.clone(), None)
     } else {
@@ -966,9 +943,9 @@ fn draw_lines<DB: DrawingBackend>(
     let cells = grid.split_evenly((rows, cols));
     let xs: Vec<f64> =
         panels.iter().flat_map(|p| &p.series).flat_map(|s| s.pts.iter().map(|p| p.0)).collect();
-    let x = x_axis(fig, plan, &xs);
+    let x = x_axis(plan, &xs);
     // Panels of one quantity (crb-vs-snr) share the y axis so they can be compared.
-    let shared = (fig == Figure::CrbVsSnr).then(|| y_axis(panels.iter().flat_map(|p| &p.series)));
+    let shared = shared_y.then(|| y_axis(panels.iter().flat_map(|p| &p.series)));
     for (p, cell) in panels.iter().zip(&cells) {
         let y = shared.clone().unwrap_or_else(|| y_axis(p.series.iter()));
         draw_panel(cell, p.caption.as_deref(), &x, &y, plan.x_label, plan.y_label, &p.series, slot)?;
@@ -984,21 +961,33 @@ fn draw_lines<DB: DrawingBackend>(
     Ok(())
 }
 
-/// Line figures (RMSE and bounds).
-pub(crate) fn lines(stem: &Path, fig: Figure, plan: &Plan, t: &[TableRow]) -> Result<(), NflocError> {
+/// Line figures (RMSE and bounds): `STEM.png` and `STEM.svg` of `panels` (series without points
+/// and panels without series are left out). With `shared_y` the panels show one quantity: they
+/// share the y axis and the legend names each scheme once (the bounds are told apart by the
+/// panels' captions).
+pub fn lines(
+    stem: &Path,
+    title: &str,
+    plan: &Plan,
+    mut panels: Vec<Panel>,
+    shared_y: bool,
+) -> Result<(), NflocError> {
     fonts();
-    let panels = panels_for(fig, plan, t);
+    for p in &mut panels {
+        p.series.retain(|s| !s.pts.is_empty());
+    }
+    panels.retain(|p| !p.series.is_empty());
     if panels.is_empty() {
         return Err(err(stem, "nothing to plot"));
     }
-    let names: Vec<&str> = plan.schemes.iter().map(|s| s.name.as_str()).collect();
+    let names: Vec<&str> = plan.schemes.iter().map(|s| s.name).collect();
     let slots = palette_slots(&names);
     let slot = |s: &str| names.iter().position(|n| *n == s).map_or(0, |i| slots[i]);
     debug_assert!(panels.iter().all(|p| p.series.len() <= MAX_SERIES_PER_PANEL));
-    let legend = legend_items(&panels, &slot, fig == Figure::CrbVsSnr);
+    let legend = legend_items(&panels, &slot, shared_y);
     let lw = legend_width(&legend);
     let (size, _, _) = layout(panels.len(), lw);
-    both!(stem, size, |a| draw_lines(a, fig, plan, &panels, &legend, lw, &slot))
+    both!(stem, size, |a| draw_lines(a, title, shared_y, plan, &panels, &legend, lw, &slot))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1008,6 +997,7 @@ const HEAT_SIZE: (u32, u32) = (1100, 760);
 
 fn draw_heat<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
+    title: &str,
     pts: &[(usize, Option<f64>, Option<f64>)],
     side: usize,
     cell: f64,
@@ -1025,7 +1015,7 @@ fn draw_heat<DB: DrawingBackend>(
         None => RGBColor(200, 200, 200),
     };
     let mut c = ChartBuilder::on(&main)
-        .caption(title(Figure::Heatmap), (FONT, 22))
+        .caption(title, (FONT, 22))
         .margin(16)
         .x_label_area_size(50)
         .y_label_area_size(60)
@@ -1047,7 +1037,7 @@ fn draw_heat<DB: DrawingBackend>(
         Rectangle::new([(x, y), (x + cell, y + cell)], colour(k).filled())
     }))
     .map_err(|x| e(&x))?;
-    let f = super::experiments::HEATMAP_FOCUS.to_cartesian();
+    let f = crate::figures::heatmap::HEATMAP_FOCUS.to_cartesian();
     c.draw_series(std::iter::once(Cross::new(
         (f.x_m, f.y_m),
         8,
@@ -1088,11 +1078,12 @@ fn draw_heat<DB: DrawingBackend>(
 /// The heatmap.
 pub(crate) fn heatmap(
     stem: &Path,
+    title: &str,
     pts: &[(usize, Option<f64>, Option<f64>)],
     side: usize,
     cell: f64,
 ) -> Result<(), NflocError> {
-    both!(stem, HEAT_SIZE, |a| draw_heat(a, pts, side, cell))
+    both!(stem, HEAT_SIZE, |a| draw_heat(a, title, pts, side, cell))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1128,12 +1119,13 @@ const TRACK_PANEL: (u32, u32) = (780, 700);
 
 fn draw_track<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
+    title: &str,
     paths: &[Series],
     truth: &[[f64; 2]],
     legend: &[LegendItem],
     slot: &dyn Fn(&str) -> usize,
 ) -> Result<(), String> {
-    let body = root.titled(title(Figure::Track), (FONT, 26)).map_err(|x| e(&x))?;
+    let body = root.titled(title, (FONT, 26)).map_err(|x| e(&x))?;
     let (main, side) = body.split_horizontally(TRACK_PANEL.0);
     let mut all: Vec<(f64, f64)> = truth.iter().map(|p| (p[0], p[1])).collect();
     all.extend(paths.iter().flat_map(|s| s.pts.iter().copied()));
@@ -1187,6 +1179,7 @@ fn draw_track<DB: DrawingBackend>(
 /// The track figure (estimates in the plane).
 pub(crate) fn track(
     stem: &Path,
+    title: &str,
     rows: &[&Row],
     schemes: &[String],
     truth: &[[f64; 2]],
@@ -1217,12 +1210,13 @@ pub(crate) fn track(
     legend.push(LegendItem::header("lines join the steps in order"));
     let lw = legend_width(&legend);
     let size = (TRACK_PANEL.0 + lw, TRACK_PANEL.1);
-    both!(stem, size, |a| draw_track(a, &paths, truth, &legend, &slot))
+    both!(stem, size, |a| draw_track(a, title, &paths, truth, &legend, &slot))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Figure;
 
     fn inside_rect(p: (f64, f64), x: (f64, f64), y: (f64, f64)) -> bool {
         p.0 >= x.0 && p.0 <= x.1 && p.1 >= y.0 && p.1 <= y.1
@@ -1362,11 +1356,10 @@ mod tests {
 
     #[test]
     fn palette_is_fixed_per_scheme_and_distinct_per_figure() {
-        use super::super::experiments::plan;
         let mut by_name: std::collections::HashMap<String, usize> = Default::default();
         for fig in Figure::ALL {
-            let p = plan(fig, false, None);
-            let names: Vec<&str> = p.schemes.iter().map(|s| s.name.as_str()).collect();
+            let p = fig.experiment().plan(false, None);
+            let names: Vec<&str> = p.schemes.iter().map(|s| s.name).collect();
             let slots = palette_slots(&names);
             let mut sorted = slots.clone();
             sorted.sort_unstable();
@@ -1408,29 +1401,28 @@ mod tests {
 
     #[test]
     fn figures_with_many_series_are_split_into_panels() {
-        use super::super::experiments::plan;
         for fig in
             [Figure::CrbVsSnr, Figure::RmseVsSnr, Figure::Convergence, Figure::RmseVsNt, Figure::RmseVsM]
         {
-            let p = plan(fig, true, None);
-            let names: Vec<&str> = p.schemes.iter().map(|s| s.name.as_str()).collect();
-            let panels = panels_for(fig, &p, &rows(&names, &p.xs));
+            let p = fig.experiment().plan(true, None);
+            let names: Vec<&str> = p.schemes.iter().map(|s| s.name).collect();
+            let panels = fig.experiment().panels(&p, &rows(&names, &p.xs));
             for q in &panels {
                 assert!(q.series.len() <= MAX_SERIES_PER_PANEL, "{fig:?}: {}", q.series.len());
             }
         }
-        let p = plan(Figure::CrbVsSnr, true, None);
-        let names: Vec<&str> = p.schemes.iter().map(|s| s.name.as_str()).collect();
-        let panels = panels_for(Figure::CrbVsSnr, &p, &rows(&names, &p.xs));
+        let p = Figure::CrbVsSnr.experiment().plan(true, None);
+        let names: Vec<&str> = p.schemes.iter().map(|s| s.name).collect();
+        let panels = Figure::CrbVsSnr.experiment().panels(&p, &rows(&names, &p.xs));
         assert_eq!(panels.len(), 3);
         for (q, b) in panels.iter().zip(BoundKind::ALL) {
             assert_eq!(q.series.len(), 6);
             assert!(q.series.iter().all(|s| s.kind == Kind::Bound(b)));
         }
         // rmse-vs-snr: three bounds of Optimal, each its own pattern, in Optimal's colour.
-        let p = plan(Figure::RmseVsSnr, true, None);
-        let names: Vec<&str> = p.schemes.iter().map(|s| s.name.as_str()).collect();
-        let panels = panels_for(Figure::RmseVsSnr, &p, &rows(&names, &p.xs));
+        let p = Figure::RmseVsSnr.experiment().plan(true, None);
+        let names: Vec<&str> = p.schemes.iter().map(|s| s.name).collect();
+        let panels = Figure::RmseVsSnr.experiment().panels(&p, &rows(&names, &p.xs));
         let bounds: Vec<&Series> = panels[0].series.iter().filter(|s| s.kind != Kind::Rmse).collect();
         assert_eq!(bounds.len(), 3);
         assert!(bounds.iter().all(|s| s.scheme == "Optimal"));
@@ -1443,15 +1435,15 @@ mod tests {
 
     #[test]
     fn pictures_render_to_png_and_svg() {
-        use super::super::experiments::plan;
         let dir = std::env::temp_dir().join(format!("nfloc-plot-test-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         for fig in [Figure::CrbVsSnr, Figure::Convergence, Figure::RmseVsNt] {
-            let p = plan(fig, true, None);
-            let names: Vec<&str> = p.schemes.iter().map(|s| s.name.as_str()).collect();
+            let p = fig.experiment().plan(true, None);
+            let names: Vec<&str> = p.schemes.iter().map(|s| s.name).collect();
             let mut t = rows(&names, &p.xs);
             t[0].rmse = Some(f64::NAN); // must be skipped, not drawn
-            lines(&dir.join(fig.name()), fig, &p, &t).unwrap();
+            let e = fig.experiment();
+            lines(&dir.join(fig.name()), e.title(), &p, e.panels(&p, &t), e.panels_share_y()).unwrap();
             for ext in ["png", "svg"] {
                 let f = dir.join(fig.name()).with_extension(ext);
                 assert!(std::fs::metadata(&f).unwrap().len() > 1000, "{}", f.display());

@@ -3,11 +3,22 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use beamfocus::{Objective, TtdUpdate};
+use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Args, Parser, Subcommand};
+use nf_channel::names::Named;
 use nfloc::analog::{AnalogFile, AnalogPreset, preset};
 use nfloc::crb::{BoundSeries, crb_rows, crb_table};
 use nfloc::limits::{Limits, Workload};
 use nfloc::{Config, NflocError};
+use nfloc_experiments::{ExperimentError, Figure, FigureOptions, FigureReport};
+
+/// The command-line parser of an option enum: its possible values (shown by `--help` and listed
+/// in the error for an unknown one) come from the enum's own list of names
+/// (`nf_channel::names`, docs/decisions.md "Option names").
+fn named<T: Named + Clone + Send + Sync>() -> impl TypedValueParser<Value = T> {
+    PossibleValuesParser::new(T::labels()).try_map(|s| T::parse_label(&s))
+}
 
 #[derive(Parser)]
 #[command(
@@ -85,8 +96,8 @@ struct RunArgs {
 #[derive(Args)]
 struct FigureArgs {
     /// Which figure.
-    #[arg(value_enum)]
-    name: nfloc::figure::Figure,
+    #[arg(value_parser = named::<Figure>())]
+    name: Figure,
     #[command(flatten)]
     run: RunArgs,
 }
@@ -112,9 +123,9 @@ struct DesignArgs {
     /// TOML scenario file; every missing field defaults to the paper's Table I.
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
-    /// The design objective: paper, trace-known, trace-conditional, peb-known, peb-conditional.
-    #[arg(long, default_value = "paper")]
-    objective: String,
+    /// The design objective.
+    #[arg(long, default_value = "paper", value_parser = named::<Objective>())]
+    objective: Objective,
     /// Where the users are assumed to be: `true` (the scenario's positions) or `X,Y;X,Y` (metres).
     #[arg(long, default_value = "true", allow_hyphen_values = true)]
     at: String,
@@ -130,8 +141,8 @@ struct DesignArgs {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// TTD step: delay-and-phase (default), delay-only (the paper's plain search) or gradient.
-    #[arg(long, default_value = "delay-and-phase")]
-    ttd_update: String,
+    #[arg(long, default_value = "delay-and-phase", value_parser = named::<TtdUpdate>())]
+    ttd_update: TtdUpdate,
     /// Largest number of PS + TTD rounds.
     #[arg(long, default_value_t = 30)]
     max_rounds: usize,
@@ -165,7 +176,7 @@ struct ScenarioArgs {
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// Analog preset.
-    #[arg(long, value_enum, default_value = "unit", conflicts_with = "analog_file")]
+    #[arg(long, default_value = "unit", conflicts_with = "analog_file", value_parser = named::<AnalogPreset>())]
     analog: AnalogPreset,
     /// Analog settings from a JSON file (as written by `nfloc design`).
     #[arg(long, value_name = "FILE")]
@@ -185,9 +196,9 @@ struct ScenarioArgs {
 struct CrbArgs {
     #[command(flatten)]
     scenario: ScenarioArgs,
-    /// Comma-separated bounds: known-pilot, conditional, paper-style.
-    #[arg(long, default_value = "known-pilot,conditional")]
-    bound: String,
+    /// Comma-separated bounds.
+    #[arg(long, default_value = "known-pilot,conditional", value_delimiter = ',', value_parser = named::<BoundSeries>())]
+    bound: Vec<BoundSeries>,
     /// One JSON object per line for each (SNR, bound).
     #[arg(long)]
     json: bool,
@@ -209,7 +220,7 @@ fn run_crb(args: &CrbArgs) -> Result<String, NflocError> {
     if args.print_config {
         return config.to_toml();
     }
-    let bounds = BoundSeries::parse_list(&args.bound)?;
+    let bounds = &args.bound;
     let snrs = if s.snr_db.is_empty() { vec![config.signal.snr_db] } else { s.snr_db.clone() };
     config.check_limits(&Workload::Bounds { rows: bounds.len() * snrs.len() }, &Limits::from_env()?)?;
     let setup = config.setup()?;
@@ -217,7 +228,7 @@ fn run_crb(args: &CrbArgs) -> Result<String, NflocError> {
         Some(path) => AnalogFile::load(path, &setup)?,
         None => preset(&setup, s.analog, s.focus_user, s.seed)?,
     };
-    let rows = crb_rows(&setup, &analog, &bounds, &snrs)?;
+    let rows = crb_rows(&setup, &analog, bounds, &snrs)?;
     Ok(if args.json {
         rows.iter().map(|r| r.to_json().to_string() + "\n").collect()
     } else {
@@ -272,18 +283,11 @@ fn run_locate(args: &LocateArgs) -> Result<String, NflocError> {
 }
 
 fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
-    use nfloc::design::{DesignPositions, DesignRequest, design, parse_ttd_update, write_atomic};
+    use nfloc::design::{DesignPositions, DesignRequest, design, write_atomic};
     let config = load_config(&args.config)?;
     config.check_limits(&Workload::Design { rounds: args.max_rounds }, &Limits::from_env()?)?;
     let setup = config.setup()?;
-    let objective =
-        beamfocus::Objective::from_name(&args.objective).ok_or_else(|| NflocError::InvalidArgument {
-            name: "--objective",
-            message: format!(
-                "unknown {:?}; expected paper, trace-known, trace-conditional, peb-known or peb-conditional",
-                args.objective
-            ),
-        })?;
+    let objective = args.objective;
     if args.max_rounds == 0 {
         return Err(NflocError::InvalidArgument {
             name: "--max-rounds",
@@ -297,7 +301,7 @@ fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
         prior_sigma_m: args.prior_sigma,
         seed: args.seed,
         options: beamfocus::DesignOptions {
-            ttd_update: parse_ttd_update(&args.ttd_update)?,
+            ttd_update: args.ttd_update,
             max_alternations: args.max_rounds,
             ..Default::default()
         },
@@ -338,16 +342,16 @@ fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
     })
 }
 
-fn figure_options(r: &RunArgs) -> Result<nfloc::figure::FigureOptions, NflocError> {
+fn figure_options(r: &RunArgs) -> Result<FigureOptions, NflocError> {
     if r.threads == Some(0) {
         return Err(NflocError::InvalidArgument { name: "--threads", message: "must be at least 1".into() });
     }
-    Ok(nfloc::figure::FigureOptions {
+    Ok(FigureOptions {
         trials: r.trials,
         quick: r.quick,
         seed: r.seed,
         threads: r.threads,
-        shard: r.shard.as_deref().map(nfloc::figure::parse_shard).transpose()?,
+        shard: r.shard.as_deref().map(nfloc_experiments::parse_shard).transpose()?,
         resume: r.resume,
         repair: r.repair,
         progress: !r.json,
@@ -355,7 +359,7 @@ fn figure_options(r: &RunArgs) -> Result<nfloc::figure::FigureOptions, NflocErro
 }
 
 /// ", 2 damaged lines dropped" after a `--repair`, else nothing.
-fn repaired(rep: &nfloc::figure::FigureReport) -> String {
+fn repaired(rep: &FigureReport) -> String {
     match rep.repaired_lines {
         0 => String::new(),
         1 => ", 1 damaged line dropped".into(),
@@ -363,7 +367,7 @@ fn repaired(rep: &nfloc::figure::FigureReport) -> String {
     }
 }
 
-fn report_line(rep: &nfloc::figure::FigureReport, json: bool) -> String {
+fn report_line(rep: &FigureReport, json: bool) -> String {
     if json {
         serde_json::json!({
             "figure": rep.figure.name(),
@@ -398,18 +402,18 @@ fn report_line(rep: &nfloc::figure::FigureReport, json: bool) -> String {
     }
 }
 
-fn run_figure(args: &FigureArgs) -> Result<String, NflocError> {
+fn run_figure(args: &FigureArgs) -> Result<String, ExperimentError> {
     let config = load_config(&args.run.config)?;
     let opts = figure_options(&args.run)?;
-    let rep = nfloc::figure::run_figure(args.name, &config, &opts, &args.run.out)?;
+    let rep = nfloc_experiments::run_figure(args.name, &config, &opts, &args.run.out)?;
     Ok(report_line(&rep, args.run.json))
 }
 
-fn run_reproduce(args: &ReproduceArgs) -> Result<String, NflocError> {
+fn run_reproduce(args: &ReproduceArgs) -> Result<String, ExperimentError> {
     let config = load_config(&args.run.config)?;
     let opts = figure_options(&args.run)?;
     let mut out = String::new();
-    let reps = nfloc::figure::reproduce(&config, &opts, &args.run.out, |rep| {
+    let reps = nfloc_experiments::reproduce(&config, &opts, &args.run.out, |rep| {
         print!("{}", report_line(rep, args.run.json));
         use std::io::Write;
         let _ = std::io::stdout().flush();
@@ -421,22 +425,22 @@ fn run_reproduce(args: &ReproduceArgs) -> Result<String, NflocError> {
     Ok(out)
 }
 
-fn run_merge(args: &MergeArgs) -> Result<String, NflocError> {
-    let reps = nfloc::figure::merge(&args.dirs, &args.out)?;
+fn run_merge(args: &MergeArgs) -> Result<String, ExperimentError> {
+    let reps = nfloc_experiments::merge(&args.dirs, &args.out)?;
     Ok(reps.iter().map(|r| report_line(r, false)).collect())
 }
 
 fn run_claims(args: &ClaimsArgs) -> ExitCode {
-    match nfloc::figure::check_claims(&args.dir) {
+    match nfloc_experiments::check_claims(&args.dir) {
         Ok(rep) => {
-            print!("{}", nfloc::figure::claims_text(&rep));
+            print!("{}", nfloc_experiments::claims_text(&rep));
             for p in &rep.problems {
                 eprintln!("error: {p}");
             }
             if rep.problems.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) }
         }
         Err(e) => {
-            let e = NflocError::from(e);
+            let e = ExperimentError::from(e);
             eprintln!("error: {e}");
             ExitCode::from(e.exit_code())
         }
@@ -451,9 +455,9 @@ fn main() -> ExitCode {
         return ExitCode::from(e.exit_code());
     }
     let result = match &cli.command {
-        Command::Crb(args) => run_crb(args),
-        Command::Locate(args) => run_locate(args),
-        Command::Design(args) => run_design(args),
+        Command::Crb(args) => run_crb(args).map_err(ExperimentError::from),
+        Command::Locate(args) => run_locate(args).map_err(ExperimentError::from),
+        Command::Design(args) => run_design(args).map_err(ExperimentError::from),
         Command::Figure(args) => run_figure(args),
         Command::Reproduce(args) => run_reproduce(args),
         Command::Merge(args) => run_merge(args),
