@@ -33,43 +33,7 @@ impl FisherInfo {
     /// Errors with [`CrbError::SingularFim`] if a diagonal entry is not positive, an eigenvalue
     /// is not positive, or the condition number exceeds [`MAX_CONDITION`].
     pub fn crb_polar(&self) -> Result<Mat<f64>, CrbError> {
-        let F = self.polar();
-        let p = F.nrows();
-        if (0..p).any(|i| (0..p).any(|j| !F[(i, j)].is_finite())) {
-            return Err(CrbError::SingularFim {
-                cond: f64::INFINITY,
-                reason: "the FIM has non-finite entries",
-            });
-        }
-        let dg: Vec<f64> = (0..p).map(|i| F[(i, i)]).collect();
-        if dg.iter().any(|&v| v <= 0.0) {
-            return Err(CrbError::SingularFim {
-                cond: f64::INFINITY,
-                reason: "a parameter carries no information (zero diagonal entry)",
-            });
-        }
-        let s: Vec<f64> = dg.iter().map(|v| 1.0 / v.sqrt()).collect();
-        let E = Mat::from_fn(p, p, |i, j| 0.5 * (F[(i, j)] + F[(j, i)]) * s[i] * s[j]);
-        let evd = E.self_adjoint_eigen(Side::Lower).map_err(|_| CrbError::SingularFim {
-            cond: f64::INFINITY,
-            reason: "the eigendecomposition did not converge",
-        })?;
-        let lam: Vec<f64> = (0..p).map(|i| evd.S()[i]).collect();
-        let (lo, hi) = (lam[0], lam[p - 1]);
-        if lo <= 0.0 {
-            return Err(CrbError::SingularFim {
-                cond: f64::INFINITY,
-                reason: "the FIM is not positive definite",
-            });
-        }
-        let cond = hi / lo;
-        if cond > MAX_CONDITION {
-            return Err(CrbError::SingularFim { cond, reason: "parameters are nearly unidentifiable" });
-        }
-        let U = evd.U();
-        Ok(Mat::from_fn(p, p, |i, j| {
-            s[i] * s[j] * (0..p).map(|q| U[(i, q)] * U[(j, q)] / lam[q]).sum::<f64>()
-        }))
+        equilibrated_inverse(self.polar())
     }
 
     /// `F_E⁻¹ = T F⁻¹ Tᵀ`, `T = ∂p/∂η = J⁻¹` (Cartesian CRB, `[x.., y..]` ordering).
@@ -102,4 +66,41 @@ impl FisherInfo {
             std_angle_rad: (0..k).map(|i| Cp[(k + i, k + i)].sqrt()).collect(),
         })
     }
+}
+
+/// `F⁻¹` of a symmetric FIM by a symmetric eigendecomposition of the equilibrated FIM
+/// `D^{-1/2} F D^{-1/2}`, `D = diag(F)` (the inversion of [`FisherInfo::crb_polar`], shared with
+/// the planar bound of docs/model.md §10); the errors of [`FisherInfo::crb_polar`].
+pub(crate) fn equilibrated_inverse(F: &Mat<f64>) -> Result<Mat<f64>, CrbError> {
+    let p = F.nrows();
+    if (0..p).any(|i| (0..p).any(|j| !F[(i, j)].is_finite())) {
+        return Err(CrbError::SingularFim { cond: f64::INFINITY, reason: "the FIM has non-finite entries" });
+    }
+    let dg: Vec<f64> = (0..p).map(|i| F[(i, i)]).collect();
+    if dg.iter().any(|&v| v <= 0.0) {
+        return Err(CrbError::SingularFim {
+            cond: f64::INFINITY,
+            reason: "a parameter carries no information (zero diagonal entry)",
+        });
+    }
+    let s: Vec<f64> = dg.iter().map(|v| 1.0 / v.sqrt()).collect();
+    let E = Mat::from_fn(p, p, |i, j| 0.5 * (F[(i, j)] + F[(j, i)]) * s[i] * s[j]);
+    let evd = E.self_adjoint_eigen(Side::Lower).map_err(|_| CrbError::SingularFim {
+        cond: f64::INFINITY,
+        reason: "the eigendecomposition did not converge",
+    })?;
+    let lam: Vec<f64> = (0..p).map(|i| evd.S()[i]).collect();
+    let (lo, hi) = (lam[0], lam[p - 1]);
+    if lo <= 0.0 {
+        return Err(CrbError::SingularFim {
+            cond: f64::INFINITY,
+            reason: "the FIM is not positive definite",
+        });
+    }
+    let cond = hi / lo;
+    if cond > MAX_CONDITION {
+        return Err(CrbError::SingularFim { cond, reason: "parameters are nearly unidentifiable" });
+    }
+    let U = evd.U();
+    Ok(Mat::from_fn(p, p, |i, j| s[i] * s[j] * (0..p).map(|q| U[(i, q)] * U[(j, q)] / lam[q]).sum::<f64>()))
 }

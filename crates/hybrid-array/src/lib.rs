@@ -25,6 +25,7 @@ mod combiner;
 mod error;
 pub mod orth;
 mod partition;
+pub mod planar;
 pub mod presets;
 
 pub use analog::AnalogConfig;
@@ -33,3 +34,4 @@ pub use combiner::Combiner;
 pub use error::HybridError;
 pub use orth::{OrthoError, orthonormalize, project_out};
 pub use partition::Partition;
+pub use planar::PlanarCombinedSteering;

@@ -18,8 +18,19 @@ pub fn ps_focus(
     point: Polar,
 ) -> Result<AnalogConfig, HybridError> {
     let geom = UserGeometry::new(ula, point);
+    ps_focus_from_distances(&geom.dist_m, band, partition, max_delay_s)
+}
+
+/// The body of [`ps_focus`] from the element distances `d_n` of the focal point (shared with the
+/// planar preset, docs/model.md §10).
+pub(crate) fn ps_focus_from_distances(
+    dist_m: &[f64],
+    band: &Band,
+    partition: Partition,
+    max_delay_s: f64,
+) -> Result<AnalogConfig, HybridError> {
     let k = TAU * band.carrier_hz() / SPEED_OF_LIGHT_M_PER_S;
-    let phases = geom.dist_m.iter().map(|&d| (k * d).rem_euclid(TAU)).collect();
+    let phases = dist_m.iter().map(|&d| (k * d).rem_euclid(TAU)).collect();
     AnalogConfig::new(partition, phases, vec![0.0; partition.ttds()], max_delay_s)
 }
 
@@ -41,7 +52,25 @@ pub fn ttd_focus(
     point: Polar,
 ) -> Result<AnalogConfig, HybridError> {
     let geom = UserGeometry::new(ula, point);
-    let tau: Vec<f64> = geom.dist_m.iter().map(|d| d / SPEED_OF_LIGHT_M_PER_S).collect();
+    ttd_focus_from_distances(&geom.dist_m, band, partition, max_delay_s)
+}
+
+/// The body of [`ttd_focus`] from the element distances `d_n` of the focal point (shared with
+/// the planar preset, docs/model.md §10).
+pub(crate) fn ttd_focus_from_distances(
+    dist_m: &[f64],
+    band: &Band,
+    partition: Partition,
+    max_delay_s: f64,
+) -> Result<AnalogConfig, HybridError> {
+    if dist_m.len() != partition.elements() {
+        return Err(HybridError::LengthMismatch {
+            what: "phases_rad",
+            expected: partition.elements(),
+            got: dist_m.len(),
+        });
+    }
+    let tau: Vec<f64> = dist_m.iter().map(|d| d / SPEED_OF_LIGHT_M_PER_S).collect();
     let (nt, ns) = (partition.ttds_per_chain(), partition.elements_per_ttd());
     let mut delays = vec![0.0; partition.ttds()];
     let mut chain_ref = vec![0.0; partition.rf_chains()];

@@ -76,6 +76,32 @@ pub enum ChannelError {
     /// A scenario with no users.
     #[error("a scenario needs at least one user")]
     NoUsers,
+    /// `N_y · N_z` does not fit in `usize`.
+    #[error("an array of {per_row} elements per row and {rows} rows is too large")]
+    ArrayTooLarge {
+        /// Elements per row `N_y`.
+        per_row: usize,
+        /// Rows `N_z`.
+        rows: usize,
+    },
+    /// An elevation outside `(−π/2, π/2)` (docs/model.md §10).
+    #[error("user {user}: elevation {elevation_rad} rad is out of range: need |elevation| < pi/2")]
+    ElevationOutOfRange {
+        /// 0-based user index.
+        user: usize,
+        /// Elevation in radians.
+        elevation_rad: f64,
+    },
+    /// A non-zero elevation on a one-row array, where it is not identifiable (docs/model.md §10).
+    #[error(
+        "user {user}: elevation {elevation_rad} rad needs a planar array (rows >= 2); with rows = 1 the elevation must be 0"
+    )]
+    ElevationWithoutRows {
+        /// 0-based user index.
+        user: usize,
+        /// Elevation in radians.
+        elevation_rad: f64,
+    },
 }
 
 impl ChannelError {
@@ -91,7 +117,10 @@ impl ChannelError {
             | ChannelError::UserOnElement { .. }
             | ChannelError::BandTooWide { .. }
             | ChannelError::InvalidSnr { .. }
-            | ChannelError::NoUsers => true,
+            | ChannelError::NoUsers
+            | ChannelError::ArrayTooLarge { .. }
+            | ChannelError::ElevationOutOfRange { .. }
+            | ChannelError::ElevationWithoutRows { .. } => true,
         }
     }
 }

@@ -19,6 +19,7 @@ mod band;
 mod error;
 mod geometry;
 pub mod phasor;
+pub mod planar;
 mod scenario;
 pub mod signal;
 pub mod simd;
@@ -29,6 +30,7 @@ pub use error::ChannelError;
 pub use geometry::{
     Cartesian, Polar, SPEED_OF_LIGHT_M_PER_S, Ula, element_distance_excess_m, element_distance_m,
 };
+pub use planar::{Cartesian3, PlanarGeometry, PlanarScenario, Spherical, Ura};
 pub use scenario::Scenario;
 pub use signal::{Pilots, Snr, TrialRng, trial_rng};
 pub use steering::UserGeometry;

@@ -95,6 +95,25 @@ impl UserGeometry {
         self.derivatives = false;
     }
 
+    /// Sizes every buffer to `n` elements (for the planar kernel of `crate::planar`).
+    pub(crate) fn resize_buffers(&mut self, n: usize, _derivatives: bool) {
+        for v in [
+            &mut self.dist_m,
+            &mut self.excess_m,
+            &mut self.ddist_drange,
+            &mut self.ddist_drange_curvature,
+            &mut self.ddist_dangle_m,
+        ] {
+            v.resize(n, 0.0);
+        }
+    }
+
+    /// Records the user the buffers now describe (for the planar kernel of `crate::planar`).
+    pub(crate) fn set_user(&mut self, user: Polar, derivatives: bool) {
+        self.user = Some(user);
+        self.derivatives = derivatives;
+    }
+
     /// Whether the derivative arrays describe the current user.
     pub fn has_derivatives(&self) -> bool {
         self.derivatives
@@ -249,7 +268,7 @@ impl pulp::WithSimd for Derivatives<'_> {
 }
 
 /// `(√(1+u) − 1)/u = Σ_k binom(1/2, k+1) uᵏ`, `k = 0..=12` (exact binary fractions).
-const SQRT1P_SERIES: [f64; 13] = [
+pub(crate) const SQRT1P_SERIES: [f64; 13] = [
     1.0 / 2.0,
     -1.0 / 8.0,
     1.0 / 16.0,
