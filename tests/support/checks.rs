@@ -25,7 +25,7 @@ pub struct Check {
 }
 
 impl Check {
-    fn new(name: &str, measured: f64, tolerance: f64, detail: impl Into<String>) -> Self {
+    pub(crate) fn new(name: &str, measured: f64, tolerance: f64, detail: impl Into<String>) -> Self {
         Self { name: name.into(), measured, tolerance, detail: detail.into() }
     }
 

@@ -6,4 +6,6 @@
 
 pub mod checks;
 pub mod oracle;
+pub mod planar;
 pub mod precise;
+pub mod precise_planar;

@@ -227,23 +227,23 @@ impl Div for Cd {
 
 /// A dense complex double-double matrix, row-major.
 #[derive(Clone, Debug)]
-struct CMat {
-    rows: usize,
-    cols: usize,
-    v: Vec<Cd>,
+pub(crate) struct CMat {
+    pub(crate) rows: usize,
+    pub(crate) cols: usize,
+    pub(crate) v: Vec<Cd>,
 }
 
 impl CMat {
-    fn zeros(rows: usize, cols: usize) -> Self {
+    pub(crate) fn zeros(rows: usize, cols: usize) -> Self {
         Self { rows, cols, v: vec![Cd::ZERO; rows * cols] }
     }
-    fn at(&self, i: usize, j: usize) -> Cd {
+    pub(crate) fn at(&self, i: usize, j: usize) -> Cd {
         self.v[i * self.cols + j]
     }
-    fn set(&mut self, i: usize, j: usize, z: Cd) {
+    pub(crate) fn set(&mut self, i: usize, j: usize, z: Cd) {
         self.v[i * self.cols + j] = z;
     }
-    fn identity(n: usize) -> Self {
+    pub(crate) fn identity(n: usize) -> Self {
         let mut m = Self::zeros(n, n);
         for i in 0..n {
             m.set(i, i, Cd::ONE);
@@ -251,7 +251,7 @@ impl CMat {
         m
     }
     /// `self · b`, explicit sums in index order.
-    fn mul(&self, b: &CMat) -> CMat {
+    pub(crate) fn mul(&self, b: &CMat) -> CMat {
         assert_eq!(self.cols, b.rows);
         let mut out = CMat::zeros(self.rows, b.cols);
         for i in 0..self.rows {
@@ -265,7 +265,7 @@ impl CMat {
         }
         out
     }
-    fn adjoint(&self) -> CMat {
+    pub(crate) fn adjoint(&self) -> CMat {
         let mut out = CMat::zeros(self.cols, self.rows);
         for i in 0..self.rows {
             for j in 0..self.cols {
@@ -274,11 +274,11 @@ impl CMat {
         }
         out
     }
-    fn sub(&self, b: &CMat) -> CMat {
+    pub(crate) fn sub(&self, b: &CMat) -> CMat {
         CMat { rows: self.rows, cols: self.cols, v: self.v.iter().zip(&b.v).map(|(x, y)| *x - *y).collect() }
     }
     /// Inverse by Gauss–Jordan elimination with partial pivoting; `None` if singular.
-    fn inverse(&self) -> Option<CMat> {
+    pub(crate) fn inverse(&self) -> Option<CMat> {
         let n = self.rows;
         let mut a = self.clone();
         let mut inv = CMat::identity(n);
@@ -317,7 +317,7 @@ impl CMat {
 
 /// Inverse of a real symmetric positive definite matrix (row-major `n × n`) by Gauss–Jordan with
 /// partial pivoting in double-double; `None` if a pivot is not positive-finite.
-fn real_inverse(a: &[Dd], n: usize) -> Option<Vec<Dd>> {
+pub(crate) fn real_inverse(a: &[Dd], n: usize) -> Option<Vec<Dd>> {
     let mut c = CMat { rows: n, cols: n, v: a.iter().map(|&x| Cd::new(x, Dd::ZERO)).collect() };
     // Equilibrate first (the polar FIM mixes 1/m² and 1/rad²): D^{-1/2} F D^{-1/2}.
     let s: Vec<Dd> = (0..n).map(|i| Dd::ONE / a[i * n + i].sqrt()).collect();
@@ -334,7 +334,7 @@ fn real_inverse(a: &[Dd], n: usize) -> Option<Vec<Dd>> {
 }
 
 /// Speed of light, m/s (exact).
-const C: f64 = 299_792_458.0;
+pub(crate) const C: f64 = 299_792_458.0;
 
 /// The element distances and their closed-form derivatives (docs/model.md §1, §3) in
 /// double-double, with the exact square root.
@@ -366,7 +366,7 @@ fn frequencies_dd(sc: &Scenario) -> Vec<Dd> {
 }
 
 /// The dense `Q_m` (docs/model.md §4): `Q_m[i, n] = exp(+j2πf_m t_{i,l(n)})·exp(jφ_n)` if `i = i(n)`.
-fn dense_q(analog: &AnalogConfig, ps: &[Cd], f: Dd) -> CMat {
+pub(crate) fn dense_q(analog: &AnalogConfig, ps: &[Cd], f: Dd) -> CMat {
     let p: Partition = analog.partition();
     let mut q = CMat::zeros(p.rf_chains(), p.elements());
     for i in 0..p.rf_chains() {
@@ -381,7 +381,7 @@ fn dense_q(analog: &AnalogConfig, ps: &[Cd], f: Dd) -> CMat {
 }
 
 /// The phase shifters `exp(jφ_n)` in double-double.
-fn phase_shifters(analog: &AnalogConfig) -> Vec<Cd> {
+pub(crate) fn phase_shifters(analog: &AnalogConfig) -> Vec<Cd> {
     analog.phases_rad().iter().map(|&phi| Cd::cis_turns(Dd::from(phi) / Dd::TWO_PI)).collect()
 }
 
@@ -392,7 +392,7 @@ fn unit_steering(g: &GeometryDd, f: Dd) -> Vec<Cd> {
 }
 
 /// Path gain `α = c / (4π f d)` (docs/model.md §3).
-fn path_gain_dd(f: Dd, d: Dd) -> Dd {
+pub(crate) fn path_gain_dd(f: Dd, d: Dd) -> Dd {
     Dd::from(C) / (Dd::from(2.0) * Dd::TWO_PI * f * d)
 }
 
@@ -740,7 +740,7 @@ pub fn table_i_settings(sc: &Scenario) -> Vec<(&'static str, AnalogConfig)> {
     ]
 }
 
-fn check(name: String, measured: f64, tolerance: f64, detail: String) -> Check {
+pub(crate) fn check(name: String, measured: f64, tolerance: f64, detail: String) -> Check {
     Check { name, measured, tolerance, detail }
 }
 

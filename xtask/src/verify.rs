@@ -10,6 +10,8 @@ pub fn run() -> anyhow::Result<()> {
     // switch (docs/model.md §7 numerics).
     checks.extend(precise::precise_oracle_checks());
     checks.extend(precise::brute_force_series_checks());
+    // Planar arrays and 3-D users (docs/model.md §10).
+    checks.extend(nfloc_suite::planar::all_planar_checks());
     checks.extend(crate::architecture::check()?);
     let width = checks.iter().map(|c| c.name.len()).max().unwrap_or(10);
     println!("{:<width$}  {:>12}  {:>10}  result  detail", "check", "measured", "tolerance");
