@@ -107,8 +107,7 @@ pub fn planar_derivative_checks() -> Vec<Check> {
         out.push(Check::new(&format!("planar d d_n/dtheta user {k}"), e_dt, 1e-7, "max abs, m/rad"));
         out.push(Check::new(&format!("planar d d_n/dphi user {k}"), e_dp, 1e-7, "max abs, m/rad"));
         // The 3-D curvature-only term against (d − u)/d_n − 1 in double-double.
-        let (st, ct) = sin_cos(Dd::from(t));
-        let _ = ct;
+        let (st, _) = sin_cos(Dd::from(t));
         let (spd, cpd) = sin_cos(Dd::from(e));
         let dd = Dd::from(d);
         let mut errs = Vec::new();
@@ -487,7 +486,7 @@ pub fn planar_cartesian_checks() -> Vec<Check> {
 /// URA-A and URA-C for unit, ps-focus on user 0 and fully digital, within ±10 % (they are given
 /// to two significant digits by an independent implementation).
 pub fn planar_reference_magnitude_checks() -> Vec<Check> {
-    let cases: [(&str, PlanarScenario, [(f64, f64); 3]); 2] = [
+    let cases = [
         ("URA-A", PlanarScenario::ura_a(), [(0.023, 18.0), (0.0053, 4.0), (2.9e-4, 0.054)]),
         ("URA-C", PlanarScenario::ura_c(), [(0.12, 7.3), (0.022, 0.84), (1.4e-3, 0.13)]),
     ];
