@@ -91,3 +91,33 @@ fn planar_fim_errors_are_typed() {
     let p = f.peb().unwrap();
     assert!((p.per_user_m[0] - p.per_user_m[1]).abs() <= 1e-12 * p.per_user_m[0]);
 }
+
+#[test]
+fn planar_realized_orthogonal_pilots_equal_the_expected_form() {
+    // ±1 Hadamard pilots over L = 2 have the Gram 2·I exactly, so both bounds with these realized
+    // pilots equal the expected form with L = 2 (up to the rounding of the Gram's complex
+    // products: 1e-14 of sqrt(F_ii F_jj)).
+    use fim_crb::{Bound, PilotModel, PlanarFimWorkspace};
+    use hybrid_array::{AnalogConfig, Combiner};
+    let (sc, part) = planar::small_planar_scenario();
+    let q = Combiner::new(
+        &AnalogConfig::random(part, 5e-11, &mut nf_channel::trial_rng(44, 0)).unwrap(),
+        sc.band(),
+    );
+    let nv = sc.noise_variances();
+    let pilots = nfloc_suite::precise::hadamard_pilots();
+    let mut ws = PlanarFimWorkspace::new();
+    for bound in [Bound::KnownPilot, Bound::Conditional] {
+        let r = ws.fim(sc.ura(), &q, sc.users(), &nv, bound, PilotModel::Realized(&pilots)).unwrap();
+        let e = ws.fim(sc.ura(), &q, sc.users(), &nv, bound, PilotModel::Expected { snapshots: 2 }).unwrap();
+        let (a, b) = (r.polar(), e.polar());
+        let n = a.nrows();
+        assert_eq!(n, 6);
+        for i in 0..n {
+            for j in 0..n {
+                let err = (a[(i, j)] - b[(i, j)]).abs() / (b[(i, i)] * b[(j, j)]).sqrt();
+                assert!(err <= 1e-14, "{} F[{i}][{j}]: {err:e}", bound.name());
+            }
+        }
+    }
+}
