@@ -20,6 +20,7 @@ mod error;
 mod geometry;
 pub mod names;
 pub mod phasor;
+pub mod planar;
 mod scenario;
 pub mod signal;
 pub mod simd;
@@ -30,6 +31,7 @@ pub use error::ChannelError;
 pub use geometry::{
     Cartesian, Polar, SPEED_OF_LIGHT_M_PER_S, Ula, element_distance_excess_m, element_distance_m,
 };
+pub use planar::{Cartesian3, PlanarGeometry, PlanarScenario, Spherical, Ura};
 pub use scenario::Scenario;
 pub use signal::{Pilots, Snr, TrialRng, trial_rng};
 pub use steering::UserGeometry;
