@@ -59,6 +59,15 @@ pub enum MleError {
         /// Size given.
         got: usize,
     },
+    /// A Monte Carlo run was stopped between chunks by its caller
+    /// (`montecarlo::run_interruptible`).
+    #[error("interrupted after {done} of {trials} trials")]
+    Interrupted {
+        /// Trials finished.
+        done: usize,
+        /// Trials asked for.
+        trials: usize,
+    },
     /// An error of the channel layer.
     #[error(transparent)]
     Channel(#[from] nf_channel::ChannelError),
@@ -82,7 +91,9 @@ impl MleError {
             | MleError::EmptyRegion(_)
             | MleError::InvalidParameter { .. }
             | MleError::Mismatch { .. } => true,
-            MleError::DependentSteering { .. } | MleError::ThreadPool { .. } => false,
+            MleError::DependentSteering { .. }
+            | MleError::ThreadPool { .. }
+            | MleError::Interrupted { .. } => false,
             MleError::Channel(e) => e.is_input_error(),
             MleError::Hybrid(e) => e.is_input_error(),
             MleError::Crb(e) => e.is_input_error(),

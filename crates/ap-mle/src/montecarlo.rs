@@ -167,12 +167,46 @@ pub fn run_observed(
     params: &McParams,
     on_job: &(dyn Fn() + Sync),
 ) -> Result<McSummary, MleError> {
+    run_chunks(sc, analog, params, on_job, params.trials.max(1), &mut |_| true)
+}
+
+/// [`run`] in consecutive chunks of `chunk` trials (the last may be shorter), calling
+/// `keep_going(done)` on the calling thread before every chunk but the first, with `done` the
+/// number of trials finished. When it returns `false` the run stops with
+/// [`MleError::Interrupted`]. For callers that must react between chunks (a Python binding checks
+/// for Ctrl-C there). Every trial draws only from `trial_rng(seed, t)` and is independent of the
+/// trials run before it by the same [`Localizer`] (as [`run_single_trial`] states), so the
+/// summary is bit for bit that of [`run`] (apart from wall times) whatever `chunk` is.
+///
+/// # Errors
+/// As [`run`], [`MleError::InvalidParameter`] if `chunk` is 0, [`MleError::Interrupted`] as above.
+pub fn run_interruptible(
+    sc: &Scenario,
+    analog: &AnalogConfig,
+    params: &McParams,
+    chunk: usize,
+    keep_going: &mut dyn FnMut(usize) -> bool,
+) -> Result<McSummary, MleError> {
+    if chunk == 0 {
+        return Err(MleError::InvalidParameter { name: "chunk", value: 0.0, constraint: "must be >= 1" });
+    }
+    run_chunks(sc, analog, params, &|| {}, chunk, keep_going)
+}
+
+fn run_chunks(
+    sc: &Scenario,
+    analog: &AnalogConfig,
+    params: &McParams,
+    on_job: &(dyn Fn() + Sync),
+    chunk: usize,
+    keep_going: &mut dyn FnMut(usize) -> bool,
+) -> Result<McSummary, MleError> {
     let batch = Batch::new(sc, analog, params)?;
     let comb = &batch.comb;
     let cond = expected_fim(sc, comb, Bound::Conditional)?.peb()?;
     let known = expected_fim(sc, comb, Bound::KnownPilot)?.peb()?;
-    let work = || -> Result<Vec<TrialOutcome>, MleError> {
-        (0..params.trials)
+    let work = |range: std::ops::Range<usize>| -> Result<Vec<TrialOutcome>, MleError> {
+        range
             .into_par_iter()
             // Fewer, larger jobs: each job builds one Localizer (FFT plan, caches).
             .with_min_len(4)
@@ -188,14 +222,28 @@ pub fn run_observed(
             )
             .collect()
     };
-    let outcomes = match params.threads {
-        Some(n) => rayon::ThreadPoolBuilder::new()
-            .num_threads(n.max(1))
-            .build()
-            .map_err(|e| MleError::ThreadPool { threads: n.max(1), reason: e.to_string() })?
-            .install(work)?,
-        None => work()?,
+    let pool = match params.threads {
+        Some(n) => Some(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n.max(1))
+                .build()
+                .map_err(|e| MleError::ThreadPool { threads: n.max(1), reason: e.to_string() })?,
+        ),
+        None => None,
     };
+    let mut outcomes = Vec::with_capacity(params.trials);
+    while outcomes.len() < params.trials {
+        let start = outcomes.len();
+        if start > 0 && !keep_going(start) {
+            return Err(MleError::Interrupted { done: start, trials: params.trials });
+        }
+        let range = start..(start + chunk).min(params.trials);
+        let part = match &pool {
+            Some(p) => p.install(|| work(range))?,
+            None => work(range)?,
+        };
+        outcomes.extend(part);
+    }
     summarize(outcomes, &cond.per_user_m, cond.user_mean_m, known.user_mean_m, params.outlier_factor)
 }
 

@@ -112,3 +112,42 @@ fn results_do_not_depend_on_thread_count_and_each_trial_is_the_trial_alone() {
     // And a trial outside the batch is an error, not a panic.
     assert!(run_single_trial(&sc, &a, &params, TRIALS).is_err());
 }
+
+/// `run_interruptible` gives the bits of one `run_observed` batch whatever the chunk size, calls
+/// its hook exactly between chunks with the trials done so far, and stops with a typed error
+/// (not a partial summary) when the hook says so.
+#[test]
+fn chunked_runs_equal_the_batch_and_stop_when_asked() {
+    use ap_mle::MleError;
+    use ap_mle::montecarlo::run_interruptible;
+    let (sc, a) = cheap();
+    let (batch, _, _) = observed(&sc, &a, 2);
+    let reference: Vec<_> = batch.outcomes.iter().map(trial_bits).collect();
+    let params = McParams { trials: TRIALS, seed: 9, threads: Some(2), ..Default::default() };
+    for chunk in [1, 7, TRIALS, 1000] {
+        let mut calls = Vec::new();
+        let s = run_interruptible(&sc, &a, &params, chunk, &mut |done| {
+            calls.push(done);
+            true
+        })
+        .unwrap();
+        let want: Vec<usize> = (1..TRIALS.div_ceil(chunk)).map(|i| i * chunk).collect();
+        assert_eq!(calls, want, "hook calls with chunk {chunk}");
+        let got: Vec<_> = s.outcomes.iter().map(trial_bits).collect();
+        assert_eq!(got, reference, "trials with chunk {chunk}");
+        assert_eq!(summary_bits(&s), summary_bits(&batch), "summary with chunk {chunk}");
+    }
+    let mut calls = 0;
+    let err = run_interruptible(&sc, &a, &params, 8, &mut |done| {
+        calls += 1;
+        done < 24
+    })
+    .unwrap_err();
+    assert_eq!(err, MleError::Interrupted { done: 24, trials: TRIALS });
+    assert_eq!(calls, 3);
+    assert!(!err.is_input_error());
+    assert!(matches!(
+        run_interruptible(&sc, &a, &params, 0, &mut |_| true),
+        Err(MleError::InvalidParameter { name: "chunk", .. })
+    ));
+}
