@@ -27,6 +27,18 @@ pub enum AnalogPreset {
     TtdFocus,
 }
 
+impl AnalogPreset {
+    /// The preset of a CLI name (`unit`, `random`, `fully-digital`, `ps-focus`, `ttd-focus`).
+    pub fn from_name(s: &str) -> Result<Self, NflocError> {
+        <Self as clap::ValueEnum>::from_str(s, false).map_err(|_| NflocError::InvalidArgument {
+            name: "--analog",
+            message: format!(
+                "unknown preset {s:?}; expected unit, random, fully-digital, ps-focus or ttd-focus"
+            ),
+        })
+    }
+}
+
 /// Builds a preset for a validated setup; `focus_user` is 0-based.
 pub fn preset(
     setup: &Setup,

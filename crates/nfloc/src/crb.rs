@@ -1,8 +1,11 @@
 //! `nfloc crb`: the bounds of a scenario over a list of SNRs.
 
-use fim_crb::{Bound, PilotModel, PositionErrorBound, fisher_information};
+use fim_crb::{
+    Bound, FisherInfo, NoiseReference, PilotModel, PositionErrorBound, fisher_information,
+    single_user_peb_map,
+};
 use hybrid_array::{AnalogConfig, Combiner};
-use nf_channel::Snr;
+use nf_channel::{Cartesian, Snr};
 use serde_json::json;
 
 use crate::{NflocError, Setup};
@@ -55,15 +58,37 @@ impl BoundSeries {
             })
     }
 
+    /// One name of [`BoundSeries::parse_list`] (the same message for an unknown name).
+    pub fn from_name(s: &str) -> Result<Self, NflocError> {
+        match Self::parse_list(s)?.as_slice() {
+            [one] => Ok(*one),
+            _ => Err(NflocError::InvalidArgument {
+                name: "--bound",
+                message: format!("{s:?} is not one bound; expected known-pilot, conditional or paper-style"),
+            }),
+        }
+    }
+
+    /// The bound and the number of snapshots `L` of this series for a scenario of `snapshots`.
+    pub fn bound_and_snapshots(self, snapshots: usize) -> (Bound, usize) {
+        match self {
+            BoundSeries::KnownPilot => (Bound::KnownPilot, snapshots),
+            BoundSeries::Conditional => (Bound::Conditional, snapshots),
+            BoundSeries::PaperStyle => (Bound::KnownPilot, 1),
+        }
+    }
+
+    /// The polar Fisher information of this series (docs/model.md §7, expected pilots) for
+    /// `setup` at `snr` through `comb`.
+    pub fn fisher(self, setup: &Setup, comb: &Combiner, snr: Snr) -> Result<FisherInfo, NflocError> {
+        let sc = setup.scenario.with_snr(snr);
+        let (bound, l) = self.bound_and_snapshots(sc.snapshots());
+        Ok(fisher_information(&sc, comb, bound, PilotModel::Expected { snapshots: l })?)
+    }
+
     /// The PEB of this series for `setup` at `snr` through `comb`.
     pub fn peb(self, setup: &Setup, comb: &Combiner, snr: Snr) -> Result<PositionErrorBound, NflocError> {
-        let sc = setup.scenario.with_snr(snr);
-        let (bound, l) = match self {
-            BoundSeries::KnownPilot => (Bound::KnownPilot, sc.snapshots()),
-            BoundSeries::Conditional => (Bound::Conditional, sc.snapshots()),
-            BoundSeries::PaperStyle => (Bound::KnownPilot, 1),
-        };
-        Ok(fisher_information(&sc, comb, bound, PilotModel::Expected { snapshots: l })?.peb()?)
+        Ok(self.fisher(setup, comb, snr)?.peb()?)
     }
 }
 
@@ -109,6 +134,38 @@ impl CrbRow {
             "std_angle_rad": self.peb.std_angle_rad,
         })
     }
+}
+
+/// The single-user PEB map of docs/model.md §7 (`K = 1` fast path, noise referred to each
+/// point: `σ_m² = α_m(p)²/SNR`) at the points `(x_m[i], y_m[j])`, metres, row-major with one row
+/// per `y`: entry `j·len(x_m) + i`. A point that is not a valid user position (behind the
+/// array, on an element) or whose FIM is singular is `+∞`. `snr_db` defaults to the scenario's.
+pub fn peb_map(
+    setup: &Setup,
+    analog: &AnalogConfig,
+    x_m: &[f64],
+    y_m: &[f64],
+    bound: BoundSeries,
+    snr_db: Option<f64>,
+) -> Result<Vec<f64>, NflocError> {
+    for (name, v) in [("--x-m", x_m), ("--y-m", y_m)] {
+        if v.is_empty() {
+            return Err(NflocError::InvalidArgument { name, message: "needs at least one value".into() });
+        }
+        if let Some(bad) = v.iter().find(|x| !x.is_finite()) {
+            return Err(NflocError::InvalidArgument {
+                name,
+                message: format!("{bad} is not a finite number"),
+            });
+        }
+    }
+    let sc = &setup.scenario;
+    let snr = Snr::from_db(snr_db.unwrap_or(sc.snr().db()))?;
+    let comb = Combiner::new(analog, sc.band());
+    let points: Vec<Cartesian> =
+        y_m.iter().flat_map(|&y| x_m.iter().map(move |&x| Cartesian::new(x, y))).collect();
+    let (b, l) = bound.bound_and_snapshots(sc.snapshots());
+    Ok(single_user_peb_map(sc.ula(), &comb, &points, b, l, &NoiseReference::PerPoint(snr))?)
 }
 
 /// An aligned human-readable table of the rows.

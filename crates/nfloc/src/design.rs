@@ -143,6 +143,27 @@ pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(PositionedDesign, A
     Ok((d, file))
 }
 
+/// Parses an objective name (`--objective`).
+pub fn parse_objective(s: &str) -> Result<Objective, NflocError> {
+    Objective::from_name(s).ok_or_else(|| NflocError::InvalidArgument {
+        name: "--objective",
+        message: format!(
+            "unknown {s:?}; expected paper, trace-known, trace-conditional, peb-known or peb-conditional"
+        ),
+    })
+}
+
+/// Checks `--max-rounds`: at least one round.
+pub fn check_max_rounds(rounds: usize) -> Result<(), NflocError> {
+    if rounds == 0 {
+        return Err(NflocError::InvalidArgument {
+            name: "--max-rounds",
+            message: "must be at least 1".into(),
+        });
+    }
+    Ok(())
+}
+
 /// Parses a TTD update name.
 pub fn parse_ttd_update(s: &str) -> Result<TtdUpdate, NflocError> {
     [TtdUpdate::DelayAndPhase, TtdUpdate::DelayOnly, TtdUpdate::Gradient]

@@ -125,6 +125,11 @@ pub enum Workload {
         /// Largest number of PS + TTD rounds.
         rounds: usize,
     },
+    /// `nfloc map`: a single-user PEB map of `points` cells.
+    Map {
+        /// Cells of the map.
+        points: usize,
+    },
     /// One figure: `points` (x value, scheme) pairs of `trials` trials each, at up to
     /// `max_subcarriers` subcarriers, with one design and one bound per point and a PEB map.
     Figure {
@@ -293,6 +298,16 @@ impl Config {
                 terms = base_terms(&s);
                 terms.extend(design_terms(&s));
                 work = design_ops(&s, rounds) + 2.0 * bound_ops(&s);
+            }
+            Workload::Map { points } => {
+                let s = Sizes::of(self, self.band.subcarriers);
+                terms = base_terms(&s);
+                // The points (x, y) and the map, f64 each.
+                terms.push((
+                    "the map's points and values, 24 bytes per cell",
+                    (points as u64).saturating_mul(24),
+                ));
+                work = points as f64 * bound_ops(&Sizes { k: 1, ..s });
             }
             Workload::Figure { points, trials, max_subcarriers, threads } => {
                 let s = Sizes::of(self, self.band.subcarriers.max(max_subcarriers));

@@ -1,8 +1,9 @@
 //! `nfloc locate`: Monte Carlo of synthesis + Algorithm 1 per SNR, against both bounds.
 
-use ap_mle::montecarlo::{McParams, McSummary, run};
-use hybrid_array::AnalogConfig;
-use nf_channel::Snr;
+use ap_mle::montecarlo::{McParams, McSummary, run, run_interruptible};
+use ap_mle::{ApInfo, ApParams, Localizer, MleError, Observation, SearchRegion, synthesize};
+use hybrid_array::{AnalogConfig, Combiner};
+use nf_channel::{Polar, Snr, trial_rng};
 use serde_json::json;
 
 use crate::{NflocError, Setup};
@@ -54,6 +55,96 @@ pub fn locate_rows(
         rows.push(row);
     }
     Ok(rows)
+}
+
+/// Checks the arguments of `nfloc locate` that no configuration holds: at least one trial and,
+/// when given, at least one thread.
+pub fn check_run_args(trials: usize, threads: Option<usize>) -> Result<(), NflocError> {
+    if trials == 0 {
+        return Err(NflocError::InvalidArgument { name: "--trials", message: "must be at least 1".into() });
+    }
+    if threads == Some(0) {
+        return Err(NflocError::InvalidArgument { name: "--threads", message: "must be at least 1".into() });
+    }
+    Ok(())
+}
+
+/// Algorithm 1 needs `K ≤ N_d − 1` (docs/model.md §6): checked before any trial runs.
+pub fn check_users(setup: &Setup, analog: &AnalogConfig) -> Result<(), NflocError> {
+    let (k, nd) = (setup.scenario.users().len(), analog.partition().rf_chains());
+    if k >= nd {
+        return Err(MleError::TooManyUsers { users: k, rf_chains: nd }.into());
+    }
+    Ok(())
+}
+
+/// One SNR point of [`locate_rows`], run in chunks of `chunk` trials with `keep_going(done)`
+/// called between chunks on the calling thread ([`ap_mle::montecarlo::run_interruptible`]); the
+/// numbers are those of [`locate_rows`] bit for bit. A `false` from `keep_going` ends the run
+/// with `MleError::Interrupted`.
+pub fn locate_row_interruptible(
+    setup: &Setup,
+    analog: &AnalogConfig,
+    snr_db: f64,
+    params: &McParams,
+    chunk: usize,
+    keep_going: &mut dyn FnMut(usize) -> bool,
+) -> Result<LocateRow, NflocError> {
+    let sc = setup.scenario.with_snr(Snr::from_db(snr_db)?);
+    let summary = run_interruptible(&sc, analog, params, chunk, keep_going)?;
+    Ok(LocateRow { snr_db, summary })
+}
+
+/// The observation of trial `trial` of a `locate` run with `seed` at `snr_db` (docs/model.md
+/// §4–5): drawn from `trial_rng(seed, trial)` exactly as the Monte Carlo draws it, so that
+/// [`estimate`] on it gives that trial's estimates.
+pub fn synthesize_trial(
+    setup: &Setup,
+    analog: &AnalogConfig,
+    snr_db: f64,
+    seed: u64,
+    trial: u64,
+) -> Result<Observation, NflocError> {
+    let sc = setup.scenario.with_snr(Snr::from_db(snr_db)?);
+    let comb = Combiner::new(analog, sc.band());
+    Ok(synthesize(&sc, &comb, &mut trial_rng(seed, trial)))
+}
+
+/// Algorithm 1 (docs/model.md §6) for the scenario's `K` users on an observation, with the
+/// Monte Carlo's settings (default parameters, a fresh [`Localizer`], the default search region):
+/// the estimates in the order Algorithm 1 found them, and its record. The observation must have
+/// the combiner's `M` subcarriers of `N_d × N_d` finite covariances.
+pub fn estimate(
+    setup: &Setup,
+    analog: &AnalogConfig,
+    obs: &Observation,
+) -> Result<(Vec<Polar>, ApInfo), NflocError> {
+    let sc = &setup.scenario;
+    let comb = Combiner::new(analog, sc.band());
+    let nd = comb.partition().rf_chains();
+    if obs.subcarriers() != comb.subcarriers()
+        || obs.covariances().iter().any(|r| r.nrows() != nd || r.ncols() != nd)
+    {
+        return Err(MleError::Mismatch {
+            what: "covariances (subcarriers x chains) vs the scenario and analog setting",
+            expected: comb.subcarriers() * nd,
+            got: obs.subcarriers() * obs.rf_chains(),
+        }
+        .into());
+    }
+    let finite = obs.covariances().iter().all(|r| {
+        (0..r.nrows()).all(|i| (0..r.ncols()).all(|j| r[(i, j)].re.is_finite() && r[(i, j)].im.is_finite()))
+    });
+    if !finite {
+        return Err(NflocError::InvalidArgument {
+            name: "covariances",
+            message: "every entry must be finite".into(),
+        });
+    }
+    check_users(setup, analog)?;
+    let region = SearchRegion::default_for(sc.ula(), sc.band());
+    let mut loc = Localizer::new(sc.ula(), &comb, ApParams::default())?;
+    Ok(loc.localize(sc.ula(), &comb, obs, sc.users().len(), &region)?)
 }
 
 /// Header and row of the human-readable table.

@@ -26,6 +26,9 @@ enum Command {
     Crb(CrbArgs),
     /// Monte Carlo of maximum-likelihood localisation (Algorithm 1) against both bounds.
     Locate(LocateArgs),
+    /// A single-user PEB map over a grid of positions (the heatmap's bound, noise referred to
+    /// each point).
+    Map(MapArgs),
     /// Design the analog coefficients (phase shifters and delays) for localisation; writes an
     /// analog file for `--analog-file`.
     Design(DesignArgs),
@@ -196,6 +199,24 @@ struct CrbArgs {
     print_config: bool,
 }
 
+#[derive(Args)]
+struct MapArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// One bound: known-pilot, conditional or paper-style.
+    #[arg(long, default_value = "known-pilot")]
+    bound: String,
+    /// The grid's x coordinates, metres (distance from the array's line).
+    #[arg(long, num_args = 1.., allow_negative_numbers = true, value_name = "X", required = true)]
+    x_m: Vec<f64>,
+    /// The grid's y coordinates, metres (along the array).
+    #[arg(long, num_args = 1.., allow_negative_numbers = true, value_name = "Y", required = true)]
+    y_m: Vec<f64>,
+    /// One JSON object per SNR: `x_m`, `y_m`, `peb_m` (one row per y; null where no bound exists).
+    #[arg(long)]
+    json: bool,
+}
+
 fn load_config(path: &Option<PathBuf>) -> Result<Config, NflocError> {
     match path {
         Some(p) => Config::from_file(p),
@@ -225,15 +246,49 @@ fn run_crb(args: &CrbArgs) -> Result<String, NflocError> {
     })
 }
 
+fn run_map(args: &MapArgs) -> Result<String, NflocError> {
+    let s = &args.scenario;
+    let config = load_config(&s.config)?;
+    let bound = BoundSeries::from_name(&args.bound)?;
+    let snrs = if s.snr_db.is_empty() { vec![config.signal.snr_db] } else { s.snr_db.clone() };
+    let points = args.x_m.len().saturating_mul(args.y_m.len()).saturating_mul(snrs.len());
+    config.check_limits(&Workload::Map { points }, &Limits::from_env()?)?;
+    let setup = config.setup()?;
+    let analog = match &s.analog_file {
+        Some(path) => AnalogFile::load(path, &setup)?,
+        None => preset(&setup, s.analog, s.focus_user, s.seed)?,
+    };
+    let mut out = String::new();
+    for &snr_db in &snrs {
+        let map = nfloc::crb::peb_map(&setup, &analog, &args.x_m, &args.y_m, bound, Some(snr_db))?;
+        if args.json {
+            let rows: Vec<&[f64]> = map.chunks(args.x_m.len()).collect();
+            let line = serde_json::json!({
+                "snr_db": snr_db,
+                "bound": bound.name(),
+                "x_m": args.x_m,
+                "y_m": args.y_m,
+                "peb_m": rows,
+            });
+            out += &(line.to_string() + "\n");
+        } else {
+            out += &format!("{:>8} {:>12} {:>12} {:>12}\n", "SNR[dB]", "x[m]", "y[m]", "PEB[m]");
+            for (j, &y) in args.y_m.iter().enumerate() {
+                for (i, &x) in args.x_m.iter().enumerate() {
+                    let v = map[j * args.x_m.len() + i];
+                    let v = if v.is_finite() { format!("{v:.3e}") } else { "none".into() };
+                    out += &format!("{snr_db:>8.2} {x:>12.3e} {y:>12.3e} {v:>12}\n");
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
 fn run_locate(args: &LocateArgs) -> Result<String, NflocError> {
     let s = &args.scenario;
     let config = load_config(&s.config)?;
-    if args.trials == 0 {
-        return Err(NflocError::InvalidArgument { name: "--trials", message: "must be at least 1".into() });
-    }
-    if args.threads == Some(0) {
-        return Err(NflocError::InvalidArgument { name: "--threads", message: "must be at least 1".into() });
-    }
+    nfloc::locate::check_run_args(args.trials, args.threads)?;
     let snrs = if s.snr_db.is_empty() { vec![config.signal.snr_db] } else { s.snr_db.clone() };
     let work = Workload::Locate { snrs: snrs.len(), trials: args.trials, threads: args.threads };
     config.check_limits(&work, &Limits::from_env()?)?;
@@ -245,10 +300,7 @@ fn run_locate(args: &LocateArgs) -> Result<String, NflocError> {
     for &x in &snrs {
         nf_channel::Snr::from_db(x)?;
     }
-    let (k, nd) = (setup.scenario.users().len(), analog.partition().rf_chains());
-    if k >= nd {
-        return Err(ap_mle::MleError::TooManyUsers { users: k, rf_chains: nd }.into());
-    }
+    nfloc::locate::check_users(&setup, &analog)?;
     let params = ap_mle::montecarlo::McParams {
         trials: args.trials,
         seed: s.seed,
@@ -276,20 +328,8 @@ fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
     let config = load_config(&args.config)?;
     config.check_limits(&Workload::Design { rounds: args.max_rounds }, &Limits::from_env()?)?;
     let setup = config.setup()?;
-    let objective =
-        beamfocus::Objective::from_name(&args.objective).ok_or_else(|| NflocError::InvalidArgument {
-            name: "--objective",
-            message: format!(
-                "unknown {:?}; expected paper, trace-known, trace-conditional, peb-known or peb-conditional",
-                args.objective
-            ),
-        })?;
-    if args.max_rounds == 0 {
-        return Err(NflocError::InvalidArgument {
-            name: "--max-rounds",
-            message: "must be at least 1".into(),
-        });
-    }
+    let objective = nfloc::design::parse_objective(&args.objective)?;
+    nfloc::design::check_max_rounds(args.max_rounds)?;
     let req = DesignRequest {
         objective,
         at: DesignPositions::parse(&args.at)?,
@@ -453,6 +493,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Crb(args) => run_crb(args),
         Command::Locate(args) => run_locate(args),
+        Command::Map(args) => run_map(args),
         Command::Design(args) => run_design(args),
         Command::Figure(args) => run_figure(args),
         Command::Reproduce(args) => run_reproduce(args),

@@ -275,6 +275,21 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
     add("locate --trials 0", args(&["locate", "--trials", "0"]), 2, "--trials");
     add("locate --threads 0", args(&["locate", "--threads", "0"]), 2, "--threads");
     add("locate --trials negative", args(&["locate", "--trials", "-1"]), 2, "unexpected argument");
+    add("map without --x-m", args(&["map", "--y-m", "0"]), 2, "--x-m");
+    add("map --x-m NaN", args(&["map", "--x-m", "1", "NaN", "--y-m", "0"]), 2, "--x-m");
+    add("map --y-m inf", args(&["map", "--x-m", "1", "--y-m", "inf"]), 2, "--y-m");
+    add(
+        "map --bound two bounds",
+        args(&["map", "--x-m", "1", "--y-m", "0", "--bound", "known-pilot,conditional"]),
+        2,
+        "--bound",
+    );
+    add(
+        "map --bound unknown",
+        args(&["map", "--x-m", "1", "--y-m", "0", "--bound", "cramer"]),
+        2,
+        "unknown bound",
+    );
     let out = d("design.json");
     add(
         "design --objective unknown",
