@@ -1,0 +1,879 @@
+//! # nfloc-py
+//!
+//! The Python extension module `nfloc._nfloc` (PyO3 + numpy): the nfloc facade called on numpy
+//! arrays. Every function calls the facade (`nfloc::crb`, `nfloc::locate`, `nfloc::design`,
+//! `nfloc::analog`, `nfloc::Config`) in the order the CLI calls it, so results equal the CLI's
+//! `--json` output bit for bit (docs/model.md §7 for the bounds, §6 for Algorithm 1, §8 for the
+//! designs, §9 for the Monte Carlo).
+//!
+//! Errors: an [`NflocError`] that is a usage error ([`NflocError::is_usage`]) becomes a
+//! `ValueError` with the CLI's message, any other a `RuntimeError`. Arguments of the wrong
+//! Python type raise `TypeError` (PyO3's conversion). The long calls (`peb_map`, `locate`,
+//! `estimate`, `design`) release the GIL; `locate` runs its trials in chunks and checks for
+//! signals between chunks, so Ctrl-C raises `KeyboardInterrupt` within one chunk.
+//!
+//! faer matrices meet numpy through copies of slices (docs/decisions.md, "Python bindings"): the
+//! arrays are small (`2K × 2K` FIMs, `M × N_d × N_d` covariances) next to the work on them.
+
+use std::path::PathBuf;
+
+use faer::{Mat, c64};
+use nfloc::analog::{AnalogFile, AnalogPreset, preset};
+use nfloc::ap_mle::ApInfo;
+use nfloc::ap_mle::montecarlo::{McParams, match_users};
+use nfloc::crb::{BoundSeries, CrbRow};
+use nfloc::design::{DesignPositions, DesignRequest, check_max_rounds, parse_objective, parse_ttd_update};
+use nfloc::hybrid_array::{AnalogConfig, Combiner};
+use nfloc::limits::{Limits, Workload};
+use nfloc::locate::LocateRow;
+use nfloc::nf_channel::{Cartesian, Polar, Snr};
+use nfloc::{Config, NflocError, Setup};
+use numpy::ndarray::{Array2, Array3};
+use numpy::{Complex64, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+use serde_json::Value;
+
+/// The Python exception of a facade error: `ValueError` for the user's input, `RuntimeError`
+/// for a failure while computing.
+fn py_err(e: NflocError) -> PyErr {
+    // The CLI prints `error: {e}`; a TOML parser message ends with a newline, which a Python
+    // message does not need.
+    let msg = e.to_string().trim_end().to_string();
+    if e.is_usage() { PyValueError::new_err(msg) } else { PyRuntimeError::new_err(msg) }
+}
+
+/// `ValueError` from a facade result.
+trait OrPy<T> {
+    fn py(self) -> PyResult<T>;
+}
+
+impl<T, E: Into<NflocError>> OrPy<T> for Result<T, E> {
+    fn py(self) -> PyResult<T> {
+        self.map_err(|e| py_err(e.into()))
+    }
+}
+
+/// A usage error naming `name` (as the CLI names its options).
+fn usage(name: &'static str, message: impl Into<String>) -> PyErr {
+    py_err(NflocError::InvalidArgument { name, message: message.into() })
+}
+
+/// The limits from the environment, checked for `workload` (as the CLI checks them).
+fn check_limits(config: &Config, workload: Workload) -> PyResult<()> {
+    config.check_limits(&workload, &Limits::from_env().py()?).py().map(|_| ())
+}
+
+// ---------------------------------------------------------------------------------------------
+// JSON / TOML <-> Python
+
+/// A JSON value as a Python object (`null` → `None`, numbers as `int` or `float`).
+fn json_to_py<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match v {
+        Value::Null => py.None().into_bound(py),
+        Value::Bool(b) => PyBool::new(py, *b).to_owned().into_any(),
+        Value::Number(n) => {
+            if let Some(i) = n.as_i64() {
+                i.into_pyobject(py)?.into_any()
+            } else if let Some(u) = n.as_u64() {
+                u.into_pyobject(py)?.into_any()
+            } else {
+                n.as_f64().unwrap_or(f64::NAN).into_pyobject(py)?.into_any()
+            }
+        }
+        Value::String(s) => PyString::new(py, s).into_any(),
+        Value::Array(a) => {
+            let items = a.iter().map(|x| json_to_py(py, x)).collect::<PyResult<Vec<_>>>()?;
+            PyList::new(py, items)?.into_any()
+        }
+        Value::Object(m) => {
+            let d = PyDict::new(py);
+            for (k, x) in m {
+                d.set_item(k, json_to_py(py, x)?)?;
+            }
+            d.into_any()
+        }
+    })
+}
+
+/// A Python value of a scenario dictionary as TOML (`key` names it in messages).
+fn py_to_toml(obj: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
+    let bad = |what: &str| {
+        py_err(NflocError::ParseConfig {
+            path: "<dict>".into(),
+            message: format!("{key}: {what} is not a TOML value (use a number, string, bool, list or dict)"),
+        })
+    };
+    if obj.is_instance_of::<PyBool>() {
+        return Ok(toml::Value::Boolean(obj.extract()?));
+    }
+    if obj.is_instance_of::<PyInt>() {
+        return obj.extract::<i64>().map(toml::Value::Integer).map_err(|_| bad("an integer beyond 64 bits"));
+    }
+    if obj.is_instance_of::<PyFloat>() {
+        return Ok(toml::Value::Float(obj.extract()?));
+    }
+    if let Ok(s) = obj.cast::<PyString>() {
+        return Ok(toml::Value::String(s.to_str()?.to_owned()));
+    }
+    if let Ok(d) = obj.cast::<PyDict>() {
+        let mut t = toml::Table::new();
+        for (k, v) in d.iter() {
+            let Ok(k) = k.extract::<String>() else { return Err(bad("a key that is not a string")) };
+            let sub = if key.is_empty() { k.clone() } else { format!("{key}.{k}") };
+            t.insert(k, py_to_toml(&v, &sub)?);
+        }
+        return Ok(toml::Value::Table(t));
+    }
+    if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() {
+        let items = obj
+            .try_iter()?
+            .enumerate()
+            .map(|(i, v)| py_to_toml(&v?, &format!("{key}[{i}]")))
+            .collect::<PyResult<Vec<_>>>()?;
+        return Ok(toml::Value::Array(items));
+    }
+    // numpy scalars: integers have __index__, floats __float__.
+    if obj.hasattr("__index__")? {
+        return obj.extract::<i64>().map(toml::Value::Integer).map_err(|_| bad("an integer beyond 64 bits"));
+    }
+    if obj.hasattr("dtype")? && obj.hasattr("__float__")? {
+        return Ok(toml::Value::Float(obj.extract::<f64>()?));
+    }
+    if obj.is_none() { Err(bad("None")) } else { Err(bad(&format!("a {}", obj.get_type().name()?))) }
+}
+
+/// `np.asarray(obj, dtype)`.
+fn as_array<'py>(obj: &Bound<'py, PyAny>, dtype: &str) -> PyResult<Bound<'py, PyAny>> {
+    let np = obj.py().import("numpy")?;
+    np.call_method1("asarray", (obj, dtype))
+}
+
+/// A 1-D float64 copy of an array-like; `name` is the CLI option it stands for.
+fn vec_f64(obj: &Bound<'_, PyAny>, name: &'static str) -> PyResult<Vec<f64>> {
+    let a = as_array(obj, "float64").map_err(|e| usage(name, format!("not an array of numbers ({e})")))?;
+    let a = a.cast::<PyArray1<f64>>().map_err(|_| usage(name, "must be a 1-D array of numbers"))?;
+    Ok(a.readonly().as_array().to_vec())
+}
+
+/// A `K × 2` float64 array of `[[a, b], …]`.
+fn pairs_to_array<'py>(py: Python<'py>, v: impl Iterator<Item = [f64; 2]>) -> Bound<'py, PyArray2<f64>> {
+    let flat: Vec<f64> = v.flatten().collect();
+    let rows = flat.len() / 2;
+    Array2::from_shape_vec((rows, 2), flat).expect("rows of 2").into_pyarray(py)
+}
+
+fn polar_rows(p: &[Polar]) -> impl Iterator<Item = [f64; 2]> + '_ {
+    p.iter().map(|u| [u.range_m, u.angle_rad])
+}
+
+fn xy_rows(p: &[Polar]) -> impl Iterator<Item = [f64; 2]> + '_ {
+    p.iter().map(|u| {
+        let c = u.to_cartesian();
+        [c.x_m, c.y_m]
+    })
+}
+
+fn mat_to_py<'py>(py: Python<'py>, m: &Mat<f64>) -> Bound<'py, PyArray2<f64>> {
+    Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)]).into_pyarray(py)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Scenario
+
+/// A validated scenario: the configuration (TOML keys, Table I defaults) and what it builds
+/// (array, band, users, snapshots, SNR, the TTD + PS partition and `t_max`; docs/model.md §1–§5).
+#[pyclass(module = "nfloc._nfloc", frozen)]
+struct Scenario {
+    config: Config,
+    setup: Setup,
+}
+
+impl Scenario {
+    /// Checks the size limits of the smallest command (one bound, as `nfloc crb` does before it
+    /// builds anything), then validates and builds the scenario.
+    fn new(config: Config) -> PyResult<Self> {
+        check_limits(&config, Workload::Bounds { rows: 1 })?;
+        let setup = config.setup().py()?;
+        Ok(Self { config, setup })
+    }
+}
+
+#[pymethods]
+impl Scenario {
+    /// The paper's Table I (every default of the configuration).
+    #[staticmethod]
+    fn table_i() -> PyResult<Self> {
+        Self::new(Config::default())
+    }
+
+    /// A scenario from a TOML file; every missing key defaults to Table I.
+    #[staticmethod]
+    fn from_toml(path: PathBuf) -> PyResult<Self> {
+        Self::new(Config::from_file(&path).py()?)
+    }
+
+    /// A scenario from a dict with the keys of the TOML file (`{"array": {"elements": 128}}`);
+    /// every missing key defaults to Table I. Messages name the key as the CLI does.
+    #[staticmethod]
+    fn from_dict(d: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let d = d.cast::<PyDict>().map_err(|_| {
+            py_err(NflocError::ParseConfig { path: "<dict>".into(), message: "expected a dict".into() })
+        })?;
+        let table = py_to_toml(d.as_any(), "")?;
+        let text = toml::to_string(&table)
+            .map_err(|e| py_err(NflocError::ParseConfig { path: "<dict>".into(), message: e.to_string() }))?;
+        Self::new(Config::from_toml(&text, "<dict>").py()?)
+    }
+
+    /// The whole configuration (defaults merged) as a dict of the TOML keys.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let v = serde_json::to_value(&self.config).map_err(|e| py_err(NflocError::Output(e.to_string())))?;
+        json_to_py(py, &v)
+    }
+
+    /// The whole configuration as TOML text (what `nfloc crb --print-config` prints).
+    fn to_toml(&self) -> PyResult<String> {
+        self.config.to_toml().py()
+    }
+
+    /// Users' polar positions, `K × 2`: range (m), angle from broadside (rad).
+    #[getter]
+    fn users_polar<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        pairs_to_array(py, polar_rows(self.setup.scenario.users()))
+    }
+
+    /// Users' Cartesian positions, `K × 2`: x, y (m).
+    #[getter]
+    fn users_xy<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        pairs_to_array(py, xy_rows(self.setup.scenario.users()))
+    }
+
+    /// Subcarrier frequencies `f_m`, Hz.
+    #[getter]
+    fn frequencies_hz<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.setup.scenario.frequencies_hz().to_vec())
+    }
+
+    /// `N`, elements.
+    #[getter]
+    fn elements(&self) -> usize {
+        self.config.array.elements
+    }
+
+    /// `N_d`, RF chains.
+    #[getter]
+    fn rf_chains(&self) -> usize {
+        self.config.hybrid.rf_chains
+    }
+
+    /// `M`, subcarriers.
+    #[getter]
+    fn subcarriers(&self) -> usize {
+        self.config.band.subcarriers
+    }
+
+    /// `L`, snapshots.
+    #[getter]
+    fn snapshots(&self) -> usize {
+        self.config.signal.snapshots
+    }
+
+    /// The configured SNR per antenna and subcarrier, dB.
+    #[getter]
+    fn snr_db(&self) -> f64 {
+        self.config.signal.snr_db
+    }
+
+    fn __repr__(&self) -> String {
+        let c = &self.config;
+        format!(
+            "Scenario(N={}, N_d={}, N_t={}, M={}, L={}, K={}, f_c={} GHz, B={} GHz, SNR={} dB)",
+            c.array.elements,
+            c.hybrid.rf_chains,
+            c.hybrid.ttds_per_chain,
+            c.band.subcarriers,
+            c.signal.snapshots,
+            c.users.len(),
+            c.band.carrier_hz / 1e9,
+            c.band.bandwidth_hz / 1e9,
+            c.signal.snr_db
+        )
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Analog
+
+/// Analog settings: `N` phase shifts and `N_d × N_t` delays (docs/model.md §4), in the form of
+/// the CLI's analog file. They are checked against a scenario when used (as `--analog-file`).
+#[pyclass(module = "nfloc._nfloc", frozen)]
+struct Analog {
+    file: AnalogFile,
+    /// Where it came from: a path, or `<preset NAME>` / `<design OBJECTIVE>` (in messages).
+    source: String,
+}
+
+impl Analog {
+    /// The validated configuration for `setup` (every mismatch in one message, as the CLI's).
+    fn resolve(&self, setup: &Setup) -> PyResult<AnalogConfig> {
+        self.file
+            .to_config(setup)
+            .map_err(|message| py_err(NflocError::AnalogFile { path: self.source.clone(), message }))
+    }
+}
+
+#[pymethods]
+impl Analog {
+    /// A named preset as the CLI's `--analog`: `unit`, `random` (from `seed`, default 1),
+    /// `fully-digital`, `ps-focus`, `ttd-focus` (on user `focus_user`, 0-based).
+    #[staticmethod]
+    #[pyo3(signature = (name, scenario, focus_user = 0, seed = None))]
+    fn preset(name: &str, scenario: &Scenario, focus_user: usize, seed: Option<u64>) -> PyResult<Self> {
+        let which = AnalogPreset::from_name(name).py()?;
+        let a = preset(&scenario.setup, which, focus_user, seed.unwrap_or(1)).py()?;
+        Ok(Self { file: AnalogFile::from_config(&a), source: format!("<preset {name}>") })
+    }
+
+    /// An analog file (JSON, as written by `nfloc design` or [`Analog.save`]).
+    #[staticmethod]
+    fn from_file(path: PathBuf) -> PyResult<Self> {
+        let name = path.display().to_string();
+        let err = |message: String| py_err(NflocError::AnalogFile { path: name.clone(), message });
+        let text = std::fs::read_to_string(&path).map_err(|e| err(e.to_string()))?;
+        let file: AnalogFile = serde_json::from_str(&text).map_err(|e| err(e.to_string()))?;
+        Ok(Self { file, source: name })
+    }
+
+    /// Writes the analog file (JSON; `--analog-file` reads it), atomically.
+    fn save(&self, path: PathBuf) -> PyResult<()> {
+        let text = serde_json::to_string_pretty(&self.file)
+            .map_err(|e| py_err(NflocError::Output(e.to_string())))?
+            + "\n";
+        nfloc::design::write_atomic(&path, &text).py()
+    }
+
+    /// Phase shifts `φ_n`, radians, `N` values.
+    #[getter]
+    fn phases_rad<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.file.phases_rad.clone())
+    }
+
+    /// Delays `t_{i,l}`, seconds, `N_d × N_t` (chains × TTDs).
+    #[getter]
+    fn delays_s<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let rows = self.file.delays_s.len();
+        let cols = self.file.delays_s.first().map_or(0, Vec::len);
+        let flat = self.file.delays_s.concat();
+        Array2::from_shape_vec((rows, cols), flat).map(|a| a.into_pyarray(py)).map_err(|_| {
+            py_err(NflocError::AnalogFile {
+                path: self.source.clone(),
+                message: "delays_s rows have different lengths".into(),
+            })
+        })
+    }
+
+    /// `N_d`.
+    #[getter]
+    fn rf_chains(&self) -> usize {
+        self.file.rf_chains
+    }
+
+    /// `N_t`.
+    #[getter]
+    fn ttds_per_chain(&self) -> usize {
+        self.file.ttds_per_chain
+    }
+
+    /// `N_s`.
+    #[getter]
+    fn elements_per_ttd(&self) -> usize {
+        self.file.elements_per_ttd
+    }
+
+    /// The file's metadata: for a design, its record (objective, values per round, positions
+    /// used, both PEBs at the true positions, ...); empty for presets.
+    #[getter]
+    fn record<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        json_to_py(py, &Value::Object(self.file.metadata.clone()))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Analog(N_d={}, N_t={}, N_s={}, source={})",
+            self.file.rf_chains, self.file.ttds_per_chain, self.file.elements_per_ttd, self.source
+        )
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Bounds
+
+/// The bound of one scenario at one SNR (docs/model.md §7).
+#[pyclass(module = "nfloc._nfloc", frozen)]
+struct CrbResult {
+    /// SNR, dB.
+    #[pyo3(get)]
+    snr_db: f64,
+    /// `known-pilot`, `conditional` or `paper-style`.
+    #[pyo3(get)]
+    bound: String,
+    /// `sqrt(tr F_E⁻¹)` over all users, m.
+    #[pyo3(get)]
+    peb_m: f64,
+    /// PEB per user, m (`K`).
+    #[pyo3(get)]
+    peb_per_user_m: Py<PyArray1<f64>>,
+    /// `(1/K) Σ_k PEB_k`, m.
+    #[pyo3(get)]
+    peb_user_mean_m: f64,
+    /// Polar FIM `F`, `2K × 2K`, order `[d_0..d_{K−1}, θ_0..θ_{K−1}]` (1/m², 1/(m·rad), 1/rad²).
+    #[pyo3(get)]
+    fim: Py<PyArray2<f64>>,
+    /// `F⁻¹`, `2K × 2K` (m², m·rad, rad²).
+    #[pyo3(get)]
+    crb_polar: Py<PyArray2<f64>>,
+    /// `sqrt([F⁻¹]_{d_k d_k})`, m (`K`).
+    #[pyo3(get)]
+    std_range_m: Py<PyArray1<f64>>,
+    /// `sqrt([F⁻¹]_{θ_k θ_k})`, rad (`K`).
+    #[pyo3(get)]
+    std_angle_rad: Py<PyArray1<f64>>,
+    row: Value,
+}
+
+#[pymethods]
+impl CrbResult {
+    /// The CLI's `nfloc crb --json` object for this (SNR, bound).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        json_to_py(py, &self.row)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "CrbResult(bound={}, snr_db={}, peb_m={}, peb_user_mean_m={})",
+            self.bound,
+            self.snr_db,
+            nfloc::limits::format_sig(self.peb_m),
+            nfloc::limits::format_sig(self.peb_user_mean_m)
+        )
+    }
+}
+
+/// The SNR of a call: `snr_db`, or the scenario's.
+fn snr_of(scenario: &Scenario, snr_db: Option<f64>) -> PyResult<(f64, Snr)> {
+    let x = snr_db.unwrap_or(scenario.config.signal.snr_db);
+    Ok((x, Snr::from_db(x).py()?))
+}
+
+/// The position error bound `bound` (`known-pilot`, `conditional`, `paper-style`) of
+/// `scenario` through `analog` at `snr_db` (dB; default: the scenario's).
+#[pyfunction]
+#[pyo3(signature = (scenario, analog, bound = "conditional", snr_db = None))]
+fn crb(
+    py: Python<'_>,
+    scenario: &Scenario,
+    analog: &Analog,
+    bound: &str,
+    snr_db: Option<f64>,
+) -> PyResult<CrbResult> {
+    let series = BoundSeries::from_name(bound).py()?;
+    check_limits(&scenario.config, Workload::Bounds { rows: 1 })?;
+    let setup = &scenario.setup;
+    let a = analog.resolve(setup)?;
+    let (x, snr) = snr_of(scenario, snr_db)?;
+    let (fim, peb, crb) = py
+        .detach(|| -> Result<_, NflocError> {
+            let comb = Combiner::new(&a, setup.scenario.band());
+            let fim = series.fisher(setup, &comb, snr)?;
+            let peb = fim.peb()?;
+            let crb = fim.crb_polar()?;
+            Ok((fim, peb, crb))
+        })
+        .py()?;
+    let row = CrbRow { snr_db: x, bound: series, peb };
+    let p = &row.peb;
+    Ok(CrbResult {
+        snr_db: x,
+        bound: series.name().to_string(),
+        peb_m: p.total_m,
+        peb_per_user_m: PyArray1::from_vec(py, p.per_user_m.clone()).unbind(),
+        peb_user_mean_m: p.user_mean_m,
+        fim: mat_to_py(py, fim.polar()).unbind(),
+        crb_polar: mat_to_py(py, &crb).unbind(),
+        std_range_m: PyArray1::from_vec(py, p.std_range_m.clone()).unbind(),
+        std_angle_rad: PyArray1::from_vec(py, p.std_angle_rad.clone()).unbind(),
+        row: row.to_json(),
+    })
+}
+
+/// The single-user PEB map (m) at the points `(x_m[i], y_m[j])` (metres; x from the array's
+/// line, y along it): a `len(y_m) × len(x_m)` float64 array, `+inf` where no bound exists
+/// (behind the array, on an element, singular FIM). Noise is referred to each point
+/// (`σ_m² = α_m(p)²/SNR`, docs/model.md §7), at `snr_db` (default: the scenario's).
+#[pyfunction]
+#[pyo3(signature = (scenario, analog, x_m, y_m, bound = "known-pilot", snr_db = None))]
+fn peb_map<'py>(
+    py: Python<'py>,
+    scenario: &Scenario,
+    analog: &Analog,
+    x_m: &Bound<'py, PyAny>,
+    y_m: &Bound<'py, PyAny>,
+    bound: &str,
+    snr_db: Option<f64>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let series = BoundSeries::from_name(bound).py()?;
+    let (x, y) = (vec_f64(x_m, "--x-m")?, vec_f64(y_m, "--y-m")?);
+    let points = x.len().saturating_mul(y.len());
+    check_limits(&scenario.config, Workload::Map { points })?;
+    let setup = &scenario.setup;
+    let a = analog.resolve(setup)?;
+    let (snr, _) = snr_of(scenario, snr_db)?;
+    let map = py.detach(|| nfloc::crb::peb_map(setup, &a, &x, &y, series, Some(snr))).py()?;
+    Ok(Array2::from_shape_vec((y.len(), x.len()), map).expect("len(y) rows of len(x)").into_pyarray(py))
+}
+
+// ---------------------------------------------------------------------------------------------
+// Estimation
+
+/// The sample covariances `R_m` (`M × N_d × N_d`, complex128) of trial `trial` of a `locate`
+/// run with `seed` at `snr_db` (dB): the observation that trial's Algorithm 1 sees
+/// (docs/model.md §4–5).
+#[pyfunction]
+fn synthesize<'py>(
+    py: Python<'py>,
+    scenario: &Scenario,
+    analog: &Analog,
+    snr_db: f64,
+    seed: u64,
+    trial: u64,
+) -> PyResult<Bound<'py, PyArray3<Complex64>>> {
+    check_limits(&scenario.config, Workload::Locate { snrs: 1, trials: 1, threads: Some(1) })?;
+    let setup = &scenario.setup;
+    let a = analog.resolve(setup)?;
+    let obs = py.detach(|| nfloc::locate::synthesize_trial(setup, &a, snr_db, seed, trial)).py()?;
+    let r = obs.covariances();
+    let nd = obs.rf_chains();
+    let arr = Array3::from_shape_fn((r.len(), nd, nd), |(m, i, j)| r[m][(i, j)]);
+    Ok(arr.into_pyarray(py))
+}
+
+/// Algorithm 1's result on one observation (docs/model.md §6).
+#[pyclass(module = "nfloc._nfloc", frozen, get_all)]
+struct EstimateResult {
+    /// Estimates in the order Algorithm 1 found them, `K × 2`: range (m), angle (rad).
+    polar: Py<PyArray2<f64>>,
+    /// The same, Cartesian, `K × 2`: x, y (m).
+    xy_m: Py<PyArray2<f64>>,
+    /// Estimates matched to the scenario's users (row `k` goes with user `k`), `K × 2` polar:
+    /// what `locate` reports per trial.
+    matched_polar: Py<PyArray2<f64>>,
+    /// The matched estimates, Cartesian, `K × 2` (m).
+    matched_xy_m: Py<PyArray2<f64>>,
+    /// Algorithm 1's steps: dicts with `sweep`, `user`, `estimates_polar` (users found so far,
+    /// `× 2`) and `log_likelihood` (concentrated).
+    steps: Py<PyList>,
+    /// AP sweeps run after the initialisation.
+    sweeps: usize,
+    /// Whether the sweeps converged.
+    converged: bool,
+    /// Final concentrated log-likelihood.
+    log_likelihood: f64,
+    /// Wall time, s.
+    seconds: f64,
+}
+
+#[pymethods]
+impl EstimateResult {
+    fn __repr__(&self) -> String {
+        format!(
+            "EstimateResult(sweeps={}, converged={}, log_likelihood={})",
+            self.sweeps,
+            self.converged,
+            nfloc::limits::format_sig(self.log_likelihood)
+        )
+    }
+}
+
+/// Algorithm 1 (alternating projection, docs/model.md §6) for the scenario's `K` users on
+/// sample covariances `covariances` (`M × N_d × N_d`, complex): as one `locate` trial runs it.
+#[pyfunction]
+fn estimate(
+    py: Python<'_>,
+    scenario: &Scenario,
+    analog: &Analog,
+    covariances: &Bound<'_, PyAny>,
+) -> PyResult<EstimateResult> {
+    check_limits(&scenario.config, Workload::Locate { snrs: 1, trials: 1, threads: Some(1) })?;
+    let setup = &scenario.setup;
+    let a = analog.resolve(setup)?;
+    let arr = as_array(covariances, "complex128")
+        .map_err(|e| usage("covariances", format!("not an array of complex numbers ({e})")))?;
+    let arr = arr
+        .cast::<PyArray3<Complex64>>()
+        .map_err(|_| usage("covariances", "must be a 3-D array M x N_d x N_d"))?;
+    let shape = arr.shape().to_vec();
+    if shape[1] != shape[2] {
+        return Err(usage(
+            "covariances",
+            format!("each R_m must be square, got {} x {}", shape[1], shape[2]),
+        ));
+    }
+    let view = arr.readonly();
+    let view = view.as_array();
+    let covs: Vec<Mat<c64>> =
+        (0..shape[0]).map(|m| Mat::from_fn(shape[1], shape[2], |i, j| view[[m, i, j]])).collect();
+    let obs = nfloc::ap_mle::Observation::from_covariances(covs, setup.scenario.snapshots());
+    let (est, info): (Vec<Polar>, ApInfo) = py.detach(|| nfloc::locate::estimate(setup, &a, &obs)).py()?;
+    let matched = match_users(setup.scenario.users(), &est);
+    let steps = PyList::empty(py);
+    for s in &info.steps {
+        let d = PyDict::new(py);
+        d.set_item("sweep", s.sweep)?;
+        d.set_item("user", s.user)?;
+        d.set_item("estimates_polar", pairs_to_array(py, polar_rows(&s.estimates)))?;
+        d.set_item("log_likelihood", s.log_likelihood)?;
+        steps.append(d)?;
+    }
+    Ok(EstimateResult {
+        polar: pairs_to_array(py, polar_rows(&est)).unbind(),
+        xy_m: pairs_to_array(py, xy_rows(&est)).unbind(),
+        matched_polar: pairs_to_array(py, polar_rows(&matched)).unbind(),
+        matched_xy_m: pairs_to_array(py, xy_rows(&matched)).unbind(),
+        steps: steps.unbind(),
+        sweeps: info.sweeps,
+        converged: info.converged,
+        log_likelihood: info.log_likelihood,
+        seconds: info.seconds,
+    })
+}
+
+/// A Monte Carlo run of synthesis + Algorithm 1 at one SNR (docs/model.md §9).
+#[pyclass(module = "nfloc._nfloc", frozen)]
+struct LocateResult {
+    /// SNR, dB.
+    #[pyo3(get)]
+    snr_db: f64,
+    /// Trials run.
+    #[pyo3(get)]
+    trials: usize,
+    /// `(1/K) Σ_k RMSE_k`, m.
+    #[pyo3(get)]
+    rmse_m: f64,
+    /// `RMSE_k`, m (`K`).
+    #[pyo3(get)]
+    rmse_per_user_m: Py<PyArray1<f64>>,
+    /// User-averaged Conditional PEB, m.
+    #[pyo3(get)]
+    peb_conditional_m: f64,
+    /// User-averaged KnownPilot PEB, m.
+    #[pyo3(get)]
+    peb_known_pilot_m: f64,
+    /// `rmse_m / peb_conditional_m`.
+    #[pyo3(get)]
+    efficiency: f64,
+    /// `RMSE_k / PEB_k` (Conditional), `K`.
+    #[pyo3(get)]
+    efficiency_per_user: Py<PyArray1<f64>>,
+    /// Mean Cartesian error per user, `K × 2` (m).
+    #[pyo3(get)]
+    bias_xy_m: Py<PyArray2<f64>>,
+    /// Fraction of (trial, user) pairs beyond 10 × that user's Conditional PEB.
+    #[pyo3(get)]
+    outlier_fraction: f64,
+    /// Median wall time of one trial, s (not reproducible).
+    #[pyo3(get)]
+    seconds_per_trial: f64,
+    /// Per-trial estimates matched to the users, `trials × K × 2` polar: range (m), angle (rad).
+    #[pyo3(get)]
+    estimates: Py<PyArray3<f64>>,
+    /// The same, Cartesian, `trials × K × 2` (m).
+    #[pyo3(get)]
+    estimates_xy_m: Py<PyArray3<f64>>,
+    /// Per-trial errors `p̂_k − p_k`, `trials × K × 2` (m).
+    #[pyo3(get)]
+    errors_xy_m: Py<PyArray3<f64>>,
+    row: Value,
+}
+
+#[pymethods]
+impl LocateResult {
+    /// The CLI's `nfloc locate --json` object for this SNR.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        json_to_py(py, &self.row)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "LocateResult(snr_db={}, trials={}, rmse_m={}, peb_conditional_m={}, efficiency={})",
+            self.snr_db,
+            self.trials,
+            nfloc::limits::format_sig(self.rmse_m),
+            nfloc::limits::format_sig(self.peb_conditional_m),
+            nfloc::limits::format_sig(self.efficiency)
+        )
+    }
+}
+
+/// Trials per chunk of `locate` between two checks for Ctrl-C: 8 per worker thread, at least
+/// 32 (Table I: about 0.15 s of work per chunk on 2 threads).
+fn chunk_for(threads: Option<usize>) -> usize {
+    let t = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from));
+    (8 * t).max(32)
+}
+
+/// `trials` Monte Carlo trials of synthesis + Algorithm 1 at `snr_db` (dB), trial `t` on the
+/// random stream `(seed, t)`, on `threads` worker threads (default: all cores; results do not
+/// depend on it). Releases the GIL; Ctrl-C raises `KeyboardInterrupt` between chunks of trials.
+#[pyfunction]
+#[pyo3(signature = (scenario, analog, snr_db, trials, seed = 1, threads = None))]
+fn locate(
+    py: Python<'_>,
+    scenario: &Scenario,
+    analog: &Analog,
+    snr_db: f64,
+    trials: usize,
+    seed: u64,
+    threads: Option<usize>,
+) -> PyResult<LocateResult> {
+    nfloc::locate::check_run_args(trials, threads).py()?;
+    check_limits(&scenario.config, Workload::Locate { snrs: 1, trials, threads })?;
+    let setup = &scenario.setup;
+    let a = analog.resolve(setup)?;
+    Snr::from_db(snr_db).py()?;
+    nfloc::locate::check_users(setup, &a).py()?;
+    let params = McParams { trials, seed, threads, ..Default::default() };
+    let mut interrupt: Option<PyErr> = None;
+    let chunk = chunk_for(threads);
+    let result = py.detach(|| {
+        nfloc::locate::locate_row_interruptible(setup, &a, snr_db, &params, chunk, &mut |_| {
+            Python::attach(|py| match py.check_signals() {
+                Ok(()) => true,
+                Err(e) => {
+                    interrupt = Some(e);
+                    false
+                }
+            })
+        })
+    });
+    if let Some(e) = interrupt {
+        return Err(e);
+    }
+    let row: LocateRow = result.py()?;
+    let s = &row.summary;
+    let k = setup.scenario.users().len();
+    let cube = |f: &dyn Fn(&nfloc::ap_mle::montecarlo::TrialOutcome, usize) -> [f64; 2]| {
+        Array3::from_shape_fn((s.outcomes.len(), k, 2), |(t, u, c)| f(&s.outcomes[t], u)[c]).into_pyarray(py)
+    };
+    let est = cube(&|o, u| [o.estimates[u].range_m, o.estimates[u].angle_rad]);
+    let est_xy = cube(&|o, u| {
+        let c = o.estimates[u].to_cartesian();
+        [c.x_m, c.y_m]
+    });
+    let err = cube(&|o, u| o.errors_xy_m[u]);
+    Ok(LocateResult {
+        snr_db,
+        trials: s.trials,
+        rmse_m: s.rmse_m,
+        rmse_per_user_m: PyArray1::from_vec(py, s.rmse_per_user_m.clone()).unbind(),
+        peb_conditional_m: s.peb_conditional_m,
+        peb_known_pilot_m: s.peb_known_pilot_m,
+        efficiency: s.efficiency,
+        efficiency_per_user: PyArray1::from_vec(py, s.efficiency_per_user.clone()).unbind(),
+        bias_xy_m: pairs_to_array(py, s.bias_xy_m.iter().copied()).unbind(),
+        outlier_fraction: s.outlier_fraction,
+        seconds_per_trial: s.seconds_per_trial,
+        estimates: est.unbind(),
+        estimates_xy_m: est_xy.unbind(),
+        errors_xy_m: err.unbind(),
+        row: row.to_json(),
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// Design
+
+/// Where a design assumes the users: `None` or `"true"` (the scenario's positions), a string
+/// `"X,Y;X,Y"` (m), or an array-like `K × 2` of Cartesian positions (m).
+fn design_positions(at: Option<&Bound<'_, PyAny>>) -> PyResult<DesignPositions> {
+    let Some(at) = at else { return Ok(DesignPositions::True) };
+    if let Ok(s) = at.extract::<String>() {
+        return DesignPositions::parse(&s).py();
+    }
+    let a = as_array(at, "float64").map_err(|e| usage("--at", format!("not an array of numbers ({e})")))?;
+    let a = a.cast::<PyArray2<f64>>().map_err(|_| usage("--at", "must be a K x 2 array of x, y (m)"))?;
+    let v = a.readonly();
+    let v = v.as_array();
+    if v.ncols() != 2 {
+        return Err(usage("--at", format!("must be a K x 2 array of x, y (m), got {} columns", v.ncols())));
+    }
+    let mut pts = Vec::with_capacity(v.nrows());
+    for r in v.rows() {
+        if !(r[0].is_finite() && r[1].is_finite()) {
+            return Err(usage("--at", format!("[{}, {}] is not two finite numbers X,Y", r[0], r[1])));
+        }
+        pts.push(Cartesian::new(r[0], r[1]));
+    }
+    Ok(DesignPositions::At(pts))
+}
+
+/// Designs the phase shifters and delays for localisation (paper §IV, docs/model.md §8), as
+/// `nfloc design`: `objective` (`paper`, `trace-known`, `trace-conditional`, `peb-known`,
+/// `peb-conditional`), assumed positions `at`, delay limit `t_max` (s; default the scenario's,
+/// 0 for phase shifters only), `prior_sigma` (m; perturbs the positions, seeded by `seed`),
+/// `ttd_update`, `max_rounds`. Returns the `Analog` with the design record in `.record`.
+#[pyfunction]
+#[pyo3(signature = (scenario, objective = "peb-conditional", at = None, t_max = None, prior_sigma = None, seed = 1, ttd_update = "delay-and-phase", max_rounds = 30))]
+#[allow(clippy::too_many_arguments)]
+fn design(
+    py: Python<'_>,
+    scenario: &Scenario,
+    objective: &str,
+    at: Option<&Bound<'_, PyAny>>,
+    t_max: Option<f64>,
+    prior_sigma: Option<f64>,
+    seed: u64,
+    ttd_update: &str,
+    max_rounds: usize,
+) -> PyResult<Analog> {
+    check_limits(&scenario.config, Workload::Design { rounds: max_rounds })?;
+    let objective = parse_objective(objective).py()?;
+    check_max_rounds(max_rounds).py()?;
+    let req = DesignRequest {
+        objective,
+        at: design_positions(at)?,
+        t_max_s: t_max,
+        prior_sigma_m: prior_sigma,
+        seed,
+        options: nfloc::beamfocus::DesignOptions {
+            ttd_update: parse_ttd_update(ttd_update).py()?,
+            max_alternations: max_rounds,
+            ..Default::default()
+        },
+    };
+    let setup = &scenario.setup;
+    let (_, file) = py.detach(|| nfloc::design::design(setup, &req)).py()?;
+    Ok(Analog { file, source: format!("<design {}>", objective.name()) })
+}
+
+/// The nfloc version this module was built from.
+const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// nfloc: near-field wideband localisation with TTD + phase-shifter terahertz arrays.
+#[pymodule]
+fn _nfloc(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", VERSION)?;
+    m.add_class::<Scenario>()?;
+    m.add_class::<Analog>()?;
+    m.add_class::<CrbResult>()?;
+    m.add_class::<EstimateResult>()?;
+    m.add_class::<LocateResult>()?;
+    m.add_function(wrap_pyfunction!(crb, m)?)?;
+    m.add_function(wrap_pyfunction!(peb_map, m)?)?;
+    m.add_function(wrap_pyfunction!(synthesize, m)?)?;
+    m.add_function(wrap_pyfunction!(estimate, m)?)?;
+    m.add_function(wrap_pyfunction!(locate, m)?)?;
+    m.add_function(wrap_pyfunction!(design, m)?)?;
+    Ok(())
+}
