@@ -1,7 +1,7 @@
 """Speed of the Python bindings against the CLI and the numpy peer, in one run.
 
     python crates/nfloc-py/bench.py --cli target/release/nfloc \
-        --baseline /work/shared/bench/numpy_baseline.py [--reps 3] [--threads 2]
+        --baseline PATH/TO/numpy_baseline.py [--reps 3] [--threads 2]
 
 Times (median of --reps wall times, time.perf_counter):
   peb_map  : the 200 x 200 heatmap grid (x = 0.05..19.95 m, y = -9.95..9.95 m, KnownPilot, K = 1,
