@@ -47,6 +47,14 @@ impl AnalogPreset {
             AnalogPreset::TtdFocus => "ttd-focus",
         }
     }
+
+    /// The preset of a CLI name, or a usage error naming `--analog` with the list of names.
+    pub fn from_name(s: &str) -> Result<Self, NflocError> {
+        s.parse().map_err(|e: nf_channel::names::UnknownName| NflocError::InvalidArgument {
+            name: "--analog",
+            message: format!("unknown preset {:?}; expected {}", e.given, e.expected_text()),
+        })
+    }
 }
 
 nf_channel::impl_named!(AnalogPreset);

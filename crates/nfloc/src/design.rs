@@ -143,6 +143,25 @@ pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(PositionedDesign, A
     Ok((d, file))
 }
 
+/// Parses an objective name (`--objective`).
+pub fn parse_objective(s: &str) -> Result<Objective, NflocError> {
+    s.parse().map_err(|e: nf_channel::names::UnknownName| NflocError::InvalidArgument {
+        name: "--objective",
+        message: e.to_string(),
+    })
+}
+
+/// Checks `--max-rounds`: at least one round.
+pub fn check_max_rounds(rounds: usize) -> Result<(), NflocError> {
+    if rounds == 0 {
+        return Err(NflocError::InvalidArgument {
+            name: "--max-rounds",
+            message: "must be at least 1".into(),
+        });
+    }
+    Ok(())
+}
+
 /// Parses a TTD update name.
 pub fn parse_ttd_update(s: &str) -> Result<TtdUpdate, NflocError> {
     s.parse().map_err(|e: nf_channel::names::UnknownName| NflocError::InvalidArgument {
