@@ -9,13 +9,16 @@
 //!   ([`UserLikelihood`], [`concentrated_log_likelihood`], [`Projector`]);
 //! - the coarse-to-fine search ([`search`]): Fresnel + FFT over `sin θ` per range ring, then
 //!   Newton on the exact model;
-//! - Algorithm 1 ([`Localizer`]) and the Monte Carlo harness ([`montecarlo`]).
+//! - Algorithm 1 ([`Localizer`]) and the Monte Carlo harness ([`montecarlo`]);
+//! - the estimators that use the pilots, `pilot-gain` and `pilot-clock` ([`pilot`],
+//!   docs/model.md §11).
 
 mod ap;
 mod error;
 pub mod likelihood;
 pub mod montecarlo;
 mod observe;
+pub mod pilot;
 mod region;
 pub mod search;
 

@@ -121,12 +121,23 @@ pub fn synthesize_with_pilots<R: Rng + ?Sized>(
     pilots: &Pilots,
     rng: &mut R,
 ) -> Observation {
+    Observation::from_snapshots(&combined_snapshots(sc, comb, pilots, rng))
+}
+
+/// The combined snapshots `Y_m` (`N_d × L`) behind [`synthesize_with_pilots`]: the one noise draw
+/// that [`synthesize`] and `crate::pilot::synthesize_trial` share (docs/model.md §5).
+pub(crate) fn combined_snapshots<R: Rng + ?Sized>(
+    sc: &Scenario,
+    comb: &Combiner,
+    pilots: &Pilots,
+    rng: &mut R,
+) -> Vec<Mat<c64>> {
     let h = combined_channels(sc, comb);
     let nv = sc.noise_variances();
     let nd = comb.partition().rf_chains();
     let l_count = pilots.snapshots();
     let C = pilots.symbols();
-    let y: Vec<Mat<c64>> = (0..comb.subcarriers())
+    (0..comb.subcarriers())
         .map(|m| {
             let var = nv[m] * comb.gain();
             let H = Mat::from_fn(nd, h[m].len(), |i, k| h[m][k][i]);
@@ -138,8 +149,7 @@ pub fn synthesize_with_pilots<R: Rng + ?Sized>(
             }
             Y
         })
-        .collect();
-    Observation::from_snapshots(&y)
+        .collect()
 }
 
 /// The exact, slow path: element-domain snapshots with `N`-dimensional noise
