@@ -1,8 +1,11 @@
 //! Criterion benches of ap-mle at Table I:
 //! - `trial/ps-focus_k2`: one Monte Carlo trial (synthesis + Algorithm 1, K = 2, default region);
+//! - `trial/pilot-clock_k2`, `trial/pilot-gain_k2`: the same trial with the pilot estimators after
+//!   Algorithm 1 (synthesis keeping the pilots + Algorithm 1 + the pilot stage, docs/model.md §11);
 //! - `loglik_grid/200x200`: the single-user likelihood on the numpy peer's 200 × 200 grid
 //!   (`d ∈ [6, 10] m`, `θ ∈ [π/6, π/2.5]`, ps-focus on user 0, R from one synthesis at −10 dB).
 
+use ap_mle::pilot::{PilotLocalizer, PilotModel, PilotParams, synthesize_trial};
 use ap_mle::{ApParams, Localizer, SearchRegion, likelihood_map, synthesize};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use hybrid_array::{Combiner, Partition, presets};
@@ -25,6 +28,18 @@ fn benches(c: &mut Criterion) {
             loc.localize(sc.ula(), &q, &obs, 2, &region).unwrap().0
         })
     });
+    let mut ploc = PilotLocalizer::new(&q, PilotParams::default()).unwrap();
+    for model in [PilotModel::Clock, PilotModel::Gain] {
+        let mut t = 0u64;
+        g.bench_function(BenchmarkId::new(format!("{}_k2", model.name()), "table_i"), |b| {
+            b.iter(|| {
+                t += 1;
+                let tr = synthesize_trial(&sc, &q, &mut trial_rng(1, t)).unwrap();
+                let (start, _) = loc.localize(sc.ula(), &q, &tr.observation, 2, &region).unwrap();
+                ploc.localize(sc.ula(), &q, &tr.data, &start, &region, model).unwrap()
+            })
+        });
+    }
     g.finish();
 
     let obs = synthesize(&sc, &q, &mut trial_rng(1, 0));

@@ -257,6 +257,9 @@ pub struct PilotEstimate {
     /// (from the `pilot-clock` stage; sets the comb window of `pilot-gain`); `None` where the
     /// information matrix is not positive definite (then `max_teeth` teeth are searched).
     pub curvature_range_std_m: Vec<Option<f64>>,
+    /// For `pilot-gain`: the `pilot-clock` stage it started from (bit for bit the `pilot-clock`
+    /// estimate of the same data and start) and the seconds spent up to its end.
+    pub clock_stage: Option<(Vec<PilotUser>, f64)>,
     /// Wall time, seconds.
     pub seconds: f64,
 }
@@ -684,7 +687,9 @@ impl PilotLocalizer {
             }
         }
         let mut teeth = vec![0; k_users];
+        let mut clock_stage = None;
         if model == PilotModel::Gain {
+            clock_stage = Some((users.clone(), t0.elapsed().as_secs_f64()));
             let period = self.comb_period_m();
             for k in 0..k_users {
                 self.prepare_others(ula, comb, &users, &tied, k);
@@ -734,6 +739,7 @@ impl PilotLocalizer {
             converged,
             teeth,
             curvature_range_std_m: std_d,
+            clock_stage,
             seconds: t0.elapsed().as_secs_f64(),
         })
     }
@@ -824,6 +830,7 @@ impl PilotLocalizer {
 /// Algorithm 1 for the start, then the pilot estimator. The estimates are labelled by pilot, so
 /// `estimates[k]` is compared with user `k` without any matching. `seconds` covers synthesis,
 /// Algorithm 1 and the pilot stage.
+#[allow(clippy::too_many_arguments)] // run_trial's arguments plus the pilot localiser and model
 pub fn run_pilot_trial(
     sc: &Scenario,
     comb: &Combiner,

@@ -205,8 +205,13 @@ fn table_i_trial_reaches_the_maximum() {
     for t in 0..2 {
         let tr = synthesize_trial(&sc, &q, &mut trial_rng(1, t)).unwrap();
         let (start, _) = ap.localize(sc.ula(), &q, &tr.observation, 2, &region).unwrap();
+        let mut clock = None;
         for model in [PilotModel::Clock, PilotModel::Gain] {
             let est = loc.localize(sc.ula(), &q, &tr.data, &start, &region, model).unwrap();
+            match model {
+                PilotModel::Clock => clock = Some(est.users.clone()),
+                PilotModel::Gain => assert_eq!(est.clock_stage.as_ref().map(|c| &c.0), clock.as_ref()),
+            }
             let tied = vec![model == PilotModel::Gain; 2];
             let truth: Vec<PilotUser> =
                 sc.users().iter().map(|&p| PilotUser { position: p, delay_s: p.range_m / C }).collect();
