@@ -79,3 +79,161 @@ pub fn locate_line(r: &LocateRow) -> String {
         s.seconds_per_trial * 1e3
     )
 }
+
+/// The estimator of `nfloc locate --estimator` (docs/model.md §6, §11).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LocateEstimator {
+    /// Algorithm 1 (symbols unknown), compared with the Conditional bound.
+    Ap,
+    /// Pilots known, one unknown complex gain per user, transmit time known.
+    PilotGain,
+    /// Pilots known, an unknown gain and clock offset per user.
+    PilotClock,
+}
+
+impl LocateEstimator {
+    /// The pilot model, `None` for Algorithm 1.
+    pub fn pilot_model(self) -> Option<ap_mle::pilot::PilotModel> {
+        match self {
+            LocateEstimator::Ap => None,
+            LocateEstimator::PilotGain => Some(ap_mle::pilot::PilotModel::Gain),
+            LocateEstimator::PilotClock => Some(ap_mle::pilot::PilotModel::Clock),
+        }
+    }
+}
+
+/// A named bound's user-averaged and per-user PEB (expected form), metres.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NamedPeb {
+    /// The bound.
+    pub bound: fim_crb::Bound,
+    /// `(1/K) Σ_k PEB_k`, metres.
+    pub user_mean_m: f64,
+    /// `PEB_k`, metres.
+    pub per_user_m: Vec<f64>,
+}
+
+/// The bound each pilot estimator is compared with (docs/model.md §11: never a tighter one);
+/// `None` while fim-crb has no such bound.
+pub fn own_bound(model: ap_mle::pilot::PilotModel) -> Option<fim_crb::Bound> {
+    match model {
+        ap_mle::pilot::PilotModel::Gain | ap_mle::pilot::PilotModel::Clock => None,
+    }
+}
+
+/// Every named bound that fim-crb provides, tightest first (docs/model.md §11 ordering).
+pub const LADDER: [fim_crb::Bound; 2] = [fim_crb::Bound::KnownPilot, fim_crb::Bound::Conditional];
+
+/// One SNR point of `nfloc locate --estimator pilot-gain|pilot-clock`.
+#[derive(Debug, Clone)]
+pub struct PilotLocateRow {
+    /// SNR, dB.
+    pub snr_db: f64,
+    /// The run's statistics.
+    pub summary: ap_mle::pilot::PilotSummary,
+    /// Every bound of [`LADDER`], in that order.
+    pub bounds: Vec<NamedPeb>,
+}
+
+impl PilotLocateRow {
+    /// The estimator's own bound (`None` while fim-crb lacks it).
+    pub fn own(&self) -> Option<&NamedPeb> {
+        let b = own_bound(self.summary.model)?;
+        self.bounds.iter().find(|n| n.bound == b)
+    }
+
+    /// RMSE / the estimator's own user-averaged PEB.
+    pub fn efficiency(&self) -> Option<f64> {
+        self.own().map(|o| self.summary.rmse_m / o.user_mean_m)
+    }
+
+    /// The JSON line of `--json`: the efficiency against the estimator's own bound, and every
+    /// bound beside it with the RMSE's ratio to it.
+    pub fn to_json(&self) -> serde_json::Value {
+        let s = &self.summary;
+        let own = self.own();
+        let pebs: serde_json::Map<String, serde_json::Value> =
+            self.bounds.iter().map(|b| (b.bound.name().to_string(), json!(b.user_mean_m))).collect();
+        let ratios: serde_json::Map<String, serde_json::Value> = self
+            .bounds
+            .iter()
+            .map(|b| (b.bound.name().to_string(), json!(s.rmse_m / b.user_mean_m)))
+            .collect();
+        json!({
+            "snr_db": self.snr_db,
+            "estimator": s.model.name(),
+            "trials": s.trials,
+            "rmse_m": s.rmse_m,
+            "rmse_per_user_m": s.rmse_per_user_m,
+            "bound": own.map(|o| o.bound.name()),
+            "peb_own_m": own.map(|o| o.user_mean_m),
+            "peb_own_per_user_m": own.map(|o| o.per_user_m.clone()),
+            "efficiency": self.efficiency(),
+            "efficiency_per_user": own.map(|o| s.rmse_per_user_m.iter().zip(&o.per_user_m).map(|(r, p)| r / p).collect::<Vec<f64>>()),
+            "peb_m": pebs,
+            "rmse_over_peb": ratios,
+            "bias_xy_m": s.bias_xy_m,
+            "comb_period_m": s.comb_period_m,
+            "period_miss_fraction": s.period_miss_fraction,
+            "rmse_without_misses_m": s.rmse_without_misses_m,
+            "seconds_per_trial": s.seconds_per_trial,
+        })
+    }
+}
+
+/// Runs a pilot estimator's Monte Carlo at every SNR (the same trial streams as Algorithm 1's
+/// [`locate_rows`]).
+pub fn pilot_locate_rows(
+    setup: &Setup,
+    analog: &AnalogConfig,
+    snrs_db: &[f64],
+    params: &McParams,
+    model: ap_mle::pilot::PilotModel,
+    mut on_row: impl FnMut(&PilotLocateRow),
+) -> Result<Vec<PilotLocateRow>, NflocError> {
+    let mut rows = Vec::new();
+    let pilot = ap_mle::pilot::PilotParams::default();
+    for &snr_db in snrs_db {
+        let sc = setup.scenario.with_snr(Snr::from_db(snr_db)?);
+        let comb = hybrid_array::Combiner::new(analog, sc.band());
+        let mut bounds = Vec::with_capacity(LADDER.len());
+        for bound in LADDER {
+            let peb = fim_crb::expected_fim(&sc, &comb, bound)?.peb()?;
+            bounds.push(NamedPeb { bound, user_mean_m: peb.user_mean_m, per_user_m: peb.per_user_m });
+        }
+        let summary = ap_mle::pilot::run_pilot(&sc, analog, params, &pilot, model)?;
+        let row = PilotLocateRow { snr_db, summary, bounds };
+        on_row(&row);
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
+/// Header of the pilot estimators' table.
+pub fn pilot_locate_header() -> String {
+    format!(
+        "{:>8} {:>7} {:>12} {:>12} {:>8}{} {:>9} {:>10}",
+        "SNR[dB]",
+        "trials",
+        "RMSE[m]",
+        "PEB_own[m]",
+        "eff",
+        LADDER.iter().map(|b| format!(" {:>15}", format!("{}[m]", b.name()))).collect::<String>(),
+        "miss",
+        "ms/trial"
+    )
+}
+
+/// One aligned line of the pilot estimators' table (`miss`: fraction of (trial, user) pairs off
+/// by whole comb periods).
+pub fn pilot_locate_line(r: &PilotLocateRow) -> String {
+    let s = &r.summary;
+    let own = r.own().map_or_else(|| format!("{:>12}", "-"), |o| format!("{:>12.3e}", o.user_mean_m));
+    let eff = r.efficiency().map_or_else(|| format!("{:>8}", "-"), |e| format!("{e:>8.3}"));
+    let mut line = format!("{:>8.2} {:>7} {:>12.3e} {own} {eff}", r.snr_db, s.trials, s.rmse_m);
+    for b in &r.bounds {
+        line.push_str(&format!(" {:>15.3e}", b.user_mean_m));
+    }
+    line.push_str(&format!(" {:>9.4} {:>10.2}", s.period_miss_fraction, s.seconds_per_trial * 1e3));
+    line
+}

@@ -153,6 +153,10 @@ struct LocateArgs {
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
+    /// The estimator: `ap` (Algorithm 1), `pilot-gain` or `pilot-clock` (pilots known,
+    /// docs/model.md §11), each compared with its own bound. The trials are the same for all.
+    #[arg(long, value_enum, default_value = "ap")]
+    estimator: nfloc::locate::LocateEstimator,
     /// One JSON object per line for each SNR.
     #[arg(long)]
     json: bool,
@@ -260,6 +264,17 @@ fn run_locate(args: &LocateArgs) -> Result<String, NflocError> {
     use std::io::Write;
     let json = args.json;
     let mut header = !json;
+    if let Some(model) = args.estimator.pilot_model() {
+        nfloc::locate::pilot_locate_rows(&setup, &analog, &snrs, &params, model, |row| {
+            if std::mem::take(&mut header) {
+                println!("{}", nfloc::locate::pilot_locate_header());
+            }
+            let line = if json { row.to_json().to_string() } else { nfloc::locate::pilot_locate_line(row) };
+            println!("{line}");
+            let _ = std::io::stdout().flush();
+        })?;
+        return Ok(String::new());
+    }
     nfloc::locate::locate_rows(&setup, &analog, &snrs, &params, |row| {
         if std::mem::take(&mut header) {
             println!("{}", nfloc::locate::locate_header());
