@@ -116,6 +116,11 @@ fn double_double_oracle_matches_both_bounds_at_table_i() {
 }
 
 #[test]
+fn pilot_bounds_match_dd_full_fim_at_table_i() {
+    assert_all("pilot dd oracle", nfloc_suite::precise::pilot_oracle_checks());
+}
+
+#[test]
 fn conditional_matches_dd_brute_force_beyond_series_switch() {
     assert_all("brute force beyond the series switch", nfloc_suite::precise::brute_force_series_checks());
 }

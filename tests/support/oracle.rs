@@ -183,6 +183,9 @@ pub fn brute_force_conditional_fim(
 /// The straightforward single-user PEB map: dense `Q_m` (built once, as a numpy user would),
 /// full steering vectors allocated per point, `2×2` FIM, inverse, `J⁻¹`. The speed baseline of
 /// the `K = 1` fast path, and its oracle.
+///
+/// # Panics
+/// For the pilot-aware bounds (`tests/pilot.rs` of fim-crb has their dense form).
 #[allow(clippy::too_many_arguments)]
 pub fn naive_single_user_peb(
     ula: &Ula,
@@ -216,6 +219,7 @@ pub fn naive_single_user_peb(
                 };
                 vec![proj(&qd), proj(&qt)]
             }
+            other => panic!("naive_single_user_peb covers known-pilot and conditional, not {}", other.name()),
         };
         for i in 0..2 {
             for j in 0..2 {

@@ -500,7 +500,8 @@ pub enum RangeColumnDd {
     Curvature,
 }
 
-/// [`dense_fim_dd`] with a choice of the Conditional range column (ignored for KnownPilot).
+/// [`dense_fim_dd`] with a choice of the Conditional range column (ignored for KnownPilot). The
+/// pilot-aware bounds go to [`dense_pilot_fim_dd`] with expected pilots (the full column always).
 ///
 /// # Panics
 /// If the analog setting is not for the scenario's array.
@@ -510,6 +511,9 @@ pub fn dense_fim_dd_with(
     bound: Bound,
     column: RangeColumnDd,
 ) -> DdBounds {
+    if bound.uses_pilots() {
+        return dense_pilot_fim_dd(sc, analog, bound, None);
+    }
     let part = analog.partition();
     let (n, nd) = (part.elements(), part.rf_chains());
     assert_eq!(n, sc.ula().elements(), "analog setting for another array");
@@ -542,7 +546,7 @@ pub fn dense_fim_dd_with(
                 let mjk_dt = Cd::new(Dd::ZERO, -(km * g.ddist_dtheta[i]));
                 a_el.set(i, u, e[i]);
                 match bound {
-                    Bound::KnownPilot => {
+                    Bound::KnownPilot | Bound::PilotGain | Bound::PilotClock => {
                         let s = e[i].scale(alpha[u]);
                         g_el.set(i, u, s * (Cd::new(-(Dd::ONE / d), Dd::ZERO) + mjk_dd));
                         g_el.set(i, k + u, s * mjk_dt);
@@ -560,7 +564,7 @@ pub fn dense_fim_dd_with(
         }
         let y = q.mul(&g_el);
         let h = match bound {
-            Bound::KnownPilot => y.adjoint().mul(&y),
+            Bound::KnownPilot | Bound::PilotGain | Bound::PilotClock => y.adjoint().mul(&y),
             Bound::Conditional => {
                 let a = q.mul(&a_el);
                 let gram_inv = a.adjoint().mul(&a).inverse().expect("dependent steering vectors");
@@ -575,14 +579,170 @@ pub fn dense_fim_dd_with(
                     continue; // expected pilots: P = L·I, Π = L·diag(α²)
                 }
                 let w = match bound {
-                    Bound::KnownPilot => l,
                     Bound::Conditional => l * alpha[ua].sqr(),
+                    _ => l,
                 };
                 fim[i * np + j] = fim[i * np + j] + cm * w * h.at(i, j).re;
             }
         }
     }
     DdBounds::new(users, fim)
+}
+
+/// The pilot-aware FIM of docs/model.md §11 in double-double, dense: the *full* real FIM over
+/// `[d_0..d_{K−1}, θ_0..θ_{K−1}]` and every user's nuisances `Re g_k, Im g_k` (and `δ_k` in
+/// seconds for [`Bound::PilotClock`]), `F_ij = (2/(N_t N_s)) Σ_m σ_m⁻² Re{(h_{m,i}ᴴ h_{m,j}) P_{k(i)k(j)}}`
+/// with `h = Q_m ∂s/∂ϑ` from the dense `Q_m` and the closed-form derivatives of docs/model.md §3 (the
+/// *full* range column, amplitude term included), `∂s/∂δ_k = −j2πf_m s`, and the pilot Gram
+/// `P_{ab} = Σ_l c_a(l)* c_b(l)` summed in double-double from the `f64` symbols (`L·I` for `None`);
+/// then the Schur complement `F_pp − F_pν F_νν⁻¹ F_νp` of the nuisance block by a double-double
+/// Gauss–Jordan inverse. With `M = 1` pilot-clock drops `δ` (docs/model.md §11). Nothing here
+/// shares code with the production kernel (no curvature column, no Gram–Schmidt, no stacking).
+///
+/// # Panics
+/// If `bound` is not a pilot-aware bound, or the analog setting or pilots do not fit the scenario.
+pub fn dense_pilot_fim_dd(
+    sc: &Scenario,
+    analog: &AnalogConfig,
+    bound: Bound,
+    pilots: Option<&Pilots>,
+) -> DdBounds {
+    assert!(bound.uses_pilots(), "dense_pilot_fim_dd is for pilot-gain and pilot-clock");
+    let part = analog.partition();
+    let n = part.elements();
+    assert_eq!(n, sc.ula().elements(), "analog setting for another array");
+    let users = sc.users();
+    let k = users.len();
+    let freqs = frequencies_dd(sc);
+    let nn = if bound == Bound::PilotClock && freqs.len() > 1 { 3 } else { 2 };
+    let np = 2 * k;
+    let t = np + nn * k;
+    let owner = |i: usize| if i < np { i % k } else { (i - np) / nn };
+    let gram: Vec<Cd> =
+        match pilots {
+            None => (0..k * k)
+                .map(|ab| {
+                    if ab / k == ab % k {
+                        Cd::new(Dd::from(sc.snapshots() as f64), Dd::ZERO)
+                    } else {
+                        Cd::ZERO
+                    }
+                })
+                .collect(),
+            Some(p) => {
+                assert_eq!(p.users(), k, "pilots for another number of users");
+                let c = p.symbols();
+                let cd = |z: faer::c64| Cd::new(Dd::from(z.re), Dd::from(z.im));
+                (0..k * k)
+                    .map(|ab| {
+                        (0..p.snapshots())
+                            .fold(Cd::ZERO, |acc, l| acc + cd(c[(ab / k, l)]).conj() * cd(c[(ab % k, l)]))
+                    })
+                    .collect()
+            }
+        };
+    let snr = Dd::from(sc.snr().linear());
+    let gain = Dd::from(part.elements_per_chain() as f64);
+    let geoms: Vec<GeometryDd> = users
+        .iter()
+        .map(|u| geometry_dd(n, sc.ula().spacing_m(), Dd::from(u.range_m), Dd::from(u.angle_rad)))
+        .collect();
+    let ps = phase_shifters(analog);
+    let mut full = vec![Dd::ZERO; t * t];
+    for f in freqs {
+        let q = dense_q(analog, &ps, f);
+        let km = Dd::TWO_PI * f / Dd::from(C);
+        let w = Dd::TWO_PI * f;
+        let alpha: Vec<Dd> = users.iter().map(|u| path_gain_dd(f, Dd::from(u.range_m))).collect();
+        let var = alpha.iter().fold(Dd::ZERO, |a, &b| a + b.sqr()) / snr;
+        let cm = Dd::from(2.0) / (gain * var);
+        let mut el = CMat::zeros(n, t);
+        for (u, g) in geoms.iter().enumerate() {
+            let e = unit_steering(g, f);
+            let d = Dd::from(users[u].range_m);
+            for i in 0..n {
+                let s = e[i].scale(alpha[u]);
+                el.set(i, u, s * Cd::new(-(Dd::ONE / d), -(km * g.ddist_dd[i])));
+                el.set(i, k + u, s * Cd::new(Dd::ZERO, -(km * g.ddist_dtheta[i])));
+                el.set(i, np + nn * u, s);
+                el.set(i, np + nn * u + 1, s * Cd::new(Dd::ZERO, Dd::ONE));
+                if nn == 3 {
+                    el.set(i, np + nn * u + 2, s * Cd::new(Dd::ZERO, -w));
+                }
+            }
+        }
+        let h = q.mul(&el);
+        let hh = h.adjoint().mul(&h);
+        for i in 0..t {
+            for j in 0..t {
+                let z = hh.at(i, j) * gram[owner(i) * k + owner(j)];
+                full[i * t + j] = full[i * t + j] + cm * z.re;
+            }
+        }
+    }
+    let nb = t - np;
+    let fbb: Vec<Dd> = (0..nb * nb).map(|ab| full[(np + ab / nb) * t + np + ab % nb]).collect();
+    let Some(fbb_inv) = real_inverse(&fbb, nb) else {
+        return DdBounds { fim: vec![Dd::ZERO; np * np], peb_total_m: None, peb_per_user_m: vec![] };
+    };
+    let mut fim = vec![Dd::ZERO; np * np];
+    for i in 0..np {
+        for j in 0..np {
+            let mut s = full[i * t + j];
+            for a in 0..nb {
+                let mut x = Dd::ZERO;
+                for b in 0..nb {
+                    x = x + fbb_inv[a * nb + b] * full[(np + b) * t + j];
+                }
+                s = s - full[i * t + np + a] * x;
+            }
+            fim[i * np + j] = s;
+        }
+    }
+    DdBounds::new(users, fim)
+}
+
+/// The pilot-aware bounds (expected pilots, and one realised draw of `L = 256` random pilots) at
+/// Table I against [`dense_pilot_fim_dd`], for each of [`table_i_settings`]: FIM and PEB to
+/// [`ORACLE_TOLERANCE`] (docs/model.md §11 numerics).
+pub fn pilot_oracle_checks() -> Vec<Check> {
+    let sc = Scenario::table_i();
+    let pilots = Pilots::random(2, sc.snapshots(), &mut trial_rng(23, 0));
+    let mut out = Vec::new();
+    for (name, a) in table_i_settings(&sc) {
+        let q = Combiner::new(&a, sc.band());
+        for bound in [Bound::PilotGain, Bound::PilotClock] {
+            for (pname, pm, pil) in [
+                ("expected", PilotModel::Expected { snapshots: sc.snapshots() }, None),
+                ("realised", PilotModel::Realized(&pilots), Some(&pilots)),
+            ] {
+                let oracle = dense_pilot_fim_dd(&sc, &a, bound, pil);
+                let (fim_err, peb_err, peb_m) = match fisher_information(&sc, &q, bound, pm) {
+                    Ok(f) => {
+                        let pe = f
+                            .peb()
+                            .map(|p| (oracle.peb_error(&p), p.total_m))
+                            .unwrap_or((f64::INFINITY, f64::NAN));
+                        (oracle.fim_error(f.polar()), pe.0, pe.1)
+                    }
+                    Err(_) => (f64::INFINITY, f64::INFINITY, f64::NAN),
+                };
+                out.push(check(
+                    format!("dd oracle, Table I, {name}: {} FIM ({pname})", bound.name()),
+                    fim_err,
+                    ORACLE_TOLERANCE,
+                    "full FIM with nuisances, Schur in dd; max |dF_ij|/sqrt(F_ii F_jj)".into(),
+                ));
+                out.push(check(
+                    format!("dd oracle, Table I, {name}: {} PEB ({pname})", bound.name()),
+                    peb_err,
+                    ORACLE_TOLERANCE,
+                    format!("total and per-user, relative; total {peb_m:.3e} m at -10 dB"),
+                ));
+            }
+        }
+    }
+    out
 }
 
 /// Brute-force Conditional FIM in double-double with the nuisance amplitudes carried explicitly

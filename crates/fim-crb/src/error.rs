@@ -33,6 +33,16 @@ pub enum CrbError {
         /// Subcarrier index.
         subcarrier: usize,
     },
+    /// A nuisance parameter of a pilot-aware bound (docs/model.md §11) cannot be told apart from
+    /// the others: its column, stacked over subcarriers (and the pilot factor), is zero or lies in
+    /// the span of the columns before it (e.g. a user with no combined gain on any subcarrier).
+    #[error("the {parameter} nuisance of user {user} is not identifiable apart from the other nuisances")]
+    UnidentifiableNuisance {
+        /// User index (0-based).
+        user: usize,
+        /// Which nuisance: `"Re g"`, `"Im g"` or `"clock offset"`.
+        parameter: &'static str,
+    },
     /// A parameter outside its domain (e.g. `L = 0` snapshots).
     #[error("{name} = {value} is invalid: {constraint}")]
     InvalidParameter {
@@ -71,7 +81,9 @@ impl CrbError {
             CrbError::NotIdentifiable { .. }
             | CrbError::InvalidParameter { .. }
             | CrbError::Mismatch { .. } => true,
-            CrbError::SingularFim { .. } | CrbError::DependentSteering { .. } => false,
+            CrbError::SingularFim { .. }
+            | CrbError::DependentSteering { .. }
+            | CrbError::UnidentifiableNuisance { .. } => false,
             CrbError::Channel(e) => e.is_input_error(),
             CrbError::Hybrid(e) => e.is_input_error(),
         }

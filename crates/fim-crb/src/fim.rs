@@ -9,8 +9,11 @@ use nf_channel::steering::{common_phase, path_gain, wavenumber};
 use nf_channel::{Pilots, Polar, Scenario, Ula, UserGeometry};
 
 use crate::CrbError;
+use crate::pilot::{self, PilotScratch};
 
-/// Which bound: the two named bounds of docs/model.md §7.
+/// Which bound: the named bounds of docs/model.md §7 and §11. From tightest to loosest (each
+/// one's nuisances contain the previous one's, docs/model.md §11):
+/// `KnownPilot ≤ PilotGain ≤ PilotClock ≤ Conditional` in PEB, for every setting.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Bound {
     /// Pilots, amplitudes and carrier phase known (the paper's CRB, eqs. (29)–(32)).
@@ -18,14 +21,42 @@ pub enum Bound {
     /// Each user's complex amplitude per subcarrier and snapshot is an unknown nuisance
     /// (deterministic Stoica–Nehorai form): the bound that Algorithm 1 is compared with.
     Conditional,
+    /// Pilots and transmit times known, one unknown complex gain per user common to all
+    /// subcarriers and snapshots (nuisances `Re g_k`, `Im g_k`; docs/model.md §11): carrier-phase
+    /// ranging is lost, group-delay ranging over the band remains.
+    PilotGain,
+    /// As [`Bound::PilotGain`] plus an unknown clock offset `δ_k` per user (docs/model.md §11):
+    /// range comes from the wavefront curvature only. With one subcarrier it is
+    /// [`Bound::PilotGain`] (the offset is then a phase, which the gain absorbs).
+    PilotClock,
 }
 
 impl Bound {
-    /// The CLI name: `known-pilot` or `conditional`.
+    /// Every bound, tightest first (the order of docs/model.md §11).
+    pub const ALL: [Bound; 4] = [Bound::KnownPilot, Bound::PilotGain, Bound::PilotClock, Bound::Conditional];
+
+    /// The CLI name: `known-pilot`, `pilot-gain`, `pilot-clock` or `conditional`.
     pub fn name(self) -> &'static str {
         match self {
             Bound::KnownPilot => "known-pilot",
             Bound::Conditional => "conditional",
+            Bound::PilotGain => "pilot-gain",
+            Bound::PilotClock => "pilot-clock",
+        }
+    }
+
+    /// Whether it is one of the pilot-aware bounds of docs/model.md §11.
+    pub fn uses_pilots(self) -> bool {
+        matches!(self, Bound::PilotGain | Bound::PilotClock)
+    }
+
+    /// The range column of the combined-steering kernel the bound is formed with: the true one
+    /// (KnownPilot, PilotGain) or only its wavefront-curvature part, whose difference lies in the
+    /// span of the nuisances (Conditional, PilotClock; docs/model.md §7, §11 numerics).
+    pub fn range_column(self) -> RangeColumn {
+        match self {
+            Bound::KnownPilot | Bound::PilotGain => RangeColumn::Full,
+            Bound::Conditional | Bound::PilotClock => RangeColumn::Curvature,
         }
     }
 }
@@ -105,6 +136,10 @@ pub struct FimWorkspace {
     /// `N_d × K` orthonormal basis of the effective steering vectors (Conditional).
     u: Vec<c64>,
     w: Vec<c64>,
+    /// Stacked nuisance and position columns of the pilot-aware bounds.
+    pilot: PilotScratch,
+    /// `sqrt(c_m)` per subcarrier (pilot-aware bounds).
+    weights: Vec<f64>,
 }
 
 impl FimWorkspace {
@@ -120,6 +155,11 @@ impl FimWorkspace {
     /// Conditional: `F = (2/(N_t N_s)) Σ_m σ_m⁻² Re{(Ḋ_mᴴ P⊥_m Ḋ_m) ∘ Π̃_m}`, formed as
     /// `(P⊥Ḋ)ᴴ(P⊥Ḋ)` from an orthonormal basis of `Ā_m` (`hybrid_array::orth`: classical
     /// Gram–Schmidt, twice) with the curvature-only range column (docs/model.md §7, numerics).
+    /// PilotGain and PilotClock: the Schur complement of the nuisances (`Re g_k`, `Im g_k` and for
+    /// PilotClock the clock offset `δ_k`) in `F = (2/(N_t N_s)) Σ_m σ_m⁻² Σ_l Re{(∂μ_m(l))ᴴ ∂μ_m(l)}`,
+    /// formed by projection onto an orthonormal basis of the nuisance columns stacked over the
+    /// subcarriers (and the pilot factor for realised pilots), in their real embedding
+    /// (docs/model.md §11; the module `pilot`). They need no `K < N_d`.
     #[allow(clippy::too_many_arguments)]
     pub fn fim_into(
         &mut self,
@@ -157,37 +197,42 @@ impl FimWorkspace {
                 got: out.len(),
             });
         }
+        if let Some(&bad) = noise_var.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
+            return Err(CrbError::InvalidParameter {
+                name: "noise variance",
+                value: bad,
+                constraint: "must be finite and > 0 on every subcarrier",
+            });
+        }
+        if let PilotModel::Expected { snapshots: 0 } = pilots {
+            return Err(CrbError::InvalidParameter {
+                name: "snapshots",
+                value: 0.0,
+                constraint: "must be >= 1",
+            });
+        }
+        if let PilotModel::Realized(p) = pilots
+            && p.users() != k_users
+        {
+            return Err(CrbError::Mismatch {
+                what: "pilot users vs users",
+                expected: k_users,
+                got: p.users(),
+            });
+        }
+        if bound.uses_pilots() {
+            return self.pilot_fim_into(ula, comb, users, noise_var, bound, pilots, out);
+        }
         let gram = match pilots {
-            PilotModel::Expected { snapshots } => {
-                if snapshots == 0 {
-                    return Err(CrbError::InvalidParameter {
-                        name: "snapshots",
-                        value: 0.0,
-                        constraint: "must be >= 1",
-                    });
-                }
-                Mat::from_fn(k_users, k_users, |a, b| {
-                    c64::new(if a == b { snapshots as f64 } else { 0.0 }, 0.0)
-                })
-            }
-            PilotModel::Realized(p) => {
-                if p.users() != k_users {
-                    return Err(CrbError::Mismatch {
-                        what: "pilot users vs users",
-                        expected: k_users,
-                        got: p.users(),
-                    });
-                }
-                p.gram()
-            }
+            PilotModel::Expected { snapshots } => Mat::from_fn(k_users, k_users, |a, b| {
+                c64::new(if a == b { snapshots as f64 } else { 0.0 }, 0.0)
+            }),
+            PilotModel::Realized(p) => p.gram(),
         };
         if bound == Bound::Conditional && k_users >= nd {
             return Err(CrbError::NotIdentifiable { users: k_users, rf_chains: nd });
         }
-        let col = match bound {
-            Bound::KnownPilot => RangeColumn::Full,
-            Bound::Conditional => RangeColumn::Curvature,
-        };
+        let col = bound.range_column();
         self.geoms.resize_with(k_users, Default::default);
         self.steer.resize_with(k_users, Default::default);
         for k in 0..k_users {
@@ -208,8 +253,8 @@ impl FimWorkspace {
                 for b in 0..k_users {
                     let base = gram[(a, b)];
                     let amp = match bound {
-                        Bound::KnownPilot => 1.0,
                         Bound::Conditional => path_gain(f, users[a].range_m) * path_gain(f, users[b].range_m),
+                        _ => 1.0,
                     };
                     self.w[a * k_users + b] = base * amp;
                 }
@@ -227,7 +272,7 @@ impl FimWorkspace {
                 let yd = &mut yd[k * nd..(k + 1) * nd];
                 let yt = &mut rest[k * nd..(k + 1) * nd];
                 match bound {
-                    Bound::KnownPilot => {
+                    Bound::KnownPilot | Bound::PilotGain | Bound::PilotClock => {
                         let s = rho * path_gain(f, d);
                         for i in 0..nd {
                             yd[i] = s * (q0[i] * (-1.0 / d) + mj * q1[i]);
@@ -266,6 +311,68 @@ impl FimWorkspace {
                     }
                 }
             }
+        }
+        Ok(())
+    }
+
+    /// The pilot-aware bounds (docs/model.md §11; inputs validated by [`Self::fim_into`]).
+    #[allow(clippy::too_many_arguments)]
+    fn pilot_fim_into(
+        &mut self,
+        ula: &Ula,
+        comb: &Combiner,
+        users: &[Polar],
+        noise_var: &[f64],
+        bound: Bound,
+        pilots: PilotModel<'_>,
+        out: &mut [f64],
+    ) -> Result<(), CrbError> {
+        let k_users = users.len();
+        let np = 2 * k_users;
+        let clock = bound == Bound::PilotClock && comb.subcarriers() > 1;
+        // With one subcarrier pilot-clock is pilot-gain (docs/model.md §11), range column included.
+        let col = if clock { RangeColumn::Curvature } else { RangeColumn::Full };
+        self.geoms.resize_with(k_users, Default::default);
+        self.steer.resize_with(k_users, Default::default);
+        for k in 0..k_users {
+            self.geoms[k].update(ula, users[k]);
+            comb.combine_user(&self.geoms[k], col, &mut self.steer[k], &mut self.scratch);
+        }
+        let gain = comb.gain();
+        self.weights.clear();
+        self.weights.extend(noise_var.iter().map(|&v| (2.0 / (gain * v)).sqrt()));
+        let freqs = comb.frequencies_hz();
+        out.fill(0.0);
+        match pilots {
+            PilotModel::Expected { snapshots } => {
+                let l = snapshots as f64;
+                for k in 0..k_users {
+                    let [dd, dt, tt] = pilot::expected_user_block(
+                        &self.steer[k],
+                        freqs,
+                        users[k],
+                        k,
+                        &self.weights,
+                        clock,
+                        &mut self.pilot,
+                    )?;
+                    let (i, j) = (k, k_users + k);
+                    out[i * np + i] = l * dd;
+                    out[i * np + j] = l * dt;
+                    out[j * np + i] = l * dt;
+                    out[j * np + j] = l * tt;
+                }
+            }
+            PilotModel::Realized(p) => pilot::realized_fim_into(
+                &self.steer[..k_users],
+                freqs,
+                users,
+                &self.weights,
+                clock,
+                p,
+                &mut self.pilot,
+                out,
+            )?,
         }
         Ok(())
     }

@@ -1,13 +1,17 @@
 //! # fim-crb
 //!
 //! Fisher information and position error bounds for near-field wideband localisation with a
-//! hybrid array (docs/model.md §7). Two bounds, always named:
+//! hybrid array (docs/model.md §7, §11). Four bounds, always named, tightest first:
 //! - [`Bound::KnownPilot`]: the paper's CRB (eqs. (29)–(32)): pilots, amplitudes and carrier
 //!   phase known; it carries carrier-phase ranging information far below what Algorithm 1 reaches;
+//! - [`Bound::PilotGain`]: pilots and transmit times known, one unknown complex gain per user
+//!   (docs/model.md §11): group-delay ranging over the band remains;
+//! - [`Bound::PilotClock`]: as PilotGain plus an unknown clock offset per user (docs/model.md §11):
+//!   range from the wavefront curvature only;
 //! - [`Bound::Conditional`]: the deterministic (Stoica–Nehorai) bound with an unknown complex
 //!   amplitude per user, subcarrier and snapshot, the one Algorithm 1 is compared with.
 //!
-//! Both in the expected form (`P = L·I`) or from a realized pilot sequence; the Cartesian FIM
+//! All in the expected form (`P = L·I`) or from a realized pilot sequence; the Cartesian FIM
 //! `F_E = Jᵀ F J`; total, per-user and user-averaged PEB; polar standard deviations; and a
 //! `K = 1` fast path for PEB maps ([`single_user_peb_map`]).
 //!
@@ -19,6 +23,7 @@ mod error;
 mod fim;
 mod map;
 mod peb;
+mod pilot;
 
 pub use error::CrbError;
 pub use fim::{Bound, FimWorkspace, FisherInfo, PilotModel, expected_fim, fisher_information};

@@ -7,6 +7,7 @@ use nf_channel::steering::{path_gain, wavenumber};
 use nf_channel::{Cartesian, Polar, Snr, Ula, UserGeometry};
 use rayon::prelude::*;
 
+use crate::pilot::{self, PilotScratch};
 use crate::{Bound, CrbError, MAX_CONDITION};
 
 /// Which noise level a map uses at each point.
@@ -25,6 +26,8 @@ pub struct SingleUserPeb {
     geom: UserGeometry,
     steer: CombinedSteering,
     scratch: CombineScratch,
+    pilot: PilotScratch,
+    weights: Vec<f64>,
 }
 
 impl SingleUserPeb {
@@ -34,7 +37,9 @@ impl SingleUserPeb {
     }
 
     /// The `2×2` polar FIM `[[F_dd, F_dθ], [F_dθ, F_θθ]]` of one user (expected pilots, `L`
-    /// snapshots): the `K = 1` case of [`crate::FimWorkspace::fim_into`].
+    /// snapshots): the `K = 1` case of [`crate::FimWorkspace::fim_into`]. For the pilot-aware
+    /// bounds (docs/model.md §11) a nuisance that cannot be told apart from the others (a user
+    /// with no combined gain) gives the zero FIM, which [`Self::peb`] reports as singular.
     ///
     /// # Panics
     /// If `comb` and `ula` disagree on `N` or the noise reference has the wrong length.
@@ -48,14 +53,14 @@ impl SingleUserPeb {
         snapshots: usize,
         noise: &NoiseReference,
     ) -> [f64; 3] {
-        let col = match bound {
-            Bound::KnownPilot => RangeColumn::Full,
-            Bound::Conditional => RangeColumn::Curvature,
-        };
+        let nd = comb.partition().rf_chains();
+        if bound.uses_pilots() {
+            return self.pilot_fim(ula, comb, user, bound, snapshots, noise);
+        }
+        let col = bound.range_column();
         self.geom.update(ula, user);
         comb.combine_user(&self.geom, col, &mut self.steer, &mut self.scratch);
         let d = user.range_m;
-        let nd = comb.partition().rf_chains();
         let (mut fdd, mut fdt, mut ftt) = (0.0, 0.0, 0.0);
         for (m, &f) in comb.frequencies_hz().iter().enumerate() {
             let alpha2 = path_gain(f, d).powi(2);
@@ -70,7 +75,7 @@ impl SingleUserPeb {
                 (self.steer.phasor(m), self.steer.range_weighted(m), self.steer.angle_weighted(m));
             let (mut gdd, mut gtt, mut gdt) = (0.0, 0.0, c64::new(0.0, 0.0));
             match bound {
-                Bound::KnownPilot => {
+                Bound::KnownPilot | Bound::PilotGain | Bound::PilotClock => {
                     // y_d = −q0/d − j k q1, y_θ = −j k q2 (common factor αρ taken out).
                     for i in 0..nd {
                         let yd = q0[i] * (-1.0 / d) + c64::new(0.0, -km) * q1[i];
@@ -117,6 +122,36 @@ impl SingleUserPeb {
             fdt += cm * gdt.re;
         }
         [fdd, fdt, ftt]
+    }
+
+    /// [`Self::fim`] for PilotGain and PilotClock: the general expected-pilot kernel of one user.
+    fn pilot_fim(
+        &mut self,
+        ula: &Ula,
+        comb: &Combiner,
+        user: Polar,
+        bound: Bound,
+        snapshots: usize,
+        noise: &NoiseReference,
+    ) -> [f64; 3] {
+        let clock = bound == Bound::PilotClock && comb.subcarriers() > 1;
+        let col = if clock { RangeColumn::Curvature } else { RangeColumn::Full };
+        self.geom.update(ula, user);
+        comb.combine_user(&self.geom, col, &mut self.steer, &mut self.scratch);
+        let gain = comb.gain();
+        self.weights.clear();
+        for (m, &f) in comb.frequencies_hz().iter().enumerate() {
+            let var = match noise {
+                NoiseReference::PerPoint(snr) => path_gain(f, user.range_m).powi(2) / snr.linear(),
+                NoiseReference::Fixed(v) => v[m],
+            };
+            self.weights.push((2.0 / (gain * var)).sqrt());
+        }
+        let freqs = comb.frequencies_hz();
+        match pilot::expected_user_block(&self.steer, freqs, user, 0, &self.weights, clock, &mut self.pilot) {
+            Ok(b) => b.map(|v| v * snapshots as f64),
+            Err(_) => [0.0; 3],
+        }
     }
 
     /// The PEB of one user, metres: `sqrt(tr(T F⁻¹ Tᵀ))`, `T = ∂p/∂η`, with the `2×2` inverse in

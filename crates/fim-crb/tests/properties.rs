@@ -32,7 +32,9 @@ fn scenario(users: Vec<Polar>, snr_db: f64) -> Scenario {
 /// symmetry of the result is a property of the formula, not of the code.
 ///
 /// Also returns, for the Conditional bound's tolerance, `S_ij = Σ_m w_m ‖Q_m D_i‖ ‖Q_m D_j‖` (the
-/// size of the terms before `P⊥` cancels them) and the largest condition number `κ(Ā_m)`.
+/// size of the terms before `P⊥` cancels them) and the largest condition number `κ(Ā_m)`. Only
+/// for KnownPilot and Conditional (the pilot-aware bounds have their own dense form in
+/// `tests/pilot.rs`).
 fn dense_fim(sc: &Scenario, q: &Combiner, bound: Bound) -> (Mat<f64>, Mat<f64>, f64) {
     let users = sc.users();
     let k = users.len();
@@ -57,7 +59,7 @@ fn dense_fim(sc: &Scenario, q: &Combiner, bound: Bound) -> (Mat<f64>, Mat<f64>, 
                         D[(i, k + u)] = st[i];
                     }
                 }
-                Bound::Conditional => {
+                Bound::Conditional | Bound::PilotGain | Bound::PilotClock => {
                     for i in 0..n {
                         let (s, c) = (kw * g.dist_m[i]).sin_cos();
                         let e = c64::new(c, -s);
@@ -71,7 +73,7 @@ fn dense_fim(sc: &Scenario, q: &Combiner, bound: Bound) -> (Mat<f64>, Mat<f64>, 
         let QD = &Q * &D;
         let H = match bound {
             Bound::KnownPilot => QD.adjoint() * &QD,
-            Bound::Conditional => {
+            _ => {
                 let QA = &Q * &A;
                 let U = QA.qr().compute_thin_Q();
                 let PQD = &QD - &U * (U.adjoint() * &QD);
@@ -93,7 +95,7 @@ fn dense_fim(sc: &Scenario, q: &Combiner, bound: Bound) -> (Mat<f64>, Mat<f64>, 
                 }
                 let amp = match bound {
                     Bound::KnownPilot => 1.0,
-                    Bound::Conditional => path_gain(f, users[a].range_m) * path_gain(f, users[b].range_m),
+                    _ => path_gain(f, users[a].range_m) * path_gain(f, users[b].range_m),
                 };
                 F[(i, j)] += c * l * amp * H[(i, j)].re;
                 S[(i, j)] += c * l * amp * col_norm[i] * col_norm[j];
@@ -145,7 +147,7 @@ fn check_case(sc: &Scenario, q: &Combiner, tally: &mut Tally, worst: &mut f64) -
                 let norm = (dense[(i, i)] * dense[(j, j)]).sqrt();
                 let tol = match bound {
                     Bound::KnownPilot => 5e-12,
-                    Bound::Conditional => 5e-12 + 1e-13 * kappa * scale[(i, j)] / norm,
+                    _ => 5e-12 + 1e-13 * kappa * scale[(i, j)] / norm,
                 };
                 let err = (fast[(i, j)] - dense[(i, j)]).abs() / norm;
                 let r = err / tol;
