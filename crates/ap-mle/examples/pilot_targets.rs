@@ -5,8 +5,8 @@
 //! `cargo run --release -p ap-mle --example pilot_targets -- ps-focus 500 -10 0 10 20 30`
 //! prints one JSON line per SNR: RMSE (user-averaged and per user, metres) of each estimator, the
 //! empirical range standard deviation of `pilot-clock` per user, the fraction of (trial, user)
-//! pairs where `pilot-gain` misses by whole comb periods, its RMSE without them, the bounds that
-//! fim-crb provides, and the median trial times (ms).
+//! pairs where `pilot-gain` misses by whole comb periods, its RMSE without them, the four bounds
+//! (user-averaged and per-user PEB, polar standard deviations) and the median trial times (ms).
 
 use ap_mle::montecarlo::{RmseOverUsers, match_users};
 use ap_mle::pilot::{PilotLocalizer, PilotModel, PilotParams, synthesize_trial};
@@ -120,7 +120,7 @@ fn main() {
             })
             .collect();
         let mut bounds = serde_json::Map::new();
-        for b in [Bound::KnownPilot, Bound::Conditional] {
+        for b in Bound::ALL {
             let p = expected_fim(&sc, &q, b).unwrap().peb().unwrap();
             bounds.insert(
                 b.name().into(),

@@ -840,28 +840,56 @@ pub fn run_pilot_trial(
     seed: u64,
     trial: usize,
     model: PilotModel,
-) -> Result<(crate::montecarlo::TrialOutcome, PilotEstimate), MleError> {
+) -> Result<PilotTrialOutcome, MleError> {
     let t0 = Instant::now();
     let mut rng = nf_channel::trial_rng(seed, trial as u64);
     let tr = synthesize_trial(sc, comb, &mut rng)?;
     let (start, _) = loc.localize(sc.ula(), comb, &tr.observation, sc.users().len(), region)?;
+    let ap_seconds = t0.elapsed().as_secs_f64();
     let est = ploc.localize(sc.ula(), comb, &tr.data, &start, region, model)?;
     let estimates: Vec<Polar> = est.users.iter().map(|u| u.position).collect();
-    let errors_xy_m = estimates
-        .iter()
-        .zip(sc.users())
-        .map(|(e, u)| {
-            let (a, b) = (e.to_cartesian(), u.to_cartesian());
-            [a.x_m - b.x_m, a.y_m - b.y_m]
-        })
-        .collect();
+    let errors = |e: &[Polar]| -> Vec<[f64; 2]> {
+        e.iter()
+            .zip(sc.users())
+            .map(|(e, u)| {
+                let (a, b) = (e.to_cartesian(), u.to_cartesian());
+                [a.x_m - b.x_m, a.y_m - b.y_m]
+            })
+            .collect()
+    };
+    let errors_xy_m = errors(&estimates);
     let outcome = crate::montecarlo::TrialOutcome {
         trial,
         estimates,
         errors_xy_m,
         seconds: t0.elapsed().as_secs_f64(),
     };
-    Ok((outcome, est))
+    let start_errors_xy_m = errors(&crate::montecarlo::match_users(sc.users(), &start));
+    let clock_stage = est.clock_stage.as_ref().map(|(u, secs)| {
+        let p: Vec<Polar> = u.iter().map(|x| x.position).collect();
+        (
+            errors(&p),
+            p.iter().zip(sc.users()).map(|(a, b)| a.range_m - b.range_m).collect(),
+            ap_seconds + secs,
+        )
+    });
+    Ok(PilotTrialOutcome { outcome, estimate: est, start_errors_xy_m, ap_seconds, clock_stage })
+}
+
+/// What [`run_pilot_trial`] returns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PilotTrialOutcome {
+    /// The pilot estimator's outcome (estimates by pilot, errors, seconds of the whole trial).
+    pub outcome: crate::montecarlo::TrialOutcome,
+    /// The pilot estimate itself.
+    pub estimate: PilotEstimate,
+    /// Algorithm 1's errors on the same trial (matched to the users), metres.
+    pub start_errors_xy_m: Vec<[f64; 2]>,
+    /// Seconds of synthesis + Algorithm 1.
+    pub ap_seconds: f64,
+    /// For `pilot-gain`: its `pilot-clock` stage's Cartesian errors, range errors (metres) and the
+    /// seconds up to its end (from the start of the trial).
+    pub clock_stage: Option<(Vec<[f64; 2]>, Vec<f64>, f64)>,
 }
 
 /// Summary of a Monte Carlo run of a pilot estimator (the bounds are the caller's: each
@@ -887,8 +915,31 @@ pub struct PilotSummary {
     pub rmse_without_misses_m: Option<f64>,
     /// Median wall time of one trial (synthesis + Algorithm 1 + the pilot stage), seconds.
     pub seconds_per_trial: f64,
+    /// Algorithm 1 on the same trials (its RMSE over users, matched), metres.
+    pub start_rmse_m: f64,
+    /// Algorithm 1's `RMSE_k`, metres.
+    pub start_rmse_per_user_m: Vec<f64>,
+    /// Median seconds of synthesis + Algorithm 1.
+    pub start_seconds_per_trial: f64,
+    /// For `pilot-gain`: its `pilot-clock` stage (bit for bit the `pilot-clock` estimator on the
+    /// same trials): RMSE over users, `RMSE_k`, the empirical range standard deviation per user
+    /// (metres) and the median seconds of a `pilot-clock` trial.
+    pub clock_stage: Option<ClockStageSummary>,
     /// Every trial, in order.
     pub outcomes: Vec<crate::montecarlo::TrialOutcome>,
+}
+
+/// The `pilot-clock` stage of a `pilot-gain` run (see [`PilotSummary::clock_stage`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClockStageSummary {
+    /// RMSE over users, metres.
+    pub rmse_m: f64,
+    /// `RMSE_k`, metres.
+    pub rmse_per_user_m: Vec<f64>,
+    /// Sample standard deviation of the range error per user, metres.
+    pub range_std_m: Vec<f64>,
+    /// Median seconds of synthesis + Algorithm 1 + the `pilot-clock` stage.
+    pub seconds_per_trial: f64,
 }
 
 /// Runs `params.trials` trials of a pilot estimator on the same streams as
@@ -917,7 +968,7 @@ pub fn run_pilot(
     }
     let _ = crate::Localizer::new(sc.ula(), &comb, params.ap.clone())?;
     let period = PilotLocalizer::new(&comb, pilot.clone())?.comb_period_m();
-    let work = || -> Result<Vec<crate::montecarlo::TrialOutcome>, MleError> {
+    let work = || -> Result<Vec<PilotTrialOutcome>, MleError> {
         (0..params.trials)
             .into_par_iter()
             .with_min_len(4)
@@ -928,15 +979,13 @@ pub fn run_pilot(
                     a.and_then(|a| b.map(|b| (a, b)))
                 },
                 |locs, t| match locs {
-                    Ok((a, b)) => {
-                        run_pilot_trial(sc, &comb, a, b, &region, params.seed, t, model).map(|r| r.0)
-                    }
+                    Ok((a, b)) => run_pilot_trial(sc, &comb, a, b, &region, params.seed, t, model),
                     Err(e) => Err(e.clone()),
                 },
             )
             .collect()
     };
-    let outcomes = match params.threads {
+    let records = match params.threads {
         Some(n) => rayon::ThreadPoolBuilder::new()
             .num_threads(n.max(1))
             .build()
@@ -944,6 +993,45 @@ pub fn run_pilot(
             .install(work)?,
         None => work()?,
     };
+    let sq = |e: &[[f64; 2]]| -> Vec<f64> { e.iter().map(|e| e[0] * e[0] + e[1] * e[1]).collect() };
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let mut start = crate::montecarlo::RmseOverUsers::new(k);
+    for r in &records {
+        start.push(&sq(&r.start_errors_xy_m))?;
+    }
+    let clock_stage = if records.iter().all(|r| r.clock_stage.is_some()) {
+        let mut acc = crate::montecarlo::RmseOverUsers::new(k);
+        let mut range: Vec<Vec<f64>> = vec![Vec::new(); k];
+        let mut secs = Vec::new();
+        for (e, d, s) in records.iter().filter_map(|r| r.clock_stage.as_ref()) {
+            acc.push(&sq(e))?;
+            for (v, x) in range.iter_mut().zip(d) {
+                v.push(*x);
+            }
+            secs.push(*s);
+        }
+        let range_std_m = range
+            .iter()
+            .map(|v| {
+                let n = v.len() as f64;
+                let mean = v.iter().sum::<f64>() / n;
+                (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0)).sqrt()
+            })
+            .collect();
+        Some(ClockStageSummary {
+            rmse_m: acc.rmse_m()?,
+            rmse_per_user_m: acc.per_user_m()?,
+            range_std_m,
+            seconds_per_trial: median(secs),
+        })
+    } else {
+        None
+    };
+    let start_seconds_per_trial = median(records.iter().map(|r| r.ap_seconds).collect());
+    let outcomes: Vec<crate::montecarlo::TrialOutcome> = records.into_iter().map(|r| r.outcome).collect();
     let t = outcomes.len() as f64;
     let mut acc = crate::montecarlo::RmseOverUsers::new(k);
     let mut clean = crate::montecarlo::RmseOverUsers::new(k);
@@ -978,6 +1066,10 @@ pub fn run_pilot(
         period_miss_fraction: misses as f64 / (t * k as f64),
         rmse_without_misses_m: clean.rmse_m().ok(),
         seconds_per_trial: secs[secs.len() / 2],
+        start_rmse_m: start.rmse_m()?,
+        start_rmse_per_user_m: start.per_user_m()?,
+        start_seconds_per_trial,
+        clock_stage,
         outcomes,
     })
 }

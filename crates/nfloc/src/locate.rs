@@ -113,16 +113,16 @@ pub struct NamedPeb {
     pub per_user_m: Vec<f64>,
 }
 
-/// The bound each pilot estimator is compared with (docs/model.md §11: never a tighter one);
-/// `None` while fim-crb has no such bound.
-pub fn own_bound(model: ap_mle::pilot::PilotModel) -> Option<fim_crb::Bound> {
+/// The bound each pilot estimator is compared with (docs/model.md §11: never a tighter one).
+pub fn own_bound(model: ap_mle::pilot::PilotModel) -> fim_crb::Bound {
     match model {
-        ap_mle::pilot::PilotModel::Gain | ap_mle::pilot::PilotModel::Clock => None,
+        ap_mle::pilot::PilotModel::Gain => fim_crb::Bound::PilotGain,
+        ap_mle::pilot::PilotModel::Clock => fim_crb::Bound::PilotClock,
     }
 }
 
-/// Every named bound that fim-crb provides, tightest first (docs/model.md §11 ordering).
-pub const LADDER: [fim_crb::Bound; 2] = [fim_crb::Bound::KnownPilot, fim_crb::Bound::Conditional];
+/// Every named bound, tightest first (docs/model.md §11 ordering).
+pub const LADDER: [fim_crb::Bound; 4] = fim_crb::Bound::ALL;
 
 /// One SNR point of `nfloc locate --estimator pilot-gain|pilot-clock`.
 #[derive(Debug, Clone)]
@@ -136,15 +136,20 @@ pub struct PilotLocateRow {
 }
 
 impl PilotLocateRow {
-    /// The estimator's own bound (`None` while fim-crb lacks it).
-    pub fn own(&self) -> Option<&NamedPeb> {
-        let b = own_bound(self.summary.model)?;
-        self.bounds.iter().find(|n| n.bound == b)
+    /// The estimator's own bound.
+    pub fn own(&self) -> &NamedPeb {
+        let b = own_bound(self.summary.model);
+        self.bounds.iter().find(|n| n.bound == b).expect("the ladder holds every bound")
+    }
+
+    /// The user-averaged PEB of `bound`, metres.
+    pub fn peb(&self, bound: fim_crb::Bound) -> f64 {
+        self.bounds.iter().find(|n| n.bound == bound).expect("the ladder holds every bound").user_mean_m
     }
 
     /// RMSE / the estimator's own user-averaged PEB.
-    pub fn efficiency(&self) -> Option<f64> {
-        self.own().map(|o| self.summary.rmse_m / o.user_mean_m)
+    pub fn efficiency(&self) -> f64 {
+        self.summary.rmse_m / self.own().user_mean_m
     }
 
     /// The JSON line of `--json`: the efficiency against the estimator's own bound, and every
@@ -165,11 +170,11 @@ impl PilotLocateRow {
             "trials": s.trials,
             "rmse_m": s.rmse_m,
             "rmse_per_user_m": s.rmse_per_user_m,
-            "bound": own.map(|o| o.bound.name()),
-            "peb_own_m": own.map(|o| o.user_mean_m),
-            "peb_own_per_user_m": own.map(|o| o.per_user_m.clone()),
+            "bound": own.bound.name(),
+            "peb_own_m": own.user_mean_m,
+            "peb_own_per_user_m": own.per_user_m,
             "efficiency": self.efficiency(),
-            "efficiency_per_user": own.map(|o| s.rmse_per_user_m.iter().zip(&o.per_user_m).map(|(r, p)| r / p).collect::<Vec<f64>>()),
+            "efficiency_per_user": s.rmse_per_user_m.iter().zip(&own.per_user_m).map(|(r, p)| r / p).collect::<Vec<f64>>(),
             "peb_m": pebs,
             "rmse_over_peb": ratios,
             "bias_xy_m": s.bias_xy_m,
@@ -177,6 +182,21 @@ impl PilotLocateRow {
             "period_miss_fraction": s.period_miss_fraction,
             "rmse_without_misses_m": s.rmse_without_misses_m,
             "seconds_per_trial": s.seconds_per_trial,
+            "algorithm1_same_trials": {
+                "rmse_m": s.start_rmse_m,
+                "rmse_per_user_m": s.start_rmse_per_user_m,
+                "bound": fim_crb::Bound::Conditional.name(),
+                "efficiency": s.start_rmse_m / self.peb(fim_crb::Bound::Conditional),
+                "seconds_per_trial": s.start_seconds_per_trial,
+            },
+            "pilot_clock_stage": s.clock_stage.as_ref().map(|c| json!({
+                "rmse_m": c.rmse_m,
+                "rmse_per_user_m": c.rmse_per_user_m,
+                "range_std_per_user_m": c.range_std_m,
+                "bound": fim_crb::Bound::PilotClock.name(),
+                "efficiency": c.rmse_m / self.peb(fim_crb::Bound::PilotClock),
+                "seconds_per_trial": c.seconds_per_trial,
+            })),
         })
     }
 }
@@ -228,9 +248,14 @@ pub fn pilot_locate_header() -> String {
 /// by whole comb periods).
 pub fn pilot_locate_line(r: &PilotLocateRow) -> String {
     let s = &r.summary;
-    let own = r.own().map_or_else(|| format!("{:>12}", "-"), |o| format!("{:>12.3e}", o.user_mean_m));
-    let eff = r.efficiency().map_or_else(|| format!("{:>8}", "-"), |e| format!("{e:>8.3}"));
-    let mut line = format!("{:>8.2} {:>7} {:>12.3e} {own} {eff}", r.snr_db, s.trials, s.rmse_m);
+    let mut line = format!(
+        "{:>8.2} {:>7} {:>12.3e} {:>12.3e} {:>8.3}",
+        r.snr_db,
+        s.trials,
+        s.rmse_m,
+        r.own().user_mean_m,
+        r.efficiency()
+    );
     for b in &r.bounds {
         line.push_str(&format!(" {:>15.3e}", b.user_mean_m));
     }
