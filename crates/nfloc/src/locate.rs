@@ -170,3 +170,186 @@ pub fn locate_line(r: &LocateRow) -> String {
         s.seconds_per_trial * 1e3
     )
 }
+
+/// The estimator of `nfloc locate --estimator` (docs/model.md §6, §11).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LocateEstimator {
+    /// Algorithm 1 (symbols unknown), compared with the Conditional bound.
+    Ap,
+    /// Pilots known, one unknown complex gain per user, transmit time known.
+    PilotGain,
+    /// Pilots known, an unknown gain and clock offset per user.
+    PilotClock,
+}
+
+impl LocateEstimator {
+    /// The pilot model, `None` for Algorithm 1.
+    pub fn pilot_model(self) -> Option<ap_mle::pilot::PilotModel> {
+        match self {
+            LocateEstimator::Ap => None,
+            LocateEstimator::PilotGain => Some(ap_mle::pilot::PilotModel::Gain),
+            LocateEstimator::PilotClock => Some(ap_mle::pilot::PilotModel::Clock),
+        }
+    }
+}
+
+/// A named bound's user-averaged and per-user PEB (expected form), metres.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NamedPeb {
+    /// The bound.
+    pub bound: fim_crb::Bound,
+    /// `(1/K) Σ_k PEB_k`, metres.
+    pub user_mean_m: f64,
+    /// `PEB_k`, metres.
+    pub per_user_m: Vec<f64>,
+}
+
+/// The bound each pilot estimator is compared with (docs/model.md §11: never a tighter one).
+pub fn own_bound(model: ap_mle::pilot::PilotModel) -> fim_crb::Bound {
+    match model {
+        ap_mle::pilot::PilotModel::Gain => fim_crb::Bound::PilotGain,
+        ap_mle::pilot::PilotModel::Clock => fim_crb::Bound::PilotClock,
+    }
+}
+
+/// Every named bound, tightest first (docs/model.md §11 ordering).
+pub const LADDER: [fim_crb::Bound; 4] = fim_crb::Bound::ALL;
+
+/// One SNR point of `nfloc locate --estimator pilot-gain|pilot-clock`.
+#[derive(Debug, Clone)]
+pub struct PilotLocateRow {
+    /// SNR, dB.
+    pub snr_db: f64,
+    /// The run's statistics.
+    pub summary: ap_mle::pilot::PilotSummary,
+    /// Every bound of [`LADDER`], in that order.
+    pub bounds: Vec<NamedPeb>,
+}
+
+impl PilotLocateRow {
+    /// The estimator's own bound.
+    pub fn own(&self) -> &NamedPeb {
+        let b = own_bound(self.summary.model);
+        self.bounds.iter().find(|n| n.bound == b).expect("the ladder holds every bound")
+    }
+
+    /// The user-averaged PEB of `bound`, metres.
+    pub fn peb(&self, bound: fim_crb::Bound) -> f64 {
+        self.bounds.iter().find(|n| n.bound == bound).expect("the ladder holds every bound").user_mean_m
+    }
+
+    /// RMSE / the estimator's own user-averaged PEB.
+    pub fn efficiency(&self) -> f64 {
+        self.summary.rmse_m / self.own().user_mean_m
+    }
+
+    /// The JSON line of `--json`: the efficiency against the estimator's own bound, and every
+    /// bound beside it with the RMSE's ratio to it.
+    pub fn to_json(&self) -> serde_json::Value {
+        let s = &self.summary;
+        let own = self.own();
+        let pebs: serde_json::Map<String, serde_json::Value> =
+            self.bounds.iter().map(|b| (b.bound.name().to_string(), json!(b.user_mean_m))).collect();
+        let ratios: serde_json::Map<String, serde_json::Value> = self
+            .bounds
+            .iter()
+            .map(|b| (b.bound.name().to_string(), json!(s.rmse_m / b.user_mean_m)))
+            .collect();
+        json!({
+            "snr_db": self.snr_db,
+            "estimator": s.model.name(),
+            "trials": s.trials,
+            "rmse_m": s.rmse_m,
+            "rmse_per_user_m": s.rmse_per_user_m,
+            "bound": own.bound.name(),
+            "peb_own_m": own.user_mean_m,
+            "peb_own_per_user_m": own.per_user_m,
+            "efficiency": self.efficiency(),
+            "efficiency_per_user": s.rmse_per_user_m.iter().zip(&own.per_user_m).map(|(r, p)| r / p).collect::<Vec<f64>>(),
+            "peb_m": pebs,
+            "rmse_over_peb": ratios,
+            "bias_xy_m": s.bias_xy_m,
+            "comb_period_m": s.comb_period_m,
+            "period_miss_fraction": s.period_miss_fraction,
+            "rmse_without_misses_m": s.rmse_without_misses_m,
+            "seconds_per_trial": s.seconds_per_trial,
+            "algorithm1_same_trials": {
+                "rmse_m": s.start_rmse_m,
+                "rmse_per_user_m": s.start_rmse_per_user_m,
+                "bound": fim_crb::Bound::Conditional.name(),
+                "efficiency": s.start_rmse_m / self.peb(fim_crb::Bound::Conditional),
+                "seconds_per_trial": s.start_seconds_per_trial,
+            },
+            "pilot_clock_stage": s.clock_stage.as_ref().map(|c| json!({
+                "rmse_m": c.rmse_m,
+                "rmse_per_user_m": c.rmse_per_user_m,
+                "range_std_per_user_m": c.range_std_m,
+                "bound": fim_crb::Bound::PilotClock.name(),
+                "efficiency": c.rmse_m / self.peb(fim_crb::Bound::PilotClock),
+                "seconds_per_trial": c.seconds_per_trial,
+            })),
+        })
+    }
+}
+
+/// Runs a pilot estimator's Monte Carlo at every SNR (the same trial streams as Algorithm 1's
+/// [`locate_rows`]).
+pub fn pilot_locate_rows(
+    setup: &Setup,
+    analog: &AnalogConfig,
+    snrs_db: &[f64],
+    params: &McParams,
+    model: ap_mle::pilot::PilotModel,
+    mut on_row: impl FnMut(&PilotLocateRow),
+) -> Result<Vec<PilotLocateRow>, NflocError> {
+    let mut rows = Vec::new();
+    let pilot = ap_mle::pilot::PilotParams::default();
+    for &snr_db in snrs_db {
+        let sc = setup.scenario.with_snr(Snr::from_db(snr_db)?);
+        let comb = hybrid_array::Combiner::new(analog, sc.band());
+        let mut bounds = Vec::with_capacity(LADDER.len());
+        for bound in LADDER {
+            let peb = fim_crb::expected_fim(&sc, &comb, bound)?.peb()?;
+            bounds.push(NamedPeb { bound, user_mean_m: peb.user_mean_m, per_user_m: peb.per_user_m });
+        }
+        let summary = ap_mle::pilot::run_pilot(&sc, analog, params, &pilot, model)?;
+        let row = PilotLocateRow { snr_db, summary, bounds };
+        on_row(&row);
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
+/// Header of the pilot estimators' table.
+pub fn pilot_locate_header() -> String {
+    format!(
+        "{:>8} {:>7} {:>12} {:>12} {:>8}{} {:>9} {:>10}",
+        "SNR[dB]",
+        "trials",
+        "RMSE[m]",
+        "PEB_own[m]",
+        "eff",
+        LADDER.iter().map(|b| format!(" {:>15}", format!("{}[m]", b.name()))).collect::<String>(),
+        "miss",
+        "ms/trial"
+    )
+}
+
+/// One aligned line of the pilot estimators' table (`miss`: fraction of (trial, user) pairs off
+/// by whole comb periods).
+pub fn pilot_locate_line(r: &PilotLocateRow) -> String {
+    let s = &r.summary;
+    let mut line = format!(
+        "{:>8.2} {:>7} {:>12.3e} {:>12.3e} {:>8.3}",
+        r.snr_db,
+        s.trials,
+        s.rmse_m,
+        r.own().user_mean_m,
+        r.efficiency()
+    );
+    for b in &r.bounds {
+        line.push_str(&format!(" {:>15.3e}", b.user_mean_m));
+    }
+    line.push_str(&format!(" {:>9.4} {:>10.2}", s.period_miss_fraction, s.seconds_per_trial * 1e3));
+    line
+}
