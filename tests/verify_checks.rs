@@ -36,6 +36,16 @@ fn peb_scales_with_snr_and_snapshots() {
 }
 
 #[test]
+fn bounds_are_ordered_known_gain_clock_conditional() {
+    assert_all("ordering", checks::ordering_checks());
+}
+
+#[test]
+fn pilot_bound_magnitudes_of_model_md() {
+    assert_all("pilot magnitudes", checks::pilot_magnitude_checks());
+}
+
+#[test]
 fn far_field_angle_bound_matches_textbook() {
     assert_all("textbook", checks::textbook_angle_check());
 }

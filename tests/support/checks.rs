@@ -168,7 +168,7 @@ fn largest_eig(a: &Mat<f64>) -> f64 {
     *a.self_adjoint_eigenvalues(Side::Lower).unwrap().last().unwrap()
 }
 
-/// Fully digital FIM ⪰ hybrid FIM at the same σ (both bounds, several analog settings):
+/// Fully digital FIM ⪰ hybrid FIM at the same σ (all four bounds, several analog settings):
 /// `λ_min(F_dig − F_hyb) ≥ −1e-10 λ_max(F_dig)`.
 pub fn digital_dominance_checks() -> Vec<Check> {
     let sc = Scenario::table_i();
@@ -183,7 +183,7 @@ pub fn digital_dominance_checks() -> Vec<Check> {
         settings.push(("random", AnalogConfig::random(part, 5e-9, &mut trial_rng(100 + s, 0)).unwrap()));
     }
     let mut out = Vec::new();
-    for bound in [Bound::KnownPilot, Bound::Conditional] {
+    for bound in Bound::ALL {
         let Fd = expected_fim(&sc, &dig, bound).unwrap().polar().clone();
         // Equilibrate by the digital diagonal so that range and angle rows weigh alike.
         let s: Vec<f64> = (0..4).map(|i| 1.0 / Fd[(i, i)].sqrt()).collect();
@@ -205,14 +205,16 @@ pub fn digital_dominance_checks() -> Vec<Check> {
     out
 }
 
-/// PEB ∝ 1/sqrt(SNR) and ∝ 1/sqrt(L) (both bounds), relative deviation of the scaled ratio.
+/// PEB ∝ 1/sqrt(SNR) and ∝ 1/sqrt(L) (all four bounds of docs/model.md §7 and §11, ps-focus at
+/// Table I), relative deviation of the scaled ratio. Every expected FIM is exactly proportional
+/// to `SNR_lin` and to `L`, so only rounding separates the ratios from `10^{17/20}` and 2: 1e-10.
 pub fn scaling_checks() -> Vec<Check> {
     let sc = Scenario::table_i();
     let part = Partition::new(256, 8, 16).unwrap();
     let a = presets::ps_focus(sc.ula(), sc.band(), part, 5e-9, sc.users()[0]).unwrap();
     let q = Combiner::new(&a, sc.band());
     let mut out = Vec::new();
-    for bound in [Bound::KnownPilot, Bound::Conditional] {
+    for bound in Bound::ALL {
         let p = |s: &Scenario| expected_fim(s, &q, bound).unwrap().peb().unwrap().total_m;
         let base = p(&sc);
         let snr = p(&sc.with_snr(Snr::from_db(7.0).unwrap()));
@@ -423,6 +425,95 @@ pub fn reference_magnitude_checks() -> Vec<Check> {
     out
 }
 
+/// The ordering of docs/model.md §11 at Table I, −10 dB: PEB(known-pilot) ≤ PEB(pilot-gain) ≤
+/// PEB(pilot-clock) ≤ PEB(conditional), total and per user, over 16 analog settings (unit,
+/// ps-focus on each user, ttd-focus on user 1, fully digital, 11 random draws), each with
+/// expected pilots and with one realised draw of `L = 256` random pilots (the same for all four
+/// bounds). Measured: the largest `PEB_tighter / PEB_looser − 1` over every pair, setting and
+/// entry; it must be ≤ 1e-10 (ties are exact up to rounding, docs/model.md §11). Also returned:
+/// the smallest gap pilot-clock / pilot-gain (≫ 1 at `M = 12`: the check is not met by equality).
+pub fn ordering_checks() -> Vec<Check> {
+    let sc = Scenario::table_i();
+    let part = Partition::new(256, 8, 16).unwrap();
+    let mut settings = vec![
+        AnalogConfig::unit(part, 5e-9).unwrap(),
+        presets::ps_focus(sc.ula(), sc.band(), part, 5e-9, sc.users()[0]).unwrap(),
+        presets::ps_focus(sc.ula(), sc.band(), part, 5e-9, sc.users()[1]).unwrap(),
+        presets::ttd_focus(sc.ula(), sc.band(), part, 5e-9, sc.users()[1]).unwrap(),
+        AnalogConfig::fully_digital(256).unwrap(),
+    ];
+    for s in 0..11 {
+        settings.push(AnalogConfig::random(part, 5e-9, &mut trial_rng(700 + s, 0)).unwrap());
+    }
+    let pilots = Pilots::random(2, 256, &mut trial_rng(701, 1));
+    let mut excess = Vec::new();
+    let mut gap = Vec::new();
+    let mut cases = 0usize;
+    let mut ws = FimWorkspace::new();
+    let nv = sc.noise_variances();
+    for a in &settings {
+        let q = Combiner::new(a, sc.band());
+        for pm in [PilotModel::Expected { snapshots: 256 }, PilotModel::Realized(&pilots)] {
+            let pebs: Vec<Vec<f64>> = Bound::ALL
+                .iter()
+                .map(|&b| match ws.fim(sc.ula(), &q, sc.users(), &nv, b, pm).and_then(|f| f.peb()) {
+                    Ok(p) => std::iter::once(p.total_m).chain(p.per_user_m).collect(),
+                    Err(_) => vec![f64::NAN; 3],
+                })
+                .collect();
+            cases += 1;
+            for w in 0..3 {
+                excess.extend(pebs[w].iter().zip(&pebs[w + 1]).map(|(lo, hi)| lo / hi - 1.0));
+            }
+            gap.push(pebs[2][0] / pebs[1][0]);
+        }
+    }
+    vec![
+        Check::new(
+            "order known <= pilot-gain <= pilot-clock <= conditional",
+            nan_max(excess),
+            1e-10,
+            format!(
+                "max PEB_tighter/PEB_looser - 1, {cases} cases (16 settings x expected/realised), total and per user"
+            ),
+        ),
+        Check::new(
+            "pilot-clock / pilot-gain > 10 at M = 12 (not a tie)",
+            -nan_min(gap),
+            -10.0,
+            "minus the smallest ratio of total PEBs over the same cases",
+        ),
+    ]
+}
+
+/// The magnitudes of docs/model.md §11 (Table I, −10 dB, total PEB, expected pilots) from an
+/// independent implementation, given to 3 significant digits: ±1 % (half a unit of the third
+/// digit is ≤ 0.26 %; pilot-gain and known-pilot differ by 2 %, so ±10 % would not tell them apart).
+pub fn pilot_magnitude_checks() -> Vec<Check> {
+    let sc = Scenario::table_i();
+    let part = Partition::new(256, 8, 16).unwrap();
+    let focus = presets::ps_focus(sc.ula(), sc.band(), part, 5e-9, sc.users()[0]).unwrap();
+    let digital = AnalogConfig::fully_digital(256).unwrap();
+    let refs = [
+        ("ps-focus", &focus, [1.95e-3, 1.99e-3, 1.26, 1.30]),
+        ("fully digital", &digital, [2.97e-4, 2.98e-4, 0.259, 0.259]),
+    ];
+    let mut out = Vec::new();
+    for (name, a, want) in refs {
+        let q = Combiner::new(a, sc.band());
+        for (b, w) in Bound::ALL.into_iter().zip(want) {
+            let got = expected_fim(&sc, &q, b).and_then(|f| f.peb()).map_or(f64::NAN, |p| p.total_m);
+            out.push(Check::new(
+                &format!("docs/model.md §11 ref: {name}, {}, -10 dB", b.name()),
+                (got / w - 1.0).abs(),
+                0.01,
+                format!("{got:.4e} m vs {w:e} m"),
+            ));
+        }
+    }
+    out
+}
+
 /// The cross-user blocks of the KnownPilot FIM with a realized pilot sequence (Table I) against
 /// the dense oracle; with the expected pilot Gram `L·I` each user's bound equals its single-user
 /// bound at the same σ² (docs/model.md §7); the K = 1 fast path equals the general path.
@@ -537,6 +628,8 @@ pub fn all_numeric_checks() -> Vec<Check> {
     v.extend(combiner_checks());
     v.extend(digital_dominance_checks());
     v.extend(scaling_checks());
+    v.extend(ordering_checks());
+    v.extend(pilot_magnitude_checks());
     v.extend(textbook_angle_check());
     v.extend(oracle_checks());
     v.extend(cartesian_check());

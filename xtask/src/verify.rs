@@ -9,6 +9,8 @@ pub fn run() -> anyhow::Result<()> {
     // The double-double oracle of both bounds at Table I and the brute force beyond the series
     // switch (docs/model.md §7 numerics).
     checks.extend(precise::precise_oracle_checks());
+    // The pilot-aware bounds (docs/model.md §11) against the double-double full real FIM.
+    checks.extend(precise::pilot_oracle_checks());
     checks.extend(precise::brute_force_series_checks());
     checks.extend(crate::architecture::check()?);
     let width = checks.iter().map(|c| c.name.len()).max().unwrap_or(10);
