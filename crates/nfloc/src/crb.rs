@@ -7,7 +7,7 @@ use serde_json::json;
 
 use crate::{NflocError, Setup};
 
-/// The three bound series of docs/model.md §7 that the CLI offers.
+/// The bound series of docs/model.md §7 and §11 that the CLI offers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum BoundSeries {
     /// KnownPilot, expected form, the scenario's `L`.
@@ -17,6 +17,12 @@ pub enum BoundSeries {
     /// "paper-style CRB": KnownPilot with `L = 1` (what the paper plots; compare its
     /// `peb_user_mean_m`).
     PaperStyle,
+    /// PilotGain (docs/model.md §11): pilots and transmit times known, one unknown complex gain
+    /// per user; expected form, the scenario's `L`.
+    PilotGain,
+    /// PilotClock (docs/model.md §11): as PilotGain plus an unknown clock offset per user;
+    /// expected form, the scenario's `L`.
+    PilotClock,
 }
 
 impl BoundSeries {
@@ -26,10 +32,13 @@ impl BoundSeries {
             BoundSeries::KnownPilot => "known-pilot",
             BoundSeries::Conditional => "conditional",
             BoundSeries::PaperStyle => "paper-style",
+            BoundSeries::PilotGain => "pilot-gain",
+            BoundSeries::PilotClock => "pilot-clock",
         }
     }
 
-    /// Parses a comma-separated list (`known-pilot,conditional,paper-style`).
+    /// Parses a comma-separated list of `known-pilot`, `pilot-gain`, `pilot-clock`,
+    /// `conditional`, `paper-style` (e.g. `known-pilot,pilot-gain,pilot-clock,conditional`).
     pub fn parse_list(s: &str) -> Result<Vec<Self>, NflocError> {
         s.split(',')
             .map(str::trim)
@@ -38,10 +47,12 @@ impl BoundSeries {
                 "known-pilot" => Ok(BoundSeries::KnownPilot),
                 "conditional" => Ok(BoundSeries::Conditional),
                 "paper-style" => Ok(BoundSeries::PaperStyle),
+                "pilot-gain" => Ok(BoundSeries::PilotGain),
+                "pilot-clock" => Ok(BoundSeries::PilotClock),
                 other => Err(NflocError::InvalidArgument {
                     name: "--bound",
                     message: format!(
-                        "unknown bound {other:?}; expected known-pilot, conditional or paper-style"
+                        "unknown bound {other:?}; expected known-pilot, pilot-gain, pilot-clock, conditional or paper-style"
                     ),
                 }),
             })
@@ -62,6 +73,8 @@ impl BoundSeries {
             BoundSeries::KnownPilot => (Bound::KnownPilot, sc.snapshots()),
             BoundSeries::Conditional => (Bound::Conditional, sc.snapshots()),
             BoundSeries::PaperStyle => (Bound::KnownPilot, 1),
+            BoundSeries::PilotGain => (Bound::PilotGain, sc.snapshots()),
+            BoundSeries::PilotClock => (Bound::PilotClock, sc.snapshots()),
         };
         Ok(fisher_information(&sc, comb, bound, PilotModel::Expected { snapshots: l })?.peb()?)
     }

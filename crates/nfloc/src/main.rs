@@ -22,7 +22,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Position error bounds (KnownPilot, Conditional, paper-style) of a scenario.
+    /// Position error bounds (KnownPilot, PilotGain, PilotClock, Conditional, paper-style) of a
+    /// scenario.
     Crb(CrbArgs),
     /// Monte Carlo of maximum-likelihood localisation (Algorithm 1) against both bounds.
     Locate(LocateArgs),
@@ -185,7 +186,8 @@ struct ScenarioArgs {
 struct CrbArgs {
     #[command(flatten)]
     scenario: ScenarioArgs,
-    /// Comma-separated bounds: known-pilot, conditional, paper-style.
+    /// Comma-separated bounds: known-pilot, pilot-gain, pilot-clock, conditional, paper-style
+    /// (docs/model.md §7, §11).
     #[arg(long, default_value = "known-pilot,conditional")]
     bound: String,
     /// One JSON object per line for each (SNR, bound).
