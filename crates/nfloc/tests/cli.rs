@@ -54,6 +54,34 @@ fn crb_json_has_one_line_per_snr_and_bound() {
     assert!((kp / kp10 - 10f64.sqrt()).abs() < 1e-9);
 }
 
+/// The four bounds of docs/model.md §11 as a list: one JSON line per (SNR, bound), ordered
+/// known-pilot ≤ pilot-gain ≤ pilot-clock ≤ conditional at each SNR, at the §11 magnitudes
+/// (ps-focus, −10 dB, total PEB, ±1 %); and the table prints the pilot rows aligned.
+#[test]
+fn crb_takes_the_pilot_bounds() {
+    let list = "known-pilot,pilot-gain,pilot-clock,conditional";
+    let out = nfloc(&["crb", "--bound", list, "--analog", "ps-focus", "--snr-db", "-10", "10", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows = json_lines(&out);
+    assert_eq!(rows.len(), 8);
+    let names: Vec<&str> = rows[..4].iter().map(|r| r["bound"].as_str().unwrap()).collect();
+    assert_eq!(names, ["known-pilot", "pilot-gain", "pilot-clock", "conditional"]);
+    for snr in rows.chunks(4) {
+        let p: Vec<f64> = snr.iter().map(|r| r["peb_m"].as_f64().unwrap()).collect();
+        assert!(p.windows(2).all(|w| w[0] <= w[1]), "not ordered: {p:?}");
+    }
+    for (r, want) in rows[..4].iter().zip([1.95e-3, 1.99e-3, 1.26, 1.30]) {
+        let got = r["peb_m"].as_f64().unwrap();
+        assert!((got / want - 1.0).abs() <= 0.01, "{}: {got} m vs {want} m", r["bound"]);
+    }
+    let out = nfloc(&["crb", "--bound", list, "--analog", "ps-focus", "--snr-db", "-10", "10"]);
+    let text = String::from_utf8(out.stdout).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 9, "{text}");
+    assert!(lines.iter().all(|l| l.len() == lines[0].len()), "{text}");
+    assert!(lines[0].contains("PEB[m]") && lines[2].contains("pilot-gain"), "{text}");
+}
+
 #[test]
 fn human_table_is_aligned() {
     let out = nfloc(&["crb", "--analog", "ps-focus"]);
