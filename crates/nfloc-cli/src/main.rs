@@ -33,7 +33,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Position error bounds (KnownPilot, Conditional, paper-style) of a scenario.
+    /// Position error bounds (KnownPilot, PilotGain, PilotClock, Conditional, paper-style) of a
+    /// scenario.
     Crb(CrbArgs),
     /// Monte Carlo of maximum-likelihood localisation (Algorithm 1) against both bounds.
     Locate(LocateArgs),

@@ -10,7 +10,7 @@ use serde_json::json;
 
 use crate::{NflocError, Setup};
 
-/// The three bound series of docs/model.md §7 that the CLI offers.
+/// The bound series of docs/model.md §7 and §11 that the CLI offers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum BoundSeries {
     /// KnownPilot, expected form, the scenario's `L`.
@@ -20,12 +20,23 @@ pub enum BoundSeries {
     /// "paper-style CRB": KnownPilot with `L = 1` (what the paper plots; compare its
     /// `peb_user_mean_m`).
     PaperStyle,
+    /// PilotGain (docs/model.md §11): pilots and transmit times known, one unknown complex gain
+    /// per user; expected form, the scenario's `L`.
+    PilotGain,
+    /// PilotClock (docs/model.md §11): as PilotGain plus an unknown clock offset per user;
+    /// expected form, the scenario's `L`.
+    PilotClock,
 }
 
 impl BoundSeries {
     /// Every series, in the order they are listed.
-    pub const ALL: [BoundSeries; 3] =
-        [BoundSeries::KnownPilot, BoundSeries::Conditional, BoundSeries::PaperStyle];
+    pub const ALL: [BoundSeries; 5] = [
+        BoundSeries::KnownPilot,
+        BoundSeries::PilotGain,
+        BoundSeries::PilotClock,
+        BoundSeries::Conditional,
+        BoundSeries::PaperStyle,
+    ];
 
     /// CLI name.
     pub fn name(self) -> &'static str {
@@ -33,10 +44,13 @@ impl BoundSeries {
             BoundSeries::KnownPilot => "known-pilot",
             BoundSeries::Conditional => "conditional",
             BoundSeries::PaperStyle => "paper-style",
+            BoundSeries::PilotGain => "pilot-gain",
+            BoundSeries::PilotClock => "pilot-clock",
         }
     }
 
-    /// Parses a comma-separated list (`known-pilot,conditional,paper-style`).
+    /// Parses a comma-separated list of `known-pilot`, `pilot-gain`, `pilot-clock`,
+    /// `conditional`, `paper-style` (e.g. `known-pilot,pilot-gain,pilot-clock,conditional`).
     pub fn parse_list(s: &str) -> Result<Vec<Self>, NflocError> {
         s.split(',')
             .map(str::trim)
@@ -78,6 +92,8 @@ impl BoundSeries {
             BoundSeries::KnownPilot => (Bound::KnownPilot, snapshots),
             BoundSeries::Conditional => (Bound::Conditional, snapshots),
             BoundSeries::PaperStyle => (Bound::KnownPilot, 1),
+            BoundSeries::PilotGain => (Bound::PilotGain, snapshots),
+            BoundSeries::PilotClock => (Bound::PilotClock, snapshots),
         }
     }
 
