@@ -61,6 +61,71 @@ pub enum HybridError {
         /// Length given.
         got: usize,
     },
+    /// `hybrid.phase_bits` is negative or above 16 (docs/model.md §12).
+    #[error("hybrid.phase_bits must be in 0..=16 (0: continuous), got {value}")]
+    InvalidPhaseBits {
+        /// The value given.
+        value: i64,
+    },
+    /// `hybrid.ttd_step_s` is negative or not finite (docs/model.md §12).
+    #[error("hybrid.ttd_step_s must be finite and >= 0 s (0: continuous), got {value:.3e} s")]
+    InvalidTtdStep {
+        /// The value given.
+        value: f64,
+    },
+    /// `hybrid.ttd_step_s` exceeds `hybrid.max_delay_s`.
+    #[error("hybrid.ttd_step_s = {step_s:.3e} s is larger than hybrid.max_delay_s = {max_delay_s:.3e} s")]
+    TtdStepAboveMaxDelay {
+        /// `Δt`.
+        step_s: f64,
+        /// `t_max`.
+        max_delay_s: f64,
+    },
+    /// A phase is not on the `b`-bit grid (docs/model.md §12).
+    #[error(
+        "phase of element {element} (chain {chain}) is {phase_rad:.3e} rad: not on the {bits}-bit grid (multiples of 2π/2^{bits} within 1e-12 relative)"
+    )]
+    PhaseOffGrid {
+        /// Element index `n`.
+        element: usize,
+        /// Its RF chain.
+        chain: usize,
+        /// The phase given.
+        phase_rad: f64,
+        /// `b`.
+        bits: u32,
+    },
+    /// A delay is not on the delay grid (docs/model.md §12).
+    #[error(
+        "delay of chain {chain}, TTD {ttd} is {delay_s:.3e} s: not on the grid of step {step_s:.3e} s (multiples of the step within 1e-12 relative, up to max_delay_s)"
+    )]
+    DelayOffGrid {
+        /// RF chain index.
+        chain: usize,
+        /// TTD index within the chain.
+        ttd: usize,
+        /// The delay given.
+        delay_s: f64,
+        /// `Δt`.
+        step_s: f64,
+    },
+    /// A grid operation on a quantisation whose phases or delays are continuous.
+    #[error(
+        "a configuration from grid indices needs quantised phases and delays (phase_bits > 0, ttd_step_s > 0)"
+    )]
+    NotQuantised,
+    /// A grid index beyond the grid.
+    #[error("{what} {index} is {value}, beyond the grid's largest index {max}")]
+    IndexBeyondGrid {
+        /// What the index is of.
+        what: &'static str,
+        /// Which element or TTD.
+        index: usize,
+        /// The index given.
+        value: u64,
+        /// The largest index of the grid.
+        max: u64,
+    },
     /// An error of the channel layer.
     #[error(transparent)]
     Channel(#[from] ChannelError),
@@ -77,7 +142,14 @@ impl HybridError {
             | HybridError::DelayOutOfRange { .. }
             | HybridError::InvalidMaxDelay { .. }
             | HybridError::NonFinitePhase { .. }
-            | HybridError::LengthMismatch { .. } => true,
+            | HybridError::LengthMismatch { .. }
+            | HybridError::InvalidPhaseBits { .. }
+            | HybridError::InvalidTtdStep { .. }
+            | HybridError::TtdStepAboveMaxDelay { .. }
+            | HybridError::PhaseOffGrid { .. }
+            | HybridError::DelayOffGrid { .. }
+            | HybridError::NotQuantised
+            | HybridError::IndexBeyondGrid { .. } => true,
             HybridError::Channel(e) => e.is_input_error(),
         }
     }

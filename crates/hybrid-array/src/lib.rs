@@ -3,7 +3,8 @@
 //! The TTD + phase-shifter hybrid array of docs/model.md §4: the partition `N = N_d N_t N_s`, analog
 //! settings that cannot hold an invalid value, the structured combiner `Q_m = T_m A` applied in
 //! O(N) per subcarrier (never densely on a hot path), the fused combined-steering kernel that
-//! the bound and estimation layers share, and the named presets.
+//! the bound and estimation layers share, the named presets, and quantised hardware
+//! ([`Quantisation`]: `b`-bit phase shifters and a delay step, docs/model.md §12).
 //!
 //! Special cases: PS-only is `t_max = 0`; fully digital is [`AnalogConfig::fully_digital`]
 //! (`Q_m = I`); single carrier is a band with `M = 1`.
@@ -26,6 +27,7 @@ mod error;
 pub mod orth;
 mod partition;
 pub mod presets;
+pub mod quant;
 
 pub use analog::AnalogConfig;
 pub use combined::{CombineScratch, CombinedSteering, RESYNC_EVERY, RangeColumn};
@@ -33,3 +35,4 @@ pub use combiner::Combiner;
 pub use error::HybridError;
 pub use orth::{OrthoError, orthonormalize, project_out};
 pub use partition::Partition;
+pub use quant::{GRID_TOLERANCE, MAX_PHASE_BITS, Quantisation};

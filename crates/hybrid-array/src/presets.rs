@@ -1,11 +1,12 @@
 //! Named analog presets: unit, random, fully digital, phase-shifter focus and true-time-delay
-//! focus (docs/model.md §4, §8).
+//! focus (docs/model.md §4, §8), and the focus presets on a quantisation grid
+//! (docs/model.md §12).
 
 use std::f64::consts::TAU;
 
 use nf_channel::{Band, Polar, SPEED_OF_LIGHT_M_PER_S, Ula, UserGeometry};
 
-use crate::{AnalogConfig, HybridError, Partition};
+use crate::{AnalogConfig, HybridError, Partition, Quantisation};
 
 /// Phase-shifter focus on `point` at the carrier: `t = 0`, `a_n = exp(+j 2π f_c d_n / c)`
 /// (docs/model.md §7 reference magnitudes; issue "ps-focus"). Coherent at `f_c` only: it splits the beam at
@@ -60,4 +61,55 @@ pub fn ttd_focus(
         })
         .collect();
     AnalogConfig::new(partition, phases, delays, max_delay_s)
+}
+
+/// [`ps_focus`] on the grid of `quant` (docs/model.md §12): each phase rounded to its nearest
+/// `b`-bit level (the delays are 0, always on the grid).
+pub fn ps_focus_on_grid(
+    ula: &Ula,
+    band: &Band,
+    partition: Partition,
+    max_delay_s: f64,
+    point: Polar,
+    quant: &Quantisation,
+) -> Result<AnalogConfig, HybridError> {
+    quant.round(&ps_focus(ula, band, partition, max_delay_s, point)?)
+}
+
+/// [`ttd_focus`] on the grid of `quant` (docs/model.md §12): each delay rounded to its nearest
+/// multiple of `Δt` in `[0, t_max]`, each phase to its nearest `b`-bit level.
+pub fn ttd_focus_on_grid(
+    ula: &Ula,
+    band: &Band,
+    partition: Partition,
+    max_delay_s: f64,
+    point: Polar,
+    quant: &Quantisation,
+) -> Result<AnalogConfig, HybridError> {
+    quant.round(&ttd_focus(ula, band, partition, max_delay_s, point)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nf_channel::Scenario;
+
+    #[test]
+    fn quantised_presets_lie_on_the_grid_and_continuous_ones_are_unchanged() {
+        let sc = Scenario::table_i();
+        let p = Partition::new(256, 8, 16).unwrap();
+        let u = sc.users()[1];
+        let q = Quantisation::new(3, 10e-12).unwrap();
+        let a = ttd_focus_on_grid(sc.ula(), sc.band(), p, 5e-9, u, &q).unwrap();
+        assert_eq!(q.check(&a), Ok(()));
+        assert!(q.check(&ttd_focus(sc.ula(), sc.band(), p, 5e-9, u).unwrap()).is_err());
+        assert!(a.delays_s().iter().any(|&t| t > 0.0));
+        let b = ps_focus_on_grid(sc.ula(), sc.band(), p, 5e-9, u, &q).unwrap();
+        assert_eq!(q.check(&b), Ok(()));
+        let c = Quantisation::CONTINUOUS;
+        assert_eq!(
+            ttd_focus_on_grid(sc.ula(), sc.band(), p, 5e-9, u, &c).unwrap(),
+            ttd_focus(sc.ula(), sc.band(), p, 5e-9, u).unwrap()
+        );
+    }
 }
