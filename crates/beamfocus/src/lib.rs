@@ -10,6 +10,9 @@
 //!   for the quadratic objectives) and the TTD step (coordinate-wise 1-D search that resolves the
 //!   carrier period, with or without a common sub-array phase, or a joint gradient step); the
 //!   objective never gets worse ([`DesignInfo::values`]);
+//! - [`design_on_grid`]: designs for quantised hardware (docs/model.md §12): the continuous design
+//!   rounded to the grid ([`GridMethod::RoundOnly`], the baseline) or improved on the grid by
+//!   discrete coordinate ascent ([`GridMethod::CoordinateAscent`]), never worse than the baseline;
 //! - [`Scheme`]: `optimal`, `ps-only`, `random`, the focus presets and `prior(σ)`, built for a
 //!   [`Setup`] (scenario, partition, `t_max`);
 //! - [`alternating_localization`]: Algorithm 2 (localise, redesign at the estimate, observe anew).
@@ -37,7 +40,10 @@ pub use alternating::{
     alternating_monte_carlo, rmse_per_iteration,
 };
 pub use context::{DesignContext, ObjectiveGradient};
-pub use design::{Design, DesignInfo, DesignOptions, TtdUpdate, design, design_best_of};
+pub use design::{
+    Design, DesignInfo, DesignOptions, GridDesign, GridInfo, GridMethod, GridOptions, PositionedGridDesign,
+    TtdUpdate, design, design_at_on_grid, design_best_of, design_on_grid,
+};
 pub use error::DesignError;
 pub use objective::Objective;
 pub use schemes::{

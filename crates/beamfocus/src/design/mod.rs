@@ -30,9 +30,14 @@ use manifold_opt::{Armijo, BetaRule, ConjugateGradient, StoppingCriteria};
 use crate::context::{Point, Undefined, Workspace};
 use crate::{DesignContext, DesignError, Objective};
 
+mod grid;
 mod ps;
 mod search;
 mod ttd;
+
+pub use grid::{
+    GridDesign, GridInfo, GridMethod, GridOptions, PositionedGridDesign, design_at_on_grid, design_on_grid,
+};
 
 const ZERO: c64 = c64 { re: 0.0, im: 0.0 };
 
