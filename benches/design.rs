@@ -4,11 +4,17 @@
 //! - `design/optimal_paper_delay_only`: the same with the paper's plain delay search, the baseline
 //!   of the ratio;
 //! - `design/optimal_peb-conditional`: the direct Conditional-PEB design (three starts);
+//! - `design/grid-aware_peb-conditional_3bit`: the same design on 3-bit phase shifters with
+//!   continuous delays, continuous solve then the discrete coordinate ascent of
+//!   `beamfocus::design_on_grid` (docs/model.md §12; the quantisation issue's bar: at most 2 s);
 //! - `objective/peb-conditional_gradient`: one evaluation of that objective and its gradient.
 
-use beamfocus::{DesignContext, DesignOptions, Objective, Scheme, TtdUpdate, build_scheme};
+use beamfocus::{
+    DesignContext, DesignOptions, GridMethod, GridOptions, Objective, Scheme, TtdUpdate, build_scheme,
+    design_at_on_grid,
+};
 use criterion::{Criterion, criterion_group, criterion_main};
-use hybrid_array::Partition;
+use hybrid_array::{Partition, Quantisation};
 use nf_channel::Scenario;
 
 /// The [`beamfocus::Setup`] of a scenario, partition and `t_max`.
@@ -32,6 +38,22 @@ fn benches(c: &mut Criterion) {
     g.bench_function("optimal_peb-conditional", |b| {
         b.iter(|| {
             build_scheme(&Scheme::Optimal, &setup(&sc, p, 5e-9), Objective::PebConditional, &o).unwrap()
+        })
+    });
+    let q3 = Quantisation::new(3, 0.0).unwrap();
+    g.bench_function("grid-aware_peb-conditional_3bit", |b| {
+        b.iter(|| {
+            design_at_on_grid(
+                &setup(&sc, p, 5e-9),
+                5e-9,
+                sc.users().to_vec(),
+                Objective::PebConditional,
+                &o,
+                &q3,
+                GridMethod::CoordinateAscent,
+                &GridOptions::default(),
+            )
+            .unwrap()
         })
     });
     g.finish();

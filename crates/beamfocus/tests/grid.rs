@@ -73,7 +73,7 @@ fn grid_design_is_never_worse_than_rounding() {
 }
 
 /// Coordinate-wise optimality of the phase pass, checked by brute force outside the design: at
-/// the end of a converged 2-bit design (continuous delays), no single element moved to any other
+/// the end of a 2-bit design (continuous delays) run until a sweep accepts no move, no single element moved to any other
 /// level improves the objective by more than the acceptance threshold (1e-12 relative).
 #[test]
 fn converged_phases_are_coordinate_wise_optimal() {
@@ -86,7 +86,7 @@ fn converged_phases_are_coordinate_wise_optimal() {
             &q,
             GridMethod::CoordinateAscent,
             &GridOptions { max_sweeps: 50, delay_candidates: 4 },
-            &DesignOptions::default(),
+            &DesignOptions { rel_tol: 0.0, ..Default::default() },
             continuous(&ula, &ctx, obj),
         )
         .unwrap();

@@ -13,13 +13,17 @@
 //!   exactly for the quadratic objectives), `Re(e^{jψ} P(t)) + const` with
 //!   `P(t) = Σ_m β_m e^{j2π f_m t}` (docs/model.md §8). `ψ` is restricted to the phase grid
 //!   (`2πr/2^b`, which keeps every phase of the sub-array on the grid; any `ψ` when `b = 0`), and
-//!   `t` runs over every grid delay `jΔt ≤ t_max` (`Δt > 0`), or over 10 points per period of the
-//!   highest subcarrier followed by golden-section refinement (`Δt = 0`). The
+//!   `t` runs over every grid delay `jΔt ≤ t_max` (`Δt > 0`); for continuous delays (or a grid
+//!   finer than 10 points per period of the highest subcarrier) the envelope `|P(t)|` is scanned
+//!   at 8 points per period of its highest harmonic, and the phase-grid mismatch resolved by 33
+//!   points and golden section within one period of the highest subcarrier of each envelope peak
+//!   (then rounded to the grid, if any). The
 //!   [`GridOptions::delay_candidates`] best local minima of this model are evaluated exactly and the
 //!   best is kept if it improves.
 //!
-//! Sweeps (phase pass, then delay pass) repeat until one accepts no move or
-//! [`GridOptions::max_sweeps`] is reached; the final setting is re-evaluated from scratch and, should
+//! Sweeps (phase pass, then delay pass) repeat until one accepts no move or improves the loss by
+//! no more than [`DesignOptions::rel_tol`] of its magnitude, or [`GridOptions::max_sweeps`] is
+//! reached; the final setting is re-evaluated from scratch and, should
 //! rounding in that evaluation ever make it worse than the baseline, the baseline is returned
 //! ([`GridInfo::fell_back`]).
 
@@ -31,7 +35,7 @@ use hybrid_array::{AnalogConfig, Quantisation};
 use nf_channel::Polar;
 use nf_channel::signal::noise_variances;
 
-use super::search::{golden_max, trig_sum};
+use super::search::{envelope2, golden_max, trig_sum};
 use super::{Design, DesignOptions, State, ZERO, renormalise};
 use crate::context::{Workspace, ttd_phasor};
 use crate::{DesignContext, DesignError, Objective, Setup, default_starts, design_best_of};
@@ -88,7 +92,8 @@ pub struct GridInfo {
     pub phase_moves: usize,
     /// Delay moves accepted.
     pub delay_moves: usize,
-    /// Whether a sweep accepted no move (otherwise the sweep limit stopped it).
+    /// Whether a sweep accepted no move or improved by no more than `rel_tol` (otherwise the sweep
+    /// limit stopped it).
     pub converged: bool,
     /// Whether the final exact re-evaluation was worse than the baseline, so the baseline was
     /// returned instead.
@@ -213,9 +218,10 @@ pub fn design_on_grid(
         if quant.phase_levels().is_none() {
             renormalise(&mut st.point.ps);
         }
+        let before = objective.loss_of(*info.values.last().expect("non-empty"));
         st.loss = st.resync()?;
         info.values.push(objective.loss_of(st.loss));
-        if moves == 0 {
+        if moves == 0 || before - st.loss <= options.rel_tol * before.abs() {
             info.converged = true;
             break;
         }
@@ -446,15 +452,33 @@ impl State<'_> {
                     .collect()
             }
             _ => {
-                let step = t_max / fine_top as f64;
-                let vals = scan(freqs, &beta, step, fine_top, &best_rot);
-                best_local_minima(&vals, candidates)
+                // The model is −|P(t)| cos δ(t), δ ≤ π/2^b the distance of arg P to the phase
+                // grid: the envelope |P| (harmonics up to the band's span) is scanned at 8 points
+                // per period of its highest harmonic and refined, then δ (period 1/f_c) is
+                // resolved within one period of the highest subcarrier of each envelope peak.
+                let span = freqs[mm - 1] - freqs[0];
+                let top = ((8.0 * span * t_max).ceil() as u64).max(8);
+                let step = t_max / top as f64;
+                let env: Vec<f64> = (0..=top).map(|j| -envelope2(freqs, &beta, j as f64 * step)).collect();
+                best_local_minima(&env, candidates)
                     .into_iter()
                     .map(|j| {
                         let t0 = j as f64 * step;
                         let (lo, hi) = ((t0 - step).max(0.0), (t0 + step).min(t_max));
-                        let (t, neg) = golden_max(lo, hi, |t| -model(t));
-                        let t = if -neg <= vals[j] { t } else { t0 };
+                        let (te, _) = golden_max(lo, hi, |t| envelope2(freqs, &beta, t));
+                        let (lo, hi) = ((te - 1.0 / f_max).max(0.0), (te + 1.0 / f_max).min(t_max));
+                        let fine = (hi - lo) / 32.0;
+                        let (mut tb, mut vb) = (te, model(te));
+                        for k in 0..=32 {
+                            let t = lo + k as f64 * fine;
+                            let v = model(t);
+                            if v < vb {
+                                (tb, vb) = (t, v);
+                            }
+                        }
+                        let (t, neg) =
+                            golden_max((tb - fine).max(0.0), (tb + fine).min(t_max), |t| -model(t));
+                        let t = if -neg <= vb { t } else { tb };
                         match quant.delay_index(t, t_max) {
                             Some(j) => (quant.delay_of_index(j, t_max), Some(j)),
                             None => (t, None),
