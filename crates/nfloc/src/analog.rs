@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use hybrid_array::{AnalogConfig, Partition, presets};
+use hybrid_array::{AnalogConfig, Partition, Quantisation, presets};
 use nf_channel::trial_rng;
 
 use crate::{NflocError, Setup};
@@ -55,6 +55,18 @@ pub fn preset(
     })
 }
 
+/// [`preset`] on the grid of `quant` (docs/model.md §12): every phase and delay rounded to its
+/// nearest grid value (the preset itself for continuous hardware).
+pub fn preset_on_grid(
+    setup: &Setup,
+    which: AnalogPreset,
+    focus_user: usize,
+    seed: u64,
+    quant: &Quantisation,
+) -> Result<AnalogConfig, NflocError> {
+    Ok(quant.round(&preset(setup, which, focus_user, seed)?)?)
+}
+
 /// The analog file (JSON): the partition, `N` phases and `N_d` rows of `N_t` delays, plus free
 /// metadata.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -95,6 +107,26 @@ impl AnalogFile {
         let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
         let f: AnalogFile = serde_json::from_str(&text).map_err(|e| err(e.to_string()))?;
         f.to_config(setup).map_err(err)
+    }
+
+    /// [`AnalogFile::load`], then the check that every phase and delay lies on the grid of
+    /// `quant` (docs/model.md §12); an off-grid file is a usage error naming its first off-grid
+    /// entry.
+    pub fn load_on_grid(
+        path: &std::path::Path,
+        setup: &Setup,
+        quant: &Quantisation,
+    ) -> Result<AnalogConfig, NflocError> {
+        let a = Self::load(path, setup)?;
+        quant.check(&a).map_err(|e| NflocError::AnalogFile {
+            path: path.display().to_string(),
+            message: format!(
+                "{e} (the scenario's [hybrid] phase_bits = {}, ttd_step_s = {:e} s)",
+                quant.phase_bits(),
+                quant.ttd_step_s()
+            ),
+        })?;
+        Ok(a)
     }
 
     /// Validates against `setup` (every mismatch, one per line) and builds the configuration.

@@ -5,7 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use hybrid_array::Partition;
+use hybrid_array::{Partition, Quantisation};
 use nf_channel::{Band, Polar, Scenario, Snr, Ula};
 
 use crate::NflocError;
@@ -42,6 +42,10 @@ pub struct HybridConfig {
     pub ttds_per_chain: usize,
     /// `t_max`, seconds.
     pub max_delay_s: f64,
+    /// Phase-shifter resolution `b` in bits, `0..=16` (`0`: continuous; docs/model.md §12).
+    pub phase_bits: i64,
+    /// TTD resolution `Δt`, seconds, in `[0, max_delay_s]` (`0`: continuous; docs/model.md §12).
+    pub ttd_step_s: f64,
 }
 
 /// `[signal]`: snapshots and SNR.
@@ -92,7 +96,7 @@ impl Default for BandConfig {
 }
 impl Default for HybridConfig {
     fn default() -> Self {
-        Self { rf_chains: 8, ttds_per_chain: 16, max_delay_s: 5e-9 }
+        Self { rf_chains: 8, ttds_per_chain: 16, max_delay_s: 5e-9, phase_bits: 0, ttd_step_s: 0.0 }
     }
 }
 impl Default for SignalConfig {
@@ -154,6 +158,25 @@ impl Config {
                 self.hybrid.max_delay_s
             )));
         }
+        self.quantisation()?;
         Ok(Setup { scenario, partition, max_delay_s: self.hybrid.max_delay_s })
+    }
+
+    /// The validated quantisation of `[hybrid]` (docs/model.md §12): `phase_bits` in `0..=16`,
+    /// `ttd_step_s` finite, `>= 0` and at most `max_delay_s`; usage errors name the key.
+    pub fn quantisation(&self) -> Result<Quantisation, NflocError> {
+        let h = &self.hybrid;
+        let bits = u32::try_from(h.phase_bits)
+            .map_err(|_| hybrid_array::HybridError::InvalidPhaseBits { value: h.phase_bits })?;
+        let q = Quantisation::new(bits, h.ttd_step_s).map_err(|e| match e {
+            hybrid_array::HybridError::InvalidPhaseBits { .. } => {
+                hybrid_array::HybridError::InvalidPhaseBits { value: h.phase_bits }
+            }
+            e => e,
+        })?;
+        if h.max_delay_s.is_finite() {
+            q.validate_for(h.max_delay_s)?;
+        }
+        Ok(q)
     }
 }

@@ -3,9 +3,12 @@
 
 use std::path::Path;
 
-use beamfocus::{DesignOptions, Objective, PositionedDesign, TtdUpdate, design_at, perturb_positions};
+use beamfocus::{
+    DesignOptions, GridMethod, GridOptions, Objective, PositionedDesign, TtdUpdate, design_at,
+    design_at_on_grid, perturb_positions,
+};
 use fim_crb::{Bound, expected_fim};
-use hybrid_array::Combiner;
+use hybrid_array::{Combiner, Quantisation};
 use nf_channel::{Cartesian, Polar, trial_rng};
 use serde_json::{Value, json};
 
@@ -59,6 +62,10 @@ pub struct DesignRequest {
     pub seed: u64,
     /// The alternation's options.
     pub options: DesignOptions,
+    /// The hardware's quantisation (docs/model.md §12; continuous: the plain design).
+    pub quantisation: Quantisation,
+    /// With quantised hardware: round the continuous design, or improve it on the grid.
+    pub method: GridMethod,
 }
 
 /// Designs for `setup`; returns the design and the analog file with its metadata: objective,
@@ -97,7 +104,24 @@ pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(PositionedDesign, A
             ),
         });
     }
-    let d = design_at(setup, t_design, at, req.objective, &req.options)?;
+    let q = &req.quantisation;
+    let (d, grid) = if q.is_continuous() {
+        (design_at(setup, t_design, at, req.objective, &req.options)?, None)
+    } else {
+        let g = design_at_on_grid(
+            setup,
+            t_design,
+            at,
+            req.objective,
+            &req.options,
+            q,
+            req.method,
+            &GridOptions::default(),
+        )?;
+        let gd = g.design;
+        let d = PositionedDesign { analog: gd.analog, positions: g.positions, info: gd.continuous.info };
+        (d, Some(gd.info))
+    };
     let info = &d.info;
     let comb = Combiner::new(&d.analog, sc.band());
     let mut pebs = serde_json::Map::new();
@@ -137,7 +161,31 @@ pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(PositionedDesign, A
         "bounds_at_true_positions": pebs,
         "nfloc_version": env!("CARGO_PKG_VERSION"),
     });
-    if let Value::Object(m) = meta {
+    if let Value::Object(mut m) = meta {
+        if let Some(g) = grid {
+            // On the grid, `value` and `design_seconds` are the final design's; the continuous
+            // stage keeps its record in `values_per_round`.
+            m.insert("value".into(), json!(g.value()));
+            m.insert("design_seconds".into(), json!(info.seconds + g.seconds));
+            m.insert(
+                "quantisation".into(),
+                json!({
+                    "phase_bits": q.phase_bits(),
+                    "ttd_step_s": q.ttd_step_s(),
+                    "method": g.method.name(),
+                    "continuous_value": g.continuous_value,
+                    "rounded_value": g.rounded_value,
+                    "grid_value": g.value(),
+                    "values_per_sweep": g.values,
+                    "sweeps": g.values.len() - 1,
+                    "phase_moves": g.phase_moves,
+                    "delay_moves": g.delay_moves,
+                    "converged": g.converged,
+                    "fell_back_to_rounded": g.fell_back,
+                    "grid_seconds": g.seconds,
+                }),
+            );
+        }
         file.metadata = m;
     }
     Ok((d, file))

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
-use nfloc::analog::{AnalogFile, AnalogPreset, preset};
+use nfloc::analog::{AnalogFile, AnalogPreset, preset_on_grid};
 use nfloc::crb::{BoundSeries, crb_rows, crb_table};
 use nfloc::limits::{Limits, Workload};
 use nfloc::{Config, NflocError};
@@ -135,6 +135,10 @@ struct DesignArgs {
     /// Largest number of PS + TTD rounds.
     #[arg(long, default_value_t = 30)]
     max_rounds: usize,
+    /// With quantised hardware (`[hybrid] phase_bits`, `ttd_step_s`): only round the continuous
+    /// design to the grid (the baseline) instead of improving it on the grid.
+    #[arg(long)]
+    round_only: bool,
     /// The analog file to write.
     #[arg(long, value_name = "FILE")]
     out: PathBuf,
@@ -213,9 +217,10 @@ fn run_crb(args: &CrbArgs) -> Result<String, NflocError> {
     let snrs = if s.snr_db.is_empty() { vec![config.signal.snr_db] } else { s.snr_db.clone() };
     config.check_limits(&Workload::Bounds { rows: bounds.len() * snrs.len() }, &Limits::from_env()?)?;
     let setup = config.setup()?;
+    let quant = config.quantisation()?;
     let analog = match &s.analog_file {
-        Some(path) => AnalogFile::load(path, &setup)?,
-        None => preset(&setup, s.analog, s.focus_user, s.seed)?,
+        Some(path) => AnalogFile::load_on_grid(path, &setup, &quant)?,
+        None => preset_on_grid(&setup, s.analog, s.focus_user, s.seed, &quant)?,
     };
     let rows = crb_rows(&setup, &analog, &bounds, &snrs)?;
     Ok(if args.json {
@@ -238,9 +243,10 @@ fn run_locate(args: &LocateArgs) -> Result<String, NflocError> {
     let work = Workload::Locate { snrs: snrs.len(), trials: args.trials, threads: args.threads };
     config.check_limits(&work, &Limits::from_env()?)?;
     let setup = config.setup()?;
+    let quant = config.quantisation()?;
     let analog = match &s.analog_file {
-        Some(path) => AnalogFile::load(path, &setup)?,
-        None => preset(&setup, s.analog, s.focus_user, s.seed)?,
+        Some(path) => AnalogFile::load_on_grid(path, &setup, &quant)?,
+        None => preset_on_grid(&setup, s.analog, s.focus_user, s.seed, &quant)?,
     };
     for &x in &snrs {
         nf_channel::Snr::from_db(x)?;
@@ -301,6 +307,12 @@ fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
             max_alternations: args.max_rounds,
             ..Default::default()
         },
+        quantisation: config.quantisation()?,
+        method: if args.round_only {
+            beamfocus::GridMethod::RoundOnly
+        } else {
+            beamfocus::GridMethod::CoordinateAscent
+        },
     };
     let (_, file) = design(&setup, &req)?;
     let text = serde_json::to_string_pretty(&file).map_err(|e| NflocError::Output(e.to_string()))? + "\n";
@@ -334,8 +346,31 @@ fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
             m["snr_db"],
             sig(&b["peb_known_pilot_m"]),
             sig(&b["peb_conditional_m"]),
-        )
+        ) + &grid_summary(m, unit)
     })
+}
+
+/// The line of `nfloc design` on quantised hardware (nothing for continuous hardware).
+fn grid_summary(m: &serde_json::Map<String, serde_json::Value>, unit: &str) -> String {
+    let Some(q) = m.get("quantisation") else { return String::new() };
+    let sig = |v: &serde_json::Value| v.as_f64().map_or_else(|| "n/a".to_string(), nfloc::limits::format_sig);
+    let bits = match q["phase_bits"].as_u64() {
+        Some(0) | None => "continuous phases".to_string(),
+        Some(b) => format!("{b}-bit phases"),
+    };
+    let step = match q["ttd_step_s"].as_f64() {
+        Some(s) if s > 0.0 => format!("delay step {} s", nfloc::limits::format_sig(s)),
+        _ => "continuous delays".to_string(),
+    };
+    format!(
+        "on the grid ({bits}, {step}): continuous {}{unit}, rounded {}{unit}, {} {}{unit} ({} sweeps, {:.3} s)\n",
+        sig(&q["continuous_value"]),
+        sig(&q["rounded_value"]),
+        q["method"].as_str().unwrap_or(""),
+        sig(&q["grid_value"]),
+        q["sweeps"],
+        q["grid_seconds"].as_f64().unwrap_or(f64::NAN),
+    )
 }
 
 fn figure_options(r: &RunArgs) -> Result<nfloc::figure::FigureOptions, NflocError> {

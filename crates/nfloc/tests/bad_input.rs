@@ -85,6 +85,22 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         ("hybrid.ttds_per_chain = 0", "[hybrid]\nttds_per_chain = 0\n", "hybrid.ttds_per_chain"),
         ("hybrid.max_delay_s negative", "[hybrid]\nmax_delay_s = -1e-9\n", "hybrid.max_delay_s"),
         ("hybrid.max_delay_s infinite", "[hybrid]\nmax_delay_s = inf\n", "hybrid.max_delay_s"),
+        ("hybrid.phase_bits negative", "[hybrid]\nphase_bits = -1\n", "hybrid.phase_bits"),
+        ("hybrid.phase_bits above 16", "[hybrid]\nphase_bits = 17\n", "hybrid.phase_bits"),
+        ("hybrid.phase_bits a float (wrong type)", "[hybrid]\nphase_bits = 2.5\n", "phase_bits"),
+        ("hybrid.ttd_step_s negative", "[hybrid]\nttd_step_s = -1e-12\n", "hybrid.ttd_step_s"),
+        ("hybrid.ttd_step_s NaN", "[hybrid]\nttd_step_s = nan\n", "hybrid.ttd_step_s"),
+        ("hybrid.ttd_step_s infinite", "[hybrid]\nttd_step_s = inf\n", "hybrid.ttd_step_s"),
+        (
+            "hybrid.ttd_step_s above max_delay_s",
+            "[hybrid]\nttd_step_s = 6e-9\n",
+            "larger than hybrid.max_delay_s",
+        ),
+        (
+            "hybrid.ttd_step_s with max_delay_s = 0",
+            "[hybrid]\nmax_delay_s = 0.0\nttd_step_s = 1e-12\n",
+            "hybrid.ttd_step_s",
+        ),
         ("signal.snapshots = 0", "[signal]\nsnapshots = 0\n", "signal.snapshots"),
         ("signal.snr_db NaN", "[signal]\nsnr_db = nan\n", "snr_db"),
         ("signal.snr_db a string (wrong type)", "[signal]\nsnr_db = \"high\"\n", "snr_db"),
@@ -246,6 +262,35 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         let p = write(&dir, &format!("analog{i}.json"), &text);
         add(class, args(&["crb", "--analog-file", &p]), 2, word);
     }
+    // Off the grid of a quantised scenario (docs/model.md §12): the first off-grid entry is named.
+    let q3 = write(&dir, "bits3.toml", "[hybrid]\nphase_bits = 3\nttd_step_s = 1e-12\n");
+    let p = write(&dir, "off-grid-phase.json", &broken(&|v| v["phases_rad"][37] = 0.1.into()));
+    add(
+        "analog file phase off the 3-bit grid",
+        args(&["crb", "--config", &q3, "--analog-file", &p]),
+        2,
+        "phase of element 37 (chain 1)",
+    );
+    let p = write(&dir, "off-grid-delay.json", &broken(&|v| v["delays_s"][1][2] = 1.5e-12.into()));
+    add(
+        "analog file delay off the 1 ps grid",
+        args(&["crb", "--config", &q3, "--analog-file", &p]),
+        2,
+        "delay of chain 1, TTD 2",
+    );
+    add(
+        "locate: analog file off the grid",
+        args(&["locate", "--config", &q3, "--analog-file", &p, "--trials", "1"]),
+        2,
+        "not on the grid",
+    );
+    let p = write(&dir, "bits-bad.toml", "[hybrid]\nphase_bits = 20\n");
+    add(
+        "design with phase_bits above 16",
+        args(&["design", "--config", &p, "--out", &d("never.json")]),
+        2,
+        "hybrid.phase_bits",
+    );
     add("analog file missing", args(&["crb", "--analog-file", &d("no-such.json")]), 2, "invalid analog file");
     let p = write(&dir, "ok-analog.json", &base.to_string());
     add(

@@ -358,3 +358,50 @@ fn locate_prints_the_same_bytes_on_1_2_and_3_threads() {
         assert_eq!(run(t), one, "--threads {t} differs from --threads 1");
     }
 }
+
+/// Quantised hardware (docs/model.md §12) end to end: `nfloc design` on a 2-bit, 10 ps scenario
+/// writes a file on the grid that `crb --analog-file` accepts and reproduces; `--round-only` gives
+/// the rounded baseline, which the grid-aware design does not do worse than; a continuous design's
+/// file is refused by the quantised scenario, naming the first off-grid entry; and a continuous
+/// scenario's design carries no quantisation record.
+#[test]
+fn quantised_design_lies_on_the_grid_and_beats_rounding() {
+    let dir = std::env::temp_dir().join(format!("nfloc-cli-quant-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let q = tmp("quant.toml", "[hybrid]\nphase_bits = 2\nttd_step_s = 1e-11\n");
+    let q = q.to_str().unwrap();
+    let (grid, round, cont) = (dir.join("grid.json"), dir.join("round.json"), dir.join("cont.json"));
+    let (grid, round, cont) = (grid.to_str().unwrap(), round.to_str().unwrap(), cont.to_str().unwrap());
+    let run = |extra: &[&str], out: &str| {
+        let mut a = vec!["design", "--objective", "paper", "--config", q, "--out", out, "--json"];
+        a.extend_from_slice(extra);
+        let o = nfloc(&a);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        json_lines(&o).remove(0)
+    };
+    let g = run(&[], grid);
+    let r = run(&["--round-only"], round);
+    assert_eq!(g["quantisation"]["method"], "grid-aware");
+    assert_eq!(r["quantisation"]["method"], "round-only");
+    assert_eq!(g["quantisation"]["phase_bits"], 2);
+    // The same continuous design underneath, so the same baseline.
+    assert_eq!(g["quantisation"]["rounded_value"], r["quantisation"]["rounded_value"]);
+    assert_eq!(r["value"], r["quantisation"]["rounded_value"]);
+    let (vg, vr) = (g["value"].as_f64().unwrap(), r["value"].as_f64().unwrap());
+    assert!(vg >= vr && vr > 0.0, "paper objective is maximised: grid {vg}, rounded {vr}");
+    for (meta, path) in [(&g, grid), (&r, round)] {
+        let crb = nfloc(&["crb", "--config", q, "--analog-file", path, "--json"]);
+        assert!(crb.status.success(), "{}", String::from_utf8_lossy(&crb.stderr));
+        let rows = json_lines(&crb);
+        assert_eq!(rows[1]["peb_m"], meta["bounds_at_true_positions"]["peb_conditional_m"]);
+    }
+    let c = nfloc(&["design", "--objective", "paper", "--out", cont, "--json"]);
+    assert!(c.status.success());
+    assert!(json_lines(&c)[0].get("quantisation").is_none());
+    let off = nfloc(&["crb", "--config", q, "--analog-file", cont]);
+    assert_usage_error(&off, "not on the 2-bit grid");
+    // The human summary states the three values with units.
+    let o = nfloc(&["design", "--objective", "paper", "--config", q, "--out", grid]);
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert!(text.contains("on the grid (2-bit phases, delay step 1.00e-11 s): continuous"), "{text}");
+}
