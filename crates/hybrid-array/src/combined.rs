@@ -98,113 +98,122 @@ pub struct CombineScratch {
     sums: Vec<f64>,
 }
 
-/// The planes of [`chain_sums`]: lane-ordered `v` (re, im) and the step multiplier `μ` (re, im).
+/// The planes of [`chain_sums`]: lane-ordered `v` (re, im), the step multiplier `μ` (re, im)
+/// and the derivative weights `w1`, `w2` (empty without derivative columns).
 struct Planes<'a> {
     vr: &'a mut [f64],
     vi: &'a mut [f64],
     mr: &'a [f64],
     mi: &'a [f64],
+    w1: &'a [f64],
+    w2: &'a [f64],
 }
 
-/// What one pass of [`chain_sums`] does to each element before it is added.
-#[derive(Clone, Copy)]
-enum Pass<'a> {
-    /// `v ← v ∘ μ` (the subcarrier step), then add `v`.
-    Step,
-    /// Add `v` as it is.
-    Plain,
-    /// Add `v ∘ w` (`v` unchanged).
-    Weighted(&'a [f64]),
-}
-
-/// One block of `V` SIMD vectors (lanes `c..c + V·L`) of the chain sums
-/// `s_i = Σ_j x[j N_d + i]`, `x` as chosen by `pass`. The `2V` accumulators stay in registers and
-/// the rows are added in a fixed order, lane by lane, so the result does not depend on the
-/// vector width (deterministic across instruction sets).
+/// One block of `V` SIMD vectors (lanes `c..c + V·L`) of the chain sums of `MS` consecutive
+/// subcarriers in one pass over the rows. For subcarrier `s` of the pass, each row first steps
+/// `v ← v ∘ μ` (all but the first subcarrier of the pass, and the first too when `step0`), then
+/// adds `v` to column 0 and, when `C = 3`, `v ∘ w1` and `v ∘ w2` to columns 1 and 2:
+/// `s_{s,col,i} = Σ_j x[j N_d + i]`, written to `sr`/`si` at `(s·C + col)·N_d + i`.
+///
+/// Every accumulator adds the rows in row order, lane by lane, with the same operations as a
+/// pass per column and subcarrier (the step is one fused multiply-add after a product, the
+/// weighted terms a product then an add), so neither the fusion nor the vector width changes a
+/// bit; the `2·C·MS·V` independent accumulators only hide the latency of the additions.
 #[inline(always)]
-fn block_sums<S: pulp::Simd, const V: usize>(
+fn block_sums<S: pulp::Simd, const V: usize, const C: usize, const MS: usize>(
     simd: S,
     pl: &mut Planes<'_>,
-    pass: Pass<'_>,
+    step0: bool,
     c: usize,
+    nd: usize,
     sr: &mut [f64],
     si: &mut [f64],
 ) {
-    let nd = sr.len();
     let w = V * S::F64_LANES;
     let zero = simd.splat_f64s(0.0);
-    let (mut ar, mut ai) = ([zero; V], [zero; V]);
-    // Each row's block is one exact chunk of `V` vectors, so `k < V` needs no bounds checks and
-    // the loops over `k` unroll.
-    fn vectors<S: pulp::Simd>(
-        x: &[f64],
-        lo: usize,
-        w: usize,
-        v: usize,
-    ) -> std::slice::ChunksExact<'_, S::f64s> {
-        S::as_simd_f64s(&x[lo..lo + w]).0.chunks_exact(v)
+    let (mut ar, mut ai) = ([[[zero; V]; C]; MS], [[[zero; V]; C]; MS]);
+    #[inline(always)]
+    fn vectors<S: pulp::Simd, const V: usize>(x: &[f64], lo: usize, w: usize) -> &[S::f64s] {
+        let v = S::as_simd_f64s(&x[lo..lo + w]).0;
+        &v[..V]
     }
     for lo in (c..pl.vr.len()).step_by(nd) {
-        let r = S::as_mut_simd_f64s(&mut pl.vr[lo..lo + w]).0.chunks_exact_mut(V);
-        let i = S::as_mut_simd_f64s(&mut pl.vi[lo..lo + w]).0.chunks_exact_mut(V);
-        for (r, i) in r.zip(i) {
-            match pass {
-                Pass::Step => {
-                    for (a, b) in vectors::<S>(pl.mr, lo, w, V).zip(vectors::<S>(pl.mi, lo, w, V)) {
-                        for k in 0..V {
-                            let (x, y) = (r[k], i[k]);
-                            r[k] = simd.negate_mul_add_f64s(y, b[k], simd.mul_f64s(x, a[k]));
-                            i[k] = simd.mul_add_f64s(x, b[k], simd.mul_f64s(y, a[k]));
-                            ar[k] = simd.add_f64s(ar[k], r[k]);
-                            ai[k] = simd.add_f64s(ai[k], i[k]);
-                        }
-                    }
+        let r = &mut S::as_mut_simd_f64s(&mut pl.vr[lo..lo + w]).0[..V];
+        let i = &mut S::as_mut_simd_f64s(&mut pl.vi[lo..lo + w]).0[..V];
+        let (a, b) = if MS > 1 || step0 {
+            (vectors::<S, V>(pl.mr, lo, w), vectors::<S, V>(pl.mi, lo, w))
+        } else {
+            (&[][..], &[][..])
+        };
+        let (u1, u2) = if C == 3 {
+            (vectors::<S, V>(pl.w1, lo, w), vectors::<S, V>(pl.w2, lo, w))
+        } else {
+            (&[][..], &[][..])
+        };
+        for s in 0..MS {
+            for k in 0..V {
+                if s > 0 || step0 {
+                    let (x, y) = (r[k], i[k]);
+                    r[k] = simd.negate_mul_add_f64s(y, b[k], simd.mul_f64s(x, a[k]));
+                    i[k] = simd.mul_add_f64s(x, b[k], simd.mul_f64s(y, a[k]));
                 }
-                Pass::Plain => {
-                    for k in 0..V {
-                        ar[k] = simd.add_f64s(ar[k], r[k]);
-                        ai[k] = simd.add_f64s(ai[k], i[k]);
-                    }
-                }
-                Pass::Weighted(wt) => {
-                    for u in vectors::<S>(wt, lo, w, V) {
-                        for k in 0..V {
-                            ar[k] = simd.add_f64s(ar[k], simd.mul_f64s(r[k], u[k]));
-                            ai[k] = simd.add_f64s(ai[k], simd.mul_f64s(i[k], u[k]));
-                        }
-                    }
+                ar[s][0][k] = simd.add_f64s(ar[s][0][k], r[k]);
+                ai[s][0][k] = simd.add_f64s(ai[s][0][k], i[k]);
+                if C == 3 {
+                    ar[s][1][k] = simd.add_f64s(ar[s][1][k], simd.mul_f64s(r[k], u1[k]));
+                    ai[s][1][k] = simd.add_f64s(ai[s][1][k], simd.mul_f64s(i[k], u1[k]));
+                    ar[s][C - 1][k] = simd.add_f64s(ar[s][C - 1][k], simd.mul_f64s(r[k], u2[k]));
+                    ai[s][C - 1][k] = simd.add_f64s(ai[s][C - 1][k], simd.mul_f64s(i[k], u2[k]));
                 }
             }
         }
     }
-    let (or, oi) = (S::as_mut_simd_f64s(&mut sr[c..c + w]).0, S::as_mut_simd_f64s(&mut si[c..c + w]).0);
-    or.copy_from_slice(&ar);
-    oi.copy_from_slice(&ai);
+    for s in 0..MS {
+        for col in 0..C {
+            let o = (s * C + col) * nd + c;
+            S::as_mut_simd_f64s(&mut sr[o..o + w]).0.copy_from_slice(&ar[s][col]);
+            S::as_mut_simd_f64s(&mut si[o..o + w]).0.copy_from_slice(&ai[s][col]);
+        }
+    }
 }
 
-/// The chain sums `s_i = Σ_j x[j N_d + i]` (re into `sr`, im into `si`) of lane-ordered planes,
-/// `x` as chosen by `pass`: in blocks of four SIMD vectors, then two, then one, then lanes, so
-/// that wide arrays and narrow ones both vectorise.
+/// The chain sums of `MS` consecutive subcarriers with `C` columns (see [`block_sums`]) of
+/// lane-ordered planes: in blocks of four, two or one SIMD vectors (as many as keep the `2·C·MS·V`
+/// accumulators within 24 registers), then lanes, so that wide arrays and narrow ones both
+/// vectorise.
 #[inline(always)]
-fn chain_sums<S: pulp::Simd>(simd: S, pl: &mut Planes<'_>, pass: Pass<'_>, sr: &mut [f64], si: &mut [f64]) {
-    let (nd, l) = (sr.len(), S::F64_LANES);
+fn chain_sums<S: pulp::Simd, const C: usize, const MS: usize>(
+    simd: S,
+    pl: &mut Planes<'_>,
+    step0: bool,
+    nd: usize,
+    sr: &mut [f64],
+    si: &mut [f64],
+) {
+    let l = S::F64_LANES;
     let mut c = 0;
-    while c + 4 * l <= nd {
-        block_sums::<S, 4>(simd, pl, pass, c, sr, si);
-        c += 4 * l;
+    // 2·C·MS·V accumulators: V = 4 for one column of one subcarrier, 2 for three columns or two
+    // subcarriers, 1 for three columns of two subcarriers.
+    if C * MS == 1 {
+        while c + 4 * l <= nd {
+            block_sums::<S, 4, C, MS>(simd, pl, step0, c, nd, sr, si);
+            c += 4 * l;
+        }
     }
-    if c + 2 * l <= nd {
-        block_sums::<S, 2>(simd, pl, pass, c, sr, si);
-        c += 2 * l;
+    if C * MS <= 3 {
+        while c + 2 * l <= nd {
+            block_sums::<S, 2, C, MS>(simd, pl, step0, c, nd, sr, si);
+            c += 2 * l;
+        }
     }
-    if c + l <= nd {
-        block_sums::<S, 1>(simd, pl, pass, c, sr, si);
+    while c + l <= nd {
+        block_sums::<S, 1, C, MS>(simd, pl, step0, c, nd, sr, si);
         c += l;
     }
     // The last lanes run the same code at width one (pulp's scalar fallback fuses `mul_add`
     // exactly as the hardware does, so every lane gets the same arithmetic).
     for c in c..nd {
-        block_sums::<pulp::Scalar, 1>(pulp::Scalar::new(), pl, pass, c, sr, si);
+        block_sums::<pulp::Scalar, 1, C, MS>(pulp::Scalar::new(), pl, step0, c, nd, sr, si);
     }
 }
 
@@ -238,7 +247,10 @@ impl Combiner {
     /// (both factors are geometric in `m`), so each subcarrier costs one complex multiply per
     /// element. The elements are held in the combiner's lane order (element `j` of chain `i` at
     /// `j N_d + i`), so the `N_d` chain outputs are sums of `N_t N_s` contiguous rows: vertical
-    /// SIMD additions, fused with the step, with no horizontal reductions.
+    /// SIMD additions, fused with the step, with no horizontal reductions. One pass over the
+    /// elements forms all three columns of two subcarriers (the recurrence advanced twice), so
+    /// that 12 independent sums per SIMD vector hide the latency of the additions; each sum still
+    /// adds its rows in row order, so the bits are those of one pass per column and subcarrier.
     ///
     /// # Panics
     /// If `geom` has a different number of elements than the partition, or derivative columns
@@ -273,7 +285,8 @@ impl Combiner {
         for v in [&mut *w1, &mut *w2] {
             v.resize(if derivs { n } else { 0 }, 0.0);
         }
-        sums.resize(2 * nd, 0.0);
+        // Sums of up to two subcarriers of three columns, re then im.
+        sums.resize(2 * 6 * nd, 0.0);
         // The whole kernel is compiled for the instruction set of `simd::arch()` (the best found
         // at run time unless NFLOC_SIMD forces one); every helper is inlined into it. Fused multiply-adds are
         // written out (`mul_add_f64s`) and pulp's scalar fallback computes them exactly fused
@@ -332,29 +345,37 @@ impl pulp::WithSimd for Kernel<'_> {
             let (tr, ti) = comb.ttd_steps();
             rotate(simd, dk, excess, [tr, ti], [mr, mi]);
         }
-        let (sr, si) = sums.split_at_mut(nd);
-        for m in 0..mm {
-            let step = m > 0 && m % RESYNC_EVERY != 0;
-            if m > 0 && !step {
+        let half = sums.len() / 2;
+        let (sr, si) = sums.split_at_mut(half);
+        // Subcarriers in pairs (one pass over the rows advances the recurrence twice); a pair
+        // never spans a re-seed, which only a pair's first subcarrier can need.
+        let mut m = 0;
+        while m < mm {
+            let step0 = m > 0 && m % RESYNC_EVERY != 0;
+            if m > 0 && !step0 {
                 let (qr, qi) = comb.element_weights(m);
                 rotate(simd, k(m), excess, [&qr, &qi], [vr, vi]);
             }
-            let base = 3 * m * nd;
-            let mut put = |col: usize, sr: &[f64], si: &[f64]| {
-                let o = &mut out.data[base + col * nd..base + (col + 1) * nd];
-                for ((o, &r), &i) in o.iter_mut().zip(sr).zip(si) {
-                    *o = c64::new(r, i);
-                }
-            };
-            let mut pl = Planes { vr, vi, mr, mi };
-            chain_sums(simd, &mut pl, if step { Pass::Step } else { Pass::Plain }, sr, si);
-            put(0, sr, si);
-            if derivs {
-                for (col, w) in [(1, &*w1), (2, &*w2)] {
-                    chain_sums(simd, &mut pl, Pass::Weighted(w), sr, si);
-                    put(col, sr, si);
+            let ms = if m + 1 < mm && (m + 1) % RESYNC_EVERY != 0 { 2 } else { 1 };
+            let mut pl = Planes { vr, vi, mr, mi, w1, w2 };
+            match (derivs, ms) {
+                (true, 2) => chain_sums::<S, 3, 2>(simd, &mut pl, step0, nd, sr, si),
+                (true, _) => chain_sums::<S, 3, 1>(simd, &mut pl, step0, nd, sr, si),
+                (false, 2) => chain_sums::<S, 1, 2>(simd, &mut pl, step0, nd, sr, si),
+                (false, _) => chain_sums::<S, 1, 1>(simd, &mut pl, step0, nd, sr, si),
+            }
+            let cols = if derivs { 3 } else { 1 };
+            for s in 0..ms {
+                let base = 3 * (m + s) * nd;
+                for col in 0..cols {
+                    let o = &mut out.data[base + col * nd..base + (col + 1) * nd];
+                    let lo = (s * cols + col) * nd;
+                    for ((o, &r), &i) in o.iter_mut().zip(&sr[lo..lo + nd]).zip(&si[lo..lo + nd]) {
+                        *o = c64::new(r, i);
+                    }
                 }
             }
+            m += ms;
         }
         Returned(scratch)
     }
