@@ -155,6 +155,25 @@ impl SingleUserPeb {
     }
 }
 
+/// Exactly `user.validate(0, ula).is_ok()`, in O(1) for every point whose distance to the
+/// array's axis exceeds twice the on-element tolerance.
+///
+/// `Polar::validate` refuses a point within `tol = 1e-9·max(d, D)` of an element, which takes one
+/// distance per element. Every element lies on the `y` axis, so each distance is at least the
+/// point's distance to the axis, `|x| = d cos θ`. The computed distances
+/// (`hypot(d − r_n sin θ, r_n cos θ)`) and `d cos θ` are within about `1e-15·max(d, D)` of their
+/// exact values, six orders of magnitude below `tol`, so when `d cos θ ≥ 2·tol` every computed
+/// distance exceeds `tol` and only validate's finiteness and in-front checks remain, which are
+/// repeated here. Closer points take `validate` itself.
+fn is_valid_user(user: Polar, ula: &Ula) -> bool {
+    let (d, th) = (user.range_m, user.angle_rad);
+    let in_front = d.is_finite() && th.is_finite() && d > 0.0 && th.abs() < std::f64::consts::FRAC_PI_2;
+    if in_front && d * th.cos() >= 2e-9 * d.max(ula.aperture_m()) {
+        return true;
+    }
+    user.validate(0, ula).is_ok()
+}
+
 /// PEB of a single user at each of `points` (metres), parallel over points with rayon; the
 /// result is independent of the thread count. A point that is not a valid user position
 /// (behind the array, on an element) or whose FIM is singular gives `+∞`.
@@ -196,10 +215,55 @@ pub fn single_user_peb_map(
         .with_min_len(64)
         .map_init(SingleUserPeb::new, |ev, p| {
             let user = p.to_polar();
-            if user.validate(0, ula).is_err() {
+            if !is_valid_user(user, ula) {
                 return f64::INFINITY;
             }
             ev.peb(ula, comb, user, bound, snapshots, noise).unwrap_or(f64::INFINITY)
         })
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The O(1) validity check decides as `Polar::validate` does: on 20000 random points in and
+    /// around the front half-plane (some behind it), on points at a few tolerances from the axis and on elements,
+    /// and on non-finite input. Both outcomes occur (the test would catch a check that always
+    /// says yes or no).
+    #[test]
+    fn fast_validity_check_agrees_with_validate() {
+        let ula = Ula::new(256, 5e-4).unwrap();
+        let d_ap = ula.aperture_m();
+        // A low-discrepancy (additive golden-ratio) sequence over x in [-0.01, 20), y in [-10, 10).
+        let frac = |t: f64| t - t.floor();
+        let mut pts: Vec<Polar> = (0..20000)
+            .map(|i| {
+                let (u, v) =
+                    (frac(0.5 + i as f64 * 0.618_033_988_75), frac(0.5 + i as f64 * 0.754_877_666_25));
+                Cartesian::new(-0.01 + 20.01 * u, -10.0 + 20.0 * v).to_polar()
+            })
+            .collect();
+        for n in [0usize, 1, 100, 255] {
+            let r = ula.position_m(n);
+            for x in [0.0, 1e-12, 1e-10, 1.2e-10, 1.3e-10, 2e-10, 2.6e-10, 3e-10, 1e-9, -1e-10] {
+                pts.push(Cartesian::new(x, r).to_polar());
+                pts.push(Cartesian::new(x * d_ap / 0.1275, r + 1e-11).to_polar());
+            }
+        }
+        pts.extend([
+            Polar::new(f64::NAN, 0.1),
+            Polar::new(1.0, f64::INFINITY),
+            Polar::new(-1.0, 0.1),
+            Polar::new(0.0, 0.1),
+            Polar::new(1.0, std::f64::consts::FRAC_PI_2),
+        ]);
+        let (mut ok, mut bad) = (0, 0);
+        for p in pts {
+            let want = p.validate(0, &ula).is_ok();
+            assert_eq!(is_valid_user(p, &ula), want, "{p:?}");
+            if want { ok += 1 } else { bad += 1 }
+        }
+        assert!(ok > 10000 && bad > 20, "ok {ok}, refused {bad}");
+    }
 }
