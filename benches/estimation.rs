@@ -1,11 +1,12 @@
 //! Criterion benches of ap-mle at Table I:
 //! - `trial/ps-focus_k2`: one Monte Carlo trial (synthesis + Algorithm 1, K = 2, default region);
+//! - `trial/fully-digital_k2`: the same with the fully digital array (`N_d = N = 256`, `Q_m = I`);
 //! - `loglik_grid/200x200`: the single-user likelihood on the numpy peer's 200 × 200 grid
 //!   (`d ∈ [6, 10] m`, `θ ∈ [π/6, π/2.5]`, ps-focus on user 0, R from one synthesis at −10 dB).
 
 use ap_mle::{ApParams, Localizer, SearchRegion, likelihood_map, synthesize};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use hybrid_array::{Combiner, Partition, presets};
+use hybrid_array::{AnalogConfig, Combiner, Partition, presets};
 use nf_channel::{Polar, Scenario, trial_rng};
 
 fn benches(c: &mut Criterion) {
@@ -23,6 +24,16 @@ fn benches(c: &mut Criterion) {
             t += 1;
             let obs = synthesize(&sc, &q, &mut trial_rng(1, t));
             loc.localize(sc.ula(), &q, &obs, 2, &region).unwrap().0
+        })
+    });
+    let digital = Combiner::new(&AnalogConfig::fully_digital(256).unwrap(), sc.band());
+    let mut loc_d = Localizer::new(sc.ula(), &digital, ApParams::default()).unwrap();
+    let mut t = 0u64;
+    g.bench_function(BenchmarkId::new("fully-digital_k2", "table_i"), |b| {
+        b.iter(|| {
+            t += 1;
+            let obs = synthesize(&sc, &digital, &mut trial_rng(1, t));
+            loc_d.localize(sc.ula(), &digital, &obs, 2, &region).unwrap().0
         })
     });
     g.finish();
