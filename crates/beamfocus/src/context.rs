@@ -568,13 +568,20 @@ impl DesignContext {
             for &kind in Self::kinds(objective) {
                 for k in 0..kk {
                     let c = kind * kk + k;
+                    // Chains of `N_t` TTDs and TTDs of `N_s` elements walked as chunks (no
+                    // integer division per element); the same products in the same order.
                     let g = &ws.g[(m * cc + c) * nd..(m * cc + c + 1) * nd];
-                    for (q, gt) in ws.gt.iter_mut().enumerate() {
-                        *gt = g[q / nt] * ws.tau[m * gg + q].conj();
+                    let tau = &ws.tau[m * gg..(m + 1) * gg];
+                    for ((gts, taus), gi) in ws.gt.chunks_exact_mut(nt).zip(tau.chunks_exact(nt)).zip(g) {
+                        for (gt, t) in gts.iter_mut().zip(taus) {
+                            *gt = gi * t.conj();
+                        }
                     }
                     let x = &self.x[(m * cc + c) * n..(m * cc + c + 1) * n];
-                    for (i, (e, xv)) in egrad.iter_mut().zip(x).enumerate() {
-                        *e += ws.gt[i / ns] * xv.conj();
+                    for ((es, xs), gt) in egrad.chunks_exact_mut(ns).zip(x.chunks_exact(ns)).zip(&ws.gt) {
+                        for (e, xv) in es.iter_mut().zip(xs) {
+                            *e += gt * xv.conj();
+                        }
                     }
                 }
             }
@@ -592,11 +599,16 @@ impl DesignContext {
             for &kind in Self::kinds(objective) {
                 for k in 0..kk {
                     let c = kind * kk + k;
-                    for (q, o) in out.iter_mut().enumerate() {
-                        let v = ws.g[(m * cc + c) * nd + q / nt].conj()
-                            * ws.tau[m * gg + q]
-                            * ws.h[(m * cc + c) * gg + q];
-                        *o -= w * v.im;
+                    let g = &ws.g[(m * cc + c) * nd..(m * cc + c + 1) * nd];
+                    let tau = &ws.tau[m * gg..(m + 1) * gg];
+                    let h = &ws.h[(m * cc + c) * gg..(m * cc + c + 1) * gg];
+                    for (((os, taus), hs), gi) in
+                        out.chunks_exact_mut(nt).zip(tau.chunks_exact(nt)).zip(h.chunks_exact(nt)).zip(g)
+                    {
+                        for ((o, t), hv) in os.iter_mut().zip(taus).zip(hs) {
+                            let v = gi.conj() * t * hv;
+                            *o -= w * v.im;
+                        }
                     }
                 }
             }
