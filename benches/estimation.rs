@@ -2,13 +2,14 @@
 //! - `trial/ps-focus_k2`: one Monte Carlo trial (synthesis + Algorithm 1, K = 2, default region);
 //! - `trial/pilot-clock_k2`, `trial/pilot-gain_k2`: the same trial with the pilot estimators after
 //!   Algorithm 1 (synthesis keeping the pilots + Algorithm 1 + the pilot stage, docs/model.md §11);
+//! - `trial/fully-digital_k2`: the same with the fully digital array (`N_d = N = 256`, `Q_m = I`);
 //! - `loglik_grid/200x200`: the single-user likelihood on the numpy peer's 200 × 200 grid
 //!   (`d ∈ [6, 10] m`, `θ ∈ [π/6, π/2.5]`, ps-focus on user 0, R from one synthesis at −10 dB).
 
 use ap_mle::pilot::{PilotLocalizer, PilotModel, PilotParams, synthesize_trial};
 use ap_mle::{ApParams, Localizer, SearchRegion, likelihood_map, synthesize};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use hybrid_array::{Combiner, Partition, presets};
+use hybrid_array::{AnalogConfig, Combiner, Partition, presets};
 use nf_channel::{Polar, Scenario, trial_rng};
 
 fn benches(c: &mut Criterion) {
@@ -40,6 +41,16 @@ fn benches(c: &mut Criterion) {
             })
         });
     }
+    let digital = Combiner::new(&AnalogConfig::fully_digital(256).unwrap(), sc.band());
+    let mut loc_d = Localizer::new(sc.ula(), &digital, ApParams::default()).unwrap();
+    let mut t = 0u64;
+    g.bench_function(BenchmarkId::new("fully-digital_k2", "table_i"), |b| {
+        b.iter(|| {
+            t += 1;
+            let obs = synthesize(&sc, &digital, &mut trial_rng(1, t));
+            loc_d.localize(sc.ula(), &digital, &obs, 2, &region).unwrap().0
+        })
+    });
     g.finish();
 
     let obs = synthesize(&sc, &q, &mut trial_rng(1, 0));
