@@ -13,7 +13,7 @@ use nf_channel::{Polar, Scenario, trial_rng};
 use rand::Rng;
 use rayon::prelude::*;
 
-use crate::{DesignContext, Setup, default_starts};
+use crate::{DesignContext, PositionPrior, Setup, default_starts, design_robust_at};
 use crate::{DesignError, DesignOptions, Objective, design_at, design_best_of, perturb_positions};
 
 /// How Algorithm 2 chooses its first analog setting.
@@ -44,7 +44,21 @@ pub struct AlternatingParams {
     pub ap: ApParams,
     /// Search region (default: the front half-plane up to the Fraunhofer distance).
     pub region: Option<SearchRegion>,
+    /// Samples per user of the prior of a robust objective (unused by the point objectives).
+    pub prior_samples: usize,
+    /// `κ`: a robust redesign assumes `p_k ~ N(p̂_k, κ² CRB_k)`, the Conditional CRB of the
+    /// current setting at the estimate (docs/model.md §13.11; docs/decisions.md). Unused by the
+    /// point objectives.
+    pub inflation: f64,
+    /// The largest prior standard deviation of a robust redesign along any direction, metres.
+    pub max_prior_sigma_m: f64,
 }
+
+/// The default `κ` of a robust Algorithm 2 (docs/decisions.md).
+pub const DEFAULT_INFLATION: f64 = 2.0;
+
+/// The default cap on a robust redesign's prior standard deviation, metres (docs/decisions.md).
+pub const DEFAULT_MAX_PRIOR_SIGMA_M: f64 = 1.0;
 
 impl Default for AlternatingParams {
     fn default() -> Self {
@@ -55,6 +69,9 @@ impl Default for AlternatingParams {
             start: AlternatingStart::Random,
             ap: ApParams::default(),
             region: None,
+            prior_samples: crate::DEFAULT_PRIOR_SAMPLES,
+            inflation: DEFAULT_INFLATION,
+            max_prior_sigma_m: DEFAULT_MAX_PRIOR_SIGMA_M,
         }
     }
 }
@@ -96,7 +113,14 @@ pub fn alternating_localization<R: Rng + ?Sized>(
         AlternatingStart::Random => AnalogConfig::random(partition, max_delay_s, rng)?,
         AlternatingStart::Prior { sigma_m } => {
             let at = perturb_positions(sc.ula(), sc.users(), sigma_m, rng)?;
-            design_at(setup, max_delay_s, at, params.objective, &params.design)?.analog
+            if params.objective.is_robust() {
+                // The first design knows the start's σ (docs/model.md §13.11).
+                let prior = PositionPrior::isotropic(at, sigma_m)?;
+                let o = (params.objective, &params.design);
+                design_robust_at(setup, max_delay_s, &prior, params.prior_samples, o.0, o.1, &[])?.analog
+            } else {
+                design_at(setup, max_delay_s, at, params.objective, &params.design)?.analog
+            }
         }
     };
     let mut out = Vec::with_capacity(params.iterations + 1);
@@ -120,7 +144,11 @@ pub fn alternating_localization<R: Rng + ?Sized>(
         if it == params.iterations {
             break;
         }
-        analog = redesign(setup, &est, &analog, params)?;
+        analog = if params.objective.is_robust() {
+            redesign_robust(setup, &est, &analog, params)?
+        } else {
+            redesign(setup, &est, &analog, params)?
+        };
     }
     Ok(out)
 }
@@ -152,6 +180,93 @@ fn redesign(
             max_delay_s,
         )?),
         Err(DesignError::UndefinedAtStart { .. }) => Ok(current.clone()),
+        Err(e) => Err(e),
+    }
+}
+
+/// The prior of a robust redesign: `N(p̂_k, κ² CRB_k)` with `CRB_k` the user's 2×2 Cartesian
+/// block of the Conditional CRB of `current` at the estimates (expected pilots, the noise of the
+/// estimates), each eigenvalue capped at `max_prior_sigma_m²`; `max_prior_sigma_m² I` where the
+/// bound does not exist (docs/model.md §13.11).
+pub fn redesign_prior(
+    sc: &Scenario,
+    est: &[Polar],
+    current: &AnalogConfig,
+    inflation: f64,
+    max_prior_sigma_m: f64,
+) -> Result<PositionPrior, DesignError> {
+    if !(inflation.is_finite() && inflation > 0.0) {
+        return Err(DesignError::InvalidParameter {
+            name: "inflation",
+            value: inflation,
+            constraint: "must be finite and > 0",
+        });
+    }
+    if !(max_prior_sigma_m.is_finite() && max_prior_sigma_m > 0.0) {
+        return Err(DesignError::InvalidParameter {
+            name: "max_prior_sigma_m",
+            value: max_prior_sigma_m,
+            constraint: "must be finite and > 0 m",
+        });
+    }
+    let cap = max_prior_sigma_m * max_prior_sigma_m;
+    let crb = sc
+        .with_users(est.to_vec())
+        .ok()
+        .and_then(|s| expected_fim(&s, &Combiner::new(current, sc.band()), Bound::Conditional).ok())
+        .and_then(|f| f.crb_cartesian().ok());
+    let cov = (0..est.len())
+        .map(|k| {
+            let Some(c) = &crb else { return [cap, 0.0, cap] };
+            // fim-crb orders the Cartesian CRB `[x_1..x_K, y_1..y_K]`.
+            let kk = est.len();
+            let (a, b, d) = (c[(k, k)], c[(k, kk + k)], c[(kk + k, kk + k)]);
+            clamp_covariance([a, b, d].map(|v| v * inflation * inflation), cap)
+        })
+        .collect();
+    PositionPrior::new(est.to_vec(), cov)
+}
+
+/// A symmetric 2×2 `[a, b, d]` with its eigenvalues clamped to `[0, cap]` (`cap I` when it is not
+/// finite).
+fn clamp_covariance(c: [f64; 3], cap: f64) -> [f64; 3] {
+    let [a, b, d] = c;
+    if !(a.is_finite() && b.is_finite() && d.is_finite()) {
+        return [cap, 0.0, cap];
+    }
+    let (m, r) = (0.5 * (a + d), (0.25 * (a - d) * (a - d) + b * b).sqrt());
+    let (l1, l2) = ((m + r).clamp(0.0, cap), (m - r).clamp(0.0, cap));
+    // Eigenvector of l1: (cos φ, sin φ), φ = atan2(2b, a − d)/2.
+    let phi = 0.5 * (2.0 * b).atan2(a - d);
+    let (s, co) = phi.sin_cos();
+    [l1 * co * co + l2 * s * s, (l1 - l2) * co * s, l1 * s * s + l2 * co * co]
+}
+
+/// The robust redesign: the prior of [`redesign_prior`], the current setting as an extra start;
+/// the current setting is kept when the design cannot be made at the estimate (a prior too wide
+/// for the half-plane, an objective undefined at every start).
+fn redesign_robust(
+    setup: &Setup,
+    est: &[Polar],
+    current: &AnalogConfig,
+    params: &AlternatingParams,
+) -> Result<AnalogConfig, DesignError> {
+    let sc = &setup.scenario;
+    let prior = redesign_prior(sc, est, current, params.inflation, params.max_prior_sigma_m)?;
+    let o = (params.objective, &params.design);
+    match design_robust_at(
+        setup,
+        setup.max_delay_s,
+        &prior,
+        params.prior_samples,
+        o.0,
+        o.1,
+        &[current.clone()],
+    ) {
+        Ok(d) => Ok(d.analog),
+        Err(
+            DesignError::Channel(_) | DesignError::PriorSamples { .. } | DesignError::UndefinedAtStart { .. },
+        ) => Ok(current.clone()),
         Err(e) => Err(e),
     }
 }

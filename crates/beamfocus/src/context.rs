@@ -279,6 +279,9 @@ impl DesignContext {
                 got: a.partition().elements(),
             });
         }
+        if objective.is_robust() {
+            return Err(DesignError::NeedsPrior { objective: objective.name() });
+        }
         if objective.is_conditional() && self.users.len() >= self.partition.rf_chains() {
             return Err(DesignError::NotIdentifiable {
                 users: self.users.len(),
@@ -456,12 +459,42 @@ impl DesignContext {
                 }
                 p
             }
-            Objective::Paper => unreachable!("handled above"),
+            _ => unreachable!("the paper's objective is handled above; check() refuses the robust ones"),
         };
         if grad {
             self.fim_backward(bound, &psi, ws);
         }
         Ok(loss)
+    }
+
+    /// The per-user polar FIMs `[F_dd, F_dθ, F_θθ]` of `bound` from `ws.y` (after
+    /// [`Self::forward`] of the bound's PEB objective), leaving the projection in `ws` for
+    /// [`Self::gradient_from_psi`]; the robust objectives combine them over samples
+    /// (docs/model.md §13.11).
+    pub(crate) fn user_fims(&self, bound: Bound, ws: &mut Workspace) -> Result<Vec<[f64; 3]>, Undefined> {
+        let (mm, nd, kk) = (self.subcarriers(), self.partition.rf_chains(), self.users.len());
+        self.project(bound, ws)?;
+        let mut fim = vec![[0.0f64; 3]; kk];
+        for m in 0..mm {
+            let w = self.weight[m];
+            for (k, f) in fim.iter_mut().enumerate() {
+                let zd = &ws.z[(m * 2 * kk + k) * nd..(m * 2 * kk + k + 1) * nd];
+                let zt = &ws.z[(m * 2 * kk + kk + k) * nd..(m * 2 * kk + kk + k + 1) * nd];
+                f[0] += w * zd.iter().map(|z| z.norm_sqr()).sum::<f64>();
+                f[1] += w * zd.iter().zip(zt).map(|(a, b)| (a.conj() * b).re).sum::<f64>();
+                f[2] += w * zt.iter().map(|z| z.norm_sqr()).sum::<f64>();
+            }
+        }
+        Ok(fim)
+    }
+
+    /// `ws.g = ∂ℓ/∂ȳ` from `ψ_k = ∂ℓ/∂F_k` (symmetric, `[ψ00, ψ01, ψ11]`, `dℓ = Σ tr(ψ_k dF_k)`),
+    /// after [`Self::user_fims`] on the same `ws`.
+    pub(crate) fn gradient_from_psi(&self, bound: Bound, psi: &[[f64; 3]], ws: &mut Workspace) {
+        let (mm, cc, nd) = (self.subcarriers(), self.cols(), self.partition.rf_chains());
+        ws.g.clear();
+        ws.g.resize(mm * cc * nd, ZERO);
+        self.fim_backward(bound, psi, ws);
     }
 
     /// `z` (and for the Conditional bound `U`, `R`, `β`) from `y`.
@@ -614,7 +647,7 @@ pub(crate) fn ttd_phasor(f: f64, t: f64) -> c64 {
 
 /// Inverse of a symmetric positive definite 2×2 `[f00, f01, f11]`, or `None` when a diagonal is
 /// not positive or the equilibrated condition number exceeds [`MAX_CONDITION`].
-fn invert2(f: &[f64; 3]) -> Option<[f64; 3]> {
+pub(crate) fn invert2(f: &[f64; 3]) -> Option<[f64; 3]> {
     let (a, b, c) = (f[0], f[1], f[2]);
     if !(a > 0.0 && c > 0.0 && a.is_finite() && c.is_finite() && b.is_finite()) {
         return None;

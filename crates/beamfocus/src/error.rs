@@ -74,6 +74,29 @@ pub enum DesignError {
         /// Draws tried.
         draws: usize,
     },
+    /// A robust objective asked of a context with one assumed position per user.
+    #[error("the objective {objective} is of a position prior: evaluate it with a RobustContext")]
+    NeedsPrior {
+        /// The objective's name.
+        objective: &'static str,
+    },
+    /// More than a quarter of a prior's samples are not valid positions (behind the array or on
+    /// an element).
+    #[error(
+        "only {valid} of the {samples} prior samples are valid positions (at least three quarters are needed); the prior is too wide for the array's half-plane"
+    )]
+    PriorSamples {
+        /// Valid samples.
+        valid: usize,
+        /// Samples drawn.
+        samples: usize,
+    },
+    /// A combination of options that is not implemented.
+    #[error("not supported: {what}")]
+    Unsupported {
+        /// What.
+        what: &'static str,
+    },
     /// An error of the channel layer.
     #[error(transparent)]
     Channel(#[from] ChannelError),
@@ -103,7 +126,10 @@ impl DesignError {
             | DesignError::NoUsers
             | DesignError::NoStarts
             | DesignError::NotIdentifiable { .. }
-            | DesignError::PriorDraw { .. } => true,
+            | DesignError::PriorDraw { .. }
+            | DesignError::NeedsPrior { .. }
+            | DesignError::PriorSamples { .. }
+            | DesignError::Unsupported { .. } => true,
             DesignError::UndefinedAtStart { .. } | DesignError::BecameUndefined { .. } => false,
             DesignError::Channel(e) => e.is_input_error(),
             DesignError::Hybrid(e) => e.is_input_error(),

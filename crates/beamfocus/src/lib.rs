@@ -29,17 +29,22 @@ mod context;
 mod design;
 mod error;
 mod objective;
+mod robust;
 mod schemes;
 mod setup;
 
 pub use alternating::{
-    AlternatingIteration, AlternatingParams, AlternatingStart, alternating_localization,
-    alternating_monte_carlo, rmse_per_iteration,
+    AlternatingIteration, AlternatingParams, AlternatingStart, DEFAULT_INFLATION, DEFAULT_MAX_PRIOR_SIGMA_M,
+    alternating_localization, alternating_monte_carlo, redesign_prior, rmse_per_iteration,
 };
 pub use context::{DesignContext, ObjectiveGradient};
 pub use design::{Design, DesignInfo, DesignOptions, TtdUpdate, design, design_best_of};
 pub use error::DesignError;
 pub use objective::Objective;
+pub use robust::{
+    DEFAULT_PRIOR_SAMPLES, PositionPrior, RobustContext, design_robust, design_robust_at,
+    design_robust_best_start,
+};
 pub use schemes::{
     PRIOR_STREAM, PositionedDesign, RANDOM_ANALOG_STREAM, Scheme, SchemeDesign, build_scheme, default_starts,
     design_at, perturb_positions, split_focus,

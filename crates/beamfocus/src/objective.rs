@@ -10,6 +10,14 @@
 /// | `trace-conditional` | `tr F_E` of the Conditional FIM | max | 1/m² |
 /// | `peb-known` | `sqrt(tr F_E⁻¹)` of the KnownPilot FIM | min | m |
 /// | `peb-conditional` | `sqrt(tr F_E⁻¹)` of the Conditional FIM | min | m |
+/// | `robust-peb-known`, `robust-peb-conditional` | `sqrt(Σ_k tr (E_p[F_{E,k}(p)])⁻¹)` | min | m |
+/// | `robust-mean-peb-known`, `robust-mean-peb-conditional` | `E_p[PEB(p)]` | min | m |
+/// | `robust-worst-peb-known`, `robust-worst-peb-conditional` | `max_s PEB(p_s)` over the samples | min | m |
+///
+/// The `robust-…` objectives are of a position **prior** (docs/model.md §13.11,
+/// [`crate::PositionPrior`]) and are evaluated by a [`crate::RobustContext`] over its fixed
+/// sample set; a [`crate::DesignContext`] (one assumed position per user) refuses them with
+/// [`crate::DesignError::NeedsPrior`].
 ///
 /// The traces are of the **Cartesian** FIM `F_E = Jᵀ F J`: with `J J ᵀ = diag(1, 1/d_k²)` per
 /// user (the rows of `∂η/∂p` are orthogonal), `tr F_E = Σ_k F_{d_k d_k} + F_{θ_k θ_k}/d_k²`, the
@@ -28,6 +36,12 @@ pub enum Objective {
     PebKnown,
     /// Conditional PEB, minimised.
     PebConditional,
+    /// PEB of the prior-expected Cartesian FIM (Bayesian-design style), minimised.
+    RobustPeb(fim_crb::Bound),
+    /// Prior expectation of the PEB, minimised.
+    RobustMeanPeb(fim_crb::Bound),
+    /// Largest PEB over the prior's samples, minimised (not smooth where two samples tie).
+    RobustWorstPeb(fim_crb::Bound),
 }
 
 impl Objective {
@@ -40,20 +54,54 @@ impl Objective {
         Objective::PebConditional,
     ];
 
-    /// The CLI name (`paper`, `trace-known`, …).
+    /// The objectives of a position prior (docs/model.md §13.11), KnownPilot then Conditional.
+    pub const ROBUST: [Objective; 6] = [
+        Objective::RobustPeb(fim_crb::Bound::KnownPilot),
+        Objective::RobustPeb(fim_crb::Bound::Conditional),
+        Objective::RobustMeanPeb(fim_crb::Bound::KnownPilot),
+        Objective::RobustMeanPeb(fim_crb::Bound::Conditional),
+        Objective::RobustWorstPeb(fim_crb::Bound::KnownPilot),
+        Objective::RobustWorstPeb(fim_crb::Bound::Conditional),
+    ];
+
+    /// The CLI name (`paper`, `trace-known`, …, `robust-peb-conditional`, …).
     pub fn name(self) -> &'static str {
+        use fim_crb::Bound::{Conditional, KnownPilot};
         match self {
             Objective::Paper => "paper",
             Objective::TraceKnown => "trace-known",
             Objective::TraceConditional => "trace-conditional",
             Objective::PebKnown => "peb-known",
             Objective::PebConditional => "peb-conditional",
+            Objective::RobustPeb(KnownPilot) => "robust-peb-known",
+            Objective::RobustPeb(Conditional) => "robust-peb-conditional",
+            Objective::RobustMeanPeb(KnownPilot) => "robust-mean-peb-known",
+            Objective::RobustMeanPeb(Conditional) => "robust-mean-peb-conditional",
+            Objective::RobustWorstPeb(KnownPilot) => "robust-worst-peb-known",
+            Objective::RobustWorstPeb(Conditional) => "robust-worst-peb-conditional",
         }
     }
 
-    /// Parses a CLI name.
+    /// Parses a CLI name (point and robust objectives).
     pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|o| o.name() == name)
+        Self::ALL.into_iter().chain(Self::ROBUST).find(|o| o.name() == name)
+    }
+
+    /// Whether it is an objective of a position prior (needs a [`crate::RobustContext`]).
+    pub fn is_robust(self) -> bool {
+        matches!(self, Objective::RobustPeb(_) | Objective::RobustMeanPeb(_) | Objective::RobustWorstPeb(_))
+    }
+
+    /// The point objective evaluated at each sample of a robust one (`peb-known` or
+    /// `peb-conditional`); a point objective is its own.
+    pub fn per_sample(self) -> Objective {
+        match self {
+            Objective::RobustPeb(b) | Objective::RobustMeanPeb(b) | Objective::RobustWorstPeb(b) => match b {
+                fim_crb::Bound::KnownPilot => Objective::PebKnown,
+                fim_crb::Bound::Conditional => Objective::PebConditional,
+            },
+            o => o,
+        }
     }
 
     /// Whether the objective is maximised (the traces and the paper's) or minimised (the PEBs).
@@ -69,7 +117,7 @@ impl Objective {
 
     /// Whether it is built on the Conditional FIM (needs `K < N_d`).
     pub fn is_conditional(self) -> bool {
-        matches!(self, Objective::TraceConditional | Objective::PebConditional)
+        matches!(self.per_sample(), Objective::TraceConditional | Objective::PebConditional)
     }
 
     /// The bound whose FIM it is built on (docs/model.md §7): `Conditional` for the Conditional
@@ -85,6 +133,7 @@ impl Objective {
             Objective::Paper => "paper units (1/m² + 1/rad², unscaled)",
             Objective::TraceKnown | Objective::TraceConditional => "1/m^2",
             Objective::PebKnown | Objective::PebConditional => "m",
+            Objective::RobustPeb(_) | Objective::RobustMeanPeb(_) | Objective::RobustWorstPeb(_) => "m",
         }
     }
 

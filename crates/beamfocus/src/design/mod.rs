@@ -34,6 +34,8 @@ mod ps;
 mod search;
 mod ttd;
 
+pub(crate) use search::{max_envelope, min_real_part};
+
 const ZERO: c64 = c64 { re: 0.0, im: 0.0 };
 
 /// How the TTD step updates the delays.
@@ -87,7 +89,7 @@ impl Default for DesignOptions {
 }
 
 impl DesignOptions {
-    fn validate(&self) -> Result<(), DesignError> {
+    pub(crate) fn validate(&self) -> Result<(), DesignError> {
         if self.max_alternations == 0 {
             return Err(DesignError::InvalidParameter {
                 name: "max_alternations",
