@@ -4,7 +4,10 @@
 //! - `design/optimal_paper_delay_only`: the same with the paper's plain delay search, the baseline
 //!   of the ratio;
 //! - `design/optimal_peb-conditional`: the direct Conditional-PEB design (three starts);
-//! - `objective/peb-conditional_gradient`: one evaluation of that objective and its gradient.
+//! - `objective/peb-conditional_gradient`: one evaluation of that objective and its gradient;
+//! - `design/robust_mean-peb-conditional_16`: one robust design for a prior of σ = 0.5 m around
+//!   the true positions, 16 samples per user (issue 17's bar: ≤ 1 s);
+//! - `objective/robust_mean-peb-conditional_16_gradient`: one evaluation of it and its gradient.
 
 use beamfocus::{DesignContext, DesignOptions, Objective, Scheme, TtdUpdate, build_scheme};
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -34,6 +37,13 @@ fn benches(c: &mut Criterion) {
             build_scheme(&Scheme::Optimal, &setup(&sc, p, 5e-9), Objective::PebConditional, &o).unwrap()
         })
     });
+    let robust = Objective::RobustMeanPeb(fim_crb::Bound::Conditional);
+    let prior = beamfocus::PositionPrior::isotropic(sc.users().to_vec(), 0.5).unwrap();
+    g.bench_function("robust_mean-peb-conditional_16", |b| {
+        b.iter(|| {
+            beamfocus::design_robust_at(&setup(&sc, p, 5e-9), 5e-9, &prior, 16, robust, &o, &[]).unwrap()
+        })
+    });
     g.finish();
     let ctx =
         DesignContext::new(sc.ula(), sc.band(), p, 5e-9, sc.users(), &sc.noise_variances(), sc.snapshots())
@@ -41,6 +51,21 @@ fn benches(c: &mut Criterion) {
     let a = build_scheme(&Scheme::Optimal, &setup(&sc, p, 5e-9), Objective::Paper, &o).unwrap().analog;
     c.bench_function("objective/peb-conditional_gradient", |b| {
         b.iter(|| ctx.gradient(Objective::PebConditional, &a).unwrap())
+    });
+    let rctx = beamfocus::RobustContext::new(
+        sc.ula(),
+        sc.band(),
+        p,
+        5e-9,
+        &prior,
+        16,
+        &sc.noise_variances(),
+        sc.snapshots(),
+        robust,
+    )
+    .unwrap();
+    c.bench_function("objective/robust_mean-peb-conditional_16_gradient", |b| {
+        b.iter(|| rctx.gradient(&a).unwrap())
     });
 }
 

@@ -47,7 +47,7 @@ pub struct AlternatingParams {
     /// Samples per user of the prior of a robust objective (unused by the point objectives).
     pub prior_samples: usize,
     /// `κ`: a robust redesign assumes `p_k ~ N(p̂_k, κ² CRB_k)`, the Conditional CRB of the
-    /// current setting at the estimate (docs/model.md §13.11; docs/decisions.md). Unused by the
+    /// current setting at the estimate (docs/model.md §8 ("Designs for uncertain positions"); docs/decisions.md). Unused by the
     /// point objectives.
     pub inflation: f64,
     /// The largest prior standard deviation of a robust redesign along any direction, metres.
@@ -114,7 +114,7 @@ pub fn alternating_localization<R: Rng + ?Sized>(
         AlternatingStart::Prior { sigma_m } => {
             let at = perturb_positions(sc.ula(), sc.users(), sigma_m, rng)?;
             if params.objective.is_robust() {
-                // The first design knows the start's σ (docs/model.md §13.11).
+                // The first design knows the start's σ (docs/model.md §8 ("Designs for uncertain positions")).
                 let prior = PositionPrior::isotropic(at, sigma_m)?;
                 let o = (params.objective, &params.design);
                 design_robust_at(setup, max_delay_s, &prior, params.prior_samples, o.0, o.1, &[])?.analog
@@ -187,7 +187,7 @@ fn redesign(
 /// The prior of a robust redesign: `N(p̂_k, κ² CRB_k)` with `CRB_k` the user's 2×2 Cartesian
 /// block of the Conditional CRB of `current` at the estimates (expected pilots, the noise of the
 /// estimates), each eigenvalue capped at `max_prior_sigma_m²`; `max_prior_sigma_m² I` where the
-/// bound does not exist (docs/model.md §13.11).
+/// bound does not exist (docs/model.md §8 ("Designs for uncertain positions")).
 pub fn redesign_prior(
     sc: &Scenario,
     est: &[Polar],
@@ -261,7 +261,7 @@ fn redesign_robust(
         params.prior_samples,
         o.0,
         o.1,
-        &[current.clone()],
+        std::slice::from_ref(current),
     ) {
         Ok(d) => Ok(d.analog),
         Err(

@@ -470,7 +470,7 @@ impl DesignContext {
     /// The per-user polar FIMs `[F_dd, F_dθ, F_θθ]` of `bound` from `ws.y` (after
     /// [`Self::forward`] of the bound's PEB objective), leaving the projection in `ws` for
     /// [`Self::gradient_from_psi`]; the robust objectives combine them over samples
-    /// (docs/model.md §13.11).
+    /// (docs/model.md §8 ("Designs for uncertain positions")).
     pub(crate) fn user_fims(&self, bound: Bound, ws: &mut Workspace) -> Result<Vec<[f64; 3]>, Undefined> {
         let (mm, nd, kk) = (self.subcarriers(), self.partition.rf_chains(), self.users.len());
         self.project(bound, ws)?;

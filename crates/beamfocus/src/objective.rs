@@ -14,7 +14,7 @@
 /// | `robust-mean-peb-known`, `robust-mean-peb-conditional` | `E_p[PEB(p)]` | min | m |
 /// | `robust-worst-peb-known`, `robust-worst-peb-conditional` | `max_s PEB(p_s)` over the samples | min | m |
 ///
-/// The `robust-…` objectives are of a position **prior** (docs/model.md §13.11,
+/// The `robust-…` objectives are of a position **prior** (docs/model.md §8 ("Designs for uncertain positions"),
 /// [`crate::PositionPrior`]) and are evaluated by a [`crate::RobustContext`] over its fixed
 /// sample set; a [`crate::DesignContext`] (one assumed position per user) refuses them with
 /// [`crate::DesignError::NeedsPrior`].
@@ -54,7 +54,7 @@ impl Objective {
         Objective::PebConditional,
     ];
 
-    /// The objectives of a position prior (docs/model.md §13.11), KnownPilot then Conditional.
+    /// The objectives of a position prior (docs/model.md §8 ("Designs for uncertain positions")), KnownPilot then Conditional.
     pub const ROBUST: [Objective; 6] = [
         Objective::RobustPeb(fim_crb::Bound::KnownPilot),
         Objective::RobustPeb(fim_crb::Bound::Conditional),

@@ -1,4 +1,4 @@
-//! Designs for positions that are only roughly known (docs/model.md §13.11, docs/design.md
+//! Designs for positions that are only roughly known (docs/model.md §8 ("Designs for uncertain positions"), docs/design.md
 //! "Robust objectives").
 //!
 //! A [`PositionPrior`] is a Gaussian over each user's **Cartesian** position, `p_k ~ N(μ_k, Σ_k)`,
@@ -42,7 +42,7 @@ const ZERO: c64 = c64 { re: 0.0, im: 0.0 };
 /// (docs/design.md "Robust objectives": the accuracy/time trade-off).
 pub const DEFAULT_PRIOR_SAMPLES: usize = 16;
 
-/// A Gaussian prior over each user's Cartesian position (docs/model.md §13.11).
+/// A Gaussian prior over each user's Cartesian position (docs/model.md §8 ("Designs for uncertain positions")).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PositionPrior {
     means: Vec<Polar>,
@@ -115,7 +115,7 @@ impl PositionPrior {
         self.cov.iter().all(|c| c.iter().all(|&v| v == 0.0))
     }
 
-    /// `count` deterministic joint samples (docs/model.md §13.11): the standard points
+    /// `count` deterministic joint samples (docs/model.md §8 ("Designs for uncertain positions")): the standard points
     /// `z_s = r_s (cos φ_s, sin φ_s)`, `r_s = sqrt(−2 ln(1 − (s + ½)/S))` (the mid-quantiles of
     /// the radius of a 2-D standard normal) and `φ_s = s·γ + k·γ/2` (`γ = π(3 − √5)`, the golden
     /// angle, turned by user), whitened so that their sample mean is exactly 0 and their sample
@@ -252,7 +252,7 @@ fn inverse(e: &[f64; 3], what: impl FnOnce() -> String) -> Result<[f64; 3], Unde
 }
 
 /// A robust objective over a position prior's fixed samples: one [`DesignContext`] per sample
-/// (docs/model.md §13.11).
+/// (docs/model.md §8 ("Designs for uncertain positions")).
 #[derive(Debug, Clone)]
 pub struct RobustContext {
     objective: Objective,
@@ -342,8 +342,9 @@ impl RobustContext {
         let p = Point::from_config(analog);
         let mut wss = self.workspaces();
         self.load(&p, &mut wss);
-        self.eval(&mut wss, false).map(|(v, _)| v).map_err(|Undefined(reason)| {
-            DesignError::UndefinedAtStart { objective: self.objective.name(), reason }
+        self.eval(&mut wss, false).map_err(|Undefined(reason)| DesignError::UndefinedAtStart {
+            objective: self.objective.name(),
+            reason,
         })
     }
 
@@ -353,8 +354,9 @@ impl RobustContext {
         let p = Point::from_config(analog);
         let mut wss = self.workspaces();
         self.load(&p, &mut wss);
-        let (value, _) = self.eval(&mut wss, true).map_err(|Undefined(reason)| {
-            DesignError::UndefinedAtStart { objective: self.objective.name(), reason }
+        let value = self.eval(&mut wss, true).map_err(|Undefined(reason)| DesignError::UndefinedAtStart {
+            objective: self.objective.name(),
+            reason,
         })?;
         let egrad = self.backward_ps(&mut wss);
         let phases = egrad.iter().zip(&p.ps).map(|(e, a)| (e.conj() * c64::new(0.0, 1.0) * a).re).collect();
@@ -390,7 +392,7 @@ impl RobustContext {
     }
 
     /// The loss from every sample's `y`; with `grad`, also every sample's `g = ∂ℓ/∂ȳ`.
-    fn eval(&self, wss: &mut [Workspace], grad: bool) -> Result<(f64, ()), Undefined> {
+    fn eval(&self, wss: &mut [Workspace], grad: bool) -> Result<f64, Undefined> {
         let bound = self.bound();
         let mut cart = Vec::with_capacity(self.samples.len());
         for (s, (c, ws)) in self.samples.iter().zip(wss.iter_mut()).enumerate() {
@@ -473,7 +475,7 @@ impl RobustContext {
                 c.gradient_from_psi(bound, &psi, ws);
             }
         }
-        Ok((loss, ()))
+        Ok(loss)
     }
 
     /// `Σ_s egrad_s` (after `eval` with `grad`).
@@ -510,7 +512,7 @@ impl Problem<c64> for RobustProblem<'_> {
     fn cost_and_egrad(&mut self, x: &[c64], egrad: &mut [c64]) -> f64 {
         self.ctx.forward(x, &mut self.wss);
         match self.ctx.eval(&mut self.wss, true) {
-            Ok((l, ())) => {
+            Ok(l) => {
                 egrad.copy_from_slice(&self.ctx.backward_ps(&mut self.wss));
                 l
             }
@@ -535,16 +537,18 @@ impl<'a> RobustState<'a> {
         let point = Point::from_config(start);
         let mut wss = ctx.workspaces();
         ctx.load(&point, &mut wss);
-        let (loss, ()) = ctx.eval(&mut wss, false).map_err(|Undefined(reason)| {
-            DesignError::UndefinedAtStart { objective: ctx.objective.name(), reason }
+        let loss = ctx.eval(&mut wss, false).map_err(|Undefined(reason)| DesignError::UndefinedAtStart {
+            objective: ctx.objective.name(),
+            reason,
         })?;
         Ok(Self { ctx, point, wss, loss })
     }
 
     fn resync(&mut self) -> Result<f64, DesignError> {
         self.ctx.load(&self.point, &mut self.wss);
-        self.ctx.eval(&mut self.wss, false).map(|(l, ())| l).map_err(|Undefined(reason)| {
-            DesignError::BecameUndefined { objective: self.ctx.objective.name(), reason }
+        self.ctx.eval(&mut self.wss, false).map_err(|Undefined(reason)| DesignError::BecameUndefined {
+            objective: self.ctx.objective.name(),
+            reason,
         })
     }
 
@@ -654,7 +658,7 @@ impl<'a> RobustState<'a> {
                 }
             }
             match ctx.eval(&mut self.wss, false) {
-                Ok((l, ())) if l < self.loss => {
+                Ok(l) if l < self.loss => {
                     self.loss = l;
                     self.point.delays[q] = t_new;
                     for ws in self.wss.iter_mut() {

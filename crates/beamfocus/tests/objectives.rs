@@ -85,7 +85,7 @@ fn reference(case: &Case, objective: Objective, a: &AnalogConfig) -> f64 {
             (0..fe.nrows()).map(|i| fe[(i, i)]).sum()
         }
         Objective::PebKnown | Objective::PebConditional => f.peb().unwrap().total_m,
-        Objective::Paper => unreachable!(),
+        _ => unreachable!("the paper's objective has its own oracle; the robust ones are in tests/robust.rs"),
     }
 }
 

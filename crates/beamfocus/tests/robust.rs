@@ -1,4 +1,4 @@
-//! The robust objectives (docs/model.md §13.11): values against independent computations,
+//! The robust objectives (docs/model.md §8 ("Designs for uncertain positions")): values against independent computations,
 //! analytic gradients against central differences, the design never getting worse.
 
 use beamfocus::{

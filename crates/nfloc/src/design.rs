@@ -3,7 +3,10 @@
 
 use std::path::Path;
 
-use beamfocus::{DesignOptions, Objective, PositionedDesign, TtdUpdate, design_at, perturb_positions};
+use beamfocus::{
+    DesignOptions, Objective, PositionPrior, PositionedDesign, TtdUpdate, design_at, design_robust_at,
+    perturb_positions,
+};
 use fim_crb::{Bound, expected_fim};
 use hybrid_array::Combiner;
 use nf_channel::{Cartesian, Polar, trial_rng};
@@ -53,9 +56,15 @@ pub struct DesignRequest {
     pub at: DesignPositions,
     /// Delay limit of the design, seconds (`None`: the scenario's `t_max`; `0`: PS only).
     pub t_max_s: Option<f64>,
-    /// `σ` of a `prior(σ)` design, metres (perturbs the assumed positions, seeded).
+    /// `σ` of the isotropic Gaussian prior around the assumed positions of a robust objective,
+    /// metres (docs/model.md §8 ("Designs for uncertain positions")); required by the robust objectives, refused by the others.
     pub prior_sigma_m: Option<f64>,
-    /// Seed of the prior perturbation.
+    /// Samples per user of the robust objective's prior.
+    pub prior_samples: usize,
+    /// `σ` of a `prior(σ)` design, metres: one seeded perturbation of the assumed positions, then
+    /// a design for that point (point objectives only).
+    pub perturb_sigma_m: Option<f64>,
+    /// Seed of the perturbation.
     pub seed: u64,
     /// The alternation's options.
     pub options: DesignOptions,
@@ -84,7 +93,38 @@ pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(PositionedDesign, A
             polar
         }
     };
-    if let Some(sigma) = req.prior_sigma_m {
+    let robust = req.objective.is_robust();
+    match (robust, req.prior_sigma_m, req.perturb_sigma_m) {
+        (true, None, _) => {
+            return Err(NflocError::InvalidArgument {
+                name: "--prior-sigma",
+                message: format!(
+                    "the objective {} designs for a prior: give its --prior-sigma S (metres)",
+                    req.objective
+                ),
+            });
+        }
+        (true, _, Some(_)) => {
+            return Err(NflocError::InvalidArgument {
+                name: "--perturb-sigma",
+                message: format!(
+                    "the objective {} designs for a prior around the assumed positions; --perturb-sigma (one perturbed draw) is for the point objectives",
+                    req.objective
+                ),
+            });
+        }
+        (false, Some(_), _) => {
+            return Err(NflocError::InvalidArgument {
+                name: "--prior-sigma",
+                message: format!(
+                    "the objective {} designs for one position; use a robust-… objective to design for a prior, or --perturb-sigma S for one perturbed draw (the prior(σ) scheme)",
+                    req.objective
+                ),
+            });
+        }
+        _ => {}
+    }
+    if let Some(sigma) = req.perturb_sigma_m {
         at = perturb_positions(sc.ula(), &at, sigma, &mut trial_rng(req.seed, beamfocus::PRIOR_STREAM))?;
     }
     let t_design = req.t_max_s.unwrap_or(setup.max_delay_s);
@@ -97,7 +137,14 @@ pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(PositionedDesign, A
             ),
         });
     }
-    let d = design_at(setup, t_design, at, req.objective, &req.options)?;
+    let d = match req.prior_sigma_m {
+        Some(sigma) if robust => {
+            let prior = PositionPrior::isotropic(at, sigma)
+                .map_err(|e| NflocError::InvalidArgument { name: "--prior-sigma", message: e.to_string() })?;
+            design_robust_at(setup, t_design, &prior, req.prior_samples, req.objective, &req.options, &[])?
+        }
+        _ => design_at(setup, t_design, at, req.objective, &req.options)?,
+    };
     let info = &d.info;
     let comb = Combiner::new(&d.analog, sc.band());
     let mut pebs = serde_json::Map::new();
@@ -109,7 +156,8 @@ pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(PositionedDesign, A
         pebs.insert(format!("peb_{name}_m"), total);
         pebs.insert(format!("peb_{name}_user_mean_m"), mean);
     }
-    let scheme = match (req.prior_sigma_m, &req.at, t_design == 0.0) {
+    let scheme = match (req.perturb_sigma_m, &req.at, t_design == 0.0) {
+        _ if robust => "robust",
         (Some(_), _, _) => "prior",
         (None, DesignPositions::At(_), _) => "at",
         (None, DesignPositions::True, true) => "ps-only",
@@ -121,6 +169,8 @@ pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(PositionedDesign, A
         "objective_unit": req.objective.unit(),
         "scheme": scheme,
         "prior_sigma_m": req.prior_sigma_m,
+        "prior_samples": if robust { json!(req.prior_samples) } else { Value::Null },
+        "perturb_sigma_m": req.perturb_sigma_m,
         "seed": req.seed,
         "ttd_update": req.options.ttd_update.name(),
         "design_t_max_s": t_design,

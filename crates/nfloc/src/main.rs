@@ -112,7 +112,10 @@ struct DesignArgs {
     /// TOML scenario file; every missing field defaults to the paper's Table I.
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
-    /// The design objective: paper, trace-known, trace-conditional, peb-known, peb-conditional.
+    /// The design objective: paper, trace-known, trace-conditional, peb-known, peb-conditional,
+    /// or one of a position prior (with --prior-sigma): robust-peb-known, robust-peb-conditional,
+    /// robust-mean-peb-known, robust-mean-peb-conditional, robust-worst-peb-known,
+    /// robust-worst-peb-conditional.
     #[arg(long, default_value = "paper")]
     objective: String,
     /// Where the users are assumed to be: `true` (the scenario's positions) or `X,Y;X,Y` (metres).
@@ -122,10 +125,17 @@ struct DesignArgs {
     /// shifters only).
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     t_max: Option<f64>,
-    /// Perturb the assumed positions by Gaussian errors of this standard deviation (metres,
-    /// seeded by --seed): the `prior(σ)` scheme.
+    /// Standard deviation of the Gaussian prior around the assumed positions (metres, isotropic
+    /// in x and y) of a robust-… objective, which designs for the whole prior.
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     prior_sigma: Option<f64>,
+    /// Samples per user of the prior of a robust-… objective.
+    #[arg(long, value_name = "N", default_value_t = beamfocus::DEFAULT_PRIOR_SAMPLES)]
+    prior_samples: usize,
+    /// Perturb the assumed positions by one draw of Gaussian errors of this standard deviation
+    /// (metres, seeded by --seed) and design for that point: the `prior(σ)` scheme.
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    perturb_sigma: Option<f64>,
     /// Seed of the prior perturbation.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -280,8 +290,14 @@ fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
         beamfocus::Objective::from_name(&args.objective).ok_or_else(|| NflocError::InvalidArgument {
             name: "--objective",
             message: format!(
-                "unknown {:?}; expected paper, trace-known, trace-conditional, peb-known or peb-conditional",
-                args.objective
+                "unknown {:?}; expected one of {}",
+                args.objective,
+                beamfocus::Objective::ALL
+                    .into_iter()
+                    .chain(beamfocus::Objective::ROBUST)
+                    .map(|o| o.name())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ),
         })?;
     if args.max_rounds == 0 {
@@ -295,6 +311,8 @@ fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
         at: DesignPositions::parse(&args.at)?,
         t_max_s: args.t_max,
         prior_sigma_m: args.prior_sigma,
+        prior_samples: args.prior_samples,
+        perturb_sigma_m: args.perturb_sigma,
         seed: args.seed,
         options: beamfocus::DesignOptions {
             ttd_update: parse_ttd_update(&args.ttd_update)?,
@@ -315,7 +333,7 @@ fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
         let objective = m["objective"].as_str().unwrap_or("");
         // PEB objectives are in metres, the Cartesian FIM traces in 1/m²; the paper's objective
         // adds 1/m to 1/rad (docs/model.md §13.8) and has no unit.
-        let unit = if objective.starts_with("peb") {
+        let unit = if objective.starts_with("peb") || objective.starts_with("robust") {
             " m"
         } else if objective.starts_with("trace") {
             " m⁻²"

@@ -293,7 +293,30 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
     add("design --at not X,Y pairs", args(&["design", "--at", "4;5", "--out", &out]), 2, "--at");
     add("design --t-max beyond t_max", args(&["design", "--t-max", "1e-8", "--out", &out]), 2, "--t-max");
     add("design --t-max NaN", args(&["design", "--t-max", "NaN", "--out", &out]), 2, "--t-max");
-    add("design --prior-sigma negative", args(&["design", "--prior-sigma", "-1", "--out", &out]), 2, "sigma");
+    add(
+        "design --perturb-sigma negative",
+        args(&["design", "--perturb-sigma", "-1", "--out", &out]),
+        2,
+        "sigma",
+    );
+    add(
+        "design --prior-sigma negative",
+        args(&["design", "--objective", "robust-peb-conditional", "--prior-sigma", "-1", "--out", &out]),
+        2,
+        "sigma",
+    );
+    add(
+        "design robust objective without --prior-sigma",
+        args(&["design", "--objective", "robust-peb-known", "--out", &out]),
+        2,
+        "--prior-sigma",
+    );
+    add(
+        "design --prior-sigma with a point objective",
+        args(&["design", "--prior-sigma", "0.5", "--out", &out]),
+        2,
+        "--perturb-sigma",
+    );
     add(
         "design --ttd-update unknown",
         args(&["design", "--ttd-update", "fast", "--out", &out]),

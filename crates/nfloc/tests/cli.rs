@@ -231,7 +231,15 @@ fn design_writes_an_analog_file_that_crb_reads_back() {
     assert_usage_error(&nfloc(&["design", "--at", "4,6.9", "--out", path]), "--at");
     assert_usage_error(&nfloc(&["design", "--at", "-1,0;4,4", "--out", path]), "--at");
     assert_usage_error(&nfloc(&["design", "--t-max", "1e-8", "--out", path]), "--t-max");
-    assert_usage_error(&nfloc(&["design", "--prior-sigma", "-1", "--out", path]), "sigma");
+    assert_usage_error(&nfloc(&["design", "--perturb-sigma", "-1", "--out", path]), "sigma");
+    let robust = ["design", "--objective", "robust-peb-conditional", "--out", path];
+    assert_usage_error(&nfloc(&[&robust[..], &["--prior-sigma", "-1"]].concat()), "sigma");
+    assert_usage_error(&nfloc(&robust), "--prior-sigma");
+    assert_usage_error(
+        &nfloc(&[&robust[..], &["--prior-sigma", "0.5", "--prior-samples", "2"]].concat()),
+        "samples",
+    );
+    assert_usage_error(&nfloc(&["design", "--prior-sigma", "0.5", "--out", path]), "--perturb-sigma");
     assert_usage_error(&nfloc(&["design", "--ttd-update", "fast", "--out", path]), "--ttd-update");
     let bad_dir = dir.join("no/such/dir/a.json");
     let out = nfloc(&["design", "--out", bad_dir.to_str().unwrap()]);
@@ -239,7 +247,7 @@ fn design_writes_an_analog_file_that_crb_reads_back() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot write"));
 }
 
-/// `nfloc design --prior-sigma`: the record's `positions_used` moves away from the true positions
+/// `nfloc design --perturb-sigma` (one perturbed draw, the `prior(σ)` scheme): the record's `positions_used` moves away from the true positions
 /// (by a plausible multiple of σ), the same seed reproduces the design exactly, another seed moves
 /// the positions elsewhere, and σ = 0 designs at the true positions as without the flag.
 #[test]
@@ -280,11 +288,11 @@ fn prior_sigma_moves_the_assumed_positions_reproducibly() {
     for (p, t) in plain_pos.iter().zip(&truth) {
         assert!(dist(p, t) < 1e-12, "no flag: designed at {p:?}, not at the true {t:?}");
     }
-    let (meta_a, a, pos_a) = design("a.json", &["--prior-sigma", "0.5", "--seed", "7"]);
-    let (_, b, pos_b) = design("b.json", &["--prior-sigma", "0.5", "--seed", "7"]);
-    let (_, c, pos_c) = design("c.json", &["--prior-sigma", "0.5", "--seed", "8"]);
+    let (meta_a, a, pos_a) = design("a.json", &["--perturb-sigma", "0.5", "--seed", "7"]);
+    let (_, b, pos_b) = design("b.json", &["--perturb-sigma", "0.5", "--seed", "7"]);
+    let (_, c, pos_c) = design("c.json", &["--perturb-sigma", "0.5", "--seed", "8"]);
     assert_eq!(meta_a["scheme"], "prior");
-    assert_eq!(meta_a["prior_sigma_m"], 0.5);
+    assert_eq!(meta_a["perturb_sigma_m"], 0.5);
     // The flag moves every assumed position; a 2-D Gaussian of σ = 0.5 m moves it by more than
     // 1 mm with probability 1 − 2·10⁻⁶ and by less than 5σ with probability 1 − 4·10⁻⁶.
     for (p, t) in pos_a.iter().zip(&truth) {
@@ -301,7 +309,7 @@ fn prior_sigma_moves_the_assumed_positions_reproducibly() {
     assert_ne!(a.phases_rad, c.phases_rad);
     // σ = 0: the true positions (up to the polar → Cartesian → polar round trip) and the design
     // without the flag.
-    let (_, z, pos_z) = design("zero.json", &["--prior-sigma", "0", "--seed", "7"]);
+    let (_, z, pos_z) = design("zero.json", &["--perturb-sigma", "0", "--seed", "7"]);
     for (p, t) in pos_z.iter().zip(&truth) {
         assert!(dist(p, t) < 1e-12, "sigma 0: designed at {p:?}, not at the true {t:?}");
     }

@@ -1,0 +1,88 @@
+//! The convergence table of Algorithm 2 with robust designs (issue 17; docs/design.md "Robust
+//! objectives"): RMSE per iteration at Table I and −5 dB for the paper's Alternating, the
+//! peb-conditional Alternating, the robust (robust-mean-peb-conditional) Alternating from σ = 0, 0.5,
+//! 1 m and from a random start, and the fixed Optimal (paper objective), peb-conditional at the
+//! true positions and Random settings. Trial `t` of every scheme draws from `trial_rng(seed, t)`.
+//!
+//! `cargo run --release -p beamfocus --example robust_convergence -- TRIALS FIXED_TRIALS [SCHEMES]`
+//! (SCHEMES: comma-separated subset of paper,peb,r0,r05,r1,rrandom,fixed; default all).
+
+use ap_mle::montecarlo::McParams;
+use beamfocus::{
+    AlternatingParams, AlternatingStart, DesignOptions, Objective, Scheme, Setup, alternating_monte_carlo,
+    build_scheme, rmse_per_iteration,
+};
+use fim_crb::Bound;
+use hybrid_array::Partition;
+use nf_channel::{Scenario, Snr};
+
+const SEED: u64 = 2026;
+const ITERATIONS: usize = 5;
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let trials: usize = args.next().map_or(40, |s| s.parse().expect("TRIALS"));
+    let fixed_trials: usize = args.next().map_or(500, |s| s.parse().expect("FIXED_TRIALS"));
+    let which: Vec<String> = args
+        .next()
+        .unwrap_or_else(|| "paper,peb,r0,r05,r1,rrandom,fixed".into())
+        .split(',')
+        .map(str::to_owned)
+        .collect();
+    let sc = Scenario::table_i().with_snr(Snr::from_db(-5.0).unwrap());
+    let setup = Setup::new(sc.clone(), Partition::new(256, 8, 16).unwrap(), 5e-9).unwrap();
+    let robust = Objective::RobustMeanPeb(Bound::Conditional);
+    let alt = |objective: Objective, start: AlternatingStart| AlternatingParams {
+        iterations: ITERATIONS,
+        objective,
+        start,
+        ..Default::default()
+    };
+    let schemes: Vec<(&str, &str, AlternatingParams)> = vec![
+        ("paper", "paper Alternating (random start)", alt(Objective::Paper, AlternatingStart::Random)),
+        (
+            "peb",
+            "peb-conditional Alternating (random start)",
+            alt(Objective::PebConditional, AlternatingStart::Random),
+        ),
+        ("r0", "robust Alternating, sigma 0 m", alt(robust, AlternatingStart::Prior { sigma_m: 0.0 })),
+        ("r05", "robust Alternating, sigma 0.5 m", alt(robust, AlternatingStart::Prior { sigma_m: 0.5 })),
+        ("r1", "robust Alternating, sigma 1 m", alt(robust, AlternatingStart::Prior { sigma_m: 1.0 })),
+        ("rrandom", "robust Alternating, random start", alt(robust, AlternatingStart::Random)),
+    ];
+    println!(
+        "Table I, SNR {:.1} dB, seed {SEED}; Alternating: {trials} trials, fixed settings: {fixed_trials} trials",
+        sc.snr().db()
+    );
+    for w in &which {
+        let Some((key, name, params)) = schemes.iter().find(|s| s.0 == w) else { continue };
+        let t0 = std::time::Instant::now();
+        let runs = alternating_monte_carlo(&setup, params, 0..trials, SEED).unwrap();
+        let rmse = rmse_per_iteration(&runs).unwrap();
+        let cells: Vec<String> = rmse.iter().map(|r| format!("{r:.4e}")).collect();
+        println!(
+            "{key:<8} {name:<44} RMSE[m] per iteration 0..{ITERATIONS}: {}  ({:.0} s)",
+            cells.join(" "),
+            t0.elapsed().as_secs_f64()
+        );
+    }
+    for _ in which.iter().filter(|w| *w == "fixed") {
+        let opts = DesignOptions::default();
+        let fixed = [
+            ("optimal", Scheme::Optimal, Objective::Paper),
+            ("peb-true", Scheme::Optimal, Objective::PebConditional),
+            ("random", Scheme::Random { seed: SEED }, Objective::Paper),
+        ];
+        for (name, scheme, obj) in fixed {
+            let d = build_scheme(&scheme, &setup, obj, &opts).unwrap();
+            let mc = McParams { trials: fixed_trials, seed: SEED, ..Default::default() };
+            let s = ap_mle::montecarlo::run(&sc, &d.analog, &mc).unwrap();
+            println!(
+                "{name:<8} {:<44} RMSE {:.4e} m, Conditional PEB (user mean) {:.4e} m",
+                format!("{} ({})", scheme.name(), obj.name()),
+                s.rmse_m,
+                s.peb_conditional_m
+            );
+        }
+    }
+}
