@@ -74,13 +74,18 @@ impl std::fmt::Display for UnknownName {
 impl std::error::Error for UnknownName {}
 
 /// Derives [`Named`], `FromStr` (error: [`UnknownName`]) and `Display` for an enum from its
-/// associated `ALL` array and its `name(self) -> &'static str` method.
+/// associated `ALL` array (or the constant array given as a second argument) and its
+/// `name(self) -> &'static str` method.
 #[macro_export]
 macro_rules! impl_named {
     ($t:ty) => {
+        $crate::impl_named!($t, <$t>::ALL);
+    };
+    ($t:ty, $all:expr) => {
         impl $crate::names::Named for $t {
             fn all() -> &'static [Self] {
-                &<$t>::ALL
+                const ALL: &[$t] = &$all;
+                ALL
             }
             fn label(self) -> &'static str {
                 self.name()

@@ -38,6 +38,7 @@ mod ttd;
 pub use grid::{
     GridDesign, GridInfo, GridMethod, GridOptions, PositionedGridDesign, design_at_on_grid, design_on_grid,
 };
+pub(crate) use search::{max_envelope, min_real_part};
 
 const ZERO: c64 = c64 { re: 0.0, im: 0.0 };
 
@@ -97,7 +98,7 @@ impl Default for DesignOptions {
 }
 
 impl DesignOptions {
-    fn validate(&self) -> Result<(), DesignError> {
+    pub(crate) fn validate(&self) -> Result<(), DesignError> {
         if self.max_alternations == 0 {
             return Err(DesignError::InvalidParameter {
                 name: "max_alternations",
