@@ -59,7 +59,7 @@ fn benches(c: &mut Criterion) {
             .unwrap()
         })
     });
-    let robust = Objective::RobustMeanPeb(fim_crb::Bound::Conditional);
+    let robust = Objective::RobustMeanPeb(beamfocus::DesignBound::Conditional);
     let prior = beamfocus::PositionPrior::isotropic(sc.users().to_vec(), 0.5).unwrap();
     g.bench_function("robust_mean-peb-conditional_16", |b| {
         b.iter(|| {

@@ -121,6 +121,12 @@ pub fn dense_planar_fim_dd(
     let geoms: Vec<PlanarGeometryDd> = users.iter().map(|&u| geometry(ura, u)).collect();
     let ps = phase_shifters(analog);
     let mut fim = vec![Dd::ZERO; np * np];
+    // The planar oracle covers the two bounds the planar code computes (docs/model.md §10).
+    let known = match bound {
+        Bound::KnownPilot => true,
+        Bound::Conditional => false,
+        Bound::PilotGain | Bound::PilotClock => panic!("the planar oracle has no pilot-aware bound"),
+    };
     for f in frequencies(band) {
         let q = dense_q(analog, &ps, f);
         let km = Dd::TWO_PI * f / Dd::from(C);
@@ -136,28 +142,22 @@ pub fn dense_planar_fim_dd(
                 let e = Cd::cis_turns(-(fc * g.dist[i]));
                 let col = |w: Dd| Cd::new(Dd::ZERO, -(km * w));
                 a_el.set(i, u, e);
-                let s = match bound {
-                    Bound::KnownPilot => e.scale(alpha[u]),
-                    Bound::Conditional => e,
-                };
-                let range = match bound {
-                    Bound::KnownPilot => Cd::new(-(Dd::ONE / d), Dd::ZERO) + col(g.dd[i]),
-                    Bound::Conditional => col(g.dd[i]),
-                };
+                let s = if known { e.scale(alpha[u]) } else { e };
+                let range =
+                    if known { Cd::new(-(Dd::ONE / d), Dd::ZERO) + col(g.dd[i]) } else { col(g.dd[i]) };
                 g_el.set(i, u, s * range);
                 g_el.set(i, k + u, s * col(g.dt[i]));
                 g_el.set(i, 2 * k + u, s * col(g.dp[i]));
             }
         }
         let y = q.mul(&g_el);
-        let h = match bound {
-            Bound::KnownPilot => y.adjoint().mul(&y),
-            Bound::Conditional => {
-                let a = q.mul(&a_el);
-                let gram_inv = a.adjoint().mul(&a).inverse().expect("dependent steering vectors");
-                let p_perp = CMat::identity(nd).sub(&a.mul(&gram_inv).mul(&a.adjoint()));
-                y.adjoint().mul(&p_perp).mul(&y)
-            }
+        let h = if known {
+            y.adjoint().mul(&y)
+        } else {
+            let a = q.mul(&a_el);
+            let gram_inv = a.adjoint().mul(&a).inverse().expect("dependent steering vectors");
+            let p_perp = CMat::identity(nd).sub(&a.mul(&gram_inv).mul(&a.adjoint()));
+            y.adjoint().mul(&p_perp).mul(&y)
         };
         for i in 0..np {
             for j in 0..np {
@@ -165,10 +165,7 @@ pub fn dense_planar_fim_dd(
                 if ua != ub {
                     continue;
                 }
-                let w = match bound {
-                    Bound::KnownPilot => l,
-                    Bound::Conditional => l * alpha[ua].sqr(),
-                };
+                let w = if known { l } else { l * alpha[ua].sqr() };
                 fim[i * np + j] = fim[i * np + j] + cm * w * h.at(i, j).re;
             }
         }

@@ -12,7 +12,6 @@ use beamfocus::{
     AlternatingParams, AlternatingStart, DesignOptions, Objective, Scheme, Setup, alternating_monte_carlo,
     build_scheme, rmse_per_iteration,
 };
-use fim_crb::Bound;
 use hybrid_array::Partition;
 use nf_channel::{Scenario, Snr};
 
@@ -31,7 +30,7 @@ fn main() {
         .collect();
     let sc = Scenario::table_i().with_snr(Snr::from_db(-5.0).unwrap());
     let setup = Setup::new(sc.clone(), Partition::new(256, 8, 16).unwrap(), 5e-9).unwrap();
-    let robust = Objective::RobustMeanPeb(Bound::Conditional);
+    let robust = Objective::RobustMeanPeb(beamfocus::DesignBound::Conditional);
     let alt = |objective: Objective, start: AlternatingStart| AlternatingParams {
         iterations: ITERATIONS,
         objective,

@@ -26,7 +26,7 @@ fn main() {
     let mut args = std::env::args().skip(1);
     let sigma: f64 = args.next().map_or(0.5, |s| s.parse().expect("SIGMA_M is a number"));
     let threads: usize = args.next().map_or(1, |s| s.parse().expect("THREADS is a number"));
-    let obj = args.next().map_or(Objective::RobustMeanPeb(Bound::Conditional), |s| {
+    let obj = args.next().map_or(Objective::RobustMeanPeb(beamfocus::DesignBound::Conditional), |s| {
         Objective::from_name(&s).expect("OBJECTIVE")
     });
     let counts: Vec<usize> = args

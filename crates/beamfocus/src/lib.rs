@@ -46,7 +46,7 @@ pub use design::{
     TtdUpdate, design, design_at_on_grid, design_best_of, design_on_grid,
 };
 pub use error::DesignError;
-pub use objective::Objective;
+pub use objective::{DesignBound, Objective};
 pub use robust::{
     DEFAULT_PRIOR_SAMPLES, PositionPrior, RobustContext, design_robust, design_robust_at,
     design_robust_best_start,

@@ -37,11 +37,31 @@ pub enum Objective {
     /// Conditional PEB, minimised.
     PebConditional,
     /// PEB of the prior-expected Cartesian FIM (Bayesian-design style), minimised.
-    RobustPeb(fim_crb::Bound),
+    RobustPeb(DesignBound),
     /// Prior expectation of the PEB, minimised.
-    RobustMeanPeb(fim_crb::Bound),
+    RobustMeanPeb(DesignBound),
     /// Largest PEB over the prior's samples, minimised (not smooth where two samples tie).
-    RobustWorstPeb(fim_crb::Bound),
+    RobustWorstPeb(DesignBound),
+}
+
+/// The bounds the design objectives are written for (docs/model.md §7): the pilot-aware bounds of
+/// §11 have no design objective (docs/decisions.md entry 49).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum DesignBound {
+    /// The KnownPilot bound.
+    KnownPilot,
+    /// The Conditional bound.
+    Conditional,
+}
+
+impl DesignBound {
+    /// The bound of fim-crb.
+    pub fn bound(self) -> fim_crb::Bound {
+        match self {
+            DesignBound::KnownPilot => fim_crb::Bound::KnownPilot,
+            DesignBound::Conditional => fim_crb::Bound::Conditional,
+        }
+    }
 }
 
 impl Objective {
@@ -56,17 +76,17 @@ impl Objective {
 
     /// The objectives of a position prior (docs/model.md §8 ("Designs for uncertain positions")), KnownPilot then Conditional.
     pub const ROBUST: [Objective; 6] = [
-        Objective::RobustPeb(fim_crb::Bound::KnownPilot),
-        Objective::RobustPeb(fim_crb::Bound::Conditional),
-        Objective::RobustMeanPeb(fim_crb::Bound::KnownPilot),
-        Objective::RobustMeanPeb(fim_crb::Bound::Conditional),
-        Objective::RobustWorstPeb(fim_crb::Bound::KnownPilot),
-        Objective::RobustWorstPeb(fim_crb::Bound::Conditional),
+        Objective::RobustPeb(DesignBound::KnownPilot),
+        Objective::RobustPeb(DesignBound::Conditional),
+        Objective::RobustMeanPeb(DesignBound::KnownPilot),
+        Objective::RobustMeanPeb(DesignBound::Conditional),
+        Objective::RobustWorstPeb(DesignBound::KnownPilot),
+        Objective::RobustWorstPeb(DesignBound::Conditional),
     ];
 
     /// The CLI name (`paper`, `trace-known`, …, `robust-peb-conditional`, …).
     pub fn name(self) -> &'static str {
-        use fim_crb::Bound::{Conditional, KnownPilot};
+        use DesignBound::{Conditional, KnownPilot};
         match self {
             Objective::Paper => "paper",
             Objective::TraceKnown => "trace-known",
@@ -112,8 +132,8 @@ impl Objective {
     pub fn per_sample(self) -> Objective {
         match self {
             Objective::RobustPeb(b) | Objective::RobustMeanPeb(b) | Objective::RobustWorstPeb(b) => match b {
-                fim_crb::Bound::KnownPilot => Objective::PebKnown,
-                fim_crb::Bound::Conditional => Objective::PebConditional,
+                DesignBound::KnownPilot => Objective::PebKnown,
+                DesignBound::Conditional => Objective::PebConditional,
             },
             o => o,
         }

@@ -94,19 +94,20 @@ fn robust_gradients_match_central_differences() {
 fn robust_values_match_independent_computations() {
     let c = small();
     let a = random(&c, 4);
-    for bound in [Bound::KnownPilot, Bound::Conditional] {
+    for design_bound in [beamfocus::DesignBound::KnownPilot, beamfocus::DesignBound::Conditional] {
+        let bound = design_bound.bound();
         let point = if bound == Bound::KnownPilot { Objective::PebKnown } else { Objective::PebConditional };
-        let mean = robust(&c, 0.03, 8, Objective::RobustMeanPeb(bound));
+        let mean = robust(&c, 0.03, 8, Objective::RobustMeanPeb(design_bound));
         let pebs: Vec<f64> = mean.samples().iter().map(|s| s.value(point, &a).unwrap()).collect();
         assert_eq!(pebs.len(), 8);
         let want = pebs.iter().sum::<f64>() / 8.0;
         let got = mean.value(&a).unwrap();
         assert!((got - want).abs() <= 1e-10 * want, "{bound:?} mean: {got} vs {want}");
-        let worst = robust(&c, 0.03, 8, Objective::RobustWorstPeb(bound));
+        let worst = robust(&c, 0.03, 8, Objective::RobustWorstPeb(design_bound));
         let want = pebs.iter().copied().fold(0.0, f64::max);
         assert!((worst.value(&a).unwrap() - want).abs() <= 1e-10 * want);
         // Expected FIM through fim-crb.
-        let efim = robust(&c, 0.03, 8, Objective::RobustPeb(bound));
+        let efim = robust(&c, 0.03, 8, Objective::RobustPeb(design_bound));
         let comb = Combiner::new(&a, &c.band);
         let mut e = [[[0.0f64; 2]; 2]; 2];
         for s in efim.samples() {
@@ -162,7 +163,7 @@ fn a_point_prior_gives_the_point_objective() {
 fn robust_design_is_monotone_and_typed() {
     let c = small();
     let point_ctx = DesignContext::new(&c.ula, &c.band, c.part, T_MAX, &c.users, &c.nv, 16).unwrap();
-    let obj = Objective::RobustPeb(Bound::Conditional);
+    let obj = Objective::RobustPeb(beamfocus::DesignBound::Conditional);
     let a = random(&c, 2);
     assert!(matches!(point_ctx.value(obj, &a), Err(DesignError::NeedsPrior { .. })));
     let ctx = robust(&c, 0.03, 8, obj);

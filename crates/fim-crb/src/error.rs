@@ -53,6 +53,15 @@ pub enum CrbError {
         /// The constraint.
         constraint: &'static str,
     },
+    /// A bound that is not available for this kind of array (the pilot-aware bounds of
+    /// docs/model.md §11 on planar arrays with elevation, so far).
+    #[error("the {bound} bound is not available {context}")]
+    UnsupportedBound {
+        /// The bound's name.
+        bound: &'static str,
+        /// Where it is not available.
+        context: &'static str,
+    },
     /// Inputs of different sizes.
     #[error("{what}: expected {expected}, got {got}")]
     Mismatch {
@@ -80,6 +89,7 @@ impl CrbError {
         match self {
             CrbError::NotIdentifiable { .. }
             | CrbError::InvalidParameter { .. }
+            | CrbError::UnsupportedBound { .. }
             | CrbError::Mismatch { .. } => true,
             CrbError::SingularFim { .. }
             | CrbError::DependentSteering { .. }

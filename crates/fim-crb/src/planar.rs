@@ -291,7 +291,15 @@ impl PlanarFimWorkspace {
         let col = match bound {
             Bound::KnownPilot => RangeColumn::Full,
             Bound::Conditional => RangeColumn::Curvature,
+            Bound::PilotGain | Bound::PilotClock => {
+                return Err(CrbError::UnsupportedBound {
+                    bound: bound.name(),
+                    context: "on planar arrays with elevation yet (docs/model.md §10, §11)",
+                });
+            }
         };
+        // Past the check above the bound is KnownPilot or Conditional.
+        let known = bound == Bound::KnownPilot;
         let elevation = per_user == 3;
         self.geoms.resize_with(k_users, Default::default);
         self.steer.resize_with(k_users, Default::default);
@@ -310,9 +318,10 @@ impl PlanarFimWorkspace {
             let cm = 2.0 / (gain * noise_var[m]);
             for a in 0..k_users {
                 for b in 0..k_users {
-                    let amp = match bound {
-                        Bound::KnownPilot => 1.0,
-                        Bound::Conditional => path_gain(f, users[a].range_m) * path_gain(f, users[b].range_m),
+                    let amp = if known {
+                        1.0
+                    } else {
+                        path_gain(f, users[a].range_m) * path_gain(f, users[b].range_m)
                     };
                     self.w[a * k_users + b] = gram[(a, b)] * amp;
                 }
@@ -325,15 +334,10 @@ impl PlanarFimWorkspace {
                 let (q0, q1, q2) = (st.phasor(m), st.range_weighted(m), st.azimuth_weighted(m));
                 let q3 = st.elevation_weighted(m);
                 // Columns: d_k at k, θ_k at K + k, φ_k at 2K + k.
-                let scale = match bound {
-                    Bound::KnownPilot => rho * path_gain(f, d),
-                    Bound::Conditional => rho,
-                };
+                let scale = if known { rho * path_gain(f, d) } else { rho };
                 for i in 0..nd {
-                    let yd = match bound {
-                        Bound::KnownPilot => scale * (q0[i] * (-1.0 / d) + mj * q1[i]),
-                        Bound::Conditional => scale * mj * q1[i],
-                    };
+                    let yd =
+                        if known { scale * (q0[i] * (-1.0 / d) + mj * q1[i]) } else { scale * mj * q1[i] };
                     self.y[k * nd + i] = yd;
                     self.y[(k_users + k) * nd + i] = scale * mj * q2[i];
                     if let Some(q3) = q3 {

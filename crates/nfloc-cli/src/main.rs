@@ -181,7 +181,7 @@ struct LocateArgs {
     threads: Option<usize>,
     /// The estimator: `ap` (Algorithm 1), `pilot-gain` or `pilot-clock` (pilots known,
     /// docs/model.md §11), each compared with its own bound. The trials are the same for all.
-    #[arg(long, value_enum, default_value = "ap")]
+    #[arg(long, default_value = "ap", value_parser = named::<nfloc::locate::LocateEstimator>())]
     estimator: nfloc::locate::LocateEstimator,
     /// One JSON object per line for each SNR.
     #[arg(long)]

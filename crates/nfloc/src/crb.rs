@@ -79,8 +79,11 @@ impl BoundSeries {
                 name: "--bound",
                 message: format!(
                     "{s:?} is not one bound; expected {}",
-                    nf_channel::names::UnknownName { given: s.into(), expected: <Self as nf_channel::names::Named>::labels() }
-                        .expected_text()
+                    nf_channel::names::UnknownName {
+                        given: s.into(),
+                        expected: <Self as nf_channel::names::Named>::labels()
+                    }
+                    .expected_text()
                 ),
             }),
         }

@@ -155,7 +155,10 @@ pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(PositionedDesign, A
         }
         let prior = PositionPrior::isotropic(at, sigma)
             .map_err(|e| NflocError::InvalidArgument { name: "--prior-sigma", message: e.to_string() })?;
-        (design_robust_at(setup, t_design, &prior, req.prior_samples, req.objective, &req.options, &[])?, None)
+        (
+            design_robust_at(setup, t_design, &prior, req.prior_samples, req.objective, &req.options, &[])?,
+            None,
+        )
     } else if q.is_continuous() {
         (design_at(setup, t_design, at, req.objective, &req.options)?, None)
     } else {

@@ -172,7 +172,7 @@ pub fn locate_line(r: &LocateRow) -> String {
 }
 
 /// The estimator of `nfloc locate --estimator` (docs/model.md §6, §11).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LocateEstimator {
     /// Algorithm 1 (symbols unknown), compared with the Conditional bound.
     Ap,
@@ -183,6 +183,19 @@ pub enum LocateEstimator {
 }
 
 impl LocateEstimator {
+    /// Every estimator, the default first.
+    pub const ALL: [LocateEstimator; 3] =
+        [LocateEstimator::Ap, LocateEstimator::PilotGain, LocateEstimator::PilotClock];
+
+    /// The CLI name (`--estimator`).
+    pub fn name(self) -> &'static str {
+        match self {
+            LocateEstimator::Ap => "ap",
+            LocateEstimator::PilotGain => "pilot-gain",
+            LocateEstimator::PilotClock => "pilot-clock",
+        }
+    }
+
     /// The pilot model, `None` for Algorithm 1.
     pub fn pilot_model(self) -> Option<ap_mle::pilot::PilotModel> {
         match self {
@@ -192,6 +205,8 @@ impl LocateEstimator {
         }
     }
 }
+
+nf_channel::impl_named!(LocateEstimator);
 
 /// A named bound's user-averaged and per-user PEB (expected form), metres.
 #[derive(Debug, Clone, PartialEq)]
