@@ -333,7 +333,7 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         "map --bound unknown",
         args(&["map", "--x-m", "1", "--y-m", "0", "--bound", "cramer"]),
         2,
-        "unknown bound",
+        "possible values: known-pilot, pilot-gain",
     );
     let out = d("design.json");
     add(
