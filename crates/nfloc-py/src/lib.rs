@@ -18,7 +18,7 @@
 use std::path::PathBuf;
 
 use faer::{Mat, c64};
-use nfloc::analog::{AnalogFile, AnalogPreset, preset};
+use nfloc::analog::{AnalogFile, AnalogPreset, preset_on_grid};
 use nfloc::ap_mle::ApInfo;
 use nfloc::ap_mle::montecarlo::{McParams, match_users};
 use nfloc::crb::{BoundSeries, CrbRow};
@@ -327,12 +327,14 @@ impl Analog {
 #[pymethods]
 impl Analog {
     /// A named preset as the CLI's `--analog`: `unit`, `random` (from `seed`, default 1),
-    /// `fully-digital`, `ps-focus`, `ttd-focus` (on user `focus_user`, 0-based).
+    /// `fully-digital`, `ps-focus`, `ttd-focus` (on user `focus_user`, 0-based); rounded onto the
+    /// scenario's quantisation grid as the CLI does (docs/model.md §12).
     #[staticmethod]
     #[pyo3(signature = (name, scenario, focus_user = 0, seed = None))]
     fn preset(name: &str, scenario: &Scenario, focus_user: usize, seed: Option<u64>) -> PyResult<Self> {
         let which = AnalogPreset::from_name(name).py()?;
-        let a = preset(&scenario.setup, which, focus_user, seed.unwrap_or(1)).py()?;
+        let quant = scenario.config.quantisation().py()?;
+        let a = preset_on_grid(&scenario.setup, which, focus_user, seed.unwrap_or(1), &quant).py()?;
         Ok(Self { file: AnalogFile::from_config(&a), source: format!("<preset {name}>") })
     }
 
@@ -821,10 +823,13 @@ fn design_positions(at: Option<&Bound<'_, PyAny>>) -> PyResult<DesignPositions> 
 /// Designs the phase shifters and delays for localisation (paper §IV, docs/model.md §8), as
 /// `nfloc design`: `objective` (`paper`, `trace-known`, `trace-conditional`, `peb-known`,
 /// `peb-conditional`), assumed positions `at`, delay limit `t_max` (s; default the scenario's,
-/// 0 for phase shifters only), `prior_sigma` (m; perturbs the positions, seeded by `seed`),
-/// `ttd_update`, `max_rounds`. Returns the `Analog` with the design record in `.record`.
+/// 0 for phase shifters only), `prior_sigma` (m; the Gaussian prior of a `robust-…` objective,
+/// with `prior_samples` samples per user), `perturb_sigma` (m; one perturbation of the positions,
+/// seeded by `seed`, then a point design), `ttd_update`, `max_rounds`, and `round_only` (on
+/// quantised hardware: round the continuous design instead of improving it on the grid).
+/// Returns the `Analog` with the design record in `.record`.
 #[pyfunction]
-#[pyo3(signature = (scenario, objective = "peb-conditional", at = None, t_max = None, prior_sigma = None, seed = 1, ttd_update = "delay-and-phase", max_rounds = 30))]
+#[pyo3(signature = (scenario, objective = "peb-conditional", at = None, t_max = None, prior_sigma = None, seed = 1, ttd_update = "delay-and-phase", max_rounds = 30, perturb_sigma = None, prior_samples = 16, round_only = false))]
 #[allow(clippy::too_many_arguments)]
 fn design(
     py: Python<'_>,
@@ -836,6 +841,9 @@ fn design(
     seed: u64,
     ttd_update: &str,
     max_rounds: usize,
+    perturb_sigma: Option<f64>,
+    prior_samples: usize,
+    round_only: bool,
 ) -> PyResult<Analog> {
     check_limits(&scenario.config, Workload::Design { rounds: max_rounds })?;
     let objective = parse_objective(objective).py()?;
@@ -845,11 +853,19 @@ fn design(
         at: design_positions(at)?,
         t_max_s: t_max,
         prior_sigma_m: prior_sigma,
+        prior_samples,
+        perturb_sigma_m: perturb_sigma,
         seed,
         options: nfloc::beamfocus::DesignOptions {
             ttd_update: parse_ttd_update(ttd_update).py()?,
             max_alternations: max_rounds,
             ..Default::default()
+        },
+        quantisation: scenario.config.quantisation().py()?,
+        method: if round_only {
+            nfloc::beamfocus::GridMethod::RoundOnly
+        } else {
+            nfloc::beamfocus::GridMethod::CoordinateAscent
         },
     };
     let setup = &scenario.setup;

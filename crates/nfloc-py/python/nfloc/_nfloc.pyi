@@ -187,5 +187,11 @@ def design(
     seed: int = 1,
     ttd_update: str = "delay-and-phase",
     max_rounds: int = 30,
+    perturb_sigma: Optional[float] = None,
+    prior_samples: int = 16,
+    round_only: bool = False,
 ) -> Analog:
-    """The analog design of ``nfloc design``; the record is in ``.record``."""
+    """The analog design of ``nfloc design``; the record is in ``.record``.
+
+    ``prior_sigma`` (m) is the prior of a ``robust-…`` objective, ``perturb_sigma`` (m) one
+    seeded perturbation of the positions; ``round_only`` rounds to the quantisation grid."""
