@@ -79,7 +79,7 @@ def test_size_limit_before_anything_is_built(cli_error, tmp_path, monkeypatch):
 def test_bad_bound_and_snr(cli_error, sc, unit):
     # The CLI refuses an unknown name while parsing its arguments (clap lists the values); the
     # library says the same list in its own words.
-    with pytest.raises(ValueError, match="expected known-pilot, conditional or paper-style"):
+    with pytest.raises(ValueError, match="expected known-pilot, pilot-gain, pilot-clock, conditional or paper-style"):
         nfloc.crb(sc, unit, "bogus")
     same(
         cli_error, ValueError, 2, lambda: nfloc.crb(sc, unit, "known-pilot", snr_db=math.nan),
