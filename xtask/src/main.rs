@@ -30,7 +30,7 @@ fn claims(dir: Option<&str>) -> anyhow::Result<()> {
     let nfloc = |args: &[&std::ffi::OsStr]| {
         std::process::Command::new(&cargo)
             .current_dir(&root)
-            .args(["run", "--release", "--locked", "-q", "-p", "nfloc", "--"])
+            .args(["run", "--release", "--locked", "-q", "-p", "nfloc-cli", "--"])
             .args(args)
             .status()
     };
@@ -46,7 +46,7 @@ fn claims(dir: Option<&str>) -> anyhow::Result<()> {
                     "--locked",
                     "-q",
                     "-p",
-                    "nfloc",
+                    "nfloc-cli",
                     "--",
                     "reproduce",
                     "--quick",
