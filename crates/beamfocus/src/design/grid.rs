@@ -37,7 +37,7 @@ use nf_channel::signal::noise_variances;
 
 use super::search::{envelope2, golden_max, trig_sum};
 use super::{Design, DesignOptions, State, ZERO, renormalise};
-use crate::context::{Workspace, ttd_phasor};
+use crate::context::ttd_phasor;
 use crate::{DesignContext, DesignError, Objective, Setup, default_starts, design_best_of};
 
 /// How a design for quantised hardware is made (docs/model.md §12).
@@ -389,42 +389,7 @@ impl State<'_> {
         let freqs = ctx.frequencies();
         let t_max = ctx.max_delay_s();
         let nc = cols.len();
-        // Y' = Y − τ h, saving Y's chain-i entries.
-        let mut saved = vec![ZERO; mm * nc];
-        for m in 0..mm {
-            for (j, &c) in cols.iter().enumerate() {
-                let yi = (m * cc + c) * nd + i;
-                saved[m * nc + j] = self.ws.y[yi];
-                self.ws.y[yi] -= self.ws.tau[m * gg + q] * self.ws.h[(m * cc + c) * gg + q];
-            }
-        }
-        let restore = |ws: &mut Workspace| {
-            for m in 0..mm {
-                for (j, &c) in cols.iter().enumerate() {
-                    ws.y[(m * cc + c) * nd + i] = saved[m * nc + j];
-                }
-            }
-        };
-        // The first-order model at Y' (or at Y where Y' is undefined).
-        if ctx.loss_and_grad(self.objective, &mut self.ws).is_err() {
-            restore(&mut self.ws);
-            if ctx.loss_and_grad(self.objective, &mut self.ws).is_err() {
-                return false;
-            }
-            for m in 0..mm {
-                for &c in cols {
-                    self.ws.y[(m * cc + c) * nd + i] -=
-                        self.ws.tau[m * gg + q] * self.ws.h[(m * cc + c) * gg + q];
-                }
-            }
-        }
-        let beta: Vec<c64> = (0..mm)
-            .map(|m| {
-                cols.iter()
-                    .map(|&c| self.ws.g[(m * cc + c) * nd + i].conj() * self.ws.h[(m * cc + c) * gg + q])
-                    .sum()
-            })
-            .collect();
+        let Some((saved, beta)) = self.remove_ttd(q, cols) else { return false };
         let nl = quant.phase_levels();
         // The best common phase for P: ψ = π − arg P, on the grid the nearest level.
         let best_rot = |p: c64| -> (f64, f64, usize) {
@@ -542,7 +507,7 @@ impl State<'_> {
                 true
             }
             None => {
-                restore(&mut self.ws);
+                self.restore_chain(q, cols, &saved);
                 false
             }
         }

@@ -10,7 +10,7 @@ use faer::c64;
 
 use super::search::{max_envelope, min_real_part};
 use super::{State, TtdUpdate, ZERO, renormalise};
-use crate::context::{Workspace, ttd_phasor};
+use crate::context::ttd_phasor;
 use crate::{DesignContext, DesignError};
 
 impl State<'_> {
@@ -41,43 +41,7 @@ impl State<'_> {
             (ctx.subcarriers(), ctx.cols(), part.rf_chains(), part.ttds(), part.elements_per_ttd());
         let i = q / part.ttds_per_chain();
         let freqs = ctx.frequencies();
-        let nc = cols.len();
-        // Y' = Y − τ h (saving Y's chain-i entries).
-        let mut saved = vec![ZERO; mm * nc];
-        for m in 0..mm {
-            for (j, &c) in cols.iter().enumerate() {
-                let yi = (m * cc + c) * nd + i;
-                saved[m * nc + j] = self.ws.y[yi];
-                self.ws.y[yi] -= self.ws.tau[m * gg + q] * self.ws.h[(m * cc + c) * gg + q];
-            }
-        }
-        let restore = |ws: &mut Workspace| {
-            for m in 0..mm {
-                for (j, &c) in cols.iter().enumerate() {
-                    ws.y[(m * cc + c) * nd + i] = saved[m * nc + j];
-                }
-            }
-        };
-        if ctx.loss_and_grad(self.objective, &mut self.ws).is_err() {
-            // Without the sub-array the objective is undefined: linearise at Y instead.
-            restore(&mut self.ws);
-            if ctx.loss_and_grad(self.objective, &mut self.ws).is_err() {
-                return false;
-            }
-            for m in 0..mm {
-                for &c in cols {
-                    self.ws.y[(m * cc + c) * nd + i] -=
-                        self.ws.tau[m * gg + q] * self.ws.h[(m * cc + c) * gg + q];
-                }
-            }
-        }
-        let beta: Vec<c64> = (0..mm)
-            .map(|m| {
-                cols.iter()
-                    .map(|&c| self.ws.g[(m * cc + c) * nd + i].conj() * self.ws.h[(m * cc + c) * gg + q])
-                    .sum()
-            })
-            .collect();
+        let Some((saved, beta)) = self.remove_ttd(q, cols) else { return false };
         let t_max = ctx.max_delay_s();
         let (t_new, psi) = if update == TtdUpdate::DelayAndPhase {
             let (t, p) = max_envelope(freqs, &beta, t_max.min(1.0 / (freqs[1] - freqs[0])));
@@ -108,8 +72,62 @@ impl State<'_> {
                 true
             }
             _ => {
-                restore(&mut self.ws);
+                self.restore_chain(q, cols, &saved);
                 false
+            }
+        }
+    }
+
+    /// Removes TTD `q`'s contribution from `Y` (`Y' = Y − τ_q h_q` on its chain `i`, for the
+    /// columns `cols`) and returns chain `i`'s saved entries of `Y` (`m`-major, `cols.len()` per
+    /// subcarrier) with the first-order model `β_m = Σ_c g_{m,c,i}* h_{m,c,q}` of the TTD step
+    /// (docs/design.md, "TTD step"), the gradient `g` taken at `Y'`. Where the objective is
+    /// undefined at `Y'` (the users are seen only through this sub-array) it is linearised at `Y`
+    /// instead, `Y'` kept. `None` (with `Y` restored) if it is undefined at `Y` too.
+    pub(super) fn remove_ttd(&mut self, q: usize, cols: &[usize]) -> Option<(Vec<c64>, Vec<c64>)> {
+        let ctx = self.ctx;
+        let part = ctx.partition();
+        let (mm, cc, nd, gg) = (ctx.subcarriers(), ctx.cols(), part.rf_chains(), part.ttds());
+        let i = q / part.ttds_per_chain();
+        let nc = cols.len();
+        let mut saved = vec![ZERO; mm * nc];
+        for m in 0..mm {
+            for (j, &c) in cols.iter().enumerate() {
+                let yi = (m * cc + c) * nd + i;
+                saved[m * nc + j] = self.ws.y[yi];
+                self.ws.y[yi] -= self.ws.tau[m * gg + q] * self.ws.h[(m * cc + c) * gg + q];
+            }
+        }
+        if ctx.loss_and_grad(self.objective, &mut self.ws).is_err() {
+            // Without the sub-array the objective is undefined: linearise at Y instead.
+            self.restore_chain(q, cols, &saved);
+            ctx.loss_and_grad(self.objective, &mut self.ws).ok()?;
+            for m in 0..mm {
+                for &c in cols {
+                    self.ws.y[(m * cc + c) * nd + i] -=
+                        self.ws.tau[m * gg + q] * self.ws.h[(m * cc + c) * gg + q];
+                }
+            }
+        }
+        let beta = (0..mm)
+            .map(|m| {
+                cols.iter()
+                    .map(|&c| self.ws.g[(m * cc + c) * nd + i].conj() * self.ws.h[(m * cc + c) * gg + q])
+                    .sum()
+            })
+            .collect();
+        Some((saved, beta))
+    }
+
+    /// Puts back chain `i = q / N_t`'s entries of `Y` saved by [`State::remove_ttd`].
+    pub(super) fn restore_chain(&mut self, q: usize, cols: &[usize], saved: &[c64]) {
+        let (ctx, part) = (self.ctx, self.ctx.partition());
+        let (mm, cc, nd) = (ctx.subcarriers(), ctx.cols(), part.rf_chains());
+        let i = q / part.ttds_per_chain();
+        let nc = cols.len();
+        for m in 0..mm {
+            for (j, &c) in cols.iter().enumerate() {
+                self.ws.y[(m * cc + c) * nd + i] = saved[m * nc + j];
             }
         }
     }
