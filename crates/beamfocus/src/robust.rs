@@ -804,13 +804,7 @@ pub fn design_robust_at(
     extra: &[AnalogConfig],
 ) -> Result<PositionedDesign, DesignError> {
     let (sc, partition, max_delay_s) = (&setup.scenario, setup.partition, setup.max_delay_s);
-    if !(t_design.is_finite() && (0.0..=max_delay_s).contains(&t_design)) {
-        return Err(DesignError::InvalidParameter {
-            name: "design t_max",
-            value: t_design,
-            constraint: "must be in [0, t_max of the scenario]",
-        });
-    }
+    setup.check_design_delay(t_design)?;
     if prior.means().len() != sc.users().len() {
         return Err(DesignError::Mismatch {
             what: "prior means vs scenario users",

@@ -2,7 +2,6 @@
 //! focus presets, `prior(σ)`, and a design at explicit positions.
 
 use hybrid_array::{AnalogConfig, Partition, presets};
-use nf_channel::signal::noise_variances;
 use nf_channel::{Band, Cartesian, Polar, Ula, trial_rng};
 use rand::{Rng, RngExt};
 use rand_distr::StandardNormal;
@@ -243,17 +242,8 @@ pub fn design_at(
     options: &DesignOptions,
 ) -> Result<PositionedDesign, DesignError> {
     let (sc, partition, max_delay_s) = (&setup.scenario, setup.partition, setup.max_delay_s);
-    if !(t_design.is_finite() && (0.0..=max_delay_s).contains(&t_design)) {
-        return Err(DesignError::InvalidParameter {
-            name: "design t_max",
-            value: t_design,
-            constraint: "must be in [0, t_max of the scenario]",
-        });
-    }
-    let (ula, band) = (sc.ula(), sc.band());
-    let nv = noise_variances(&band.frequencies_hz(), &at, sc.snr());
-    let ctx = DesignContext::new(ula, band, partition, t_design, &at, &nv, sc.snapshots())?;
-    let starts = default_starts(ula, &ctx, objective)?;
+    let ctx = setup.design_context(t_design, &at)?;
+    let starts = default_starts(sc.ula(), &ctx, objective)?;
     let d = design_best_of(&ctx, objective, options, &starts)?;
     let analog = AnalogConfig::new(
         partition,

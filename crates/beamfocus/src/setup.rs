@@ -1,9 +1,10 @@
 //! What a design is made for: the scenario, the hybrid partition and the delay limit.
 
 use hybrid_array::Partition;
-use nf_channel::Scenario;
+use nf_channel::signal::noise_variances;
+use nf_channel::{Polar, Scenario};
 
-use crate::DesignError;
+use crate::{DesignContext, DesignError};
 
 /// The physical scenario (array, band, users, snapshots, SNR; docs/model.md §1–§3), the hybrid
 /// partition `N = N_d N_t N_s` and the delay limit `t_max` (docs/model.md §4), as one value: what
@@ -40,5 +41,28 @@ impl Setup {
             });
         }
         Ok(Self { scenario, partition, max_delay_s })
+    }
+
+    /// Checks a design's delay limit: `t_design` in `[0, t_max]`.
+    pub fn check_design_delay(&self, t_design: f64) -> Result<(), DesignError> {
+        if !(t_design.is_finite() && (0.0..=self.max_delay_s).contains(&t_design)) {
+            return Err(DesignError::InvalidParameter {
+                name: "design t_max",
+                value: t_design,
+                constraint: "must be in [0, t_max of the scenario]",
+            });
+        }
+        Ok(())
+    }
+
+    /// The design context at the assumed positions `at` with delay limit `t_design` (checked by
+    /// [`Setup::check_design_delay`]); the noise variances are those of the scenario's SNR at
+    /// `at` (docs/model.md §5, §8).
+    pub fn design_context(&self, t_design: f64, at: &[Polar]) -> Result<DesignContext, DesignError> {
+        self.check_design_delay(t_design)?;
+        let sc = &self.scenario;
+        let (ula, band) = (sc.ula(), sc.band());
+        let nv = noise_variances(&band.frequencies_hz(), at, sc.snr());
+        DesignContext::new(ula, band, self.partition, t_design, at, &nv, sc.snapshots())
     }
 }

@@ -33,7 +33,6 @@ use std::time::Instant;
 use faer::c64;
 use hybrid_array::{AnalogConfig, Quantisation};
 use nf_channel::Polar;
-use nf_channel::signal::noise_variances;
 
 use super::search::{envelope2, golden_max, trig_sum};
 use super::{Design, DesignOptions, State, ZERO, renormalise};
@@ -256,17 +255,8 @@ pub fn design_at_on_grid(
     grid: &GridOptions,
 ) -> Result<PositionedGridDesign, DesignError> {
     let (sc, partition, max_delay_s) = (&setup.scenario, setup.partition, setup.max_delay_s);
-    if !(t_design.is_finite() && (0.0..=max_delay_s).contains(&t_design)) {
-        return Err(DesignError::InvalidParameter {
-            name: "design t_max",
-            value: t_design,
-            constraint: "must be in [0, t_max of the scenario]",
-        });
-    }
-    let (ula, band) = (sc.ula(), sc.band());
-    let nv = noise_variances(&band.frequencies_hz(), &at, sc.snr());
-    let ctx = DesignContext::new(ula, band, partition, t_design, &at, &nv, sc.snapshots())?;
-    let starts = default_starts(ula, &ctx, objective)?;
+    let ctx = setup.design_context(t_design, &at)?;
+    let starts = default_starts(sc.ula(), &ctx, objective)?;
     let continuous = design_best_of(&ctx, objective, options, &starts)?;
     let mut d = design_on_grid(&ctx, objective, quant, method, grid, options, continuous)?;
     let widen = |a: &AnalogConfig| {
