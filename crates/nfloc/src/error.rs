@@ -25,6 +25,17 @@ pub enum NflocError {
     /// A value is of the right type but violates a constraint.
     #[error("invalid configuration: {0}")]
     InvalidConfig(String),
+    /// A planar configuration (`array.rows ≥ 2`, docs/model.md §10) given to a computation that
+    /// is linear-array only so far (Algorithm 1, the analog design, maps, figures).
+    #[error(
+        "array.rows = {rows}: {what} does not support planar arrays (array.rows >= 2) yet; use array.rows = 1"
+    )]
+    PlanarUnsupported {
+        /// The configured `array.rows`.
+        rows: usize,
+        /// What refused it, and what is missing.
+        what: &'static str,
+    },
     /// An analog file could not be read or parsed.
     #[error("invalid analog file {path}: {message}")]
     AnalogFile {
@@ -135,6 +146,7 @@ impl NflocError {
             NflocError::ReadConfig { .. }
             | NflocError::ParseConfig { .. }
             | NflocError::InvalidConfig(_)
+            | NflocError::PlanarUnsupported { .. }
             | NflocError::AnalogFile { .. }
             | NflocError::InvalidArgument { .. }
             | NflocError::InvalidEnv { .. }

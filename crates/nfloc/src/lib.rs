@@ -29,7 +29,9 @@ pub mod locate;
 
 pub use ap_mle;
 pub use beamfocus;
-pub use config::{ArrayConfig, BandConfig, Config, HybridConfig, Setup, SignalConfig, UserConfig};
+pub use config::{
+    ArrayConfig, BandConfig, Config, HybridConfig, PlanarSetup, Setup, SignalConfig, UserConfig,
+};
 pub use error::NflocError;
 pub use fim_crb;
 pub use hybrid_array;

@@ -172,8 +172,16 @@ struct Sizes {
 
 impl Sizes {
     fn of(c: &Config, m: usize) -> Self {
-        let n = c.array.elements as u64;
-        let aperture = n.saturating_sub(1) as f64 * c.array.spacing_m;
+        // A planar array (docs/model.md §10) has N = N_y N_z elements and the diagonal aperture.
+        let per_row = c.array.elements as u64;
+        let rows = c.array.rows.max(1) as u64;
+        let n = per_row.saturating_mul(rows);
+        let row_aperture = per_row.saturating_sub(1) as f64 * c.array.spacing_m;
+        let aperture = if rows == 1 {
+            row_aperture
+        } else {
+            row_aperture.hypot((rows - 1) as f64 * c.array.row_spacing_m)
+        };
         let d = if aperture > 0.0 { aperture } else { c.array.spacing_m };
         let k_c = std::f64::consts::TAU * c.band.carrier_hz / nf_channel::SPEED_OF_LIGHT_M_PER_S;
         // `as` saturates (and maps NaN to 0): an invalid value is rejected later by `setup`.

@@ -93,7 +93,7 @@ impl Experiment for Heatmap {
     /// The one user sits at the focal point (the design's position).
     fn set_x(&self, config: &mut Config, _x: f64) {
         config.users =
-            vec![UserConfig { range_m: HEATMAP_FOCUS.range_m, angle_rad: HEATMAP_FOCUS.angle_rad }];
+            vec![UserConfig::polar(HEATMAP_FOCUS.range_m, HEATMAP_FOCUS.angle_rad)];
     }
 
     fn row_x_count(&self, xs: usize) -> usize {
