@@ -14,7 +14,8 @@
 //! All in the expected form (`P = L·I`) or from a realized pilot sequence; the Cartesian FIM
 //! `F_E = Jᵀ F J`; total, per-user and user-averaged PEB; polar standard deviations; and a
 //! `K = 1` fast path for PEB maps ([`single_user_peb_map`]). Planar arrays with 3-D users
-//! (docs/model.md §10): [`PlanarFimWorkspace`], [`planar_expected_fim`], [`PlanarFisherInfo`].
+//! (docs/model.md §10): [`PlanarFimWorkspace`], [`planar_expected_fim`], [`PlanarFisherInfo`] and
+//! the `K = 1` map on a plane of points, [`planar_single_user_peb_map`].
 //!
 //! A "paper-style CRB" (KnownPilot, `L = 1`, user-averaged; docs/model.md §7) is
 //! [`Bound::KnownPilot`] with [`PilotModel::Expected`]`{ snapshots: 1 }` and
@@ -29,7 +30,7 @@ mod planar;
 
 pub use error::CrbError;
 pub use fim::{Bound, FimWorkspace, FisherInfo, PilotModel, expected_fim, fisher_information};
-pub use map::{NoiseReference, SingleUserPeb, single_user_peb_map};
+pub use map::{MapPlane, NoiseReference, SingleUserPeb, planar_single_user_peb_map, single_user_peb_map};
 pub use peb::{MAX_CONDITION, PositionErrorBound};
 pub use planar::{
     PlanarFimWorkspace, PlanarFisherInfo, PlanarPositionErrorBound, planar_expected_fim,

@@ -1,14 +1,15 @@
 //! The single-user (`K = 1`) fast path: a PEB map over many candidate positions (the paper's
-//! heatmap), allocation-free per point and parallel over points.
+//! heatmap), allocation-free per point and parallel over points; and its planar form on a plane
+//! of 3-D points (docs/model.md §10).
 
 use faer::c64;
 use hybrid_array::{CombineScratch, CombinedSteering, Combiner, RangeColumn};
 use nf_channel::steering::{path_gain, wavenumber};
-use nf_channel::{Cartesian, Polar, Snr, Ula, UserGeometry};
+use nf_channel::{Cartesian, Cartesian3, Polar, Snr, Ula, Ura, UserGeometry};
 use rayon::prelude::*;
 
 use crate::pilot::{self, PilotScratch};
-use crate::{Bound, CrbError, MAX_CONDITION};
+use crate::{Bound, CrbError, MAX_CONDITION, PilotModel, PlanarFimWorkspace};
 
 /// Which noise level a map uses at each point.
 #[derive(Debug, Clone, PartialEq)]
@@ -258,6 +259,126 @@ pub fn single_user_peb_map(
         .collect())
 }
 
+/// A plane of 3-D points for [`planar_single_user_peb_map`] (docs/model.md §10): the array is in
+/// the Y–Z plane, broadside along +X.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MapPlane {
+    /// The horizontal plane `z = z_m`: points `(u, v, z_m)`, `u` along X, `v` along Y.
+    Xy {
+        /// Height of the plane, metres.
+        z_m: f64,
+    },
+    /// The plane `x = x_m` parallel to the array: points `(x_m, u, v)`, `u` along Y, `v` along Z.
+    Yz {
+        /// Distance of the plane in front of the array, metres.
+        x_m: f64,
+    },
+}
+
+impl MapPlane {
+    /// The points `(u_i, v_j)` of the plane, row-major with one row per `v`: entry
+    /// `j·len(u) + i`.
+    pub fn points(self, u: &[f64], v: &[f64]) -> Vec<Cartesian3> {
+        v.iter()
+            .flat_map(|&b| {
+                u.iter().map(move |&a| match self {
+                    MapPlane::Xy { z_m } => Cartesian3::new(a, b, z_m),
+                    MapPlane::Yz { x_m } => Cartesian3::new(x_m, a, b),
+                })
+            })
+            .collect()
+    }
+}
+
+/// The single-user PEB (metres) of a planar array at each of `points` (docs/model.md §10): the
+/// `K = 1` case of [`PlanarFimWorkspace::fim`] with three parameters `(d, θ, φ)` and the 3-D
+/// PEB `sqrt(tr(G C_η Gᵀ))`, for [`Bound::KnownPilot`] or [`Bound::Conditional`] with the
+/// expected pilots of `L = snapshots`. Parallel over points with rayon; the result does not
+/// depend on the thread count. A point that is not a valid user position (behind the array, on an
+/// element) or whose FIM is singular gives `+∞`.
+///
+/// With `rows = 1` the map is [`single_user_peb_map`] on the row at the points' `(x, y)`, bit
+/// for bit, and a point off the array's plane (`z ≠ 0`, where the elevation is not
+/// identifiable) gives `+∞`.
+///
+/// # Errors
+/// [`CrbError::UnsupportedBound`] for the pilot bounds on a planar array, and the mismatches of
+/// [`single_user_peb_map`].
+pub fn planar_single_user_peb_map(
+    ura: &Ura,
+    comb: &Combiner,
+    points: &[Cartesian3],
+    bound: Bound,
+    snapshots: usize,
+    noise: &NoiseReference,
+) -> Result<Vec<f64>, CrbError> {
+    if !ura.is_planar() {
+        let flat: Vec<Cartesian> = points.iter().map(|p| Cartesian::new(p.x_m, p.y_m)).collect();
+        let mut map = single_user_peb_map(&ura.row(), comb, &flat, bound, snapshots, noise)?;
+        for (v, p) in map.iter_mut().zip(points) {
+            if p.z_m != 0.0 {
+                *v = f64::INFINITY;
+            }
+        }
+        return Ok(map);
+    }
+    // The checks of the linear map (combiner size, noise lengths and values), before any point.
+    if comb.partition().elements() != ura.elements() {
+        return Err(CrbError::Mismatch {
+            what: "combiner elements vs array elements",
+            expected: ura.elements(),
+            got: comb.partition().elements(),
+        });
+    }
+    if let NoiseReference::Fixed(v) = noise {
+        if v.len() != comb.subcarriers() {
+            return Err(CrbError::Mismatch {
+                what: "noise variances vs subcarriers",
+                expected: comb.subcarriers(),
+                got: v.len(),
+            });
+        }
+        if let Some(&bad) = v.iter().find(|s| !(s.is_finite() && **s > 0.0)) {
+            return Err(CrbError::InvalidParameter {
+                name: "noise variance",
+                value: bad,
+                constraint: "must be finite and > 0 on every subcarrier",
+            });
+        }
+    }
+    if bound.uses_pilots() {
+        return Err(CrbError::UnsupportedBound {
+            bound: bound.name(),
+            context: "on planar arrays with elevation yet (docs/model.md §10, §11)",
+        });
+    }
+    if snapshots == 0 {
+        return Err(CrbError::InvalidParameter { name: "snapshots", value: 0.0, constraint: "must be >= 1" });
+    }
+    Ok(points
+        .par_iter()
+        .with_min_len(16)
+        .map_init(PlanarFimWorkspace::new, |ws, p| {
+            let user = p.to_spherical();
+            if user.validate(0, ura).is_err() {
+                return f64::INFINITY;
+            }
+            let var = match noise {
+                NoiseReference::PerPoint(snr) => {
+                    nf_channel::signal::noise_variances(comb.frequencies_hz(), &[user.azimuthal()], *snr)
+                }
+                NoiseReference::Fixed(v) => v.clone(),
+            };
+            ws.fim(ura, comb, &[user], &var, bound, PilotModel::Expected { snapshots })
+                .and_then(|f| f.peb())
+                .ok()
+                .map(|b| b.per_user_m[0])
+                .filter(|v| v.is_finite())
+                .unwrap_or(f64::INFINITY)
+        })
+        .collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -300,5 +421,113 @@ mod tests {
             if want { ok += 1 } else { bad += 1 }
         }
         assert!(ok > 10000 && bad > 20, "ok {ok}, refused {bad}");
+    }
+}
+
+#[cfg(test)]
+mod planar_tests {
+    use super::*;
+    use crate::planar_fisher_information;
+    use hybrid_array::{AnalogConfig, Partition, planar::ps_focus_planar};
+    use nf_channel::{Band, PlanarScenario, Spherical};
+
+    /// A 16 × 4 URA at 0.5 mm, Table I's band with M = 4, N_d = 4 chains of 2 TTDs (one row per
+    /// chain), focused on (0.6 m, 0.5 rad, 0.1 rad): small enough for a debug test.
+    fn small() -> (Ura, Band, Combiner) {
+        let ura = Ura::new(16, 4, 5e-4, 5e-4).unwrap();
+        let band = Band::new(300e9, 30e9, 4).unwrap();
+        let part = Partition::new(64, 4, 2).unwrap();
+        let a = ps_focus_planar(&ura, &band, part, 5e-9, Spherical::new(0.6, 0.5, 0.1)).unwrap();
+        (ura, band, Combiner::new(&a, &band))
+    }
+
+    /// Every finite map value is the per-point bound: the user-averaged PEB of a one-user planar
+    /// scenario at that point (noise referred to the point, `σ_m² = α_m² / SNR`), on both planes
+    /// and both bounds. The same kernel runs on the same inputs, so the values agree to the
+    /// rounding of the noise variances (1e-13 relative allows a few ulps through the 3×3
+    /// equilibrated inverse; a wrong parameter order, plane or noise reference is off by O(1)).
+    #[test]
+    fn planar_map_is_the_per_point_bound() {
+        let (ura, band, comb) = small();
+        let snr = Snr::from_db(0.0).unwrap();
+        let l = 16;
+        let u = [0.3, 0.7, 1.1];
+        let v = [-0.2, 0.05, 0.3];
+        for plane in [MapPlane::Xy { z_m: 0.04 }, MapPlane::Yz { x_m: 0.5 }] {
+            let pts = plane.points(&u, &v);
+            assert_eq!(pts.len(), 9);
+            // Row-major, one row per v.
+            match plane {
+                MapPlane::Xy { z_m } => assert_eq!(pts[1 * 3 + 2], Cartesian3::new(1.1, 0.05, z_m)),
+                MapPlane::Yz { x_m } => assert_eq!(pts[1 * 3 + 2], Cartesian3::new(x_m, 1.1, 0.05)),
+            }
+            for bound in [Bound::KnownPilot, Bound::Conditional] {
+                let map =
+                    planar_single_user_peb_map(&ura, &comb, &pts, bound, l, &NoiseReference::PerPoint(snr))
+                        .unwrap();
+                for (p, &got) in pts.iter().zip(&map) {
+                    let sc = PlanarScenario::new(ura, band, vec![p.to_spherical()], l, snr).unwrap();
+                    let want = planar_fisher_information(&sc, &comb, bound, PilotModel::Expected { snapshots: l })
+                        .unwrap()
+                        .peb()
+                        .unwrap()
+                        .per_user_m[0];
+                    assert!(want.is_finite() && want > 0.0, "{p:?}: {want}");
+                    assert!((got / want - 1.0).abs() <= 1e-13, "{plane:?} {bound:?} {p:?}: {got} vs {want}");
+                }
+            }
+        }
+    }
+
+    /// Invalid points are `+∞`, never NaN or an error; pilot bounds on a planar array are a typed
+    /// error; the result does not depend on the thread count; a fixed noise level of the wrong
+    /// length is a mismatch.
+    #[test]
+    fn planar_map_edge_cases() {
+        let (ura, _, comb) = small();
+        let noise = NoiseReference::PerPoint(Snr::from_db(0.0).unwrap());
+        let pts = vec![
+            Cartesian3::new(-0.5, 0.1, 0.0),    // behind the array
+            Cartesian3::new(0.0, 2.5e-3, 5e-4), // on element (p = 5, q = 1)
+            Cartesian3::new(f64::NAN, 0.1, 0.0),
+            Cartesian3::new(0.5, 0.1, 0.02),
+        ];
+        let map = planar_single_user_peb_map(&ura, &comb, &pts, Bound::Conditional, 16, &noise).unwrap();
+        assert_eq!(&map[..3], &[f64::INFINITY; 3]);
+        assert!(map[3].is_finite() && map[3] > 0.0);
+        let e = planar_single_user_peb_map(&ura, &comb, &pts, Bound::PilotGain, 16, &noise).unwrap_err();
+        assert!(matches!(e, CrbError::UnsupportedBound { .. }), "{e}");
+        let e = planar_single_user_peb_map(&ura, &comb, &pts, Bound::KnownPilot, 16, &NoiseReference::Fixed(vec![1.0]))
+            .unwrap_err();
+        assert!(matches!(e, CrbError::Mismatch { .. }), "{e}");
+        let many = MapPlane::Yz { x_m: 0.4 }.points(&[-0.1, 0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6], &[-0.2, 0.0, 0.2, 0.4]);
+        let par = planar_single_user_peb_map(&ura, &comb, &many, Bound::KnownPilot, 16, &noise).unwrap();
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let one = pool
+            .install(|| planar_single_user_peb_map(&ura, &comb, &many, Bound::KnownPilot, 16, &noise))
+            .unwrap();
+        assert_eq!(par.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), one.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+    }
+
+    /// With `rows = 1` the planar map is the linear map bit for bit at `z = 0`, and `+∞` off the
+    /// array's plane.
+    #[test]
+    fn one_row_planar_map_is_the_linear_map() {
+        let ura = Ura::new(32, 1, 5e-4, 5e-4).unwrap();
+        let band = Band::new(300e9, 30e9, 4).unwrap();
+        let a = AnalogConfig::unit(Partition::new(32, 4, 2).unwrap(), 5e-9).unwrap();
+        let comb = Combiner::new(&a, &band);
+        let noise = NoiseReference::PerPoint(Snr::from_db(0.0).unwrap());
+        let pts = MapPlane::Xy { z_m: 0.0 }.points(&[0.2, 0.5, 0.9], &[-0.3, 0.1]);
+        let flat: Vec<Cartesian> = pts.iter().map(|p| Cartesian::new(p.x_m, p.y_m)).collect();
+        for bound in [Bound::KnownPilot, Bound::PilotClock, Bound::Conditional] {
+            let got = planar_single_user_peb_map(&ura, &comb, &pts, bound, 8, &noise).unwrap();
+            let want = single_user_peb_map(&ura.row(), &comb, &flat, bound, 8, &noise).unwrap();
+            assert_eq!(got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+            assert!(want.iter().all(|v| v.is_finite()));
+        }
+        let off = MapPlane::Xy { z_m: 0.01 }.points(&[0.5], &[0.1]);
+        let got = planar_single_user_peb_map(&ura, &comb, &off, Bound::KnownPilot, 8, &noise).unwrap();
+        assert_eq!(got, vec![f64::INFINITY]);
     }
 }
