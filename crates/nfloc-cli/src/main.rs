@@ -7,8 +7,8 @@ use beamfocus::{Objective, TtdUpdate};
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Args, Parser, Subcommand};
 use nf_channel::names::Named;
-use nfloc::analog::{AnalogFile, AnalogPreset, preset_on_grid};
-use nfloc::crb::{BoundSeries, crb_rows, crb_table};
+use nfloc::analog::{AnalogFile, AnalogPreset, planar_preset_on_grid, preset_on_grid};
+use nfloc::crb::{BoundSeries, crb_rows, crb_table, planar_crb_rows, planar_crb_table};
 use nfloc::limits::{Limits, Workload};
 use nfloc::{Config, NflocError};
 use nfloc_experiments::{ExperimentError, Figure, FigureOptions, FigureReport};
@@ -130,7 +130,8 @@ struct DesignArgs {
     /// The design objective (the robust-… ones design for a prior of --prior-sigma).
     #[arg(long, default_value = "paper", value_parser = named::<Objective>())]
     objective: Objective,
-    /// Where the users are assumed to be: `true` (the scenario's positions) or `X,Y;X,Y` (metres).
+    /// Where the users are assumed to be: `true` (the scenario's positions) or `X,Y;X,Y` (metres;
+    /// `X,Y,Z;X,Y,Z` for a planar array, `array.rows >= 2`).
     #[arg(long, default_value = "true", allow_hyphen_values = true)]
     at: String,
     /// Delay limit of the design, seconds (default: the configured t_max; 0 designs phase
@@ -260,6 +261,9 @@ fn run_crb(args: &CrbArgs) -> Result<String, NflocError> {
     let bounds = &args.bound;
     let snrs = if s.snr_db.is_empty() { vec![config.signal.snr_db] } else { s.snr_db.clone() };
     config.check_limits(&Workload::Bounds { rows: bounds.len() * snrs.len() }, &Limits::from_env()?)?;
+    if config.is_planar() {
+        return run_crb_planar(args, &config, &snrs);
+    }
     let setup = config.setup()?;
     let quant = config.quantisation()?;
     let analog = match &s.analog_file {
@@ -274,6 +278,24 @@ fn run_crb(args: &CrbArgs) -> Result<String, NflocError> {
     })
 }
 
+/// `nfloc crb` on a planar configuration (`array.rows >= 2`, docs/model.md §10): the bounds with
+/// three parameters per user; the JSON lines gain `std_elevation_rad`.
+fn run_crb_planar(args: &CrbArgs, config: &Config, snrs: &[f64]) -> Result<String, NflocError> {
+    let s = &args.scenario;
+    let setup = config.planar_setup()?;
+    let quant = config.quantisation()?;
+    let analog = match &s.analog_file {
+        Some(path) => AnalogFile::load_planar_on_grid(path, &setup, &quant)?,
+        None => planar_preset_on_grid(&setup, s.analog, s.focus_user, s.seed, &quant)?,
+    };
+    let rows = planar_crb_rows(&setup, &analog, &args.bound, snrs)?;
+    Ok(if args.json {
+        rows.iter().map(|r| r.to_json().to_string() + "\n").collect()
+    } else {
+        planar_crb_table(&rows)
+    })
+}
+
 fn run_map(args: &MapArgs) -> Result<String, NflocError> {
     let s = &args.scenario;
     let config = load_config(&s.config)?;
@@ -281,7 +303,9 @@ fn run_map(args: &MapArgs) -> Result<String, NflocError> {
     let snrs = if s.snr_db.is_empty() { vec![config.signal.snr_db] } else { s.snr_db.clone() };
     let points = args.x_m.len().saturating_mul(args.y_m.len()).saturating_mul(snrs.len());
     config.check_limits(&Workload::Map { points }, &Limits::from_env()?)?;
-    let setup = config.setup()?;
+    let setup = config.setup_for(
+        "nfloc map (the x-y map of a linear array; the planar map is nfloc::crb::planar_peb_map in the library)",
+    )?;
     let quant = config.quantisation()?;
     let analog = match &s.analog_file {
         Some(path) => AnalogFile::load_on_grid(path, &setup, &quant)?,
@@ -321,7 +345,9 @@ fn run_locate(args: &LocateArgs) -> Result<String, NflocError> {
     let snrs = if s.snr_db.is_empty() { vec![config.signal.snr_db] } else { s.snr_db.clone() };
     let work = Workload::Locate { snrs: snrs.len(), trials: args.trials, threads: args.threads };
     config.check_limits(&work, &Limits::from_env()?)?;
-    let setup = config.setup()?;
+    let setup = config.setup_for(
+        "nfloc locate (Algorithm 1 of ap-mle estimates range and azimuth only; 3-D estimation is not implemented)",
+    )?;
     let quant = config.quantisation()?;
     let analog = match &s.analog_file {
         Some(path) => AnalogFile::load_on_grid(path, &setup, &quant)?,
@@ -368,12 +394,16 @@ fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
     use nfloc::design::{DesignPositions, DesignRequest, design, write_atomic};
     let config = load_config(&args.config)?;
     config.check_limits(&Workload::Design { rounds: args.max_rounds }, &Limits::from_env()?)?;
-    let setup = config.setup()?;
+    // `--at` first: its form (X,Y or X,Y,Z) follows the array's, whatever the design supports.
+    let at = DesignPositions::parse_for(&args.at, config.is_planar())?;
+    let setup = config.setup_for(
+        "nfloc design (the objectives of beamfocus have two parameters per user; 3-D designs are not implemented)",
+    )?;
     let objective = args.objective;
     nfloc::design::check_max_rounds(args.max_rounds)?;
     let req = DesignRequest {
         objective,
-        at: DesignPositions::parse(&args.at)?,
+        at,
         t_max_s: args.t_max,
         prior_sigma_m: args.prior_sigma,
         prior_samples: args.prior_samples,

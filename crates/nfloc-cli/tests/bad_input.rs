@@ -109,6 +109,39 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         ("users.range_m infinite", "[[users]]\nrange_m = inf\nangle_rad = 0.1\n", "users.range_m"),
         ("users entry missing a key", "[[users]]\nrange_m = 5.0\n", "angle_rad"),
         ("users empty", "users = []\n", "at least one user"),
+        // Planar arrays (docs/model.md §10).
+        ("array.rows = 0", "[array]\nrows = 0\n", "array.rows"),
+        ("array.rows negative (wrong type)", "[array]\nrows = -2\n", "rows"),
+        ("array.row_spacing_m = 0", "[array]\nrows = 2\nrow_spacing_m = 0.0\n", "array.row_spacing_m"),
+        ("array.row_spacing_m negative", "[array]\nrow_spacing_m = -5e-4\n", "array.row_spacing_m"),
+        ("array.row_spacing_m NaN", "[array]\nrows = 4\nrow_spacing_m = nan\n", "array.row_spacing_m"),
+        ("array.row_spacing_m infinite", "[array]\nrows = 4\nrow_spacing_m = inf\n", "array.row_spacing_m"),
+        (
+            "users.elevation_rad non-zero with rows = 1",
+            "[[users]]\nrange_m = 5.0\nangle_rad = 0.1\nelevation_rad = 0.1\n",
+            "users[0].elevation_rad",
+        ),
+        (
+            "users.elevation_rad = pi/2",
+            "[array]\nrows = 4\n[[users]]\nrange_m = 5.0\nangle_rad = 0.1\nelevation_rad = 1.5707963267948966\n",
+            "users[0].elevation_rad",
+        ),
+        (
+            "users.elevation_rad beyond -pi/2",
+            "[array]\nrows = 4\n[[users]]\nrange_m = 5.0\nangle_rad = 0.1\nelevation_rad = -2.0\n",
+            "|elevation_rad| < pi/2",
+        ),
+        (
+            "users.elevation_rad NaN",
+            "[array]\nrows = 4\n[[users]]\nrange_m = 5.0\nangle_rad = 0.1\nelevation_rad = nan\n",
+            "users[0].elevation_rad",
+        ),
+        (
+            "users.elevation_rad a string (wrong type)",
+            "[[users]]\nrange_m = 5.0\nangle_rad = 0.1\nelevation_rad = \"up\"\n",
+            "elevation_rad",
+        ),
+        ("planar: rf_chains does not divide N_y N_z", "[array]\nrows = 3\n[hybrid]\nrf_chains = 5\n", "does not divide"),
         ("unknown key in a section", "[array]\nelemnts = 3\n", "elemnts"),
         ("unknown section", "[antenna]\nelements = 3\n", "antenna"),
         ("unknown top-level key", "seed = 3\n", "seed"),
@@ -129,6 +162,57 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
     add("config file is a directory", args(&["crb", "--config", &d("")]), 2, "cannot read config");
     let p = write(&dir, "k-ge-nd.toml", "[hybrid]\nrf_chains = 2\nttds_per_chain = 16\n");
     add("K >= N_d for localisation", args(&["locate", "--config", &p, "--trials", "1"]), 2, "RF chains");
+
+    // --- planar configurations where only the bounds are 3-D so far (docs/model.md §10) ---
+    let planar = write(
+        &dir,
+        "planar.toml",
+        "[array]\nelements = 32\nrows = 4\n[hybrid]\nrf_chains = 8\nttds_per_chain = 4\n\
+         [[users]]\nrange_m = 2.0\nangle_rad = 0.5\nelevation_rad = 0.1\n",
+    );
+    add("locate on a planar array", args(&["locate", "--config", &planar, "--trials", "1"]), 2, "array.rows = 4");
+    add(
+        "design on a planar array",
+        args(&["design", "--config", &planar, "--at", "1.7,0.9,0.2", "--out", &d("never.json")]),
+        2,
+        "array.rows = 4",
+    );
+    add(
+        "design --at X,Y on a planar array",
+        args(&["design", "--config", &planar, "--at", "1.7,0.9", "--out", &d("never.json")]),
+        2,
+        "--at",
+    );
+    add(
+        "design --at X,Y,Z on a linear array",
+        args(&["design", "--at", "4,6.9,0;5,5,0", "--out", &d("never.json")]),
+        2,
+        "need a planar array",
+    );
+    add(
+        "map on a planar array",
+        args(&["map", "--config", &planar, "--x-m", "1", "--y-m", "0"]),
+        2,
+        "array.rows = 4",
+    );
+    add(
+        "crb --bound pilot-gain on a planar array",
+        args(&["crb", "--config", &planar, "--bound", "known-pilot,pilot-gain"]),
+        2,
+        "--bound",
+    );
+    add(
+        "figure on a planar array",
+        args(&["figure", "crb-vs-snr", "--quick", "--config", &planar, "--out", &d("planar-figs")]),
+        2,
+        "array.rows = 4",
+    );
+    add(
+        "crb --focus-user beyond K on a planar array",
+        args(&["crb", "--config", &planar, "--analog", "ps-focus", "--focus-user", "1"]),
+        2,
+        "--focus-user",
+    );
 
     // --- sizes beyond the documented limits (docs/decisions.md, "Size limits") ---
     let p = write(&dir, "m-huge.toml", "[band]\nsubcarriers = 100000000\n");

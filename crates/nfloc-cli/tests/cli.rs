@@ -441,3 +441,141 @@ fn quantised_design_lies_on_the_grid_and_beats_rounding() {
     let text = String::from_utf8(o.stdout).unwrap();
     assert!(text.contains("on the grid (2-bit phases, delay step 1.00e-11 s): continuous"), "{text}");
 }
+
+// ---------------------------------------------------------------------------------------------
+// Planar arrays (docs/model.md §10)
+
+/// The vendored example configuration `examples/configs/NAME`.
+fn example_config(name: &str) -> String {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../examples/configs")
+        .join(name)
+        .display()
+        .to_string()
+}
+
+/// `--print-config` shows the planar keys with their defaults (rows = 1, row_spacing_m =
+/// spacing_m, elevation_rad = 0), and an explicit planar file round-trips.
+#[test]
+fn print_config_shows_the_planar_keys_with_their_defaults() {
+    let out = nfloc(&["crb", "--print-config"]);
+    let text = String::from_utf8(out.stdout).unwrap();
+    let lines: Vec<&str> = text.lines().map(str::trim).collect();
+    assert!(lines.contains(&"rows = 1") && lines.contains(&"row_spacing_m = 0.0005"), "{text}");
+    assert_eq!(lines.iter().filter(|l| **l == "elevation_rad = 0.0").count(), 2, "{text}");
+    // row_spacing_m follows spacing_m when it is not given.
+    let p = tmp("spacing.toml", "[array]\nspacing_m = 1e-3\n");
+    let out = nfloc(&["crb", "--config", p.to_str().unwrap(), "--print-config"]);
+    let c = Config::from_toml(&String::from_utf8(out.stdout).unwrap(), "x").unwrap();
+    assert_eq!((c.array.spacing_m, c.array.row_spacing_m, c.array.rows), (1e-3, 1e-3, 1));
+    let ura_c = example_config("ura-c.toml");
+    let out = nfloc(&["crb", "--config", &ura_c, "--print-config"]);
+    let c = Config::from_toml(&String::from_utf8(out.stdout).unwrap(), "x").unwrap();
+    assert_eq!(c, Config::from_file(std::path::Path::new(&ura_c)).unwrap());
+    assert_eq!((c.array.elements, c.array.rows, c.users[1].elevation_rad), (128, 8, -0.1));
+}
+
+/// `nfloc crb` on URA-C (the vendored example): both bounds with three parameters per user, the
+/// JSON lines with `std_elevation_rad`, the numbers of the library's planar bound bit for bit,
+/// and docs/model.md §10's magnitudes (ps-focus on user 0, −10 dB, total PEB: KnownPilot 0.022 m,
+/// Conditional 0.84 m, given to two digits by an independent implementation: ±10 %, as the xtask
+/// row "planar URA-C ps-focus" checks the library).
+#[test]
+fn crb_on_ura_c_has_three_parameters_per_user() {
+    let ura_c = example_config("ura-c.toml");
+    let out = nfloc(&["crb", "--config", &ura_c, "--analog", "ps-focus", "--snr-db", "-10", "10", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows = json_lines(&out);
+    assert_eq!(rows.len(), 4);
+    let keys = [
+        "snr_db",
+        "bound",
+        "peb_m",
+        "peb_per_user_m",
+        "peb_user_mean_m",
+        "std_range_m",
+        "std_angle_rad",
+        "std_elevation_rad",
+    ];
+    for r in &rows {
+        let got: Vec<&str> = r.as_object().unwrap().keys().map(String::as_str).collect();
+        assert_eq!(got, keys, "{r}");
+        assert_eq!(r["std_elevation_rad"].as_array().unwrap().len(), 2);
+    }
+    for (r, want) in rows[..2].iter().zip([0.022, 0.84]) {
+        let got = r["peb_m"].as_f64().unwrap();
+        assert!((got / want - 1.0).abs() <= 0.10, "{}: {got} m vs {want} m", r["bound"]);
+    }
+    // The library's bound on the same scenario, to the bit (JSON round-trips every f64).
+    use nfloc::fim_crb::{Bound, planar_expected_fim};
+    use nfloc::hybrid_array::{Combiner, Partition, planar::ps_focus_planar};
+    let sc = nfloc::nf_channel::PlanarScenario::ura_c();
+    let part = Partition::new(1024, 16, 8).unwrap();
+    let a = ps_focus_planar(sc.ura(), sc.band(), part, 5e-9, sc.users()[0]).unwrap();
+    let q = Combiner::new(&a, sc.band());
+    for (r, bound) in rows[..2].iter().zip([Bound::KnownPilot, Bound::Conditional]) {
+        let p = planar_expected_fim(&sc, &q, bound).unwrap().peb().unwrap();
+        assert_eq!(r["peb_m"].as_f64(), Some(p.total_m));
+        assert_eq!(r["std_elevation_rad"][1].as_f64(), Some(p.std_elevation_rad.as_ref().unwrap()[1]));
+        assert_eq!(r["std_angle_rad"][0].as_f64(), Some(p.std_azimuth_rad[0]));
+    }
+    // 20 dB more SNR: every bound a factor 10 smaller.
+    for (lo, hi) in rows[..2].iter().zip(&rows[2..]) {
+        let ratio = lo["peb_m"].as_f64().unwrap() / hi["peb_m"].as_f64().unwrap();
+        assert!((ratio - 10.0).abs() < 1e-9, "{ratio}");
+    }
+    // The table: aligned, with the elevation column and its unit.
+    let out = nfloc(&["crb", "--config", &ura_c, "--analog", "ps-focus"]);
+    let text = String::from_utf8(out.stdout).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 3, "{text}");
+    assert!(lines.iter().all(|l| l.len() == lines[0].len()), "{text}");
+    assert!(lines[0].contains("std_ph0[rad]") && lines[0].contains("std_ph1[rad]"), "{text}");
+    // An analog file of the planar array gives the preset's numbers.
+    let f = AnalogFile::from_config(&a);
+    let p = tmp("ura-c-analog.json", &serde_json::to_string(&f).unwrap());
+    let from_file = nfloc(&["crb", "--config", &ura_c, "--analog-file", p.to_str().unwrap(), "--json"]);
+    let from_preset = nfloc(&["crb", "--config", &ura_c, "--analog", "ps-focus", "--json"]);
+    assert!(from_file.status.success(), "{}", String::from_utf8_lossy(&from_file.stderr));
+    assert_eq!(from_file.stdout, from_preset.stdout);
+}
+
+/// A configuration that spells out `rows = 1`, a row spacing and zero elevations gives the same
+/// bytes as Table I's defaults: `crb` (text and JSON, every bound), `map` and `locate` (its JSON
+/// without the timing field).
+#[test]
+fn explicit_one_row_config_is_byte_identical_to_the_linear_one() {
+    let explicit = tmp(
+        "one-row.toml",
+        "[array]\nrows = 1\nrow_spacing_m = 0.003\n\
+         [[users]]\nrange_m = 8.0\nangle_rad = 1.0471975511965979\nelevation_rad = 0.0\n\
+         [[users]]\nrange_m = 8.0\nangle_rad = 0.7853981633974483\nelevation_rad = -0.0\n",
+    );
+    let e = explicit.to_str().unwrap();
+    let bounds = "known-pilot,pilot-gain,pilot-clock,conditional,paper-style";
+    for extra in [&["--json"][..], &[]] {
+        let mut a = vec!["crb", "--bound", bounds, "--analog", "ps-focus", "--snr-db", "-10", "5"];
+        a.extend(extra);
+        let plain = nfloc(&a);
+        a.extend(["--config", e]);
+        let spelled = nfloc(&a);
+        assert!(plain.status.success() && spelled.status.success());
+        assert_eq!(plain.stdout, spelled.stdout);
+    }
+    let m = ["map", "--x-m", "2", "5", "--y-m", "1", "3", "--analog", "ttd-focus", "--json"];
+    let (plain, spelled) = (nfloc(&m), nfloc(&[&m[..], &["--config", e]].concat()));
+    assert!(plain.status.success());
+    assert_eq!(plain.stdout, spelled.stdout);
+    let l = ["locate", "--trials", "2", "--snr-db", "10", "--json", "--threads", "1"];
+    let strip = |o: &Output| {
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        json_lines(o)
+            .into_iter()
+            .map(|mut v| {
+                v.as_object_mut().unwrap().remove("seconds_per_trial").unwrap();
+                v
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(strip(&nfloc(&l)), strip(&nfloc(&[&l[..], &["--config", e]].concat())));
+}

@@ -2,10 +2,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use hybrid_array::{AnalogConfig, Partition, Quantisation, presets};
+use hybrid_array::{AnalogConfig, Partition, Quantisation, planar, presets};
 use nf_channel::trial_rng;
 
-use crate::{NflocError, Setup};
+use crate::{NflocError, PlanarSetup, Setup};
 
 /// The random stream reserved for drawing a `random` analog preset from a seed, so that it never
 /// coincides with a Monte Carlo trial's stream (trials use streams `0, 1, 2, …`); the same stream
@@ -67,16 +67,7 @@ pub fn preset(
     seed: u64,
 ) -> Result<AnalogConfig, NflocError> {
     let sc = &setup.scenario;
-    let users = sc.users();
-    let focus = || {
-        users.get(focus_user).copied().ok_or_else(|| NflocError::InvalidArgument {
-            name: "--focus-user",
-            message: format!(
-                "user {focus_user} does not exist (the scenario has {} users, 0-based)",
-                users.len()
-            ),
-        })
-    };
+    let focus = || focus_of(sc.users(), focus_user);
     let (p, t) = (setup.partition, setup.max_delay_s);
     Ok(match which {
         AnalogPreset::Unit => AnalogConfig::unit(p, t)?,
@@ -85,6 +76,46 @@ pub fn preset(
         AnalogPreset::PsFocus => presets::ps_focus(sc.ula(), sc.band(), p, t, focus()?)?,
         AnalogPreset::TtdFocus => presets::ttd_focus(sc.ula(), sc.band(), p, t, focus()?)?,
     })
+}
+
+/// The user `focus_user` (0-based) of `users`, or a usage error naming `--focus-user`.
+fn focus_of<T: Copy>(users: &[T], focus_user: usize) -> Result<T, NflocError> {
+    users.get(focus_user).copied().ok_or_else(|| NflocError::InvalidArgument {
+        name: "--focus-user",
+        message: format!("user {focus_user} does not exist (the scenario has {} users, 0-based)", users.len()),
+    })
+}
+
+/// [`preset`] for a planar setup (docs/model.md §10): the focus presets use the 3-D distance
+/// (`a_n = exp(+j2πf_c d_{k,n}/c)` for `ps-focus`); `unit`, `random` and `fully-digital` depend
+/// only on the partition of the `N_y N_z` elements.
+pub fn planar_preset(
+    setup: &PlanarSetup,
+    which: AnalogPreset,
+    focus_user: usize,
+    seed: u64,
+) -> Result<AnalogConfig, NflocError> {
+    let sc = &setup.scenario;
+    let (p, t) = (setup.partition, setup.max_delay_s);
+    let focus = || focus_of(sc.users(), focus_user);
+    Ok(match which {
+        AnalogPreset::Unit => AnalogConfig::unit(p, t)?,
+        AnalogPreset::Random => AnalogConfig::random(p, t, &mut trial_rng(seed, ANALOG_STREAM))?,
+        AnalogPreset::FullyDigital => AnalogConfig::fully_digital(sc.ura().elements())?,
+        AnalogPreset::PsFocus => planar::ps_focus_planar(sc.ura(), sc.band(), p, t, focus()?)?,
+        AnalogPreset::TtdFocus => planar::ttd_focus_planar(sc.ura(), sc.band(), p, t, focus()?)?,
+    })
+}
+
+/// [`planar_preset`] on the grid of `quant` (docs/model.md §12).
+pub fn planar_preset_on_grid(
+    setup: &PlanarSetup,
+    which: AnalogPreset,
+    focus_user: usize,
+    seed: u64,
+    quant: &Quantisation,
+) -> Result<AnalogConfig, NflocError> {
+    Ok(quant.round(&planar_preset(setup, which, focus_user, seed)?)?)
 }
 
 /// [`preset`] on the grid of `quant` (docs/model.md §12): every phase and delay rounded to its
@@ -134,11 +165,21 @@ impl AnalogFile {
 
     /// Reads and validates a file against `setup`, reporting every mismatch at once.
     pub fn load(path: &std::path::Path, setup: &Setup) -> Result<AnalogConfig, NflocError> {
+        Self::load_for(path, setup.scenario.ula().elements(), setup.partition, setup.max_delay_s)
+    }
+
+    /// Reads and validates a file for an array of `n` elements with `partition` and `t_max`.
+    fn load_for(
+        path: &std::path::Path,
+        n: usize,
+        partition: Partition,
+        max_delay_s: f64,
+    ) -> Result<AnalogConfig, NflocError> {
         let name = path.display().to_string();
         let err = |message: String| NflocError::AnalogFile { path: name.clone(), message };
         let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
         let f: AnalogFile = serde_json::from_str(&text).map_err(|e| err(e.to_string()))?;
-        f.to_config(setup).map_err(err)
+        f.to_config_for(n, partition, max_delay_s).map_err(err)
     }
 
     /// [`AnalogFile::load`], then the check that every phase and delay lies on the grid of
@@ -150,6 +191,24 @@ impl AnalogFile {
         quant: &Quantisation,
     ) -> Result<AnalogConfig, NflocError> {
         let a = Self::load(path, setup)?;
+        Self::check_grid(path, a, quant)
+    }
+
+    /// [`AnalogFile::load_on_grid`] for a planar setup (`N_y N_z` phases, docs/model.md §10).
+    pub fn load_planar_on_grid(
+        path: &std::path::Path,
+        setup: &PlanarSetup,
+        quant: &Quantisation,
+    ) -> Result<AnalogConfig, NflocError> {
+        let a = Self::load_for(path, setup.scenario.ura().elements(), setup.partition, setup.max_delay_s)?;
+        Self::check_grid(path, a, quant)
+    }
+
+    fn check_grid(
+        path: &std::path::Path,
+        a: AnalogConfig,
+        quant: &Quantisation,
+    ) -> Result<AnalogConfig, NflocError> {
         quant.check(&a).map_err(|e| NflocError::AnalogFile {
             path: path.display().to_string(),
             message: format!(
@@ -164,10 +223,13 @@ impl AnalogFile {
     /// Validates against `setup` (every mismatch, one per line) and builds the configuration.
     /// A fully digital file (`N_d = N`, `N_t = N_s = 1`) is accepted for any hybrid setup.
     pub fn to_config(&self, setup: &Setup) -> Result<AnalogConfig, String> {
-        let n = setup.scenario.ula().elements();
+        self.to_config_for(setup.scenario.ula().elements(), setup.partition, setup.max_delay_s)
+    }
+
+    /// [`AnalogFile::to_config`] for an array of `n` elements with `partition` and `t_max`.
+    fn to_config_for(&self, n: usize, partition: Partition, max_delay_s: f64) -> Result<AnalogConfig, String> {
         let digital = self.rf_chains == n && self.ttds_per_chain == 1 && self.elements_per_ttd == 1;
-        let want =
-            if digital { Partition::fully_digital(n).map_err(|e| e.to_string())? } else { setup.partition };
+        let want = if digital { Partition::fully_digital(n).map_err(|e| e.to_string())? } else { partition };
         let mut problems = Vec::new();
         let mut check = |what: &str, got: usize, expected: usize| {
             if got != expected {
@@ -188,7 +250,7 @@ impl AnalogFile {
                 ));
             }
         }
-        let t_max = if digital { 0.0 } else { setup.max_delay_s };
+        let t_max = if digital { 0.0 } else { max_delay_s };
         for (i, row) in self.delays_s.iter().enumerate() {
             for (l, &t) in row.iter().enumerate() {
                 if !(t.is_finite() && (0.0..=t_max).contains(&t)) {

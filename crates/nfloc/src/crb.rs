@@ -1,14 +1,15 @@
 //! `nfloc crb`: the bounds of a scenario over a list of SNRs.
 
 use fim_crb::{
-    Bound, FisherInfo, NoiseReference, PilotModel, PositionErrorBound, fisher_information,
+    Bound, FisherInfo, MapPlane, NoiseReference, PilotModel, PlanarFisherInfo, PlanarPositionErrorBound,
+    PositionErrorBound, fisher_information, planar_fisher_information, planar_single_user_peb_map,
     single_user_peb_map,
 };
 use hybrid_array::{AnalogConfig, Combiner};
 use nf_channel::{Cartesian, Snr};
 use serde_json::json;
 
-use crate::{NflocError, Setup};
+use crate::{NflocError, PlanarSetup, Setup};
 
 /// The bound series of docs/model.md §7 and §11 that the CLI offers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -222,4 +223,180 @@ pub fn crb_table(rows: &[CrbRow]) -> String {
         out.push('\n');
     }
     out
+}
+
+// ---------------------------------------------------------------------------------------------
+// Planar arrays (docs/model.md §10)
+
+impl BoundSeries {
+    /// Whether the series exists on a planar array with elevation (`rows ≥ 2`): KnownPilot,
+    /// Conditional and paper-style do; the pilot bounds of docs/model.md §11 are not extended to
+    /// three parameters per user yet.
+    pub fn is_planar(self) -> bool {
+        !matches!(self, BoundSeries::PilotGain | BoundSeries::PilotClock)
+    }
+
+    /// The polar Fisher information of this series (expected pilots) for a planar `setup` at
+    /// `snr` through `comb`: `3K` parameters `[d.., θ.., φ..]` when `rows ≥ 2`
+    /// (docs/model.md §7, §10).
+    pub fn planar_fisher(
+        self,
+        setup: &PlanarSetup,
+        comb: &Combiner,
+        snr: Snr,
+    ) -> Result<PlanarFisherInfo, NflocError> {
+        let sc = setup.scenario.with_snr(snr);
+        let (bound, l) = self.bound_and_snapshots(sc.snapshots());
+        Ok(planar_fisher_information(&sc, comb, bound, PilotModel::Expected { snapshots: l })?)
+    }
+}
+
+/// The usage error of a bound series that a planar array does not offer, naming `--bound`.
+fn check_planar_bounds(setup: &PlanarSetup, bounds: &[BoundSeries]) -> Result<(), NflocError> {
+    let ura = setup.scenario.ura();
+    if let Some(b) = bounds.iter().find(|b| ura.is_planar() && !b.is_planar()) {
+        return Err(NflocError::InvalidArgument {
+            name: "--bound",
+            message: format!(
+                "{} is not available on planar arrays (array.rows = {} >= 2) yet; use known-pilot, \
+                 conditional or paper-style",
+                b.name(),
+                ura.rows()
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// One output row of `nfloc crb` on a planar array.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanarCrbRow {
+    /// SNR, dB.
+    pub snr_db: f64,
+    /// Which series.
+    pub bound: BoundSeries,
+    /// The bound: 3-D PEBs and the polar standard deviations, with the elevation's.
+    pub peb: PlanarPositionErrorBound,
+}
+
+/// Every (SNR, bound) row of a planar setup (docs/model.md §10), SNR-major, computed before
+/// anything is printed. The pilot bounds are a usage error naming `--bound` when `rows ≥ 2`.
+pub fn planar_crb_rows(
+    setup: &PlanarSetup,
+    analog: &AnalogConfig,
+    bounds: &[BoundSeries],
+    snrs_db: &[f64],
+) -> Result<Vec<PlanarCrbRow>, NflocError> {
+    check_planar_bounds(setup, bounds)?;
+    let comb = Combiner::new(analog, setup.scenario.band());
+    let mut rows = Vec::with_capacity(bounds.len() * snrs_db.len());
+    for &snr_db in snrs_db {
+        let snr = Snr::from_db(snr_db)?;
+        for &bound in bounds {
+            let peb = bound.planar_fisher(setup, &comb, snr)?.peb()?;
+            rows.push(PlanarCrbRow { snr_db, bound, peb });
+        }
+    }
+    Ok(rows)
+}
+
+impl PlanarCrbRow {
+    /// The row as the JSON object of `--json`: the keys of [`CrbRow::to_json`] (`std_angle_rad`
+    /// is the azimuth's) and `std_elevation_rad` (radians, one per user) when the array has an
+    /// elevation parameter (docs/decisions.md: absent for a linear array, whose JSON is unchanged).
+    pub fn to_json(&self) -> serde_json::Value {
+        let p = &self.peb;
+        let mut v = json!({
+            "snr_db": self.snr_db,
+            "bound": self.bound.name(),
+            "peb_m": p.total_m,
+            "peb_per_user_m": p.per_user_m,
+            "peb_user_mean_m": p.user_mean_m,
+            "std_range_m": p.std_range_m,
+            "std_angle_rad": p.std_azimuth_rad,
+        });
+        if let Some(e) = &p.std_elevation_rad {
+            v["std_elevation_rad"] = json!(e);
+        }
+        v
+    }
+}
+
+/// An aligned human-readable table of planar rows: per user the 3-D PEB, the range, azimuth and
+/// elevation standard deviations with their units.
+pub fn planar_crb_table(rows: &[PlanarCrbRow]) -> String {
+    let k = rows.first().map_or(0, |r| r.peb.per_user_m.len());
+    let mut head = format!("{:>8}  {:<12} {:>12} {:>12}", "SNR[dB]", "bound", "PEB[m]", "mean PEB[m]");
+    for i in 0..k {
+        head.push_str(&format!(
+            " {:>12} {:>12} {:>12} {:>12}",
+            format!("PEB{i}[m]"),
+            format!("std_d{i}[m]"),
+            format!("std_th{i}[rad]"),
+            format!("std_ph{i}[rad]")
+        ));
+    }
+    let mut out = head + "\n";
+    for r in rows {
+        let p = &r.peb;
+        out.push_str(&format!(
+            "{:>8.2}  {:<12} {:>12.3e} {:>12.3e}",
+            r.snr_db,
+            r.bound.name(),
+            p.total_m,
+            p.user_mean_m
+        ));
+        for i in 0..k {
+            let ph = p.std_elevation_rad.as_ref().map_or_else(|| "n/a".to_string(), |e| format!("{:.3e}", e[i]));
+            out.push_str(&format!(
+                " {:>12.3e} {:>12.3e} {:>12.3e} {:>12}",
+                p.per_user_m[i], p.std_range_m[i], p.std_azimuth_rad[i], ph
+            ));
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// The single-user PEB map of a planar array on a plane of points (docs/model.md §10; the `K = 1`
+/// case of both bounds with three parameters, noise referred to each point: `σ_m² = α_m(p)²/SNR`):
+/// at the points `(u[i], v[j])` of `plane` ([`MapPlane::points`]), metres, row-major with one row
+/// per `v`: entry `j·len(u) + i`. A point that is not a valid user position or whose FIM is
+/// singular is `+∞`. `snr_db` defaults to the scenario's. The pilot bounds are a usage error
+/// naming `--bound` when `rows ≥ 2`.
+pub fn planar_peb_map(
+    setup: &PlanarSetup,
+    analog: &AnalogConfig,
+    plane: MapPlane,
+    u: &[f64],
+    v: &[f64],
+    bound: BoundSeries,
+    snr_db: Option<f64>,
+) -> Result<Vec<f64>, NflocError> {
+    // The option names of each coordinate: the plane's two free axes and its fixed one.
+    let (fixed, names) = match plane {
+        MapPlane::Xy { z_m } => (("--z-m", z_m), ["--x-m", "--y-m"]),
+        MapPlane::Yz { x_m } => (("--x-m", x_m), ["--y-m", "--z-m"]),
+    };
+    if !fixed.1.is_finite() {
+        return Err(NflocError::InvalidArgument {
+            name: fixed.0,
+            message: format!("{} is not a finite number", fixed.1),
+        });
+    }
+    for (name, vals) in [(names[0], u), (names[1], v)] {
+        if vals.is_empty() {
+            return Err(NflocError::InvalidArgument { name, message: "needs at least one value".into() });
+        }
+        if let Some(bad) = vals.iter().find(|x| !x.is_finite()) {
+            return Err(NflocError::InvalidArgument { name, message: format!("{bad} is not a finite number") });
+        }
+    }
+    check_planar_bounds(setup, &[bound])?;
+    let sc = &setup.scenario;
+    let snr = Snr::from_db(snr_db.unwrap_or(sc.snr().db()))?;
+    let comb = Combiner::new(analog, sc.band());
+    let (b, l) = bound.bound_and_snapshots(sc.snapshots());
+    let points = plane.points(u, v);
+    Ok(planar_single_user_peb_map(sc.ura(), &comb, &points, b, l, &NoiseReference::PerPoint(snr))?)
 }

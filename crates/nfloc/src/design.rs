@@ -9,7 +9,7 @@ use beamfocus::{
 };
 use fim_crb::{Bound, expected_fim};
 use hybrid_array::{Combiner, Quantisation};
-use nf_channel::{Cartesian, Polar, trial_rng};
+use nf_channel::{Cartesian, Cartesian3, Polar, trial_rng};
 use serde_json::{Value, json};
 
 use crate::analog::AnalogFile;
@@ -22,28 +22,52 @@ pub enum DesignPositions {
     True,
     /// At explicit Cartesian positions, one per user.
     At(Vec<Cartesian>),
+    /// At explicit 3-D Cartesian positions, one per user (planar scenarios, docs/model.md §10).
+    At3(Vec<Cartesian3>),
 }
 
 impl DesignPositions {
     /// Parses `true` or `X,Y;X,Y;…` (metres).
     pub fn parse(s: &str) -> Result<Self, NflocError> {
+        Self::parse_for(s, false)
+    }
+
+    /// Parses `true`, `X,Y;X,Y;…` (metres) for a linear scenario or `X,Y,Z;X,Y,Z;…` for a planar
+    /// one (`planar`: `array.rows ≥ 2`, docs/model.md §10); a triple for a linear scenario or a
+    /// pair for a planar one is a usage error naming `--at`.
+    pub fn parse_for(s: &str, planar: bool) -> Result<Self, NflocError> {
         let err = |message: String| NflocError::InvalidArgument { name: "--at", message };
         if s.trim() == "true" {
             return Ok(Self::True);
         }
-        s.split(';')
+        let (want, word, form) = if planar { (3, "three", "X,Y,Z") } else { (2, "two", "X,Y") };
+        let points = s
+            .split(';')
             .map(|p| {
-                let xy: Vec<&str> = p.split(',').map(str::trim).collect();
-                match xy.as_slice() {
-                    [x, y] => match (x.parse::<f64>(), y.parse::<f64>()) {
-                        (Ok(x), Ok(y)) if x.is_finite() && y.is_finite() => Ok(Cartesian::new(x, y)),
-                        _ => Err(err(format!("{p:?} is not two finite numbers X,Y"))),
-                    },
-                    _ => Err(err(format!("{p:?} is not of the form X,Y"))),
+                let parts: Vec<&str> = p.split(',').map(str::trim).collect();
+                let other = if planar { 2 } else { 3 };
+                if parts.len() == other {
+                    return Err(err(if planar {
+                        format!("{p:?} is X,Y, but the scenario's array is planar (array.rows >= 2): give X,Y,Z")
+                    } else {
+                        format!("{p:?} is X,Y,Z, but X,Y,Z positions need a planar array (array.rows >= 2): give X,Y")
+                    }));
                 }
+                if parts.len() != want {
+                    return Err(err(format!("{p:?} is not of the form {form}")));
+                }
+                parts
+                    .iter()
+                    .map(|t| t.parse::<f64>().ok().filter(|v| v.is_finite()))
+                    .collect::<Option<Vec<f64>>>()
+                    .ok_or_else(|| err(format!("{p:?} is not {word} finite numbers {form}")))
             })
-            .collect::<Result<Vec<_>, _>>()
-            .map(Self::At)
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(if planar {
+            Self::At3(points.iter().map(|c| Cartesian3::new(c[0], c[1], c[2])).collect())
+        } else {
+            Self::At(points.iter().map(|c| Cartesian::new(c[0], c[1])).collect())
+        })
     }
 }
 
@@ -95,6 +119,14 @@ pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(PositionedDesign, A
                     .map_err(|e| NflocError::InvalidArgument { name: "--at", message: e.to_string() })?;
             }
             polar
+        }
+        DesignPositions::At3(_) => {
+            return Err(NflocError::InvalidArgument {
+                name: "--at",
+                message: "X,Y,Z positions need a planar array (array.rows >= 2), and the analog design \
+                          is linear-array only so far: give X,Y"
+                    .into(),
+            });
         }
     };
     let robust = req.objective.is_robust();
@@ -190,7 +222,7 @@ pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(PositionedDesign, A
     let scheme = match (req.perturb_sigma_m, &req.at, t_design == 0.0) {
         _ if robust => "robust",
         (Some(_), _, _) => "prior",
-        (None, DesignPositions::At(_), _) => "at",
+        (None, DesignPositions::At(_) | DesignPositions::At3(_), _) => "at",
         (None, DesignPositions::True, true) => "ps-only",
         (None, DesignPositions::True, false) => "optimal",
     };
