@@ -467,11 +467,12 @@ mod planar_tests {
                         .unwrap();
                 for (p, &got) in pts.iter().zip(&map) {
                     let sc = PlanarScenario::new(ura, band, vec![p.to_spherical()], l, snr).unwrap();
-                    let want = planar_fisher_information(&sc, &comb, bound, PilotModel::Expected { snapshots: l })
-                        .unwrap()
-                        .peb()
-                        .unwrap()
-                        .per_user_m[0];
+                    let want =
+                        planar_fisher_information(&sc, &comb, bound, PilotModel::Expected { snapshots: l })
+                            .unwrap()
+                            .peb()
+                            .unwrap()
+                            .per_user_m[0];
                     assert!(want.is_finite() && want > 0.0, "{p:?}: {want}");
                     assert!((got / want - 1.0).abs() <= 1e-13, "{plane:?} {bound:?} {p:?}: {got} vs {want}");
                 }
@@ -497,16 +498,27 @@ mod planar_tests {
         assert!(map[3].is_finite() && map[3] > 0.0);
         let e = planar_single_user_peb_map(&ura, &comb, &pts, Bound::PilotGain, 16, &noise).unwrap_err();
         assert!(matches!(e, CrbError::UnsupportedBound { .. }), "{e}");
-        let e = planar_single_user_peb_map(&ura, &comb, &pts, Bound::KnownPilot, 16, &NoiseReference::Fixed(vec![1.0]))
-            .unwrap_err();
+        let e = planar_single_user_peb_map(
+            &ura,
+            &comb,
+            &pts,
+            Bound::KnownPilot,
+            16,
+            &NoiseReference::Fixed(vec![1.0]),
+        )
+        .unwrap_err();
         assert!(matches!(e, CrbError::Mismatch { .. }), "{e}");
-        let many = MapPlane::Yz { x_m: 0.4 }.points(&[-0.1, 0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6], &[-0.2, 0.0, 0.2, 0.4]);
+        let many = MapPlane::Yz { x_m: 0.4 }
+            .points(&[-0.1, 0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6], &[-0.2, 0.0, 0.2, 0.4]);
         let par = planar_single_user_peb_map(&ura, &comb, &many, Bound::KnownPilot, 16, &noise).unwrap();
         let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
         let one = pool
             .install(|| planar_single_user_peb_map(&ura, &comb, &many, Bound::KnownPilot, 16, &noise))
             .unwrap();
-        assert_eq!(par.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), one.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+        assert_eq!(
+            par.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            one.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        );
     }
 
     /// With `rows = 1` the planar map is the linear map bit for bit at `z = 0`, and `+∞` off the
@@ -523,7 +535,10 @@ mod planar_tests {
         for bound in [Bound::KnownPilot, Bound::PilotClock, Bound::Conditional] {
             let got = planar_single_user_peb_map(&ura, &comb, &pts, bound, 8, &noise).unwrap();
             let want = single_user_peb_map(&ura.row(), &comb, &flat, bound, 8, &noise).unwrap();
-            assert_eq!(got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+            assert_eq!(
+                got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                want.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            );
             assert!(want.iter().all(|v| v.is_finite()));
         }
         let off = MapPlane::Xy { z_m: 0.01 }.points(&[0.5], &[0.1]);

@@ -141,7 +141,11 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
             "[[users]]\nrange_m = 5.0\nangle_rad = 0.1\nelevation_rad = \"up\"\n",
             "elevation_rad",
         ),
-        ("planar: rf_chains does not divide N_y N_z", "[array]\nrows = 3\n[hybrid]\nrf_chains = 5\n", "does not divide"),
+        (
+            "planar: rf_chains does not divide N_y N_z",
+            "[array]\nrows = 3\n[hybrid]\nrf_chains = 5\n",
+            "does not divide",
+        ),
         ("unknown key in a section", "[array]\nelemnts = 3\n", "elemnts"),
         ("unknown section", "[antenna]\nelements = 3\n", "antenna"),
         ("unknown top-level key", "seed = 3\n", "seed"),
@@ -170,7 +174,12 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         "[array]\nelements = 32\nrows = 4\n[hybrid]\nrf_chains = 8\nttds_per_chain = 4\n\
          [[users]]\nrange_m = 2.0\nangle_rad = 0.5\nelevation_rad = 0.1\n",
     );
-    add("locate on a planar array", args(&["locate", "--config", &planar, "--trials", "1"]), 2, "array.rows = 4");
+    add(
+        "locate on a planar array",
+        args(&["locate", "--config", &planar, "--trials", "1"]),
+        2,
+        "array.rows = 4",
+    );
     add(
         "design on a planar array",
         args(&["design", "--config", &planar, "--at", "1.7,0.9,0.2", "--out", &d("never.json")]),

@@ -82,7 +82,10 @@ pub fn preset(
 fn focus_of<T: Copy>(users: &[T], focus_user: usize) -> Result<T, NflocError> {
     users.get(focus_user).copied().ok_or_else(|| NflocError::InvalidArgument {
         name: "--focus-user",
-        message: format!("user {focus_user} does not exist (the scenario has {} users, 0-based)", users.len()),
+        message: format!(
+            "user {focus_user} does not exist (the scenario has {} users, 0-based)",
+            users.len()
+        ),
     })
 }
 
@@ -227,7 +230,12 @@ impl AnalogFile {
     }
 
     /// [`AnalogFile::to_config`] for an array of `n` elements with `partition` and `t_max`.
-    fn to_config_for(&self, n: usize, partition: Partition, max_delay_s: f64) -> Result<AnalogConfig, String> {
+    fn to_config_for(
+        &self,
+        n: usize,
+        partition: Partition,
+        max_delay_s: f64,
+    ) -> Result<AnalogConfig, String> {
         let digital = self.rf_chains == n && self.ttds_per_chain == 1 && self.elements_per_ttd == 1;
         let want = if digital { Partition::fully_digital(n).map_err(|e| e.to_string())? } else { partition };
         let mut problems = Vec::new();

@@ -313,8 +313,9 @@ mod tests {
     /// as the same configuration.
     #[test]
     fn planar_keys_default_and_round_trip() {
-        let c = Config::from_toml("[array]\nspacing_m = 1e-3\n[[users]]\nrange_m = 2.0\nangle_rad = 0.1\n", "t")
-            .unwrap();
+        let c =
+            Config::from_toml("[array]\nspacing_m = 1e-3\n[[users]]\nrange_m = 2.0\nangle_rad = 0.1\n", "t")
+                .unwrap();
         assert_eq!((c.array.rows, c.array.row_spacing_m, c.users[0].elevation_rad), (1, 1e-3, 0.0));
         assert_eq!(Config::from_toml(&c.to_toml().unwrap(), "t").unwrap(), c);
         assert_eq!(Config::from_toml("", "t").unwrap(), Config::default());

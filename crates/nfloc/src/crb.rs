@@ -347,7 +347,8 @@ pub fn planar_crb_table(rows: &[PlanarCrbRow]) -> String {
             p.user_mean_m
         ));
         for i in 0..k {
-            let ph = p.std_elevation_rad.as_ref().map_or_else(|| "n/a".to_string(), |e| format!("{:.3e}", e[i]));
+            let ph =
+                p.std_elevation_rad.as_ref().map_or_else(|| "n/a".to_string(), |e| format!("{:.3e}", e[i]));
             out.push_str(&format!(
                 " {:>12.3e} {:>12.3e} {:>12.3e} {:>12}",
                 p.per_user_m[i], p.std_range_m[i], p.std_azimuth_rad[i], ph
@@ -389,7 +390,10 @@ pub fn planar_peb_map(
             return Err(NflocError::InvalidArgument { name, message: "needs at least one value".into() });
         }
         if let Some(bad) = vals.iter().find(|x| !x.is_finite()) {
-            return Err(NflocError::InvalidArgument { name, message: format!("{bad} is not a finite number") });
+            return Err(NflocError::InvalidArgument {
+                name,
+                message: format!("{bad} is not a finite number"),
+            });
         }
     }
     check_planar_bounds(setup, &[bound])?;

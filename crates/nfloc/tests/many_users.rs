@@ -59,19 +59,36 @@ fn check_bounds(k: usize) {
         let cond = BoundSeries::Conditional.peb(&setup, &comb, snr).unwrap();
         for (i, &u) in sc.users().iter().enumerate() {
             let (a, b) = (kp.per_user_m[i], cond.per_user_m[i]);
-            assert!(a.is_finite() && a > 0.0 && b.is_finite() && b > 0.0, "K={k} {which:?} user {i}: {a} {b}");
+            assert!(
+                a.is_finite() && a > 0.0 && b.is_finite() && b > 0.0,
+                "K={k} {which:?} user {i}: {a} {b}"
+            );
             // Conditional ⪰ KnownPilot in the bound (more nuisances), and by a wide margin: the
             // Conditional range information is the curvature remainder (docs/model.md §7).
             assert!(b > 10.0 * a, "K={k} {which:?} user {i}: conditional {b} m vs known-pilot {a} m");
             // Block diagonal KnownPilot: the single-user bound at the same σ² (a different kernel;
             // 1e-9 relative covers the two summation orders and inversions).
             let s = single
-                .peb(sc.ula(), &comb, u, Bound::KnownPilot, sc.snapshots(), &NoiseReference::Fixed(noise.clone()))
+                .peb(
+                    sc.ula(),
+                    &comb,
+                    u,
+                    Bound::KnownPilot,
+                    sc.snapshots(),
+                    &NoiseReference::Fixed(noise.clone()),
+                )
                 .unwrap();
             assert!((a / s - 1.0).abs() < 1e-9, "K={k} {which:?} user {i}: {a} vs single-user {s}");
             // A user among others knows no more than alone (1e-9: the same rounding margin).
             let s = single
-                .peb(sc.ula(), &comb, u, Bound::Conditional, sc.snapshots(), &NoiseReference::Fixed(noise.clone()))
+                .peb(
+                    sc.ula(),
+                    &comb,
+                    u,
+                    Bound::Conditional,
+                    sc.snapshots(),
+                    &NoiseReference::Fixed(noise.clone()),
+                )
                 .unwrap();
             assert!(b >= s * (1.0 - 1e-9), "K={k} {which:?} user {i}: {b} m below the single-user {s} m");
         }

@@ -92,8 +92,7 @@ impl Experiment for Heatmap {
 
     /// The one user sits at the focal point (the design's position).
     fn set_x(&self, config: &mut Config, _x: f64) {
-        config.users =
-            vec![UserConfig::polar(HEATMAP_FOCUS.range_m, HEATMAP_FOCUS.angle_rad)];
+        config.users = vec![UserConfig::polar(HEATMAP_FOCUS.range_m, HEATMAP_FOCUS.angle_rad)];
     }
 
     fn row_x_count(&self, xs: usize) -> usize {
