@@ -456,10 +456,10 @@ mod planar_tests {
         for plane in [MapPlane::Xy { z_m: 0.04 }, MapPlane::Yz { x_m: 0.5 }] {
             let pts = plane.points(&u, &v);
             assert_eq!(pts.len(), 9);
-            // Row-major, one row per v.
+            // Row-major, one row per v: (u[2], v[1]) is entry 1·len(u) + 2.
             match plane {
-                MapPlane::Xy { z_m } => assert_eq!(pts[1 * 3 + 2], Cartesian3::new(1.1, 0.05, z_m)),
-                MapPlane::Yz { x_m } => assert_eq!(pts[1 * 3 + 2], Cartesian3::new(x_m, 1.1, 0.05)),
+                MapPlane::Xy { z_m } => assert_eq!(pts[3 + 2], Cartesian3::new(1.1, 0.05, z_m)),
+                MapPlane::Yz { x_m } => assert_eq!(pts[3 + 2], Cartesian3::new(x_m, 1.1, 0.05)),
             }
             for bound in [Bound::KnownPilot, Bound::Conditional] {
                 let map =

@@ -331,14 +331,15 @@ mod tests {
     #[test]
     fn planar_setup_builds_ura_c_and_setup_refuses_it() {
         use std::f64::consts::{FRAC_PI_3, FRAC_PI_4};
-        let mut c = Config::default();
-        c.array = ArrayConfig { elements: 128, spacing_m: 5e-4, rows: 8, row_spacing_m: 5e-4 };
-        c.hybrid.rf_chains = 16;
-        c.hybrid.ttds_per_chain = 8;
-        c.users = vec![
-            UserConfig { range_m: 4.0, angle_rad: FRAC_PI_3, elevation_rad: 0.1 },
-            UserConfig { range_m: 4.0, angle_rad: FRAC_PI_4, elevation_rad: -0.1 },
-        ];
+        let c = Config {
+            array: ArrayConfig { elements: 128, spacing_m: 5e-4, rows: 8, row_spacing_m: 5e-4 },
+            hybrid: HybridConfig { rf_chains: 16, ttds_per_chain: 8, ..Default::default() },
+            users: vec![
+                UserConfig { range_m: 4.0, angle_rad: FRAC_PI_3, elevation_rad: 0.1 },
+                UserConfig { range_m: 4.0, angle_rad: FRAC_PI_4, elevation_rad: -0.1 },
+            ],
+            ..Default::default()
+        };
         let p = c.planar_setup().unwrap();
         assert_eq!(p.scenario, PlanarScenario::ura_c());
         assert_eq!(p.partition, Partition::new(1024, 16, 8).unwrap());
@@ -351,7 +352,8 @@ mod tests {
     /// Every bad planar value is a usage error naming its key.
     #[test]
     fn bad_planar_values_name_their_key() {
-        let cases: [(&str, fn(&mut Config)); 7] = [
+        type Edit = fn(&mut Config);
+        let cases: [(&str, Edit); 7] = [
             ("array.rows", |c| c.array.rows = 0),
             ("array.row_spacing_m", |c| c.array.row_spacing_m = 0.0),
             ("array.row_spacing_m", |c| c.array.row_spacing_m = f64::NAN),

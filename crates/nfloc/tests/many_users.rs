@@ -133,3 +133,21 @@ fn eight_users_are_one_too_many_for_eight_chains() {
     let setup = table_i_with(7).setup().unwrap();
     nfloc::locate::check_users(&setup, &preset(&setup, AnalogPreset::Unit, 0, 1).unwrap()).unwrap();
 }
+
+/// Algorithm 1 with K = 4 users at 30 dB (issue 14, item 7): over 50 trials (seed 1) the RMSE is
+/// within 15 % of the user-averaged Conditional PEB with the TTD focus on user 0, and no trial is
+/// an outlier. The same run with 100 trials through the release CLI gave 1.005 (docs/decisions.md,
+/// "More users"). Trials are drawn from `trial_rng(seed, t)`, so the test is deterministic; 50
+/// trials keep it to seconds in a debug build (the sampling spread of a 4-user RMSE over 50
+/// trials is about ±5 %, well inside the 15 % margin of the issue).
+#[test]
+fn algorithm_1_is_efficient_with_four_users_at_30_db() {
+    let setup = table_i_with(4).setup().unwrap();
+    let a = preset(&setup, AnalogPreset::TtdFocus, 0, 1).unwrap();
+    let params = ap_mle::montecarlo::McParams { trials: 50, seed: 1, threads: Some(1), ..Default::default() };
+    let rows = nfloc::locate::locate_rows(&setup, &a, &[30.0], &params, |_| {}).unwrap();
+    let s = &rows[0].summary;
+    assert_eq!(s.outlier_fraction, 0.0, "{s:?}");
+    assert!(s.efficiency <= 1.15, "efficiency {} (per user {:?})", s.efficiency, s.efficiency_per_user);
+    assert!(s.efficiency_per_user.iter().all(|&e| e <= 1.3), "{:?}", s.efficiency_per_user);
+}
