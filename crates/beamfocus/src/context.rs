@@ -347,25 +347,51 @@ impl DesignContext {
             self.partition.elements_per_ttd(),
             self.partition.elements(),
         );
-        ws.h.clear();
-        ws.h.resize(mm * cc * gg, ZERO);
-        ws.y.clear();
-        ws.y.resize(mm * cc * nd, ZERO);
         let kk = self.users.len();
+        // Every column the objective reads is overwritten below; only the others are zeroed
+        // (all of them when the buffers are new), so `h` and `y` hold exactly what a full
+        // clear would leave, without clearing the columns about to be written (the clear was
+        // a tenth of a robust design's time).
+        if ws.h.len() != mm * cc * gg || ws.y.len() != mm * cc * nd {
+            ws.h.clear();
+            ws.h.resize(mm * cc * gg, ZERO);
+            ws.y.clear();
+            ws.y.resize(mm * cc * nd, ZERO);
+        } else {
+            let read = Self::kinds(objective);
+            for m in 0..mm {
+                for kind in (0..KINDS).filter(|k| !read.contains(k)) {
+                    for k in 0..kk {
+                        let c = kind * kk + k;
+                        ws.h[(m * cc + c) * gg..(m * cc + c + 1) * gg].fill(ZERO);
+                        ws.y[(m * cc + c) * nd..(m * cc + c + 1) * nd].fill(ZERO);
+                    }
+                }
+            }
+        }
         for m in 0..mm {
             for &kind in Self::kinds(objective) {
                 for k in 0..kk {
                     let c = kind * kk + k;
                     let x = &self.x[(m * cc + c) * n..(m * cc + c + 1) * n];
                     let h = &mut ws.h[(m * cc + c) * gg..(m * cc + c + 1) * gg];
-                    for (g, hg) in h.iter_mut().enumerate() {
-                        let lo = g * ns;
-                        *hg = x[lo..lo + ns].iter().zip(&ps[lo..lo + ns]).map(|(x, a)| x * a).sum();
+                    // TTDs of `N_s` elements and chains of `N_t` TTDs walked as chunks; each sum
+                    // starts at zero and adds in element order, as `Iterator::sum` does.
+                    for ((hg, xs), a) in h.iter_mut().zip(x.chunks_exact(ns)).zip(ps.chunks_exact(ns)) {
+                        let mut acc = ZERO;
+                        for (xv, av) in xs.iter().zip(a) {
+                            acc += xv * av;
+                        }
+                        *hg = acc;
                     }
                     let tau = &ws.tau[m * gg..(m + 1) * gg];
-                    for i in 0..nd {
-                        ws.y[(m * cc + c) * nd + i] =
-                            (0..nt).map(|l| tau[i * nt + l] * h[i * nt + l]).sum::<c64>();
+                    let y = &mut ws.y[(m * cc + c) * nd..(m * cc + c + 1) * nd];
+                    for ((yi, ts), hs) in y.iter_mut().zip(tau.chunks_exact(nt)).zip(h.chunks_exact(nt)) {
+                        let mut acc = ZERO;
+                        for (t, hv) in ts.iter().zip(hs) {
+                            acc += t * hv;
+                        }
+                        *yi = acc;
                     }
                 }
             }

@@ -394,12 +394,22 @@ impl RobustContext {
     /// The loss from every sample's `y`; with `grad`, also every sample's `g = ∂ℓ/∂ȳ`.
     fn eval(&self, wss: &mut [Workspace], grad: bool) -> Result<f64, Undefined> {
         let bound = self.bound();
-        let mut cart = Vec::with_capacity(self.samples.len());
-        for (s, (c, ws)) in self.samples.iter().zip(wss.iter_mut()).enumerate() {
-            let f =
-                c.user_fims(bound, ws).map_err(|Undefined(r)| Undefined(format!("prior sample {s}: {r}")))?;
-            cart.push(f.iter().zip(&self.jac[s]).map(|(f, j)| congruence_t(f, j)).collect::<Vec<_>>());
-        }
+        // Per sample (in parallel; collected in sample order, and the first undefined sample in
+        // that order is the error reported, as a sequential loop would).
+        let cart = self
+            .samples
+            .par_iter()
+            .zip(wss.par_iter_mut())
+            .enumerate()
+            .map(|(s, (c, ws))| {
+                let f = c
+                    .user_fims(bound, ws)
+                    .map_err(|Undefined(r)| Undefined(format!("prior sample {s}: {r}")))?;
+                Ok(f.iter().zip(&self.jac[s]).map(|(f, j)| congruence_t(f, j)).collect::<Vec<_>>())
+            })
+            .collect::<Vec<Result<Vec<[f64; 3]>, Undefined>>>()
+            .into_iter()
+            .collect::<Result<Vec<_>, _>>()?;
         let kk = self.jac[0].len();
         let ns = self.samples.len();
         // Ψ^E per sample and user.
@@ -469,11 +479,11 @@ impl RobustContext {
             return Err(Undefined(format!("the robust objective is not finite ({loss:e} m)")));
         }
         if grad {
-            for (s, (c, ws)) in self.samples.iter().zip(wss.iter_mut()).enumerate() {
+            self.samples.par_iter().zip(wss.par_iter_mut()).enumerate().for_each(|(s, (c, ws))| {
                 let psi: Vec<[f64; 3]> =
                     psi_e[s].iter().zip(&self.jac[s]).map(|(p, j)| congruence(p, j)).collect();
                 c.gradient_from_psi(bound, &psi, ws);
-            }
+            });
         }
         Ok(loss)
     }
