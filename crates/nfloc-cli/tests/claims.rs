@@ -101,6 +101,19 @@ fn passing_files() -> Vec<(&'static str, String)> {
         conv.push(r(x, "Random", 1.1));
         conv.push(r(x, "Optimal", 0.045));
     }
+    // The robust series (ours, issue 17) over iterations 0..5, and their reference.
+    let robust: [(&str, [f64; 6]); 4] = [
+        ("Alternating robust (sigma = 0 m)", [0.04, 0.04, 0.041, 0.04, 0.04, 0.04]),
+        ("Alternating robust (sigma = 0.5 m)", [0.3, 0.1, 0.05, 0.045, 0.042, 0.042]),
+        ("Alternating robust (sigma = 1 m)", [0.6, 0.2, 0.08, 0.05, 0.042, 0.042]),
+        ("Alternating robust (random start)", [1.0, 0.3, 0.1, 0.05, 0.042, 0.042]),
+    ];
+    for (s, v) in robust {
+        for (i, v) in v.into_iter().enumerate() {
+            conv.push(r(i as f64, s, v));
+        }
+    }
+    conv.push(r(0.0, "Optimal (peb-conditional)", 0.04));
     let mut snr = Vec::new();
     let mut crb = Vec::new();
     // (scheme, RMSE at -20, 0, 20 dB, Conditional PEB at 20 dB)
@@ -189,8 +202,10 @@ fn assert_verdict(rep: &ClaimsReport, id: &str, want: Verdict) {
     );
 }
 
-const IDS: [&str; 15] =
-    ["C1", "C2", "C3", "C4", "C5", "C6", "C7", "C8a", "C8b", "C8c", "C9", "C10", "C11", "C12", "C13"];
+const IDS: [&str; 20] = [
+    "C1", "C2", "C3", "C3o", "C4", "C4o", "C5", "C5o", "C6", "C7", "C8a", "C8b", "C8c", "C9", "C10", "C11",
+    "C12", "C13", "I17a", "I17b",
+];
 
 #[test]
 fn every_claim_holds_on_the_passing_folder() {
@@ -290,6 +305,44 @@ fn a_missing_series_is_not_checkable_and_a_problem() {
     let rep = check(&dir);
     assert_verdict(&rep, "C3", Verdict::NotCheckable);
     assert_verdict(&rep, "C4", Verdict::Holds);
+    assert_verdict(&rep, "C3o", Verdict::NotCheckable);
+    assert_verdict(&rep, "I17a", Verdict::Holds);
+    // The robust reference renamed: I17a is not checkable and the scheme is a problem.
+    let dir = edited("i17", "convergence", |t| t.replace(",Optimal (peb-conditional),", ",Optimal (peb),"));
+    let rep = check(&dir);
+    assert_verdict(&rep, "I17a", Verdict::NotCheckable);
+    assert_verdict(&rep, "I17b", Verdict::Holds);
+    assert!(rep.problems.iter().any(
+        |p| matches!(p, ClaimsError::MissingScheme { scheme, .. } if scheme == "Optimal (peb-conditional)")
+    ));
+}
+
+#[test]
+fn issue_17_claims_read_iteration_4_and_every_later_one() {
+    // The robust random start 1.3x its reference at iteration 4: I17a does not hold.
+    let dir =
+        edited("i17a", "convergence", |t| set_rmse(t, "4,Alternating robust (random start),", 0.052, 5e-4));
+    let rep = check(&dir);
+    assert_verdict(&rep, "I17a", Verdict::DoesNotHold);
+    // 10 % worse at iteration 5 than at 4: I17b does not hold; within 2 standard errors of 5 %:
+    // inconclusive.
+    let dir =
+        edited("i17b", "convergence", |t| set_rmse(t, "5,Alternating robust (sigma = 1 m),", 0.0462, 4e-4));
+    assert_verdict(&check(&dir), "I17b", Verdict::DoesNotHold);
+    let dir = edited("i17b-noise", "convergence", |t| {
+        set_rmse(t, "5,Alternating robust (sigma = 1 m),", 0.0441, 2e-3)
+    });
+    assert_verdict(&check(&dir), "I17b", Verdict::Inconclusive);
+    // A run that stops at iteration 3 (the quick run): neither is checkable, and no problem.
+    let dir = edited("i17-short", "convergence", |t| {
+        t.lines().filter(|l| !(l.starts_with("4,") || l.starts_with("5,"))).collect::<Vec<_>>().join("\n")
+            + "\n"
+    });
+    let rep = check(&dir);
+    assert!(rep.problems.is_empty(), "{:?}", rep.problems);
+    assert_verdict(&rep, "I17a", Verdict::NotCheckable);
+    assert_verdict(&rep, "I17b", Verdict::NotCheckable);
+    assert!(claim(&rep, "I17a").ours().contains("has no iteration 4"), "{}", claim(&rep, "I17a").ours());
 }
 
 #[test]
@@ -363,7 +416,7 @@ fn the_three_reports_carry_the_same_text_and_no_debug_output() {
             assert!(!page.contains(debug), "debug text {debug:?} in a report");
         }
         assert!(page.contains("heatmap.csv is missing"), "the missing file is not reported");
-        assert!(page.contains("14 hold, 0 do not hold, 0 inconclusive, 1 not checkable"), "{page}");
+        assert!(page.contains("19 hold, 0 do not hold, 0 inconclusive, 1 not checkable"), "{page}");
     }
 }
 

@@ -151,10 +151,10 @@ fn reproduce_runs_every_figure_and_lists_them() {
                 let want = if f == Figure::RmseVsNt { ["2", "8", "32"] } else { ["1", "4", "12"] };
                 assert_eq!(xs, want, "{n}");
             }
-            // Iterations 0..3 × 7 schemes.
+            // Iterations 0..3 × 12 schemes (7 of the paper, 5 of issue 17).
             Figure::Convergence => {
                 assert_eq!(header(&csv), TABLE);
-                check_table(n, &rows, 4, 7, TRIALS);
+                check_table(n, &rows, 4, 12, TRIALS);
             }
             // 50 × 50 cells of 0.4 m, x ∈ (0, 20], y ∈ [−10, 10], every PEB finite.
             Figure::Heatmap => {

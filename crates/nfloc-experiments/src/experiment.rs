@@ -33,12 +33,28 @@ pub enum Setting {
     Alternating(Option<f64>),
     /// Algorithm 2 from a random start redesigning for the Conditional PEB (ours).
     AlternatingPeb,
+    /// Algorithm 2 with robust redesigns for `robust-mean-peb-conditional` (ours, issue 17;
+    /// docs/model.md §8 "Algorithm 2 with uncertainty"): from a random start (`sigma_m: None`) or
+    /// from the robust design for `N(p̂, σ² I)` around a draw of error σ (metres), with
+    /// `samples` prior samples per user.
+    AlternatingRobust {
+        /// The start's σ, metres (`None`: a random start).
+        sigma_m: Option<f64>,
+        /// Prior samples per user of every robust design.
+        samples: usize,
+    },
+    /// The `peb-conditional` design at the true positions: the robust objective's point-prior
+    /// case (one sample), the reference of the robust Alternating.
+    OptimalPebConditional,
 }
 
 impl Setting {
     /// Whether the setting is one fixed analog configuration (not Algorithm 2).
     pub fn is_fixed(self) -> bool {
-        matches!(self, Setting::Optimal | Setting::PhaseOnly | Setting::Random)
+        matches!(
+            self,
+            Setting::Optimal | Setting::PhaseOnly | Setting::Random | Setting::OptimalPebConditional
+        )
     }
 }
 
@@ -351,7 +367,10 @@ pub fn analog_for(setup: &Setup, setting: Setting) -> Result<AnalogConfig, Nfloc
         Setting::Optimal => Scheme::Optimal,
         Setting::PhaseOnly => Scheme::PsOnly,
         Setting::Random => Scheme::Random { seed: 1 },
-        Setting::Alternating(_) | Setting::AlternatingPeb => {
+        Setting::OptimalPebConditional => {
+            return Ok(build_scheme(&Scheme::Optimal, setup, Objective::PebConditional, &o)?.analog);
+        }
+        Setting::Alternating(_) | Setting::AlternatingPeb | Setting::AlternatingRobust { .. } => {
             return Err(NflocError::InvalidArgument {
                 name: "scheme",
                 message: "Algorithm 2 has no fixed analog setting".into(),

@@ -59,9 +59,26 @@ const MARKERS: [Marker; 7] = [
     Marker::Plus,
 ];
 
+/// Palette slots: each colour with its own marker (slots `0..7`), then each colour again with
+/// the marker three places on (slots `7..14`), so a figure of up to 14 schemes has a distinct
+/// (colour, marker) pair per scheme and the second cycle differs from the first in grayscale too.
+const SLOTS: usize = 2 * PALETTE.len();
+
+/// The colour of a palette slot.
+fn colour(slot: usize) -> RGBColor {
+    PALETTE[slot % PALETTE.len()]
+}
+
+/// The marker of a palette slot.
+fn marker(slot: usize) -> Marker {
+    let slot = slot % SLOTS;
+    MARKERS[(slot + 3 * (slot / PALETTE.len())) % MARKERS.len()]
+}
+
 /// Fixed palette slots by scheme name: the same scheme has the same colour and marker in every
-/// figure. Schemes that never share a figure may share a slot.
-const FIXED_SLOTS: [(&str, usize); 17] = [
+/// figure. Schemes that never share a figure may share a slot. The robust Alternating series of
+/// `convergence` take the colour of the paper's series with the same start, in the second cycle.
+const FIXED_SLOTS: [(&str, usize); 22] = [
     ("Optimal", 0),
     ("Random", 1),
     ("Phase-only", 2),
@@ -76,6 +93,11 @@ const FIXED_SLOTS: [(&str, usize); 17] = [
     ("Alternating (sigma = 0.5 m)", 5),
     ("Alternating (sigma = 1 m)", 6),
     ("Alternating (ours: peb-conditional)", 2),
+    ("Alternating robust (sigma = 0 m)", 11),
+    ("Alternating robust (sigma = 0.5 m)", 12),
+    ("Alternating robust (sigma = 1 m)", 13),
+    ("Alternating robust (random start)", 10),
+    ("Optimal (peb-conditional)", 9),
     ("Algorithm 1 (Optimal)", 0),
     ("Algorithm 2", 3),
     ("true positions", 6),
@@ -83,11 +105,11 @@ const FIXED_SLOTS: [(&str, usize); 17] = [
 
 /// Palette slots for the schemes of one figure: a scheme's fixed slot if no earlier scheme of
 /// the figure holds it, else the slot of its base name (the text before ` (`) if free, else the
-/// first free slot; distinct for up to `PALETTE.len()` schemes, cycling beyond.
+/// first free slot; distinct for up to `SLOTS` schemes, cycling beyond.
 pub(crate) fn palette_slots(names: &[&str]) -> Vec<usize> {
     let fixed = |n: &str| FIXED_SLOTS.iter().find(|(k, _)| *k == n).map(|&(_, s)| s);
     let mut slot: Vec<Option<usize>> = vec![None; names.len()];
-    let mut used = [false; PALETTE.len()];
+    let mut used = [false; SLOTS];
     for (i, n) in names.iter().enumerate() {
         if let Some(s) = fixed(n).filter(|&s| !used[s]) {
             slot[i] = Some(s);
@@ -99,7 +121,7 @@ pub(crate) fn palette_slots(names: &[&str]) -> Vec<usize> {
             continue;
         }
         let base = n.split(" (").next().and_then(fixed).filter(|&s| !used[s]);
-        let s = base.or_else(|| (0..PALETTE.len()).find(|&s| !used[s])).unwrap_or(i % PALETTE.len());
+        let s = base.or_else(|| (0..SLOTS).find(|&s| !used[s])).unwrap_or(i % SLOTS);
         slot[i] = Some(s);
         used[s] = true;
     }
@@ -107,7 +129,7 @@ pub(crate) fn palette_slots(names: &[&str]) -> Vec<usize> {
 }
 
 /// A marker shape.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 enum Marker {
     Circle,
     Square,
@@ -753,9 +775,9 @@ fn legend_items(panels: &[Panel], slot: &dyn Fn(&str) -> usize, factorised: bool
                 let k = slot(&s.scheme);
                 items.push(LegendItem {
                     text: s.scheme.clone(),
-                    colour: PALETTE[k],
+                    colour: colour(k),
                     line: None,
-                    marker: Some((MARKERS[k], false)),
+                    marker: Some((marker(k), false)),
                 });
             }
         }
@@ -782,9 +804,9 @@ fn legend_items(panels: &[Panel], slot: &dyn Fn(&str) -> usize, factorised: bool
         let k = slot(&s.scheme);
         items.push(LegendItem {
             text: s.name.clone(),
-            colour: PALETTE[k],
+            colour: colour(k),
             line: Some(s.kind.pattern()),
-            marker: Some((MARKERS[k], s.kind == Kind::Rmse)),
+            marker: Some((marker(k), s.kind == Kind::Rmse)),
         });
     }
     items.push(LegendItem::header(""));
@@ -848,7 +870,7 @@ fn draw_panel<DB: DrawingBackend>(
     let px = pixel_map(chart.plotting_area().get_pixel_range(), x, y);
     for s in series {
         let k = slot(&s.scheme);
-        let style = ShapeStyle { color: PALETTE[k].to_rgba(), filled: false, stroke_width: 2 };
+        let style = ShapeStyle { color: colour(k).to_rgba(), filled: false, stroke_width: 2 };
         let axis_pts: Vec<(f64, f64)> = s
             .pts
             .iter()
@@ -863,7 +885,7 @@ fn draw_panel<DB: DrawingBackend>(
         let filled = s.kind == Kind::Rmse;
         let r = if filled { 4 } else { 3 };
         for &p in axis_pts.iter().filter(|p| inside(**p, x, y)) {
-            draw_marker(chart.plotting_area(), p, MARKERS[k], PALETTE[k], filled, r)?;
+            draw_marker(chart.plotting_area(), p, marker(k), colour(k), filled, r)?;
         }
     }
     Ok(())
@@ -1200,9 +1222,9 @@ pub(crate) fn track(
     for (i, n) in names.iter().enumerate() {
         legend.push(LegendItem {
             text: format!("{n}: estimates"),
-            colour: PALETTE[slots[i]],
+            colour: colour(slots[i]),
             line: Some(&[]),
-            marker: Some((MARKERS[slots[i]], true)),
+            marker: Some((marker(slots[i]), true)),
         });
     }
     legend.push(LegendItem::header(""));
@@ -1374,10 +1396,17 @@ mod tests {
         // wherever it appears.
         assert_eq!(by_name["Optimal"], 0);
         assert_eq!(by_name["Phase-only 2"], 5);
-        // Unknown names get distinct free slots, cycling only beyond the palette.
+        // Unknown names get distinct free slots, cycling only beyond the slots.
         let s = palette_slots(&["a", "b", "Optimal", "Optimal (x)", "c", "d", "e", "f"]);
         assert_eq!(&s[..7], &[1, 2, 0, 3, 4, 5, 6]);
-        assert_eq!(s[7], 7 % PALETTE.len());
+        assert_eq!(s[7], 7);
+        let many: Vec<String> = (0..SLOTS + 1).map(|i| format!("s{i}")).collect();
+        let many: Vec<&str> = many.iter().map(String::as_str).collect();
+        assert_eq!(palette_slots(&many)[SLOTS], SLOTS % SLOTS);
+        // Every slot is a distinct (colour, marker) pair.
+        let pairs: std::collections::HashSet<(u8, u8, u8, Marker)> =
+            (0..SLOTS).map(|k| (colour(k).0, colour(k).1, colour(k).2, marker(k))).collect();
+        assert_eq!(pairs.len(), SLOTS);
     }
 
     fn rows(schemes: &[&str], xs: &[f64]) -> Vec<TableRow> {

@@ -2,7 +2,7 @@
 //! the Conditional PEB objective) beside the fixed Random and Optimal settings, −5 dB
 //! (docs/model.md §8, §9), and the claims C3–C5.
 
-use beamfocus::{AlternatingParams, AlternatingStart, Objective, alternating_localization};
+use beamfocus::{AlternatingParams, AlternatingStart, DesignBound, Objective, alternating_localization};
 use nf_channel::trial_rng;
 use nfloc::NflocError;
 
@@ -32,12 +32,43 @@ scheme_ids! {
         Random = "Random",
         /// The design at the true positions.
         Optimal = "Optimal",
+        /// Algorithm 2 with robust redesigns (`robust-mean-peb-conditional`, ours, issue 17) from
+        /// the robust design for `N(p, 0)`, i.e. at the true positions.
+        Robust0 = "Alternating robust (sigma = 0 m)",
+        /// The same from the robust design for `N(p̂, (0.5 m)² I)` around a draw 0.5 m off.
+        Robust05 = "Alternating robust (sigma = 0.5 m)",
+        /// The same from the robust design for `N(p̂, (1 m)² I)` around a draw 1 m off.
+        Robust1 = "Alternating robust (sigma = 1 m)",
+        /// The same from a random start.
+        RobustRandom = "Alternating robust (random start)",
+        /// The `peb-conditional` design at the true positions: the robust objective designed at
+        /// the true positions (a point prior), the robust series' reference.
+        OptimalPebConditional = "Optimal (peb-conditional)",
     }
 }
 
+/// Prior samples per user of the robust designs: the design-time budget's 16
+/// (`beamfocus::DEFAULT_PRIOR_SAMPLES`), 4 with `--quick` (docs/decisions.md: `--quick` is a smoke
+/// run for CI and must stay cheap; docs/design.md "Robust objectives" has the trade-off).
+pub fn prior_samples(quick: bool) -> usize {
+    if quick { QUICK_PRIOR_SAMPLES } else { beamfocus::DEFAULT_PRIOR_SAMPLES }
+}
+
+/// Prior samples per user of the robust designs of a `--quick` run.
+pub const QUICK_PRIOR_SAMPLES: usize = 4;
+
 impl ConvergenceScheme {
-    /// The scheme's setting.
-    pub fn setting(self) -> Setting {
+    /// The robust Alternating series (ours), in table order.
+    pub const ROBUST: [ConvergenceScheme; 4] = [
+        ConvergenceScheme::Robust0,
+        ConvergenceScheme::Robust05,
+        ConvergenceScheme::Robust1,
+        ConvergenceScheme::RobustRandom,
+    ];
+
+    /// The scheme's setting (`samples`: prior samples per user of the robust designs).
+    pub fn setting(self, samples: usize) -> Setting {
+        let robust = |sigma_m| Setting::AlternatingRobust { sigma_m, samples };
         match self {
             ConvergenceScheme::Alternating => Setting::Alternating(None),
             ConvergenceScheme::Prior0 => Setting::Alternating(Some(0.0)),
@@ -46,6 +77,11 @@ impl ConvergenceScheme {
             ConvergenceScheme::OursPebConditional => Setting::AlternatingPeb,
             ConvergenceScheme::Random => Setting::Random,
             ConvergenceScheme::Optimal => Setting::Optimal,
+            ConvergenceScheme::Robust0 => robust(Some(0.0)),
+            ConvergenceScheme::Robust05 => robust(Some(0.5)),
+            ConvergenceScheme::Robust1 => robust(Some(1.0)),
+            ConvergenceScheme::RobustRandom => robust(None),
+            ConvergenceScheme::OptimalPebConditional => Setting::OptimalPebConditional,
         }
     }
 }
@@ -70,7 +106,7 @@ impl Experiment for Convergence {
             xs: (0..=if quick { 3 } else { 5 }).map(|i| i as f64).collect(),
             schemes: ConvergenceScheme::ALL
                 .iter()
-                .map(|&s| SchemeDef::new(s, s.setting()).at_snr(-5.0))
+                .map(|&s| SchemeDef::new(s, s.setting(prior_samples(quick))).at_snr(-5.0))
                 .collect(),
             trials: if quick { trials.unwrap_or(10) } else { monte_carlo_trials(quick, trials) },
         }
@@ -101,6 +137,14 @@ impl Experiment for Convergence {
                 objective: Objective::PebConditional,
                 ..Default::default()
             },
+            Setting::AlternatingRobust { sigma_m, samples } => AlternatingParams {
+                iterations: iters - 1,
+                objective: Objective::RobustMeanPeb(DesignBound::Conditional),
+                start: sigma_m
+                    .map_or(AlternatingStart::Random, |sigma_m| AlternatingStart::Prior { sigma_m }),
+                prior_samples: samples,
+                ..Default::default()
+            },
             fixed => {
                 // A fixed setting: Algorithm 1 once per trial, the same at every iteration.
                 let a = cx.cache.get(0, unit.scheme, || analog_for(&setup, fixed))?;
@@ -126,22 +170,54 @@ impl Experiment for Convergence {
             .collect())
     }
 
-    /// Algorithm 2's series (with Optimal and Random for reference), and the fixed settings with
-    /// their bounds.
+    /// The paper's Algorithm 2 series (with Optimal and Random for reference), the robust series
+    /// (ours, with the peb-conditional Alternating and both designs at the true positions), and
+    /// the fixed settings with their bounds.
     fn panels(&self, plan: &Plan, t: &[TableRow]) -> Vec<Panel> {
-        let fixed = |s: &str| ConvergenceScheme::ALL.iter().any(|c| c.label() == s && c.setting().is_fixed());
+        use ConvergenceScheme as C;
         let names: Vec<&str> = plan.schemes.iter().map(|s| s.name).collect();
-        let mut alt: Vec<Series> = names.iter().filter(|s| !fixed(s)).map(|s| Series::rmse(s, t)).collect();
+        // Only the schemes of the plan (a table written before a scheme existed lacks it).
+        let pick = |ids: &[C]| -> Vec<Series> {
+            ids.iter().filter(|c| names.contains(&c.label())).map(|c| Series::rmse(c.label(), t)).collect()
+        };
+        let paper = pick(&[
+            C::Alternating,
+            C::Prior0,
+            C::Prior05,
+            C::Prior1,
+            C::OursPebConditional,
+            C::Optimal,
+            C::Random,
+        ]);
+        let robust = pick(&[
+            C::Robust0,
+            C::Robust05,
+            C::Robust1,
+            C::RobustRandom,
+            C::OursPebConditional,
+            C::OptimalPebConditional,
+            C::Optimal,
+            C::Random,
+        ]);
         let mut refs = Vec::new();
-        for s in names.iter().filter(|s| fixed(s)) {
-            alt.push(Series::rmse(s, t));
+        for c in
+            [C::Random, C::Optimal, C::OptimalPebConditional].iter().filter(|c| names.contains(&c.label()))
+        {
+            let s = c.label();
             refs.push(Series::rmse(s, t));
             for b in [BoundKind::Conditional, BoundKind::KnownPilot] {
                 refs.push(Series::bound(s, b, format!("{s}: {}", b.name()), t));
             }
         }
         vec![
-            Panel { caption: Some("Algorithm 2 (Optimal, Random for reference)".into()), series: alt },
+            Panel { caption: Some("Algorithm 2 (Optimal, Random for reference)".into()), series: paper },
+            Panel {
+                caption: Some(
+                    "Algorithm 2 with robust redesigns (ours; designs at the true positions for reference)"
+                        .into(),
+                ),
+                series: robust,
+            },
             Panel { caption: Some("Fixed settings and their bounds".into()), series: refs },
         ]
     }
@@ -151,7 +227,10 @@ impl Experiment for Convergence {
     }
 
     fn claims(&self, cx: &mut Ctx) -> Vec<ClaimResult> {
-        claims_convergence(cx)
+        let mut out = claims_convergence(cx);
+        out.extend(claims_ours(cx));
+        out.extend(claims_issue_17(cx));
+        out
     }
 }
 
@@ -249,5 +328,209 @@ fn claims_convergence(cx: &mut Ctx) -> Vec<ClaimResult> {
             ],
             data,
         },
+    ]
+}
+
+/// The row of a series at iteration `it`.
+fn at_iteration(f: Figure, s: &Result<Vec<&TidyRow>, String>, it: usize) -> Result<Estimate, String> {
+    let s = s.as_ref().map_err(Clone::clone)?;
+    let row = s.iter().find(|r| r.x == it as f64).ok_or_else(|| {
+        format!("\"{}\" has no iteration {it} (its last is {})", s[0].scheme, fmt_x(f, s[s.len() - 1].x))
+    })?;
+    rmse_of(f, row)
+}
+
+/// C3, C4 and C5 read again with the robust Alternating (ours) in place of the paper's: the
+/// paper's thresholds, the robust random start for C3 and C5, the robust σ = 0.5 m start for C4
+/// (docs/claims.md, "C3, C4, C5 read again (ours)").
+fn claims_ours(cx: &mut Ctx) -> Vec<ClaimResult> {
+    use ConvergenceScheme as C;
+    let f = Figure::Convergence;
+    let t3 = "as C3, with Alternating robust (random start): its iteration 0 / Random in [0.5, 2], its last iteration / Optimal ≤ 1.5".to_string();
+    let t4 = "as C4, with Alternating robust (sigma = 0.5 m): its last iteration / Optimal ≤ 1.2".to_string();
+    let t5 =
+        "as C5, with Alternating robust (random start): iteration 0 ≥ 0.1 m and the last iteration < 0.1 m"
+            .to_string();
+    let t = match cx.load(f, read_tidy) {
+        Loaded::Ok(t) => t,
+        Loaded::Failed(why) => {
+            return vec![
+                unchecked("C3o", f, C3_WORDS, t3, why.clone()),
+                unchecked("C4o", f, C4_WORDS, t4, why.clone()),
+                unchecked("C5o", f, C5_WORDS, t5, why),
+            ];
+        }
+    };
+    let rr = cx.series(f, &t, C::RobustRandom);
+    let r05 = cx.series(f, &t, C::Robust05);
+    let rnd = cx.series(f, &t, C::Random);
+    let opt = cx.series(f, &t, C::Optimal);
+    let optp = cx.series(f, &t, C::OptimalPebConditional);
+    let first = |s: &Result<Vec<&TidyRow>, String>| -> Result<Estimate, String> {
+        let s = s.as_ref().map_err(Clone::clone)?;
+        rmse_of(f, s[0])
+    };
+    let last = |s: &Result<Vec<&TidyRow>, String>| -> Result<Estimate, String> {
+        let s = s.as_ref().map_err(Clone::clone)?;
+        if s.len() < 2 {
+            return Err(format!("\"{}\" has fewer than 2 iterations", s[0].scheme));
+        }
+        rmse_of(f, s[s.len() - 1])
+    };
+    let last_x =
+        rr.as_ref().ok().map(|s| fmt_x(f, s[s.len() - 1].x)).unwrap_or_else(|| "the last iteration".into());
+    let (a0, an, r, o, op, s) = (first(&rr), last(&rr), first(&rnd), first(&opt), first(&optp), last(&r05));
+    let data = format!(
+        "RMSE: Alternating robust (random start) {} (iteration 0) -> {} ({last_x}); Random {}; Optimal {}; Optimal (peb-conditional) {}; Alternating robust (sigma = 0.5 m) {} ({last_x})",
+        pm(&a0, " m"),
+        pm(&an, " m"),
+        pm(&r, " m"),
+        pm(&o, " m"),
+        pm(&op, " m"),
+        pm(&s, " m")
+    );
+    vec![
+        ClaimResult {
+            id: "C3o",
+            figure: f,
+            words: C3_WORDS,
+            threshold: t3,
+            checks: vec![
+                check(
+                    "Alternating robust (random start, iteration 0) / Random".into(),
+                    "",
+                    Threshold::Within(0.5, 2.0),
+                    ratio_of(&a0, &r),
+                ),
+                check(
+                    format!("Alternating robust (random start, {last_x}) / Optimal"),
+                    "",
+                    Threshold::AtMost(1.5),
+                    ratio_of(&an, &o),
+                ),
+            ],
+            data: data.clone(),
+        },
+        ClaimResult {
+            id: "C4o",
+            figure: f,
+            words: C4_WORDS,
+            threshold: t4,
+            checks: vec![check(
+                format!("Alternating robust (sigma = 0.5 m, {last_x}) / Optimal"),
+                "",
+                Threshold::AtMost(1.2),
+                ratio_of(&s, &o),
+            )],
+            data: data.clone(),
+        },
+        ClaimResult {
+            id: "C5o",
+            figure: f,
+            words: C5_WORDS,
+            threshold: t5,
+            checks: vec![
+                check(
+                    "RMSE(Alternating robust (random start), iteration 0)".into(),
+                    " m",
+                    Threshold::AtLeast(0.1),
+                    a0,
+                ),
+                check(
+                    format!("RMSE(Alternating robust (random start), {last_x})"),
+                    " m",
+                    Threshold::Below(0.1),
+                    an,
+                ),
+            ],
+            data,
+        },
+    ]
+}
+
+const I17A_WORDS: &str = "With the robust objective, the start sigma in {0.5, 1} m and a random start all reach, by iteration 4, an RMSE <= 1.2x that of the same objective designed at the true positions";
+
+const I17B_WORDS: &str = "They stay there: no iteration after that is more than 5 % worse";
+
+/// The iteration by which issue 17's robust starts must have converged.
+const I17_ITERATION: usize = 4;
+
+/// Issue 17's targets for the robust Alternating (docs/claims.md, "Issue 17: robust Algorithm 2"):
+/// I17a, each of the σ = 0.5 m, σ = 1 m and random starts at iteration 4 / Optimal
+/// (peb-conditional) ≤ 1.2; I17b, each later iteration / iteration 4 ≤ 1.05.
+fn claims_issue_17(cx: &mut Ctx) -> Vec<ClaimResult> {
+    use ConvergenceScheme as C;
+    let f = Figure::Convergence;
+    let it = I17_ITERATION;
+    let ta = format!(
+        "RMSE at −5 dB: each of Alternating robust (sigma = 0.5 m / 1 m / random start) at iteration {it} / Optimal (peb-conditional) ≤ 1.2"
+    );
+    let tb = format!(
+        "RMSE at −5 dB: each of the same three at every iteration after {it} / itself at iteration {it} ≤ 1.05"
+    );
+    let t = match cx.load(f, read_tidy) {
+        Loaded::Ok(t) => t,
+        Loaded::Failed(why) => {
+            return vec![
+                unchecked("I17a", f, I17A_WORDS, ta, why.clone()),
+                unchecked("I17b", f, I17B_WORDS, tb, why),
+            ];
+        }
+    };
+    let reference = cx.series(f, &t, C::OptimalPebConditional);
+    let op = reference.as_ref().map_err(Clone::clone).and_then(|s| rmse_of(f, s[0]));
+    let mut checks_a = Vec::new();
+    let mut checks_b = Vec::new();
+    let mut data = vec![format!("Optimal (peb-conditional) {}", pm(&op, " m"))];
+    for c in [C::Robust05, C::Robust1, C::RobustRandom] {
+        let s = cx.series(f, &t, c);
+        let v = at_iteration(f, &s, it);
+        checks_a.push(check(
+            format!("{} (iteration {it}) / Optimal (peb-conditional)", c.label()),
+            "",
+            Threshold::AtMost(1.2),
+            ratio_of(&v, &op),
+        ));
+        let later: Vec<usize> = match &s {
+            Ok(rows) => rows.iter().map(|r| r.x).filter(|&x| x > it as f64).map(|x| x as usize).collect(),
+            Err(_) => Vec::new(),
+        };
+        if later.is_empty() {
+            let why = match (&s, &v) {
+                (Err(e), _) | (_, Err(e)) => e.clone(),
+                _ => format!("\"{}\" has no iteration after {it}", c.label()),
+            };
+            checks_b.push(check(
+                format!("{} (after iteration {it}) / iteration {it}", c.label()),
+                "",
+                Threshold::AtMost(1.05),
+                Err(why),
+            ));
+        }
+        for j in later {
+            checks_b.push(check(
+                format!("{} (iteration {j}) / iteration {it}", c.label()),
+                "",
+                Threshold::AtMost(1.05),
+                ratio_of(&at_iteration(f, &s, j), &v),
+            ));
+        }
+        let cells = match &s {
+            Ok(rows) => rows.iter().map(|r| pm(&rmse_of(f, r), "")).collect::<Vec<_>>().join(", "),
+            Err(_) => "n/a".into(),
+        };
+        data.push(format!("{} per iteration: {cells} m", c.label()));
+    }
+    let data = format!("RMSE: {}", data.join("; "));
+    vec![
+        ClaimResult {
+            id: "I17a",
+            figure: f,
+            words: I17A_WORDS,
+            threshold: ta,
+            checks: checks_a,
+            data: data.clone(),
+        },
+        ClaimResult { id: "I17b", figure: f, words: I17B_WORDS, threshold: tb, checks: checks_b, data },
     ]
 }
