@@ -171,8 +171,9 @@ impl Experiment for Convergence {
     }
 
     /// The paper's Algorithm 2 series (with Optimal and Random for reference), the robust series
-    /// (ours, with the peb-conditional Alternating and both designs at the true positions), and
-    /// the fixed settings with their bounds.
+    /// (ours, with the peb-conditional Alternating and both designs at the true positions), the
+    /// paper's fixed settings with their bounds, and the robust series' reference
+    /// (`Optimal (peb-conditional)`) with its bounds.
     fn panels(&self, plan: &Plan, t: &[TableRow]) -> Vec<Panel> {
         use ConvergenceScheme as C;
         let names: Vec<&str> = plan.schemes.iter().map(|s| s.name).collect();
@@ -199,26 +200,29 @@ impl Experiment for Convergence {
             C::Optimal,
             C::Random,
         ]);
-        let mut refs = Vec::new();
-        for c in
-            [C::Random, C::Optimal, C::OptimalPebConditional].iter().filter(|c| names.contains(&c.label()))
-        {
-            let s = c.label();
-            refs.push(Series::rmse(s, t));
-            for b in [BoundKind::Conditional, BoundKind::KnownPilot] {
-                refs.push(Series::bound(s, b, format!("{s}: {}", b.name()), t));
+        let with_bounds = |ids: &[C]| -> Vec<Series> {
+            let mut out = Vec::new();
+            for c in ids.iter().filter(|c| names.contains(&c.label())) {
+                let s = c.label();
+                out.push(Series::rmse(s, t));
+                for b in [BoundKind::Conditional, BoundKind::KnownPilot] {
+                    out.push(Series::bound(s, b, format!("{s}: {}", b.name()), t));
+                }
             }
-        }
+            out
+        };
+        // Four panels, so that the legend has the full height beside them (12 schemes).
         vec![
             Panel { caption: Some("Algorithm 2 (Optimal, Random for reference)".into()), series: paper },
+            Panel { caption: Some("Robust Algorithm 2 (ours)".into()), series: robust },
             Panel {
-                caption: Some(
-                    "Algorithm 2 with robust redesigns (ours; designs at the true positions for reference)"
-                        .into(),
-                ),
-                series: robust,
+                caption: Some("Fixed settings and their bounds".into()),
+                series: with_bounds(&[C::Random, C::Optimal]),
             },
-            Panel { caption: Some("Fixed settings and their bounds".into()), series: refs },
+            Panel {
+                caption: Some("The robust series' reference and its bounds".into()),
+                series: with_bounds(&[C::OptimalPebConditional]),
+            },
         ]
     }
 
@@ -448,9 +452,10 @@ fn claims_ours(cx: &mut Ctx) -> Vec<ClaimResult> {
     ]
 }
 
-const I17A_WORDS: &str = "With the robust objective, the start sigma in {0.5, 1} m and a random start all reach, by iteration 4, an RMSE <= 1.2x that of the same objective designed at the true positions";
+const I17A_WORDS: &str = "(issue 17, not the paper) With the robust objective, the start sigma in {0.5, 1} m and a random start all reach, by iteration 4, an RMSE <= 1.2x that of the same objective designed at the true positions";
 
-const I17B_WORDS: &str = "They stay there: no iteration after that is more than 5 % worse";
+const I17B_WORDS: &str =
+    "(issue 17, not the paper) They stay there: no iteration after that is more than 5 % worse";
 
 /// The iteration by which issue 17's robust starts must have converged.
 const I17_ITERATION: usize = 4;
