@@ -131,6 +131,27 @@ fn passing_files() -> Vec<(&'static str, String)> {
         m.push(r(x, "Optimal (-10 dB)", 2.0 * k));
         m.push(r(x, "Phase-only (-5 dB)", 1.5 * k));
     }
+    // Quantisation: Conditional PEBs (no trials); continuous 0.25 m. Rounded loses 50, 12, 3,
+    // 1 % at 1–4 bits (b10 = 3), Grid-aware 8, 4, 1, 0.4 % (b10 = 1); TTD steps at 3 bits.
+    let mut quant = Vec::new();
+    let bound = |x: f64, s: &str, p: f64| Row {
+        x,
+        scheme: s.into(),
+        rmse: None,
+        se: 0.0,
+        pebs: [Some(0.5 * p), Some(p), Some(0.6 * p)],
+    };
+    for (b, rl, gl) in
+        [(1.0, 0.5, 0.08), (2.0, 0.12, 0.04), (3.0, 0.03, 0.01), (4.0, 0.01, 0.004), (0.0, 0.0, 0.0)]
+    {
+        quant.push(bound(b, "Rounded", 0.25 * (1.0 + rl)));
+        quant.push(bound(b, "Grid-aware", 0.25 * (1.0 + gl)));
+        quant.push(bound(b, "PS-only (grid-aware)", 0.3 * (1.0 + gl)));
+    }
+    for (x, rl, gl) in [(0.0, 0.03, 0.01), (1.0, 0.2, 0.01), (10.0, 2.0, 0.05), (100.0, 2.5, 0.2)] {
+        quant.push(bound(x, "Rounded (3-bit PS)", 0.25 * (1.0 + rl)));
+        quant.push(bound(x, "Grid-aware (3-bit PS)", 0.25 * (1.0 + gl)));
+    }
     vec![
         ("heatmap", heat),
         ("track", track),
@@ -139,6 +160,7 @@ fn passing_files() -> Vec<(&'static str, String)> {
         ("crb-vs-snr", tidy(&crb)),
         ("rmse-vs-nt", tidy(&nt)),
         ("rmse-vs-m", tidy(&m)),
+        ("quantisation", tidy(&quant)),
     ]
 }
 
@@ -189,8 +211,10 @@ fn assert_verdict(rep: &ClaimsReport, id: &str, want: Verdict) {
     );
 }
 
-const IDS: [&str; 15] =
-    ["C1", "C2", "C3", "C4", "C5", "C6", "C7", "C8a", "C8b", "C8c", "C9", "C10", "C11", "C12", "C13"];
+const IDS: [&str; 17] = [
+    "C1", "C2", "C3", "C4", "C5", "C6", "C7", "C8a", "C8b", "C8c", "C9", "C10", "C11", "C12", "C13", "C14a",
+    "C14b",
+];
 
 #[test]
 fn every_claim_holds_on_the_passing_folder() {
@@ -390,4 +414,35 @@ fn cli_exit_codes() {
     // 2: not a directory, or no DIR at all.
     assert_eq!(nfloc(&["claims", "/nonexistent/nfloc"]).status.code(), Some(2));
     assert_eq!(nfloc(&["claims"]).status.code(), Some(2));
+}
+
+/// C14a and C14b on edited quantisation tables: the bits needed for a loss below 10 % are read
+/// from the CSV (b10 = 3 for Rounded, 1 for Grid-aware in the passing folder); a grid-aware
+/// design worse than rounding at one point breaks C14b; rounding that loses 10 % or more at
+/// every swept b (counted as one more than the most swept) fails C14a, and so does a
+/// grid-aware design that needs more bits than rounding.
+#[test]
+fn c14_reads_the_bits_from_the_quantisation_table() {
+    let rep = check(&folder("c14", &passing_files()));
+    let a = claim(&rep, "C14a");
+    assert!(a.data.contains("b10: Rounded 3, Grid-aware 1"), "{}", a.data);
+    // Grid-aware 3-bit at 10 ps set to 1 m, worse than rounding's 0.75 m.
+    let dir = edited("c14b", "quantisation", |t| set_field(t, "10,Grid-aware (3-bit PS),", 7, "1e0"));
+    let rep = check(&dir);
+    assert_verdict(&rep, "C14b", Verdict::DoesNotHold);
+    assert_verdict(&rep, "C14a", Verdict::Holds);
+    // Rounded at 4 bits 20 % worse than continuous: no swept b below 10 %, counted as 5 > 4.
+    let dir = edited("c14a-none", "quantisation", |t| set_field(t, "4,Rounded,", 7, "3e-1"));
+    let rep = check(&dir);
+    assert_verdict(&rep, "C14a", Verdict::DoesNotHold);
+    let ours = claim(&rep, "C14a").ours();
+    assert!(ours.contains("b10(Rounded) (none of the swept b up to 4: counted as 5) = 5.00 bits"), "{ours}");
+    // Grid-aware at 2 and 3 bits 20 % worse than continuous: b10(Grid-aware) = 4 > 3 fails.
+    let dir = edited("c14a-g", "quantisation", |t| {
+        let t = set_field(t, "2,Grid-aware,", 7, "3e-1");
+        set_field(&t, "3,Grid-aware,", 7, "3e-1")
+    });
+    let rep = check(&dir);
+    assert_verdict(&rep, "C14a", Verdict::DoesNotHold);
+    assert!(claim(&rep, "C14a").data.contains("Grid-aware 4"), "{}", claim(&rep, "C14a").data);
 }

@@ -367,3 +367,69 @@ fn merge_refuses_mixed_specifications_empty_unreadable_and_damaged_folders() {
     let p = parts(&damaged, "crb-vs-snr");
     fails(&merge(&[&a, &damaged]), 2, &[p.to_str().unwrap(), "line 3", "--resume --repair"]);
 }
+
+/// `quantisation --quick` (issue 15): the tidy table with its hardware columns, one row per
+/// scheme and point of its own sweep, finite positive PEBs (KnownPilot below Conditional), the
+/// continuous points of Rounded and Grid-aware equal (both are the continuous design), panel
+/// (b)'s continuous step equal to panel (a)'s 3-bit point, a PNG and SVG, and both claims
+/// decided from the CSV (not NOT CHECKABLE).
+#[test]
+fn quantisation_quick_run() {
+    use nfloc_experiments::{Verdict, check_claims, read_table};
+    let d = dir("quantisation");
+    let t0 = std::time::Instant::now();
+    let out = nfloc(&[
+        "figure",
+        "quantisation",
+        "--quick",
+        "--trials",
+        "10",
+        "--json",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    ok(&out);
+    eprintln!("quantisation --quick --trials 10: {:.1} s", t0.elapsed().as_secs_f64());
+    let text = std::fs::read_to_string(d.join("quantisation.csv")).unwrap();
+    assert_eq!(
+        text.lines().next().unwrap(),
+        "x,scheme,trials,rmse_m,rmse_ci95_lo_m,rmse_ci95_hi_m,peb_known_pilot_m,peb_conditional_m,peb_paper_style_m,sweep,phase_bits,ttd_step_s"
+    );
+    let rows = read_table(&d.join("quantisation.csv")).unwrap();
+    let num = |r: &std::collections::BTreeMap<String, String>, k: &str| -> f64 {
+        r[k].parse().unwrap_or_else(|_| panic!("{k} in {r:?}"))
+    };
+    // Panel (a): bits 1, 2, 3, 4, continuous (0) × 3 schemes with 10 trials; panel (b): steps
+    // 0, 1, 10, 100 ps × 2 schemes, bounds only.
+    let bits: Vec<_> = rows.iter().filter(|r| r["sweep"] == "phase-bits").collect();
+    let steps: Vec<_> = rows.iter().filter(|r| r["sweep"] == "ttd-step").collect();
+    assert_eq!((bits.len(), steps.len(), rows.len()), (15, 8, 23));
+    for r in &rows {
+        let (known, cond) = (num(r, "peb_known_pilot_m"), num(r, "peb_conditional_m"));
+        assert!(known > 0.0 && known < cond && cond.is_finite(), "{r:?}");
+    }
+    for r in &bits {
+        assert_eq!(r["trials"], "10", "{r:?}");
+        assert!(num(r, "rmse_m") > 0.0, "{r:?}");
+        assert_eq!(num(r, "phase_bits"), num(r, "x"), "{r:?}");
+        assert_eq!(num(r, "ttd_step_s"), 0.0, "{r:?}");
+    }
+    for r in &steps {
+        assert!(r["trials"] == "0" && r["rmse_m"].is_empty(), "{r:?}");
+        assert_eq!(r["phase_bits"], "3", "{r:?}");
+        assert!((num(r, "ttd_step_s") - 1e-12 * num(r, "x")).abs() <= 1e-24, "{r:?}");
+    }
+    let peb = |scheme: &str, x: &str| -> String {
+        rows.iter().find(|r| r["scheme"] == scheme && r["x"] == x).unwrap()["peb_conditional_m"].clone()
+    };
+    assert_eq!(peb("Rounded", "0"), peb("Grid-aware", "0"));
+    assert_eq!(peb("Rounded (3-bit PS)", "0"), peb("Rounded", "3"));
+    assert_eq!(peb("Grid-aware (3-bit PS)", "0"), peb("Grid-aware", "3"));
+    assert!(std::fs::read(d.join("quantisation.png")).unwrap().starts_with(b"\x89PNG\r\n\x1a\n"));
+    assert!(std::fs::read_to_string(d.join("quantisation.svg")).unwrap().contains("<svg"));
+    let rep = check_claims(&d).unwrap();
+    for id in ["C14a", "C14b"] {
+        let c = rep.claims.iter().find(|c| c.id == id).unwrap();
+        assert_ne!(c.verdict(), Verdict::NotCheckable, "{id}: {}", c.ours());
+    }
+}

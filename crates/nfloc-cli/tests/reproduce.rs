@@ -1,4 +1,4 @@
-//! `nfloc reproduce` on the smallest run (`--quick --trials 2`): every one of the seven figures
+//! `nfloc reproduce` on the smallest run (`--quick --trials 2`): every figure
 //! is run, writes its CSV (the header and row count of docs/figures.md, finite numbers where a
 //! number must be), its JSON run record, PNG and SVG, and `index.html` / `README.md` list them all;
 //! resumed, every figure reuses all its units and rewrites the same CSV bytes.
@@ -191,6 +191,17 @@ fn reproduce_runs_every_figure_and_lists_them() {
                     assert!((1..=6).contains(&n_steps), "{s}: {n_steps} steps");
                 }
                 assert_eq!(per["Algorithm 2"].len(), 12);
+            }
+            // Bits 1–4 and continuous × 3 schemes with trials, 4 TTD steps × 2 schemes without;
+            // the tidy columns then the hardware of each row.
+            Figure::Quantisation => {
+                let mut want: Vec<&str> = TABLE.to_vec();
+                want.extend(["sweep", "phase_bits", "ttd_step_s"]);
+                assert_eq!(header(&csv), want);
+                let (bits, steps): (Vec<_>, Vec<_>) =
+                    rows.iter().cloned().partition(|r| r["sweep"] == "phase-bits");
+                check_table(n, &bits, 5, 3, TRIALS);
+                check_table(n, &steps, 4, 2, 0);
             }
         }
     }

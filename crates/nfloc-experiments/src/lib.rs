@@ -86,4 +86,6 @@ registry! {
     RmseVsNt => rmse_vs_nt::RmseVsNt, "rmse-vs-nt",
     /// RMSE vs subcarriers at −5 and −10 dB.
     RmseVsM => rmse_vs_m::RmseVsM, "rmse-vs-m",
+    /// Designs for quantised hardware: PEB and RMSE vs phase bits, PEB vs TTD step, 10 dB.
+    Quantisation => quantisation::Quantisation, "quantisation",
 }

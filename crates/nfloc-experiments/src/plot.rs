@@ -343,6 +343,9 @@ enum Labels {
     Decades,
     /// log₁₀ units labelled with the value.
     Values,
+    /// Named positions (a categorical axis, e.g. "cont." beside the bit counts); any other
+    /// position by its value.
+    Named(&'static [(f64, &'static str)]),
 }
 
 /// One axis in axis units (log₁₀ of the value if `log`): range, major and minor ticks, labels.
@@ -376,6 +379,10 @@ impl Axis {
                 }
             }
             Labels::Values => value_label(10f64.powf(t)),
+            Labels::Named(names) => names
+                .iter()
+                .find(|(p, _)| (p - t).abs() < 1e-9)
+                .map_or_else(|| value_label(t), |(_, n)| (*n).to_string()),
         }
     }
 
@@ -988,6 +995,90 @@ pub fn lines(
     let lw = legend_width(&legend);
     let (size, _, _) = layout(panels.len(), lw);
     both!(stem, size, |a| draw_lines(a, title, shared_y, plan, &panels, &legend, lw, &slot))
+}
+
+/// A panel of [`lines_own_x`] with its own categorical x axis.
+#[derive(Debug, Clone)]
+pub struct OwnXPanel {
+    /// The panel (its series' x in plot positions).
+    pub panel: Panel,
+    /// The x axis label.
+    pub x_label: &'static str,
+    /// The y axis label.
+    pub y_label: &'static str,
+    /// The named positions of the axis; those the data use are ticked.
+    pub x_ticks: &'static [(f64, &'static str)],
+}
+
+impl Axis {
+    /// A linear categorical axis ticked at the `names` positions that `used` holds (all of
+    /// them if none), half a unit of margin on each side.
+    pub(crate) fn named(names: &'static [(f64, &'static str)], used: &[f64]) -> Axis {
+        let mut major: Vec<f64> =
+            names.iter().map(|n| n.0).filter(|p| used.iter().any(|u| (u - p).abs() < 1e-9)).collect();
+        if major.is_empty() {
+            major = names.iter().map(|n| n.0).collect();
+        }
+        major.sort_by(f64::total_cmp);
+        let (lo, hi) = (major.first().copied().unwrap_or(0.0), major.last().copied().unwrap_or(1.0));
+        Axis {
+            lo: lo - 0.5,
+            hi: hi + 0.5,
+            log: false,
+            major,
+            minor: Vec::new(),
+            labels: Labels::Named(names),
+        }
+    }
+}
+
+/// Line figures whose panels have different x quantities (quantisation: bits and TTD step):
+/// `STEM.png` and `STEM.svg`, each panel on its own categorical x axis and its own decade y
+/// axis, one legend beside them (the conventions of [`lines`]).
+pub fn lines_own_x(
+    stem: &Path,
+    title: &str,
+    plan: &Plan,
+    mut panels: Vec<OwnXPanel>,
+) -> Result<(), NflocError> {
+    fonts();
+    for p in &mut panels {
+        p.panel.series.retain(|s| !s.pts.is_empty());
+    }
+    panels.retain(|p| !p.panel.series.is_empty());
+    if panels.is_empty() {
+        return Err(err(stem, "nothing to plot"));
+    }
+    let names: Vec<&str> = plan.schemes.iter().map(|s| s.name).collect();
+    let slots = palette_slots(&names);
+    let slot = |s: &str| names.iter().position(|n| *n == s).map_or(0, |i| slots[i]);
+    let plain: Vec<Panel> = panels.iter().map(|p| p.panel.clone()).collect();
+    let legend = legend_items(&plain, &slot, false);
+    let lw = legend_width(&legend);
+    let n = panels.len();
+    let size = (n as u32 * 560 + lw, 640 + TITLE_H);
+    both!(stem, size, |a| draw_own_x(a, title, &panels, &legend, lw, &slot))
+}
+
+fn draw_own_x<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    panels: &[OwnXPanel],
+    legend: &[LegendItem],
+    lw: u32,
+    slot: &dyn Fn(&str) -> usize,
+) -> Result<(), String> {
+    let body = root.titled(title, (FONT, 26)).map_err(|x| e(&x))?;
+    let width = body.dim_in_pixel().0;
+    let (grid, side) = body.split_horizontally(width - lw);
+    let cells = grid.split_evenly((1, panels.len()));
+    for (p, cell) in panels.iter().zip(&cells) {
+        let used: Vec<f64> = p.panel.series.iter().flat_map(|s| s.pts.iter().map(|q| q.0)).collect();
+        let x = Axis::named(p.x_ticks, &used);
+        let y = y_axis(p.panel.series.iter());
+        draw_panel(cell, p.panel.caption.as_deref(), &x, &y, p.x_label, p.y_label, &p.panel.series, slot)?;
+    }
+    draw_legend(&side, legend, 40)
 }
 
 // ---------------------------------------------------------------------------------------------

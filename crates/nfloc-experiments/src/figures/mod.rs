@@ -30,6 +30,7 @@ macro_rules! scheme_ids {
 pub mod convergence;
 pub mod crb_vs_snr;
 pub mod heatmap;
+pub mod quantisation;
 pub mod rmse_vs_m;
 pub mod rmse_vs_nt;
 pub mod rmse_vs_snr;
