@@ -408,7 +408,8 @@ impl DesignContext {
             return Ok(-v);
         }
         let bound = objective.bound();
-        self.project(bound, ws)?;
+        // A value alone needs no least-squares coefficients (only the gradient reads them).
+        self.project(bound, ws, grad)?;
         // Per-user 2×2 FIMs.
         let mut fim = vec![[0.0f64; 3]; kk];
         for m in 0..mm {
@@ -473,7 +474,7 @@ impl DesignContext {
     /// (docs/model.md §8 ("Designs for uncertain positions")).
     pub(crate) fn user_fims(&self, bound: Bound, ws: &mut Workspace) -> Result<Vec<[f64; 3]>, Undefined> {
         let (mm, nd, kk) = (self.subcarriers(), self.partition.rf_chains(), self.users.len());
-        self.project(bound, ws)?;
+        self.project(bound, ws, true)?;
         let mut fim = vec![[0.0f64; 3]; kk];
         for m in 0..mm {
             let w = self.weight[m];
@@ -497,8 +498,9 @@ impl DesignContext {
         self.fim_backward(bound, psi, ws);
     }
 
-    /// `z` (and for the Conditional bound `U`, `R`, `β`) from `y`.
-    fn project(&self, bound: Bound, ws: &mut Workspace) -> Result<(), Undefined> {
+    /// `z` (and for the Conditional bound `U`, `R` and, with `coefficients`, `β`) from `y`; `z` is
+    /// the same with or without `β` (the same operations in the same order).
+    fn project(&self, bound: Bound, ws: &mut Workspace, coefficients: bool) -> Result<(), Undefined> {
         let cond = bound == Bound::Conditional;
         let (mm, cc, nd, kk) =
             (self.subcarriers(), self.cols(), self.partition.rf_chains(), self.users.len());
@@ -537,6 +539,10 @@ impl DesignContext {
             // z ← P⊥ y (twice), β = R⁻¹ (Uᴴ y).
             for j in 0..2 * kk {
                 let z = &mut ws.z[(m * 2 * kk + j) * nd..(m * 2 * kk + j + 1) * nd];
+                if !coefficients {
+                    project_out(u, nd, z, None);
+                    continue;
+                }
                 let coef = &mut ws.beta[(m * 2 * kk + j) * kk..(m * 2 * kk + j + 1) * kk];
                 project_out(u, nd, z, Some(&mut *coef));
                 for k in (0..kk).rev() {

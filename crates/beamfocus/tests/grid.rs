@@ -85,7 +85,7 @@ fn converged_phases_are_coordinate_wise_optimal() {
             obj,
             &q,
             GridMethod::CoordinateAscent,
-            &GridOptions { max_sweeps: 50, delay_candidates: 4 },
+            &GridOptions { max_sweeps: 50, delay_candidates: 4, rel_tol: 0.0 },
             &DesignOptions { rel_tol: 0.0, ..Default::default() },
             continuous(&ula, &ctx, obj),
         )
@@ -137,8 +137,10 @@ fn zero_sweeps_is_an_error() {
     let cont = beamfocus::design(&ctx, Objective::Paper, &DesignOptions::default(), &start).unwrap();
     let q = Quantisation::new(1, 0.0).unwrap();
     for grid in [
-        GridOptions { max_sweeps: 0, delay_candidates: 1 },
-        GridOptions { max_sweeps: 1, delay_candidates: 0 },
+        GridOptions { max_sweeps: 0, delay_candidates: 1, ..Default::default() },
+        GridOptions { max_sweeps: 1, delay_candidates: 0, ..Default::default() },
+        GridOptions { rel_tol: -1.0, ..Default::default() },
+        GridOptions { rel_tol: f64::NAN, ..Default::default() },
     ] {
         assert!(
             design_on_grid(

@@ -22,7 +22,7 @@
 //!   best is kept if it improves.
 //!
 //! Sweeps (phase pass, then delay pass) repeat until one accepts no move or improves the loss by
-//! no more than [`DesignOptions::rel_tol`] of its magnitude, or [`GridOptions::max_sweeps`] is
+//! no more than [`GridOptions::rel_tol`] of its magnitude, or [`GridOptions::max_sweeps`] is
 //! reached; the final setting is re-evaluated from scratch and, should
 //! rounding in that evaluation ever make it worse than the baseline, the baseline is returned
 //! ([`GridInfo::fell_back`]).
@@ -67,11 +67,19 @@ pub struct GridOptions {
     /// Delay candidates per TTD evaluated exactly (the best local minima of the first-order
     /// model), ≥ 1.
     pub delay_candidates: usize,
+    /// Stop when one sweep improves the loss by no more than this fraction of its magnitude
+    /// (finite, ≥ 0; 0 runs until a sweep accepts no move or `max_sweeps`).
+    pub rel_tol: f64,
 }
+
+/// The default [`GridOptions::rel_tol`]: at Table I the sweeps after the first few creep (delay
+/// moves of ~10⁻⁵ relative gain each sweep, docs/decisions.md "Faster designs on the grid"); the
+/// loss they still gain is below 0.05 % of the loss.
+pub const GRID_REL_TOL: f64 = 1e-4;
 
 impl Default for GridOptions {
     fn default() -> Self {
-        Self { max_sweeps: 20, delay_candidates: 4 }
+        Self { max_sweeps: 20, delay_candidates: 4, rel_tol: GRID_REL_TOL }
     }
 }
 
@@ -155,6 +163,13 @@ pub fn design_on_grid(
             constraint: "must be >= 1",
         });
     }
+    if !(grid.rel_tol.is_finite() && grid.rel_tol >= 0.0) {
+        return Err(DesignError::InvalidParameter {
+            name: "grid rel_tol",
+            value: grid.rel_tol,
+            constraint: "must be finite and >= 0",
+        });
+    }
     options.validate()?;
     let t0 = Instant::now();
     let continuous_value = continuous.info.value();
@@ -220,7 +235,7 @@ pub fn design_on_grid(
         let before = objective.loss_of(*info.values.last().expect("non-empty"));
         st.loss = st.resync()?;
         info.values.push(objective.loss_of(st.loss));
-        if moves == 0 || before - st.loss <= options.rel_tol * before.abs() {
+        if moves == 0 || before - st.loss <= grid.rel_tol * before.abs() {
             info.converged = true;
             break;
         }
@@ -381,18 +396,28 @@ impl State<'_> {
         let nc = cols.len();
         let Some((saved, beta)) = self.remove_ttd(q, cols) else { return false };
         let nl = quant.phase_levels();
+        // The grid's rotations `e^{j2πr/l}`, formed once (the same expression as per call).
+        let rots: Vec<c64> = nl.map_or_else(Vec::new, |l| {
+            (0..l).map(|r| c64::from_polar(1.0, TAU * r as f64 / l as f64)).collect()
+        });
         // The best common phase for P: ψ = π − arg P, on the grid the nearest level.
         let best_rot = |p: c64| -> (f64, f64, usize) {
             match nl {
                 Some(l) => {
                     let r = nearest_level(PI - p.arg(), l);
-                    let psi = TAU * r as f64 / l as f64;
-                    ((c64::from_polar(1.0, psi) * p).re, psi, r)
+                    ((rots[r] * p).re, TAU * r as f64 / l as f64, r)
                 }
                 None => (-p.norm(), PI - p.arg(), 0),
             }
         };
-        let model = |t: f64| best_rot(trig_sum(freqs, &beta, t)).0;
+        // Its value alone (continuous phases need no angle).
+        let best_value = |p: c64| -> f64 {
+            match nl {
+                Some(l) => (rots[nearest_level(PI - p.arg(), l)] * p).re,
+                None => -p.norm(),
+            }
+        };
+        let model = |t: f64| best_value(trig_sum(freqs, &beta, t));
         // Candidate delays: the best local minima of the model over the scan. A grid finer than
         // the continuous scan is scanned as continuous and the refined delays rounded to it.
         let f_max = freqs.iter().copied().fold(0.0, f64::max);
@@ -400,7 +425,7 @@ impl State<'_> {
         let grid_top = quant.max_delay_index(t_max);
         let cand: Vec<(f64, Option<u64>)> = match (quant.delay_step(), grid_top) {
             (Some(step), Some(top)) if top <= fine_top => {
-                let vals = scan(freqs, &beta, step, top, &best_rot);
+                let vals = scan(freqs, &beta, step, top, &best_value);
                 best_local_minima(&vals, candidates)
                     .into_iter()
                     .map(|j| (quant.delay_of_index(j as u64, t_max), Some(j as u64)))
@@ -542,13 +567,7 @@ impl State<'_> {
 
 /// The model `min_ψ Re(e^{jψ} P(jΔ))` for `j = 0..=top` by the phasor recurrence (re-seeded every
 /// 64 points).
-fn scan(
-    freqs: &[f64],
-    beta: &[c64],
-    step: f64,
-    top: u64,
-    best_rot: &impl Fn(c64) -> (f64, f64, usize),
-) -> Vec<f64> {
+fn scan(freqs: &[f64], beta: &[c64], step: f64, top: u64, best_value: &impl Fn(c64) -> f64) -> Vec<f64> {
     let w: Vec<c64> = freqs.iter().map(|&f| ttd_phasor(f, step)).collect();
     let mut z: Vec<c64> = beta.to_vec();
     let mut v = Vec::with_capacity(top as usize + 1);
@@ -559,7 +578,7 @@ fn scan(
                 *zv = b * ttd_phasor(f, t);
             }
         }
-        v.push(best_rot(z.iter().sum()).0);
+        v.push(best_value(z.iter().sum()));
         for (zv, wv) in z.iter_mut().zip(&w) {
             *zv *= wv;
         }

@@ -36,7 +36,8 @@ mod search;
 mod ttd;
 
 pub use grid::{
-    GridDesign, GridInfo, GridMethod, GridOptions, PositionedGridDesign, design_at_on_grid, design_on_grid,
+    GRID_REL_TOL, GridDesign, GridInfo, GridMethod, GridOptions, PositionedGridDesign, design_at_on_grid,
+    design_on_grid,
 };
 pub(crate) use search::{max_envelope, min_real_part};
 
