@@ -438,7 +438,14 @@ fn bits_for_loss(s: &BitsSeries) -> Option<f64> {
 
 fn loss_text(s: &BitsSeries) -> String {
     s.0.iter()
-        .map(|&(b, p)| format!("{} bits {:.1} %", plain_number(b), 100.0 * (p / s.1 - 1.0)))
+        .map(|&(b, p)| {
+            format!(
+                "{} bit{} {:.1} %",
+                plain_number(b),
+                if b == 1.0 { "" } else { "s" },
+                100.0 * (p / s.1 - 1.0)
+            )
+        })
         .collect::<Vec<_>>()
         .join(", ")
 }
