@@ -1,6 +1,7 @@
-//! `nfloc figure`, `merge`, `--resume`, `--repair`: interrupted runs resume to the same bytes,
-//! damaged parts files are refused or repaired to the same bytes, shards merge to the same
-//! bytes, thread counts do not matter, and every misuse is refused with the file it is about.
+//! `nfloc figure`, `merge`, `--resume`, `--repair`: interrupted runs resume to the same bytes
+//! (CSV and `.npz`), damaged parts files are refused or repaired to the same bytes, shards merge
+//! to the same bytes, thread counts do not matter, and every misuse is refused with the file it
+//! is about.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -41,6 +42,10 @@ fn fails(out: &Output, code: i32, needles: &[&str]) {
 
 fn csv(d: &Path, fig: &str) -> Vec<u8> {
     std::fs::read(d.join(format!("{fig}.csv"))).expect("csv written")
+}
+
+fn npz(d: &Path, fig: &str) -> Vec<u8> {
+    std::fs::read(d.join(format!("{fig}.npz"))).expect("npz written")
 }
 
 fn parts(d: &Path, fig: &str) -> PathBuf {
@@ -95,12 +100,14 @@ fn shards_merge_to_the_unsharded_bytes_and_threads_do_not_matter() {
     let one = dir("one-thread");
     ok(&run(&one, &["--threads", "1"]));
     assert_eq!(csv(&plain, NAME), csv(&one, NAME));
+    assert_eq!(npz(&plain, NAME), npz(&one, NAME), "the .npz depends on the thread count");
     let shards: Vec<PathBuf> = (1..=3).map(|i| dir(&format!("shard{i}"))).collect();
     for (i, d) in shards.iter().enumerate() {
         let s = format!("{}/3", i + 1);
         let line = report(&run(d, &["--shard", &s]));
         assert_eq!(line["complete"], false);
         assert!(!d.join("rmse-vs-m.csv").exists());
+        assert!(!d.join("rmse-vs-m.npz").exists());
     }
     let merged = dir("merged");
     let mut a = vec!["merge"];
@@ -108,6 +115,7 @@ fn shards_merge_to_the_unsharded_bytes_and_threads_do_not_matter() {
     a.extend(["--out", merged.to_str().unwrap()]);
     ok(&nfloc(&a));
     assert_eq!(csv(&plain, NAME), csv(&merged, NAME));
+    assert_eq!(npz(&plain, NAME), npz(&merged, NAME), "merged shards give other .npz bytes");
     for ext in ["png", "svg", "json"] {
         assert!(merged.join(format!("rmse-vs-m.{ext}")).exists());
     }
@@ -131,6 +139,7 @@ fn a_killed_run_resumes_to_the_same_bytes() {
     let reference = dir("reference");
     ok(&run(&reference, &["--threads", "1"]));
     let want = csv(&reference, NAME);
+    let want_npz = npz(&reference, NAME);
     let ref_lines = lines(&parts(&reference, NAME));
     assert_eq!(ref_lines.len(), 1 + UNITS);
     for (k, killed_threads, resumed_threads) in [(1, "1", "2"), (4, "2", "1"), (8, "1", "2")] {
@@ -160,6 +169,7 @@ fn a_killed_run_resumes_to_the_same_bytes() {
         let out = run(&d, &["--threads", resumed_threads, "--resume"]);
         assert_eq!(counts(&out), ((UNITS - k) as u64, k as u64, 0), "kill after {k}");
         assert_eq!(csv(&d, NAME), want, "kill after {k} units: CSV differs from the uninterrupted run");
+        assert_eq!(npz(&d, NAME), want_npz, "kill after {k} units: .npz differs from the uninterrupted run");
         let mut fin = lines(&parts(&d, NAME));
         let mut all = ref_lines.clone();
         fin.sort();
@@ -235,6 +245,7 @@ fn damaged_lines_are_refused_then_repaired_to_the_same_bytes() {
     let reference = dir("damage-ref");
     ok(&run(&reference, &["--threads", "2"]));
     let want = csv(&reference, NAME);
+    let want_npz = npz(&reference, NAME);
     let good = lines(&parts(&reference, NAME));
     assert_eq!(good.len(), 1 + UNITS);
     let mut l = good.clone();
@@ -290,6 +301,7 @@ fn damaged_lines_are_refused_then_repaired_to_the_same_bytes() {
     let d = with_parts("repeat", &again.concat());
     assert_eq!(counts(&run(&d, &["--resume"])), (0, UNITS as u64, 0));
     assert_eq!(csv(&d, NAME), want);
+    assert_eq!(npz(&d, NAME), want_npz, "a repaired run gives other .npz bytes");
     // A damaged header cannot be repaired: the message says to remove the file.
     let mut bad = good.clone();
     bad[0] = "{\"spec\": 1}\n".into();

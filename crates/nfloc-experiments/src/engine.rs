@@ -17,6 +17,7 @@ use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use nfloc::design::write_atomic;
@@ -386,8 +387,11 @@ pub struct FigureReport {
     pub reused: usize,
     /// Damaged lines of the parts file dropped by `--repair` (their units were run again).
     pub repaired_lines: usize,
-    /// Whether the outputs were written (not for a shard).
+    /// Whether the outputs were written (not for a shard, nor for a stopped run).
     pub complete: bool,
+    /// Whether the run was stopped by [`run_figure_until`]'s flag before its units were done
+    /// (the finished ones are in the parts file: `resume` continues from them).
+    pub interrupted: bool,
     /// The output files written.
     pub files: Vec<PathBuf>,
     /// Wall time, seconds.
@@ -416,6 +420,21 @@ pub fn run_figure(
     config: &Config,
     opts: &FigureOptions,
     dir: &Path,
+) -> Result<FigureReport, ExperimentError> {
+    run_figure_until(fig, config, opts, dir, &AtomicBool::new(false))
+}
+
+/// [`run_figure`] that stops early when `stop` becomes true (set from another thread, e.g. on
+/// Ctrl-C): no unit starts after that, the units already running finish and are written to the
+/// parts file as usual, and the report says `interrupted` (no outputs are written). A run with
+/// `resume` then continues from the finished units, so a stop loses no finished work and the
+/// final files are those of an uninterrupted run.
+pub fn run_figure_until(
+    fig: Figure,
+    config: &Config,
+    opts: &FigureOptions,
+    dir: &Path,
+    stop: &AtomicBool,
 ) -> Result<FigureReport, ExperimentError> {
     let t0 = Instant::now();
     if opts.trials == Some(0) {
@@ -473,10 +492,13 @@ pub fn run_figure(
     let bar = progress_bar(opts.progress, pending.len() as u64, fig.name());
     let cache = DesignCache::default();
     let cx = UnitContext { base: config, plan: &plan, seed: opts.seed, cache: &cache };
-    let work = || -> Result<Vec<UnitOut>, NflocError> {
+    let work = || -> Result<Vec<Option<UnitOut>>, NflocError> {
         pending
             .par_iter()
             .map(|&u| {
+                if stop.load(Ordering::Relaxed) {
+                    return Ok(None);
+                }
                 let rows = experiment.run_unit(&cx, &units[u])?;
                 let out = UnitOut { unit: u, rows };
                 let line = json_line(&out)?;
@@ -494,7 +516,7 @@ pub fn run_figure(
                     }
                 }
                 bar.inc(1);
-                Ok(out)
+                Ok(Some(out))
             })
             .collect()
     };
@@ -507,11 +529,13 @@ pub fn run_figure(
         None => work()?,
     };
     bar.finish_and_clear();
+    let interrupted = new.iter().any(Option::is_none);
+    let new: Vec<UnitOut> = new.into_iter().flatten().collect();
     let ran = new.len();
     for u in new {
         done.insert(u.unit, u);
     }
-    let complete = done.len() == units.len();
+    let complete = !interrupted && done.len() == units.len();
     let files = if complete {
         write_outputs(&spec, &plan, &done, dir, t0.elapsed().as_secs_f64())?
     } else {
@@ -523,6 +547,7 @@ pub fn run_figure(
         reused,
         repaired_lines,
         complete,
+        interrupted,
         files,
         seconds: t0.elapsed().as_secs_f64(),
     })
@@ -648,6 +673,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<FigureReport>, Experime
             reused: done.len(),
             repaired_lines: 0,
             complete: true,
+            interrupted: false,
             files,
             seconds: t0.elapsed().as_secs_f64(),
         });
@@ -773,7 +799,7 @@ pub fn tidy_table(f: &Finished) -> Table {
     Table { header: TIDY_COLUMNS.to_vec(), records, summary }
 }
 
-/// Writes a finished figure's `NAME.csv`, `NAME.json`, `NAME.png` and `NAME.svg`.
+/// Writes a finished figure's `NAME.csv`, `NAME.npz`, `NAME.json`, `NAME.png` and `NAME.svg`.
 fn write_outputs(
     spec: &Spec,
     plan: &Plan,
@@ -794,6 +820,8 @@ fn write_outputs(
     let csv_bytes = w.into_inner().map_err(|e| output_err(e.to_string()))?;
     let csv_path = dir.join(format!("{name}.csv"));
     write_atomic(&csv_path, std::str::from_utf8(&csv_bytes).map_err(output_err)?)?;
+    let npz_path = dir.join(format!("{name}.npz"));
+    crate::npz::write_npz(&npz_path, &table.header, &table.records)?;
     let meta = json!({
         "figure": name,
         "spec": spec,
@@ -804,7 +832,7 @@ fn write_outputs(
     });
     let json_path = dir.join(format!("{name}.json"));
     write_atomic(&json_path, &(serde_json::to_string_pretty(&meta).map_err(output_err)? + "\n"))?;
-    Ok(vec![csv_path, json_path, dir.join(format!("{name}.png")), dir.join(format!("{name}.svg"))])
+    Ok(vec![csv_path, npz_path, json_path, dir.join(format!("{name}.png")), dir.join(format!("{name}.svg"))])
 }
 
 fn git_revision() -> String {
@@ -854,4 +882,29 @@ pub fn reproduce(
         }
     }
     Ok(reps)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A stop flag that is set before the run starts no unit: the report says interrupted, the
+    /// parts file holds its header only, and no output is written.
+    #[test]
+    fn a_stopped_run_starts_no_unit_and_writes_no_outputs() {
+        let dir = std::env::temp_dir().join(format!("nfloc-engine-stop-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let opts = FigureOptions { quick: true, progress: false, threads: Some(1), ..Default::default() };
+        let fig = Figure::CrbVsSnr;
+        let rep = run_figure_until(fig, &Config::default(), &opts, &dir, &AtomicBool::new(true)).unwrap();
+        assert!(rep.interrupted && !rep.complete, "{rep:?}");
+        assert_eq!((rep.ran, rep.reused), (0, 0));
+        assert!(rep.files.is_empty());
+        let parts = std::fs::read_to_string(parts_path(&dir, fig)).unwrap();
+        assert_eq!(parts.lines().count(), 1, "the header only");
+        for ext in ["csv", "npz", "json", "png"] {
+            assert!(!dir.join(format!("{}.{ext}", fig.name())).exists(), "{ext} written");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

@@ -22,6 +22,7 @@ pub mod engine;
 mod error;
 pub mod experiment;
 pub mod figures;
+pub mod npz;
 pub mod plot;
 
 pub use claims::{
@@ -30,7 +31,7 @@ pub use claims::{
 };
 pub use engine::{
     FigureOptions, FigureReport, TEST_ABORT_ENV, TIDY_COLUMNS, merge, parse_shard, read_table, reproduce,
-    run_figure,
+    run_figure, run_figure_until,
 };
 pub use error::ExperimentError;
 pub use experiment::{Experiment, SchemeId};
