@@ -24,6 +24,10 @@ const LAYERS: [&str; 10] = [
     "nfloc-py",
 ];
 
+/// The crates that use the experiment engine: the CLI (`nfloc figure`, `merge`, `reproduce`) and
+/// the Python bindings (`nfloc.figure`), nothing else (docs/ARCHITECTURE.md).
+const ENGINE_USERS: [&str; 2] = ["nfloc-cli", "nfloc-py"];
+
 /// What the facade must not pull into its users: the command-line, plotting, progress-bar and
 /// CSV stacks (they belong to `nfloc-experiments` and `nfloc-cli`).
 const NOT_IN_FACADE: [&str; 5] = ["clap", "plotters", "indicatif", "csv", "dejavu"];
@@ -111,12 +115,12 @@ pub fn check() -> anyhow::Result<Vec<Check>> {
         .filter(|(a, b)| rank(b) >= rank(a) || (a == "manifold-opt"))
         .map(|(a, b)| format!("{a}->{b}"))
         .collect();
-    // Only the binaries (the CLI and the Python module) use the experiment engine.
-    let engine_users: Vec<_> = got
-        .iter()
-        .filter(|(a, b)| b == "nfloc-experiments" && a != "nfloc-cli" && a != "nfloc-py")
-        .map(|(a, _)| a.clone())
-        .collect();
+    // The experiment engine's users are exactly the CLI and the Python bindings (`nfloc.figure`):
+    // any other user is a violation, and so is either of them not using it (a stale row).
+    let engine_users: BTreeSet<&str> =
+        got.iter().filter(|(_, b)| b == "nfloc-experiments").map(|(a, _)| a.as_str()).collect();
+    let engine_wrong: Vec<&str> =
+        engine_users.symmetric_difference(&ENGINE_USERS.into_iter().collect()).copied().collect();
     let facade = facade_dependencies()?;
     let heavy: Vec<&str> = NOT_IN_FACADE.iter().copied().filter(|h| facade.iter().any(|d| d == h)).collect();
     Ok(vec![
@@ -133,10 +137,10 @@ pub fn check() -> anyhow::Result<Vec<Check>> {
             detail: format!("violations {downward:?}"),
         },
         Check {
-            name: "only the binaries depend on nfloc-experiments".into(),
-            measured: engine_users.len() as f64,
+            name: "nfloc-experiments is used by nfloc-cli and nfloc-py only".into(),
+            measured: engine_wrong.len() as f64,
             tolerance: 0.0,
-            detail: format!("other users {engine_users:?}"),
+            detail: format!("users {engine_users:?}; unexpected or missing {engine_wrong:?}"),
         },
         Check {
             name: "the nfloc facade has no CLI/plotting stack".into(),

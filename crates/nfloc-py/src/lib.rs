@@ -16,6 +16,7 @@
 //! arrays are small (`2K × 2K` FIMs, `M × N_d × N_d` covariances) next to the work on them.
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use faer::{Mat, c64};
 use nfloc::analog::{AnalogFile, AnalogPreset, preset_on_grid};
@@ -28,6 +29,8 @@ use nfloc::limits::{Limits, Workload};
 use nfloc::locate::LocateRow;
 use nfloc::nf_channel::{Cartesian, Polar, Snr};
 use nfloc::{Config, NflocError, Setup};
+use nfloc_experiments::npz::{Column, read_columns, text_width};
+use nfloc_experiments::{ExperimentError, Figure, FigureOptions, run_figure_until};
 use numpy::ndarray::{Array2, Array3};
 use numpy::{Complex64, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -873,6 +876,101 @@ fn design(
     Ok(Analog { file, source: format!("<design {}>", objective.name()) })
 }
 
+// ---------------------------------------------------------------------------------------------
+// Figures
+
+/// The Python exception of an engine error: `ValueError` for the user's input (the CLI's exit
+/// status 2), `RuntimeError` for a failure (exit status 1), with the CLI's message.
+fn experiment_err(e: ExperimentError) -> PyErr {
+    let msg = e.to_string().trim_end().to_string();
+    if e.is_usage() { PyValueError::new_err(msg) } else { PyRuntimeError::new_err(msg) }
+}
+
+/// How often a running figure checks for Ctrl-C (the engine starts no unit after it).
+const SIGNAL_POLL: std::time::Duration = std::time::Duration::from_millis(50);
+
+/// A typed column of a figure's table as a numpy array: `int64`, `float64` (NaN for an empty
+/// cell) or `<U{w}` text.
+fn column_to_py<'py>(py: Python<'py>, col: Column) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match col {
+        Column::Int(v) => PyArray1::from_vec(py, v).into_any(),
+        Column::Float(v) => PyArray1::from_vec(py, v).into_any(),
+        Column::Text(v) => {
+            let dtype = format!("<U{}", text_width(&v));
+            let list = PyList::new(py, v)?;
+            py.import("numpy")?.call_method1("array", (list, dtype))?
+        }
+    })
+}
+
+/// Runs figure `name` of the paper (docs/model.md §9) as `nfloc figure NAME` does, into `out`
+/// (`NAME.csv`, `NAME.npz`, `NAME.json`, `NAME.png`, `NAME.svg`, `NAME.parts.jsonl`), and returns
+/// its tidy table as a dict of 1-D numpy arrays, one per CSV column in the CSV's order
+/// (`pandas.DataFrame(result)` works): `int64` where every cell is an integer, `float64` where
+/// every cell is a number or empty (NaN), `<U…` text otherwise; the values are the CSV's, floats
+/// bit for bit. Options as the CLI's: `quick`, `trials` (per point; default 500, 20 with
+/// `quick`), `scenario` (the `--config`; default Table I), `seed`, `threads` (results do not
+/// depend on it), `resume`. Releases the GIL; Ctrl-C raises `KeyboardInterrupt` after the units
+/// that are running finish (they are kept in `NAME.parts.jsonl`: `resume=True` continues).
+#[pyfunction]
+#[pyo3(signature = (name, quick = true, out = PathBuf::from("figures"), trials = None, scenario = None, seed = 1, threads = None, resume = false))]
+#[allow(clippy::too_many_arguments)]
+fn figure<'py>(
+    py: Python<'py>,
+    name: &str,
+    quick: bool,
+    out: PathBuf,
+    trials: Option<usize>,
+    scenario: Option<&Scenario>,
+    seed: u64,
+    threads: Option<usize>,
+    resume: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let fig: Figure = name.parse().map_err(|e: nfloc::nf_channel::names::UnknownName| {
+        usage("NAME", format!("unknown figure {:?}; expected {}", e.given, e.expected_text()))
+    })?;
+    if threads == Some(0) {
+        return Err(usage("--threads", "must be at least 1"));
+    }
+    let config = scenario.map_or_else(Config::default, |s| s.config.clone());
+    let opts = FigureOptions { trials, quick, seed, threads, progress: false, resume, ..Default::default() };
+    let stop = AtomicBool::new(false);
+    let mut interrupt: Option<PyErr> = None;
+    let result = py.detach(|| {
+        std::thread::scope(|s| {
+            let run = s.spawn(|| run_figure_until(fig, &config, &opts, &out, &stop));
+            while !run.is_finished() {
+                std::thread::sleep(SIGNAL_POLL);
+                if interrupt.is_none()
+                    && let Err(e) = Python::attach(|py| py.check_signals())
+                {
+                    interrupt = Some(e);
+                    stop.store(true, Ordering::Relaxed);
+                }
+            }
+            run.join()
+        })
+    });
+    let report = match result {
+        Ok(r) => r.map_err(experiment_err)?,
+        Err(_) => return Err(PyRuntimeError::new_err(format!("figure {name}: the run panicked"))),
+    };
+    // Ctrl-C: raised even if the units that were running completed the figure (its files are
+    // then written, as an uninterrupted run's).
+    if let Some(e) = interrupt {
+        return Err(e);
+    }
+    if !report.complete {
+        return Err(PyRuntimeError::new_err(format!("figure {name}: the run did not finish")));
+    }
+    let cols = read_columns(&out.join(format!("{}.csv", fig.name()))).map_err(experiment_err)?;
+    let d = PyDict::new(py);
+    for (k, col) in cols {
+        d.set_item(k, column_to_py(py, col)?)?;
+    }
+    Ok(d)
+}
+
 /// The nfloc version this module was built from.
 const VERSION: &str = env!("CARGO_PKG_VERSION");
 
@@ -891,5 +989,6 @@ fn _nfloc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(estimate, m)?)?;
     m.add_function(wrap_pyfunction!(locate, m)?)?;
     m.add_function(wrap_pyfunction!(design, m)?)?;
+    m.add_function(wrap_pyfunction!(figure, m)?)?;
     Ok(())
 }

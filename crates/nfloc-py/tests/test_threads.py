@@ -126,7 +126,7 @@ def test_ctrl_c_interrupts_locate():
 
 def test_api_names():
     for name in [
-        "Scenario", "Analog", "crb", "peb_map", "synthesize", "estimate", "locate", "design",
+        "Scenario", "Analog", "crb", "peb_map", "synthesize", "estimate", "locate", "design", "figure",
     ]:
         assert hasattr(nfloc, name), name
     for name in ["table_i", "from_toml", "from_dict", "to_dict"]:

@@ -195,3 +195,25 @@ def design(
 
     ``prior_sigma`` (m) is the prior of a ``robust-…`` objective, ``perturb_sigma`` (m) one
     seeded perturbation of the positions; ``round_only`` rounds to the quantisation grid."""
+
+def figure(
+    name: str,
+    quick: bool = True,
+    out: _Path = "figures",
+    trials: Optional[int] = None,
+    scenario: Optional[Scenario] = None,
+    seed: int = 1,
+    threads: Optional[int] = None,
+    resume: bool = False,
+) -> dict[str, npt.NDArray[Any]]:
+    """Figure ``name`` of the paper (``crb-vs-snr``, ``rmse-vs-snr``, ``heatmap``, ``track``,
+    ``convergence``, ``rmse-vs-nt``, ``rmse-vs-m``, ...) as ``nfloc figure NAME --out out``:
+    writes NAME.csv, NAME.npz, NAME.json, NAME.png, NAME.svg and NAME.parts.jsonl into ``out``
+    and returns the tidy table, one 1-D array per CSV column in the CSV's order (int64 where
+    every cell is an integer, float64 where every cell is a number or empty = NaN, <U text
+    otherwise; ``pandas.DataFrame(result)`` works). Columns carry their units: ``x`` is the
+    figure's x axis (SNR in dB, N_t, M, ...), ``*_m`` metres. ``trials`` per point (default 500,
+    20 with ``quick``); ``scenario`` is the ``--config`` (default Table I); results do not depend
+    on ``threads``. Releases the GIL; Ctrl-C raises KeyboardInterrupt once the running units
+    finish (kept in NAME.parts.jsonl: ``resume=True`` continues from them). ValueError for a bad
+    name or value (the CLI's message), RuntimeError for a failure."""
