@@ -150,3 +150,19 @@ pub fn check() -> anyhow::Result<Vec<Check>> {
         },
     ])
 }
+
+#[cfg(test)]
+mod tests {
+    /// The architecture rows hold on this workspace (`cargo metadata` against the document),
+    /// the engine's users among them: exactly `nfloc-cli` and `nfloc-py`.
+    #[test]
+    fn the_architecture_rows_hold() {
+        let checks = super::check().expect("cargo metadata and docs/ARCHITECTURE.md");
+        assert_eq!(checks.len(), 4);
+        for c in &checks {
+            assert!(c.pass(), "{}: {} ({})", c.name, c.measured, c.detail);
+        }
+        let engine = checks.iter().find(|c| c.name.contains("nfloc-experiments")).expect("the engine row");
+        assert!(engine.detail.contains(r#"users {"nfloc-cli", "nfloc-py"}"#), "{}", engine.detail);
+    }
+}

@@ -239,7 +239,7 @@ mod tests {
         assert!(matches!(column(&["1e3", "inf", "NaN"]), Column::Float(_)));
         assert!(matches!(column(&["1", ""]), Column::Float(_)));
         // Beyond i64: a number, not an integer.
-        assert_eq!(column(&["9223372036854775808"]), Column::Float(vec![9.223372036854775808e18]));
+        assert_eq!(column(&["9223372036854775808"]), Column::Float(vec![2f64.powi(63)]));
         assert_eq!(column(&["Optimal", "1"]), Column::Text(vec!["Optimal".into(), "1".into()]));
         assert_eq!(column(&["-", "+"]), Column::Text(vec!["-".into(), "+".into()]));
         assert_eq!(Column::Text(vec!["CRB-O".into(), "Δθ".into()]).descr(), "<U5");
