@@ -107,7 +107,7 @@ fn reproduce_runs_every_figure_and_lists_them() {
     let readme = std::fs::read_to_string(d.join("README.md")).expect("README.md");
     for f in Figure::ALL {
         let n = f.name();
-        for ext in ["csv", "json", "png", "svg"] {
+        for ext in ["csv", "npz", "json", "png", "svg"] {
             let p = d.join(format!("{n}.{ext}"));
             assert!(
                 std::fs::metadata(&p).map(|m| m.len() > 0).unwrap_or(false),
