@@ -12,6 +12,7 @@ import subprocess
 import sys
 import textwrap
 import time
+import zipfile
 
 import numpy as np
 import pytest
@@ -93,6 +94,11 @@ def test_the_table_and_the_npz_are_the_csv(runs):
         npz = {k: z[k] for k in z.files}
     assert_same_columns(npz, want)
     assert_same_columns(table, npz)
+    # Deterministic bytes: stored members with the fixed DOS timestamp and no extra fields.
+    with zipfile.ZipFile(d_cli / f"{NAME}.npz") as z:
+        for info in z.infolist():
+            assert info.date_time == (1980, 1, 1, 0, 0, 0), info
+            assert info.compress_type == zipfile.ZIP_STORED and info.extra == b"", info
     # The types the rule gives this table: SNRs and trial counts are integers, the scheme is
     # text, the bounds are numbers (the RMSE columns are empty: no trials).
     assert table["x"].dtype == np.int64 and table["trials"].dtype == np.int64
