@@ -9,9 +9,10 @@ use nfloc_experiments::{
     ClaimResult, ClaimsError, ClaimsReport, Verdict, check_claims, claims_text, report_pages,
 };
 
-const HEADER: &str = "x,scheme,trials,rmse_m,rmse_ci95_lo_m,rmse_ci95_hi_m,peb_known_pilot_m,peb_conditional_m,peb_paper_style_m\n";
+const HEADER: &str = "x,scheme,trials,rmse_m,rmse_ci95_lo_m,rmse_ci95_hi_m,peb_known_pilot_m,peb_conditional_m,peb_paper_style_m,peb_pilot_gain_m,peb_pilot_clock_m\n";
 
-/// One tidy row: x, scheme, RMSE and its standard error, the PEBs (known, conditional, paper).
+/// One tidy row: x, scheme, RMSE and its standard error, the PEBs (known, conditional, paper),
+/// the pilot PEBs (pilot-gain, pilot-clock).
 #[derive(Clone)]
 struct Row {
     x: f64,
@@ -19,11 +20,12 @@ struct Row {
     rmse: Option<f64>,
     se: f64,
     pebs: [Option<f64>; 3],
+    pilot: [Option<f64>; 2],
 }
 
 fn r(x: f64, scheme: &str, rmse: f64) -> Row {
     // 1 % standard errors: small against every margin of the passing folder below.
-    Row { x, scheme: scheme.into(), rmse: Some(rmse), se: 0.01 * rmse, pebs: [None; 3] }
+    Row { x, scheme: scheme.into(), rmse: Some(rmse), se: 0.01 * rmse, pebs: [None; 3], pilot: [None; 2] }
 }
 
 /// Sets the RMSE of the first line starting with `prefix` to `rmse ± se` (with its interval).
@@ -62,7 +64,7 @@ fn tidy(rows: &[Row]) -> String {
             None => (None, None),
         };
         s += &format!(
-            "{},{},20,{},{},{},{},{},{}\n",
+            "{},{},20,{},{},{},{},{},{},{},{}\n",
             row.x,
             row.scheme,
             f(row.rmse),
@@ -70,7 +72,9 @@ fn tidy(rows: &[Row]) -> String {
             f(hi),
             f(row.pebs[0]),
             f(row.pebs[1]),
-            f(row.pebs[2])
+            f(row.pebs[2]),
+            f(row.pilot[0]),
+            f(row.pilot[1])
         );
     }
     s
@@ -115,8 +119,27 @@ fn passing_files() -> Vec<(&'static str, String)> {
     for (s, v, cond) in table {
         for (i, x) in [-20.0, 0.0, 20.0].into_iter().enumerate() {
             let pebs = [Some(0.99 * cond), Some(cond), Some(0.98 * cond)];
-            snr.push(Row { pebs, ..r(x, s, v[i]) });
-            crb.push(Row { x, scheme: s.into(), rmse: None, se: 0.0, pebs });
+            let pilot = [Some(0.992 * cond), Some(0.995 * cond)];
+            snr.push(Row { pebs, pilot, ..r(x, s, v[i]) });
+            crb.push(Row { x, scheme: s.into(), rmse: None, se: 0.0, pebs, pilot });
+            if s == "Optimal" {
+                // The pilot estimators on the Optimal setting at their own bounds (C8d, C8e).
+                let pilot_rows =
+                    [("Optimal (pilot-gain)", 0.992 * cond), ("Optimal (pilot-clock)", 0.995 * cond)];
+                for (p, own) in pilot_rows {
+                    snr.push(Row { pebs, pilot, ..r(x, p, if i == 2 { 1.02 * own } else { v[i] }) });
+                }
+            }
+        }
+    }
+    // The bounds ladder (C14): KnownPilot 1e-4, PilotGain 1.02e-4, PilotClock 6.8e-2,
+    // Conditional 7e-2 m at every SNR: synchronisation is ln(666.7) / ln(700) = 99.3 % of the
+    // ladder.
+    let mut ladder = Vec::new();
+    for x in [-20.0, 0.0, 20.0] {
+        for s in ["Algorithm 1 (ps-focus)", "pilot-clock (ps-focus)", "pilot-gain (ps-focus)"] {
+            let pebs = [Some(1e-4), Some(7e-2), Some(1.6e-3)];
+            ladder.push(Row { pebs, pilot: [Some(1.02e-4), Some(6.8e-2)], ..r(x, s, 0.1) });
         }
     }
     let mut nt = Vec::new();
@@ -139,6 +162,7 @@ fn passing_files() -> Vec<(&'static str, String)> {
         ("crb-vs-snr", tidy(&crb)),
         ("rmse-vs-nt", tidy(&nt)),
         ("rmse-vs-m", tidy(&m)),
+        ("bounds-ladder", tidy(&ladder)),
     ]
 }
 
@@ -189,8 +213,10 @@ fn assert_verdict(rep: &ClaimsReport, id: &str, want: Verdict) {
     );
 }
 
-const IDS: [&str; 15] =
-    ["C1", "C2", "C3", "C4", "C5", "C6", "C7", "C8a", "C8b", "C8c", "C9", "C10", "C11", "C12", "C13"];
+const IDS: [&str; 18] = [
+    "C1", "C2", "C3", "C4", "C5", "C6", "C7", "C8a", "C8b", "C8c", "C8d", "C8e", "C9", "C10", "C11", "C12",
+    "C13", "C14",
+];
 
 #[test]
 fn every_claim_holds_on_the_passing_folder() {
@@ -363,7 +389,7 @@ fn the_three_reports_carry_the_same_text_and_no_debug_output() {
             assert!(!page.contains(debug), "debug text {debug:?} in a report");
         }
         assert!(page.contains("heatmap.csv is missing"), "the missing file is not reported");
-        assert!(page.contains("14 hold, 0 do not hold, 0 inconclusive, 1 not checkable"), "{page}");
+        assert!(page.contains("17 hold, 0 do not hold, 0 inconclusive, 1 not checkable"), "{page}");
     }
 }
 

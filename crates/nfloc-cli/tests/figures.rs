@@ -367,3 +367,47 @@ fn merge_refuses_mixed_specifications_empty_unreadable_and_damaged_folders() {
     let p = parts(&damaged, "crb-vs-snr");
     fails(&merge(&[&a, &damaged]), 2, &[p.to_str().unwrap(), "line 3", "--resume --repair"]);
 }
+
+/// `bounds-ladder --quick`: 5 SNRs × 3 estimators on ps-focus, the four bounds in ladder order
+/// with the magnitudes of docs/model.md §11, its claim C14 holding, a parts line from before the
+/// pilot bounds refused as damaged, and its pictures.
+#[test]
+fn bounds_ladder_quick_orders_the_bounds_and_decides_its_claim() {
+    let d = dir("ladder");
+    let ds = d.to_str().unwrap();
+    let out = nfloc(&["figure", "bounds-ladder", "--quick", "--trials", "2", "--json", "--out", ds]);
+    ok(&out);
+    let rows = nfloc_experiments::read_table(&d.join("bounds-ladder.csv")).unwrap();
+    assert_eq!(rows.len(), 15);
+    let num = |r: &std::collections::BTreeMap<String, String>, k: &str| -> f64 {
+        r[k].parse().unwrap_or_else(|_| panic!("{k} = {:?}", r[k]))
+    };
+    for r in &rows {
+        let b = ["peb_known_pilot_m", "peb_pilot_gain_m", "peb_pilot_clock_m", "peb_conditional_m"]
+            .map(|k| num(r, k));
+        assert!(b.windows(2).all(|w| w[0] < w[1]), "ladder out of order: {r:?}");
+        if r["x"] == "0" {
+            // docs/model.md §11 (ps-focus on user 0, 0 dB, user-averaged; 4 digits there):
+            // 3.527e-4, 3.601e-4, 0.2400, 0.2480 m. 1e-3 relative: the rounding of 4 digits.
+            for (v, want) in b.iter().zip([3.527e-4, 3.601e-4, 0.2400, 0.2480]) {
+                assert!((v / want - 1.0).abs() < 1e-3, "{v} vs {want} in {r:?}");
+            }
+        }
+        assert_eq!(r["trials"], "2");
+        assert!(num(r, "rmse_m") > 0.0);
+    }
+    let rep = nfloc_experiments::check_claims(&d).unwrap();
+    let c14 = rep.claims.iter().find(|c| c.id == "C14").expect("C14");
+    assert_eq!(c14.verdict(), nfloc_experiments::Verdict::Holds, "{}", c14.ours());
+    assert!(c14.data.contains("synchronisation"), "{}", c14.data);
+    for ext in ["png", "svg"] {
+        assert!(std::fs::metadata(d.join(format!("bounds-ladder.{ext}"))).unwrap().len() > 1000);
+    }
+    // A unit line without the pilot bounds (written before they existed) is damaged, not read
+    // as empty pilot cells: --resume refuses it and names the field.
+    let mut l = lines(&parts(&d, "bounds-ladder"));
+    l[1] = l[1].replacen(",\"peb_pilot_gain_m\":", ",\"old_field\":", 1);
+    std::fs::write(parts(&d, "bounds-ladder"), l.concat()).unwrap();
+    let again = nfloc(&["figure", "bounds-ladder", "--quick", "--trials", "2", "--resume", "--out", ds]);
+    fails(&again, 2, &["line 2", "peb_pilot_gain_m"]);
+}

@@ -1,4 +1,4 @@
-//! `nfloc reproduce` on the smallest run (`--quick --trials 2`): every one of the seven figures
+//! `nfloc reproduce` on the smallest run (`--quick --trials 2`): every figure
 //! is run, writes its CSV (the header and row count of docs/figures.md, finite numbers where a
 //! number must be), its JSON run record, PNG and SVG, and `index.html` / `README.md` list them all;
 //! resumed, every figure reuses all its units and rewrites the same CSV bytes.
@@ -11,7 +11,7 @@ use nfloc_experiments::{Figure, read_table};
 
 const TRIALS: usize = 2;
 
-const TABLE: [&str; 9] = [
+const TABLE: [&str; 11] = [
     "x",
     "scheme",
     "trials",
@@ -21,6 +21,8 @@ const TABLE: [&str; 9] = [
     "peb_known_pilot_m",
     "peb_conditional_m",
     "peb_paper_style_m",
+    "peb_pilot_gain_m",
+    "peb_pilot_clock_m",
 ];
 
 fn header(p: &Path) -> Vec<String> {
@@ -50,11 +52,18 @@ fn check_table(fig: &str, rows: &[BTreeMap<String, String>], xs: usize, schemes:
             let hi = pos(r, "rmse_ci95_hi_m", fig);
             assert!(lo >= 0.0 && lo <= rmse && rmse <= hi, "{fig}: interval {lo} {rmse} {hi}");
         }
-        // The paper-style CRB exists for every fixed setting, not for Algorithm 2.
+        // The paper-style CRB and the pilot bounds exist for every fixed setting, not for
+        // Algorithm 2; the ladder is ordered (docs/model.md §11; 1e-12 relative: rounding of
+        // the exact ties, which Table I does not have).
         if r["scheme"].starts_with("Alternating") {
-            assert!(r["peb_paper_style_m"].is_empty(), "{fig}: {r:?}");
+            for k in ["peb_paper_style_m", "peb_pilot_gain_m", "peb_pilot_clock_m"] {
+                assert!(r[k].is_empty(), "{fig}: {k} in {r:?}");
+            }
         } else {
             pos(r, "peb_paper_style_m", fig);
+            let (pg, pc) = (pos(r, "peb_pilot_gain_m", fig), pos(r, "peb_pilot_clock_m", fig));
+            let tol = 1.0 + 1e-12;
+            assert!(known <= pg * tol && pg <= pc * tol && pc <= cond * tol, "{fig}: ladder in {r:?}");
         }
     }
     let names: std::collections::BTreeSet<&str> = rows.iter().map(|r| r["scheme"].as_str()).collect();
@@ -139,9 +148,15 @@ fn reproduce_runs_every_figure_and_lists_them() {
                 assert_eq!(header(&csv), TABLE);
                 check_table(n, &rows, 5, 6, 0);
             }
+            // The six schemes and the two pilot estimators on the Optimal setting.
             Figure::RmseVsSnr => {
                 assert_eq!(header(&csv), TABLE);
-                check_table(n, &rows, 5, 6, TRIALS);
+                check_table(n, &rows, 5, 8, TRIALS);
+            }
+            // 5 SNRs × Algorithm 1, pilot-clock, pilot-gain on ps-focus.
+            Figure::BoundsLadder => {
+                assert_eq!(header(&csv), TABLE);
+                check_table(n, &rows, 5, 3, TRIALS);
             }
             // N_t ∈ {2, 8, 32} and M ∈ {1, 4, 12} × 3 schemes.
             Figure::RmseVsNt | Figure::RmseVsM => {

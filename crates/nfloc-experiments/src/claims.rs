@@ -376,7 +376,7 @@ pub(crate) fn fmt_x(fig: Figure, x: f64) -> String {
 // Reading the CSV files.
 
 /// One row of a tidy table (`x, scheme, trials, rmse_m, rmse_ci95_lo_m, rmse_ci95_hi_m,
-/// peb_known_pilot_m, peb_conditional_m, peb_paper_style_m`).
+/// peb_known_pilot_m, peb_conditional_m, peb_paper_style_m, peb_pilot_gain_m, peb_pilot_clock_m`).
 #[derive(Debug, Clone)]
 pub(crate) struct TidyRow {
     pub(crate) x: f64,
@@ -387,6 +387,8 @@ pub(crate) struct TidyRow {
     pub(crate) peb_known: Option<f64>,
     pub(crate) peb_cond: Option<f64>,
     pub(crate) peb_paper: Option<f64>,
+    pub(crate) peb_pilot_gain: Option<f64>,
+    pub(crate) peb_pilot_clock: Option<f64>,
 }
 
 pub(crate) struct Csv {
@@ -483,6 +485,8 @@ pub(crate) fn read_tidy(path: &Path) -> Result<Vec<TidyRow>, ClaimsError> {
             peb_known: n("peb_known_pilot_m")?,
             peb_cond: n("peb_conditional_m")?,
             peb_paper: n("peb_paper_style_m")?,
+            peb_pilot_gain: n("peb_pilot_gain_m")?,
+            peb_pilot_clock: n("peb_pilot_clock_m")?,
         });
     }
     Ok(rows)
@@ -566,6 +570,8 @@ pub(crate) fn bound_of(f: Figure, r: &TidyRow, which: Bound) -> Result<Estimate,
         Bound::KnownPilot => (r.peb_known, "peb_known_pilot_m"),
         Bound::Conditional => (r.peb_cond, "peb_conditional_m"),
         Bound::PaperStyle => (r.peb_paper, "peb_paper_style_m"),
+        Bound::PilotGain => (r.peb_pilot_gain, "peb_pilot_gain_m"),
+        Bound::PilotClock => (r.peb_pilot_clock, "peb_pilot_clock_m"),
     };
     v.map(Estimate::exact).ok_or_else(|| format!("empty {col} of \"{}\" at {}", r.scheme, fmt_x(f, r.x)))
 }
@@ -575,6 +581,8 @@ pub(crate) enum Bound {
     KnownPilot,
     Conditional,
     PaperStyle,
+    PilotGain,
+    PilotClock,
 }
 
 pub(crate) fn pm(e: &Result<Estimate, String>, unit: &str) -> String {

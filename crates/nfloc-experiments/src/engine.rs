@@ -129,8 +129,9 @@ fn parts_path(dir: &Path, fig: Figure) -> PathBuf {
 }
 
 /// The columns of a figure's tidy table (`NAME.csv`, docs/figures.md), written by the figures
-/// and read by the claims.
-pub const TIDY_COLUMNS: [&str; 9] = [
+/// and read by the claims. The pilot bounds (docs/model.md §11) came last, after the columns of
+/// the paper's bounds, so that every earlier column kept its place (docs/decisions.md 53).
+pub const TIDY_COLUMNS: [&str; 11] = [
     "x",
     "scheme",
     "trials",
@@ -140,6 +141,8 @@ pub const TIDY_COLUMNS: [&str; 9] = [
     "peb_known_pilot_m",
     "peb_conditional_m",
     "peb_paper_style_m",
+    "peb_pilot_gain_m",
+    "peb_pilot_clock_m",
 ];
 
 fn io_err(path: &Path) -> impl Fn(std::io::Error) -> NflocError + '_ {
@@ -221,7 +224,13 @@ fn unit_problem(u: &UnitOut, spec: &Spec, units: &[Unit]) -> Option<String> {
         if r.sq_err.len() != unit.trials.len() || r.sq_err.iter().any(|t| t.len() != users) {
             return Some(format!("unit {} has the wrong number of trials or users", u.unit));
         }
-        let pebs = [r.peb_known_m, r.peb_conditional_m, r.peb_paper_style_m];
+        let pebs = [
+            r.peb_known_m,
+            r.peb_conditional_m,
+            r.peb_paper_style_m,
+            r.peb_pilot_gain_m,
+            r.peb_pilot_clock_m,
+        ];
         let finite = r.sq_err.iter().flatten().all(|v| v.is_finite() && *v >= 0.0)
             && pebs.iter().flatten().all(|v| v.is_finite() && *v > 0.0);
         if !finite {
@@ -674,6 +683,10 @@ pub struct TableRow {
     pub peb_cond: Option<f64>,
     /// User-averaged paper-style PEB, m.
     pub peb_paper: Option<f64>,
+    /// User-averaged PilotGain PEB, m.
+    pub peb_pilot_gain: Option<f64>,
+    /// User-averaged PilotClock PEB, m.
+    pub peb_pilot_clock: Option<f64>,
 }
 
 /// RMSE `(1/K) Σ_k sqrt(mean e_k²)` and its 95 % interval by the delta method with the sample
@@ -734,6 +747,8 @@ pub fn table_rows(spec: &Spec, done: &BTreeMap<usize, UnitOut>) -> Vec<TableRow>
             peb_known,
             peb_cond,
             peb_paper: first.peb_paper_style_m,
+            peb_pilot_gain: first.peb_pilot_gain_m,
+            peb_pilot_clock: first.peb_pilot_clock_m,
         });
     }
     // Tidy order: scheme-major in the spec's order, then x.
@@ -766,10 +781,12 @@ pub fn tidy_table(f: &Finished) -> Table {
                 opt(r.peb_known),
                 opt(r.peb_cond),
                 opt(r.peb_paper),
+                opt(r.peb_pilot_gain),
+                opt(r.peb_pilot_clock),
             ]
         })
         .collect();
-    let summary = json!(t.iter().map(|r| json!({"x": r.x, "scheme": r.scheme, "rmse_m": r.rmse, "peb_known_pilot_m": r.peb_known, "peb_conditional_m": r.peb_cond, "peb_paper_style_m": r.peb_paper})).collect::<Vec<_>>());
+    let summary = json!(t.iter().map(|r| json!({"x": r.x, "scheme": r.scheme, "rmse_m": r.rmse, "peb_known_pilot_m": r.peb_known, "peb_conditional_m": r.peb_cond, "peb_paper_style_m": r.peb_paper, "peb_pilot_gain_m": r.peb_pilot_gain, "peb_pilot_clock_m": r.peb_pilot_clock})).collect::<Vec<_>>());
     Table { header: TIDY_COLUMNS.to_vec(), records, summary }
 }
 

@@ -33,13 +33,26 @@ pub enum Setting {
     Alternating(Option<f64>),
     /// Algorithm 2 from a random start redesigning for the Conditional PEB (ours).
     AlternatingPeb,
+    /// The phase-conjugate focus on user 0 at `f_c` (`t = 0`, `a_n = exp(+j2πf_c d_{0,n}/c)`;
+    /// the `ps-focus` preset, docs/model.md §7, §11).
+    PsFocus,
 }
 
 impl Setting {
     /// Whether the setting is one fixed analog configuration (not Algorithm 2).
     pub fn is_fixed(self) -> bool {
-        matches!(self, Setting::Optimal | Setting::PhaseOnly | Setting::Random)
+        matches!(self, Setting::Optimal | Setting::PhaseOnly | Setting::Random | Setting::PsFocus)
     }
+}
+
+/// The estimator a scheme runs on its trials (every estimator sees the same trial streams).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Estimator {
+    /// Algorithm 1 (symbols unknown; docs/model.md §6), matched to the users.
+    Algorithm1,
+    /// A pilot estimator (docs/model.md §11), started from Algorithm 1 on the same trial; its
+    /// estimates are labelled by pilot (no matching).
+    Pilot(ap_mle::pilot::PilotModel),
 }
 
 /// A scheme's typed id: a figure module's enum of its schemes. Its [`label`](SchemeId::label)
@@ -63,12 +76,26 @@ pub struct SchemeDef {
     pub bandwidth_hz: Option<f64>,
     /// SNR override, dB.
     pub snr_db: Option<f64>,
+    /// The estimator (Algorithm 1 unless a pilot estimator is named).
+    pub estimator: Estimator,
 }
 
 impl SchemeDef {
-    /// A scheme of `setting` with no overrides.
+    /// A scheme of `setting` with no overrides, estimated by Algorithm 1.
     pub fn new(id: impl SchemeId, setting: Setting) -> Self {
-        Self { name: id.label(), setting, subcarriers: None, bandwidth_hz: None, snr_db: None }
+        Self {
+            name: id.label(),
+            setting,
+            subcarriers: None,
+            bandwidth_hz: None,
+            snr_db: None,
+            estimator: Estimator::Algorithm1,
+        }
+    }
+
+    /// The same estimated by the pilot estimator of `model`.
+    pub fn with_pilot(self, model: ap_mle::pilot::PilotModel) -> Self {
+        Self { estimator: Estimator::Pilot(model), ..self }
     }
 
     /// The same at a fixed SNR.
@@ -126,6 +153,14 @@ pub struct Row {
     pub peb_conditional_m: Option<f64>,
     /// User-averaged paper-style PEB (KnownPilot, `L = 1`), m.
     pub peb_paper_style_m: Option<f64>,
+    /// User-averaged PilotGain PEB (docs/model.md §11), m. Required in a parts file (a line
+    /// without it was written before the pilot bounds existed and is damaged: its unit runs again
+    /// with `--resume --repair`), so a resumed run never mixes rows with and without it.
+    #[serde(deserialize_with = "required_option")]
+    pub peb_pilot_gain_m: Option<f64>,
+    /// User-averaged PilotClock PEB (docs/model.md §11), m. Required in a parts file, as above.
+    #[serde(deserialize_with = "required_option")]
+    pub peb_pilot_clock_m: Option<f64>,
     /// Per-trial `[KnownPilot, Conditional]` user-averaged PEBs where the setting changes with
     /// the trial (Algorithm 2); the table reports their mean over the trials (a singular trial
     /// makes the mean `+∞`, reported as empty).
@@ -136,21 +171,53 @@ pub struct Row {
     pub extra: Option<Value>,
 }
 
+/// An `Option<f64>` field that must be present (as a number or `null`): serde's derive would
+/// read a missing `Option` field as `None`.
+fn required_option<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+    Option::<f64>::deserialize(d)
+}
+
 impl Row {
-    /// A row of `unit` at x index `x` with squared errors `sq` and the PEBs `p`
-    /// (KnownPilot, Conditional, paper-style).
-    pub fn new(unit: &Unit, x: usize, sq: Vec<Vec<f64>>, p: [Option<f64>; 3]) -> Self {
+    /// A row of `unit` at x index `x` with squared errors `sq` and the PEBs `p` (a [`Pebs`], or
+    /// `[KnownPilot, Conditional, paper-style]` with the pilot bounds absent).
+    pub fn new(unit: &Unit, x: usize, sq: Vec<Vec<f64>>, p: impl Into<Pebs>) -> Self {
+        let p = p.into();
         Row {
             x,
             scheme: unit.scheme,
             first_trial: unit.trials.start,
             sq_err: sq,
-            peb_known_m: p[0],
-            peb_conditional_m: p[1],
-            peb_paper_style_m: p[2],
+            peb_known_m: p.known_pilot_m,
+            peb_conditional_m: p.conditional_m,
+            peb_paper_style_m: p.paper_style_m,
+            peb_pilot_gain_m: p.pilot_gain_m,
+            peb_pilot_clock_m: p.pilot_clock_m,
             trial_pebs: Vec::new(),
             extra: None,
         }
+    }
+}
+
+/// The user-averaged PEBs `(1/K) Σ_k PEB_k` of one setting (docs/model.md §7, §9, §11), metres;
+/// `None` where not applicable or singular.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Pebs {
+    /// KnownPilot (expected, the scenario's `L`).
+    pub known_pilot_m: Option<f64>,
+    /// PilotGain (expected).
+    pub pilot_gain_m: Option<f64>,
+    /// PilotClock (expected).
+    pub pilot_clock_m: Option<f64>,
+    /// Conditional (expected).
+    pub conditional_m: Option<f64>,
+    /// The paper-style CRB (KnownPilot, `L = 1`).
+    pub paper_style_m: Option<f64>,
+}
+
+impl From<[Option<f64>; 3]> for Pebs {
+    /// `[KnownPilot, Conditional, paper-style]`, without the pilot bounds.
+    fn from(p: [Option<f64>; 3]) -> Self {
+        Pebs { known_pilot_m: p[0], conditional_m: p[1], paper_style_m: p[2], ..Pebs::default() }
     }
 }
 
@@ -351,6 +418,7 @@ pub fn analog_for(setup: &Setup, setting: Setting) -> Result<AnalogConfig, Nfloc
         Setting::Optimal => Scheme::Optimal,
         Setting::PhaseOnly => Scheme::PsOnly,
         Setting::Random => Scheme::Random { seed: 1 },
+        Setting::PsFocus => return nfloc::analog::preset(setup, nfloc::analog::AnalogPreset::PsFocus, 0, 1),
         Setting::Alternating(_) | Setting::AlternatingPeb => {
             return Err(NflocError::InvalidArgument {
                 name: "scheme",
@@ -361,19 +429,27 @@ pub fn analog_for(setup: &Setup, setting: Setting) -> Result<AnalogConfig, Nfloc
     Ok(build_scheme(&scheme, setup, Objective::Paper, &o)?.analog)
 }
 
-/// User-averaged PEBs: KnownPilot, Conditional, and the paper-style CRB (KnownPilot, `L = 1`);
-/// `None` where the FIM is singular.
-pub fn pebs(setup: &Setup, a: &AnalogConfig) -> [Option<f64>; 3] {
+/// User-averaged PEBs of a fixed setting: the four named bounds in the expected form with the
+/// scenario's `L` (KnownPilot, PilotGain, PilotClock, Conditional; docs/model.md §7, §11) and the
+/// paper-style CRB (KnownPilot, `L = 1`); `None` where the FIM is singular.
+pub fn pebs(setup: &Setup, a: &AnalogConfig) -> Pebs {
     let sc = &setup.scenario;
     let comb = Combiner::new(a, sc.band());
     let mean = |r: Result<fim_crb::FisherInfo, fim_crb::CrbError>| {
         r.and_then(|f| f.peb()).ok().map(|p| p.user_mean_m).filter(|v| v.is_finite())
     };
-    [
-        mean(expected_fim(sc, &comb, Bound::KnownPilot)),
-        mean(expected_fim(sc, &comb, Bound::Conditional)),
-        mean(fisher_information(sc, &comb, Bound::KnownPilot, PilotModel::Expected { snapshots: 1 })),
-    ]
+    Pebs {
+        known_pilot_m: mean(expected_fim(sc, &comb, Bound::KnownPilot)),
+        pilot_gain_m: mean(expected_fim(sc, &comb, Bound::PilotGain)),
+        pilot_clock_m: mean(expected_fim(sc, &comb, Bound::PilotClock)),
+        conditional_m: mean(expected_fim(sc, &comb, Bound::Conditional)),
+        paper_style_m: mean(fisher_information(
+            sc,
+            &comb,
+            Bound::KnownPilot,
+            PilotModel::Expected { snapshots: 1 },
+        )),
+    }
 }
 
 /// Squared Cartesian errors of matched estimates, per user, m².
@@ -400,13 +476,39 @@ pub fn algorithm_1(
         .collect()
 }
 
-/// The unit of a line figure through a fixed setting: Algorithm 1 at one (x, scheme) and the
-/// bounds of the setting.
+/// A pilot estimator through a fixed setting for the given trials (docs/model.md §11): the trial
+/// of [`algorithm_1`] (same stream, same observation), Algorithm 1 for the start, then the pilot
+/// estimator; squared errors per trial and user (user `k` is the user of pilot `k`).
+pub fn pilot_estimator(
+    setup: &Setup,
+    a: &AnalogConfig,
+    trials: Range<usize>,
+    seed: u64,
+    model: ap_mle::pilot::PilotModel,
+) -> Result<Vec<Vec<f64>>, NflocError> {
+    let sc = &setup.scenario;
+    let comb = Combiner::new(a, sc.band());
+    let region = ap_mle::SearchRegion::default_for(sc.ula(), sc.band());
+    let mut loc = ap_mle::Localizer::new(sc.ula(), &comb, ap_mle::ApParams::default())?;
+    let mut ploc = ap_mle::pilot::PilotLocalizer::new(&comb, ap_mle::pilot::PilotParams::default())?;
+    trials
+        .map(|t| {
+            let o = ap_mle::pilot::run_pilot_trial(sc, &comb, &mut loc, &mut ploc, &region, seed, t, model)?;
+            Ok(o.outcome.errors_xy_m.iter().map(|e| e[0] * e[0] + e[1] * e[1]).collect())
+        })
+        .collect()
+}
+
+/// The unit of a line figure through a fixed setting: the scheme's estimator (Algorithm 1 or a
+/// pilot estimator) at one (x, scheme) and the bounds of the setting.
 pub fn fixed_setting_unit(e: &dyn Experiment, cx: &UnitContext, unit: &Unit) -> Result<Vec<Row>, NflocError> {
     let xi = unit.x;
     let def = &cx.plan.schemes[unit.scheme];
     let setup = setup_at(e, cx.base, cx.plan, unit.scheme, cx.plan.xs[xi])?;
     let a = cx.cache.get(xi, unit.scheme, || analog_for(&setup, def.setting))?;
-    let sq = algorithm_1(&setup, &a, unit.trials.clone(), cx.seed)?;
+    let sq = match def.estimator {
+        Estimator::Algorithm1 => algorithm_1(&setup, &a, unit.trials.clone(), cx.seed)?,
+        Estimator::Pilot(model) => pilot_estimator(&setup, &a, unit.trials.clone(), cx.seed, model)?,
+    };
     Ok(vec![Row::new(unit, xi, sq, pebs(&setup, &a))])
 }

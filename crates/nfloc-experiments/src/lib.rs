@@ -86,4 +86,7 @@ registry! {
     RmseVsNt => rmse_vs_nt::RmseVsNt, "rmse-vs-nt",
     /// RMSE vs subcarriers at −5 and −10 dB.
     RmseVsM => rmse_vs_m::RmseVsM, "rmse-vs-m",
+    /// The four bounds (KnownPilot ≤ PilotGain ≤ PilotClock ≤ Conditional) and their three
+    /// estimators vs SNR, ps-focus on user 0, each gap labelled with its cause.
+    BoundsLadder => bounds_ladder::BoundsLadder, "bounds-ladder",
 }

@@ -7,7 +7,8 @@
 //!   name, so a scheme looks the same in every figure;
 //! - solid lines with filled markers are RMSEs of an estimator; bounds are drawn with hollow
 //!   markers and one dash pattern per bound (Conditional: dashes, KnownPilot: dots,
-//!   paper-style: dash-dot), each named in the legend;
+//!   paper-style: dash-dot, PilotGain: dash-dot-dot, PilotClock: long dashes), each named in the
+//!   legend;
 //! - RMSE and PEB axes are logarithmic with ticks at the decades (labelled 10⁻³, …) and minor
 //!   ticks at 2…9 × each decade; integer axes (iteration) have ticks only at integers; `N_t` and
 //!   `M` are on a logarithmic axis with ticks at the values used;
@@ -37,8 +38,9 @@ const MAX_DECADE_LABELS: usize = 10;
 pub(crate) const MAX_SERIES_PER_PANEL: usize = 9;
 
 /// The Okabe–Ito palette without its yellow (too light on white): blue, vermillion, bluish green,
-/// reddish purple, sky blue, orange, black.
-const PALETTE: [RGBColor; 7] = [
+/// reddish purple, sky blue, orange, black; then a dark olive (the yellow darkened until it reads
+/// on white) for figures with eight schemes.
+const PALETTE: [RGBColor; 8] = [
     RGBColor(0, 114, 178),
     RGBColor(213, 94, 0),
     RGBColor(0, 158, 115),
@@ -46,10 +48,11 @@ const PALETTE: [RGBColor; 7] = [
     RGBColor(86, 180, 233),
     RGBColor(230, 159, 0),
     RGBColor(0, 0, 0),
+    RGBColor(140, 125, 0),
 ];
 
 /// The marker of each palette slot (so schemes differ in grayscale too).
-const MARKERS: [Marker; 7] = [
+const MARKERS: [Marker; 8] = [
     Marker::Circle,
     Marker::Square,
     Marker::TriangleUp,
@@ -57,11 +60,12 @@ const MARKERS: [Marker; 7] = [
     Marker::TriangleDown,
     Marker::Cross,
     Marker::Plus,
+    Marker::Pentagon,
 ];
 
 /// Fixed palette slots by scheme name: the same scheme has the same colour and marker in every
 /// figure. Schemes that never share a figure may share a slot.
-const FIXED_SLOTS: [(&str, usize); 17] = [
+const FIXED_SLOTS: [(&str, usize); 22] = [
     ("Optimal", 0),
     ("Random", 1),
     ("Phase-only", 2),
@@ -79,6 +83,11 @@ const FIXED_SLOTS: [(&str, usize); 17] = [
     ("Algorithm 1 (Optimal)", 0),
     ("Algorithm 2", 3),
     ("true positions", 6),
+    ("Optimal (pilot-gain)", 6),
+    ("Optimal (pilot-clock)", 7),
+    ("Algorithm 1 (ps-focus)", 0),
+    ("pilot-gain (ps-focus)", 6),
+    ("pilot-clock (ps-focus)", 7),
 ];
 
 /// Palette slots for the schemes of one figure: a scheme's fixed slot if no earlier scheme of
@@ -116,23 +125,34 @@ enum Marker {
     TriangleDown,
     Cross,
     Plus,
+    Pentagon,
 }
 
-/// The bounds of the tables: Conditional, KnownPilot and paper-style (KnownPilot with `L = 1`,
-/// docs/model.md §7).
+/// The bounds of the tables: the four named bounds (docs/model.md §7, §11) and the paper-style
+/// CRB (KnownPilot with `L = 1`, docs/model.md §7).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BoundKind {
-    /// The Conditional PEB.
-    Conditional,
     /// The KnownPilot PEB.
     KnownPilot,
+    /// The PilotGain PEB.
+    PilotGain,
+    /// The PilotClock PEB.
+    PilotClock,
+    /// The Conditional PEB.
+    Conditional,
     /// The paper-style PEB (KnownPilot, `L = 1`).
     PaperStyle,
 }
 
 impl BoundKind {
-    /// Every bound, in legend order.
-    pub const ALL: [BoundKind; 3] = [BoundKind::Conditional, BoundKind::KnownPilot, BoundKind::PaperStyle];
+    /// Every bound, in legend order: the ladder tightest first, then the paper-style CRB.
+    pub const ALL: [BoundKind; 5] = [
+        BoundKind::KnownPilot,
+        BoundKind::PilotGain,
+        BoundKind::PilotClock,
+        BoundKind::Conditional,
+        BoundKind::PaperStyle,
+    ];
 
     /// The legend name.
     pub fn name(self) -> &'static str {
@@ -140,23 +160,30 @@ impl BoundKind {
             BoundKind::Conditional => "Conditional PEB",
             BoundKind::KnownPilot => "KnownPilot PEB",
             BoundKind::PaperStyle => "paper-style PEB",
+            BoundKind::PilotGain => "PilotGain PEB",
+            BoundKind::PilotClock => "PilotClock PEB",
         }
     }
 
-    fn value(self, r: &TableRow) -> Option<f64> {
+    pub(crate) fn value(self, r: &TableRow) -> Option<f64> {
         match self {
             BoundKind::Conditional => r.peb_cond,
             BoundKind::KnownPilot => r.peb_known,
             BoundKind::PaperStyle => r.peb_paper,
+            BoundKind::PilotGain => r.peb_pilot_gain,
+            BoundKind::PilotClock => r.peb_pilot_clock,
         }
     }
 
-    /// On/off lengths in pixels along the line (stroke width 2): dashes, dots, dash-dot.
+    /// On/off lengths in pixels along the line (stroke width 2): dashes, dots, dash-dot,
+    /// dash-dot-dot, long dashes.
     fn pattern(self) -> &'static [f64] {
         match self {
             BoundKind::Conditional => &[10.0, 5.0],
             BoundKind::KnownPilot => &[2.5, 4.0],
             BoundKind::PaperStyle => &[12.0, 4.0, 2.5, 4.0],
+            BoundKind::PilotGain => &[12.0, 4.0, 2.5, 4.0, 2.5, 4.0],
+            BoundKind::PilotClock => &[22.0, 6.0],
         }
     }
 }
@@ -658,6 +685,15 @@ where
         Marker::TriangleUp => Some(vec![(0, -r - 1), (r + 1, r), (-r - 1, r)]),
         Marker::TriangleDown => Some(vec![(0, r + 1), (r + 1, -r), (-r - 1, -r)]),
         Marker::Diamond => Some(vec![(0, -r - 1), (r + 1, 0), (0, r + 1), (-r - 1, 0)]),
+        Marker::Pentagon => Some(
+            (0..5)
+                .map(|i| {
+                    let a = std::f64::consts::TAU * f64::from(i) / 5.0;
+                    let r = f64::from(r) + 1.0;
+                    ((r * a.sin()).round() as i32, (-r * a.cos()).round() as i32)
+                })
+                .collect(),
+        ),
         _ => None,
     };
     match (m, poly) {
@@ -811,7 +847,73 @@ fn pixel_map(
     }
 }
 
-/// Draws one panel: the mesh with `x`, `y`, then every series clipped to the plotting area.
+/// A labelled gap between two values at one x (the bounds ladder): a bracket from `lo` to `hi`
+/// at `x` and a label of one or more lines at `label_at` (data units; its top-left corner, or
+/// its top-right corner if `right_aligned`), on a white box so that it reads over grid lines.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gap {
+    /// Where the bracket stands, data units.
+    pub x: f64,
+    /// The smaller value, data units.
+    pub lo: f64,
+    /// The larger value, data units.
+    pub hi: f64,
+    /// The label's lines.
+    pub label: Vec<String>,
+    /// The label's anchor, data units.
+    pub label_at: (f64, f64),
+    /// Whether the anchor is the label's top-right corner (else its top-left).
+    pub right_aligned: bool,
+}
+
+/// Draws the gaps of a panel: brackets clipped to the plotting area, labels inside it.
+fn draw_gaps<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    px: &dyn Fn((f64, f64)) -> (f64, f64),
+    x: &Axis,
+    y: &Axis,
+    gaps: &[Gap],
+) -> Result<(), String> {
+    let ink = ShapeStyle { color: RGBColor(40, 40, 40).to_rgba(), filled: false, stroke_width: 2 };
+    let font = (FONT, LEGEND_PX).into_font().color(&RGBColor(20, 20, 20));
+    let ax = |p: (f64, f64)| Some((x.to_axis(p.0)?, y.to_axis(p.1)?));
+    // `px` gives absolute backend pixels; the area draws relative to its own corner.
+    let base = area.get_base_pixel();
+    let px = |p: (f64, f64)| {
+        let q = px(p);
+        (q.0 - f64::from(base.0), q.1 - f64::from(base.1))
+    };
+    for g in gaps {
+        if let (Some(a), Some(b)) = (ax((g.x, g.lo)), ax((g.x, g.hi))) {
+            for piece in clip_polyline(&[a, b], (x.lo, x.hi), (y.lo, y.hi)) {
+                let (p, q) = (px(piece[0]), px(piece[piece.len() - 1]));
+                let (p, q) =
+                    ((p.0.round() as i32, p.1.round() as i32), (q.0.round() as i32, q.1.round() as i32));
+                area.draw(&PathElement::new(vec![p, q], ink)).map_err(|x| e(&x))?;
+                for end in [p, q] {
+                    area.draw(&PathElement::new(vec![(end.0 - 6, end.1), (end.0 + 6, end.1)], ink))
+                        .map_err(|x| e(&x))?;
+                }
+            }
+        }
+        let Some(at) = ax(g.label_at).filter(|p| inside(*p, x, y)) else { continue };
+        let (ax0, ay0) = px(at);
+        let w = g.label.iter().map(|l| text_width(l, LEGEND_PX)).max().unwrap_or(0) as i32 + 12;
+        let h = g.label.len() as i32 * (LEGEND_PX as i32 + 5) + 8;
+        let left = if g.right_aligned { ax0.round() as i32 - w } else { ax0.round() as i32 + 10 };
+        let top = ay0.round() as i32;
+        let bg = ShapeStyle { color: WHITE.mix(0.9), filled: true, stroke_width: 0 };
+        area.draw(&Rectangle::new([(left, top), (left + w, top + h)], bg)).map_err(|x| e(&x))?;
+        for (i, l) in g.label.iter().enumerate() {
+            let ty = top + 4 + i as i32 * (LEGEND_PX as i32 + 5);
+            area.draw(&Text::new(l.clone(), (left + 6, ty), font.clone())).map_err(|x| e(&x))?;
+        }
+    }
+    Ok(())
+}
+
+/// Draws one panel: the mesh with `x`, `y`, then every series clipped to the plotting area, then
+/// the gaps.
 #[allow(clippy::too_many_arguments)]
 fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
@@ -822,6 +924,7 @@ fn draw_panel<DB: DrawingBackend>(
     y_desc: &str,
     series: &[Series],
     slot: &dyn Fn(&str) -> usize,
+    gaps: &[Gap],
 ) -> Result<(), String> {
     let mut b = ChartBuilder::on(area);
     if let Some(c) = caption {
@@ -865,6 +968,10 @@ fn draw_panel<DB: DrawingBackend>(
         for &p in axis_pts.iter().filter(|p| inside(**p, x, y)) {
             draw_marker(chart.plotting_area(), p, MARKERS[k], PALETTE[k], filled, r)?;
         }
+    }
+    if !gaps.is_empty() {
+        // The gaps in pixels of the whole panel area: the plotting area's range is in those.
+        draw_gaps(area, &px, x, y, gaps)?;
     }
     Ok(())
 }
@@ -931,6 +1038,7 @@ fn draw_lines<DB: DrawingBackend>(
     legend: &[LegendItem],
     lw: u32,
     slot: &dyn Fn(&str) -> usize,
+    gaps: &[Gap],
 ) -> Result<(), String> {
     let (size, (rows, cols), legend_in_cell) = layout(panels.len(), lw);
     let body = root.titled(title, (FONT, 26)).map_err(|x| e(&x))?;
@@ -946,9 +1054,10 @@ fn draw_lines<DB: DrawingBackend>(
     let x = x_axis(plan, &xs);
     // Panels of one quantity (crb-vs-snr) share the y axis so they can be compared.
     let shared = shared_y.then(|| y_axis(panels.iter().flat_map(|p| &p.series)));
-    for (p, cell) in panels.iter().zip(&cells) {
+    for (i, (p, cell)) in panels.iter().zip(&cells).enumerate() {
         let y = shared.clone().unwrap_or_else(|| y_axis(p.series.iter()));
-        draw_panel(cell, p.caption.as_deref(), &x, &y, plan.x_label, plan.y_label, &p.series, slot)?;
+        let g = if i == 0 { gaps } else { &[] };
+        draw_panel(cell, p.caption.as_deref(), &x, &y, plan.x_label, plan.y_label, &p.series, slot, g)?;
     }
     match side {
         Some(s) => draw_legend(&s, legend, 40)?,
@@ -969,8 +1078,20 @@ pub fn lines(
     stem: &Path,
     title: &str,
     plan: &Plan,
+    panels: Vec<Panel>,
+    shared_y: bool,
+) -> Result<(), NflocError> {
+    lines_with_gaps(stem, title, plan, panels, shared_y, &[])
+}
+
+/// [`lines`] with labelled gaps drawn in the first panel (the bounds ladder).
+pub fn lines_with_gaps(
+    stem: &Path,
+    title: &str,
+    plan: &Plan,
     mut panels: Vec<Panel>,
     shared_y: bool,
+    gaps: &[Gap],
 ) -> Result<(), NflocError> {
     fonts();
     for p in &mut panels {
@@ -987,7 +1108,7 @@ pub fn lines(
     let legend = legend_items(&panels, &slot, shared_y);
     let lw = legend_width(&legend);
     let (size, _, _) = layout(panels.len(), lw);
-    both!(stem, size, |a| draw_lines(a, title, shared_y, plan, &panels, &legend, lw, &slot))
+    both!(stem, size, |a| draw_lines(a, title, shared_y, plan, &panels, &legend, lw, &slot, gaps))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1144,7 +1265,7 @@ fn draw_track<DB: DrawingBackend>(
     let (hx, hy) = (scale * pw / 2.0, scale * ph / 2.0);
     let x = Axis::span(cx - hx, cx + hx, false);
     let y = Axis::span(cy - hy, cy + hy, false);
-    draw_panel(&main, None, &x, &y, "x [m]", "y [m]", paths, slot)?;
+    draw_panel(&main, None, &x, &y, "x [m]", "y [m]", paths, slot, &[])?;
     // The true positions and the step-0 rings, drawn again on the same coordinates.
     let mut chart = ChartBuilder::on(&main)
         .margin(14)
@@ -1285,9 +1406,11 @@ mod tests {
         assert!((on - 11.0).abs() < 1e-12, "{segs:?}"); // 0..8, 8..10, 15..16
         // Solid: every non-degenerate segment once.
         assert_eq!(dash_polyline(&[(0.0, 0.0), (0.0, 0.0), (1.0, 1.0)], |p| p, &[]).len(), 1);
-        // The three bound patterns differ.
+        // The five bound patterns differ.
         let p: Vec<&[f64]> = BoundKind::ALL.iter().map(|b| b.pattern()).collect();
-        assert!(p[0] != p[1] && p[1] != p[2] && p[0] != p[2] && p.iter().all(|q| !q.is_empty()));
+        for (i, a) in p.iter().enumerate() {
+            assert!(!a.is_empty() && p[i + 1..].iter().all(|b| a != b), "{p:?}");
+        }
     }
 
     #[test]
@@ -1393,6 +1516,8 @@ mod tests {
                     peb_known: Some(1e-3),
                     peb_cond: Some(0.5),
                     peb_paper: Some(2e-3),
+                    peb_pilot_gain: Some(1.1e-3),
+                    peb_pilot_clock: Some(0.45),
                 });
             }
         }
@@ -1401,9 +1526,14 @@ mod tests {
 
     #[test]
     fn figures_with_many_series_are_split_into_panels() {
-        for fig in
-            [Figure::CrbVsSnr, Figure::RmseVsSnr, Figure::Convergence, Figure::RmseVsNt, Figure::RmseVsM]
-        {
+        for fig in [
+            Figure::CrbVsSnr,
+            Figure::RmseVsSnr,
+            Figure::Convergence,
+            Figure::RmseVsNt,
+            Figure::RmseVsM,
+            Figure::BoundsLadder,
+        ] {
             let p = fig.experiment().plan(true, None);
             let names: Vec<&str> = p.schemes.iter().map(|s| s.name).collect();
             let panels = fig.experiment().panels(&p, &rows(&names, &p.xs));
@@ -1414,7 +1544,7 @@ mod tests {
         let p = Figure::CrbVsSnr.experiment().plan(true, None);
         let names: Vec<&str> = p.schemes.iter().map(|s| s.name).collect();
         let panels = Figure::CrbVsSnr.experiment().panels(&p, &rows(&names, &p.xs));
-        assert_eq!(panels.len(), 3);
+        assert_eq!(panels.len(), BoundKind::ALL.len());
         for (q, b) in panels.iter().zip(BoundKind::ALL) {
             assert_eq!(q.series.len(), 6);
             assert!(q.series.iter().all(|s| s.kind == Kind::Bound(b)));
@@ -1428,16 +1558,29 @@ mod tests {
         assert!(bounds.iter().all(|s| s.scheme == "Optimal"));
         let legend = legend_items(&panels, &|_| 0, false);
         let texts: Vec<&str> = legend.iter().map(|i| i.text.as_str()).collect();
-        for b in BoundKind::ALL {
+        for b in [BoundKind::Conditional, BoundKind::KnownPilot, BoundKind::PaperStyle] {
             assert!(texts.contains(&format!("Optimal: {}", b.name()).as_str()));
         }
+        // Its second panel: each of the Optimal setting's three estimators with its own bound.
+        let own: Vec<(&str, Kind)> = panels[1].series.iter().map(|s| (s.scheme.as_str(), s.kind)).collect();
+        assert_eq!(
+            own,
+            [
+                ("Optimal", Kind::Rmse),
+                ("Optimal", Kind::Bound(BoundKind::Conditional)),
+                ("Optimal (pilot-gain)", Kind::Rmse),
+                ("Optimal (pilot-gain)", Kind::Bound(BoundKind::PilotGain)),
+                ("Optimal (pilot-clock)", Kind::Rmse),
+                ("Optimal (pilot-clock)", Kind::Bound(BoundKind::PilotClock)),
+            ]
+        );
     }
 
     #[test]
     fn pictures_render_to_png_and_svg() {
         let dir = std::env::temp_dir().join(format!("nfloc-plot-test-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        for fig in [Figure::CrbVsSnr, Figure::Convergence, Figure::RmseVsNt] {
+        for fig in [Figure::CrbVsSnr, Figure::Convergence, Figure::RmseVsNt, Figure::RmseVsSnr] {
             let p = fig.experiment().plan(true, None);
             let names: Vec<&str> = p.schemes.iter().map(|s| s.name).collect();
             let mut t = rows(&names, &p.xs);

@@ -1,5 +1,6 @@
-//! `crb-vs-snr`: the bounds of the paper's six schemes against SNR (docs/model.md §7, §9), and
-//! the claim C11 (read with `rmse-vs-snr`).
+//! `crb-vs-snr`: the bounds of the paper's six schemes against SNR (docs/model.md §7, §9, §11:
+//! KnownPilot, PilotGain, PilotClock, Conditional and the paper-style CRB), and the claim C11
+//! (read with `rmse-vs-snr`).
 
 use nfloc::{Config, NflocError};
 
@@ -54,7 +55,8 @@ impl Experiment for CrbVsSnr {
         Ok(rows)
     }
 
-    /// One panel per bound, every scheme in each.
+    /// One panel per bound (the ladder of docs/model.md §11 tightest first, then the paper-style
+    /// CRB), every scheme in each.
     fn panels(&self, plan: &Plan, t: &[TableRow]) -> Vec<Panel> {
         BoundKind::ALL
             .iter()
@@ -63,6 +65,8 @@ impl Experiment for CrbVsSnr {
                     BoundKind::Conditional => "Conditional PEB".to_string(),
                     BoundKind::KnownPilot => "KnownPilot PEB".to_string(),
                     BoundKind::PaperStyle => "paper-style PEB (KnownPilot, L = 1)".to_string(),
+                    BoundKind::PilotGain => "PilotGain PEB (pilots, clocks known)".to_string(),
+                    BoundKind::PilotClock => "PilotClock PEB (pilots known)".to_string(),
                 }),
                 series: plan
                     .schemes

@@ -27,6 +27,7 @@ macro_rules! scheme_ids {
     };
 }
 
+pub mod bounds_ladder;
 pub mod convergence;
 pub mod crb_vs_snr;
 pub mod heatmap;

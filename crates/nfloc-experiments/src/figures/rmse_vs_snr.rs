@@ -1,14 +1,17 @@
 //! `rmse-vs-snr`: the RMSE of Algorithm 1 against SNR for the paper's six schemes, with the bounds
-//! of each (docs/model.md §9), and the claims C6–C10.
+//! of each (docs/model.md §9), the two pilot estimators on the Optimal setting and the same trials
+//! (docs/model.md §11), and the claims C6–C10 (C8 also read against the pilot receiver).
 
 use std::collections::BTreeMap;
+use std::fmt::Write as _;
 
 use nfloc::{Config, NflocError};
 
 use crate::Figure;
 use crate::claims::*;
 use crate::experiment::{
-    Experiment, Plan, Row, SchemeDef, Setting, Unit, UnitContext, fixed_setting_unit, monte_carlo_trials,
+    Experiment, Plan, Row, SchemeDef, SchemeId, Setting, Unit, UnitContext, fixed_setting_unit,
+    monte_carlo_trials,
 };
 use crate::plot::{BoundKind, Panel, Series, XAxis};
 
@@ -54,6 +57,40 @@ impl SnrScheme {
     }
 }
 
+scheme_ids! {
+    /// The pilot estimators of `rmse-vs-snr` (docs/model.md §11): the Optimal setting, the same
+    /// trials (noise and pilots) as Algorithm 1, which gives their start.
+    pub enum PilotScheme {
+        /// Pilots and transmit times known, one unknown gain per user.
+        PilotGain = "Optimal (pilot-gain)",
+        /// Pilots known, an unknown gain and clock offset per user.
+        PilotClock = "Optimal (pilot-clock)",
+    }
+}
+
+impl PilotScheme {
+    /// The scheme's definition.
+    pub fn def(self) -> SchemeDef {
+        SchemeDef::new(self, Setting::Optimal).with_pilot(self.model())
+    }
+
+    /// The estimator's model.
+    pub fn model(self) -> ap_mle::pilot::PilotModel {
+        match self {
+            PilotScheme::PilotGain => ap_mle::pilot::PilotModel::Gain,
+            PilotScheme::PilotClock => ap_mle::pilot::PilotModel::Clock,
+        }
+    }
+
+    /// The estimator's own bound (docs/model.md §11: never a tighter one).
+    pub fn bound(self) -> BoundKind {
+        match self {
+            PilotScheme::PilotGain => BoundKind::PilotGain,
+            PilotScheme::PilotClock => BoundKind::PilotClock,
+        }
+    }
+}
+
 /// The SNRs of the SNR figures, dB: −20 … 30 in steps of 5 (quick: −20 … 20 in steps of 10).
 pub fn snr_points(quick: bool) -> Vec<f64> {
     if quick {
@@ -86,7 +123,11 @@ impl Experiment for RmseVsSnr {
             x_axis: XAxis::Linear,
             y_label: "RMSE [m]",
             xs: snr_points(quick),
-            schemes: SnrScheme::ALL.iter().map(|s| s.def()).collect(),
+            schemes: SnrScheme::ALL
+                .iter()
+                .map(|s| s.def())
+                .chain(PilotScheme::ALL.iter().map(|s| s.def()))
+                .collect(),
             trials: monte_carlo_trials(quick, trials),
         }
     }
@@ -99,16 +140,27 @@ impl Experiment for RmseVsSnr {
         fixed_setting_unit(self, cx, unit)
     }
 
-    /// Every scheme's RMSE, and the three bounds of the first scheme (Optimal).
-    fn panels(&self, plan: &Plan, t: &[crate::engine::TableRow]) -> Vec<Panel> {
-        let names: Vec<&str> = plan.schemes.iter().map(|s| s.name).collect();
-        let mut series: Vec<Series> = names.iter().map(|s| Series::rmse(s, t)).collect();
-        if let Some(o) = names.first() {
-            for b in BoundKind::ALL {
-                series.push(Series::bound(o, b, format!("{o}: {}", b.name()), t));
-            }
+    /// The paper's six schemes' RMSE with the paper's three bounds of Optimal; then the Optimal
+    /// setting's three estimators, each with its own bound.
+    fn panels(&self, _plan: &Plan, t: &[crate::engine::TableRow]) -> Vec<Panel> {
+        let o = SnrScheme::Optimal.label();
+        let mut series: Vec<Series> = SnrScheme::ALL.iter().map(|s| Series::rmse(s.label(), t)).collect();
+        for b in [BoundKind::Conditional, BoundKind::KnownPilot, BoundKind::PaperStyle] {
+            series.push(Series::bound(o, b, format!("{o}: {}", b.name()), t));
         }
-        vec![Panel { caption: None, series }]
+        let mut own = vec![
+            Series::rmse(o, t),
+            Series::bound(o, BoundKind::Conditional, format!("{o}: {}", BoundKind::Conditional.name()), t),
+        ];
+        for p in PilotScheme::ALL {
+            let (name, b) = (p.label(), p.bound());
+            own.push(Series::rmse(name, t));
+            own.push(Series::bound(name, b, format!("{name}: {}", b.name()), t));
+        }
+        vec![
+            Panel { caption: Some("Algorithm 1, the paper's six schemes".into()), series },
+            Panel { caption: Some("Optimal setting: each estimator and its own bound".into()), series: own },
+        ]
     }
 
     fn x_text(&self, x: f64) -> String {
@@ -139,6 +191,8 @@ fn claims_rmse_vs_snr(cx: &mut Ctx, snr: &Loaded<Vec<TidyRow>>) -> Vec<ClaimResu
     let t8a = "read against the Conditional PEB of the Optimal setting (the estimator-matched bound): RMSE / PEB ≤ 1.2 at the highest SNR".to_string();
     let t8b = "read against the KnownPilot PEB (the paper's CRB, expected, L = 256) of the Optimal setting: RMSE / PEB ≤ 1.2 at the highest SNR".to_string();
     let t8c = "read against the paper-style CRB (KnownPilot, L = 1: what the paper plots) of the Optimal setting: RMSE / CRB ≤ 1.2 at the highest SNR".to_string();
+    let t8d = "read against an unsynchronised pilot receiver: RMSE of the pilot-clock estimator (Optimal setting, the same trials) / its own PilotClock PEB ≤ 1.2 at the highest SNR".to_string();
+    let t8e = "read against a synchronised pilot receiver: RMSE of the pilot-gain estimator (Optimal setting, the same trials) / its own PilotGain PEB ≤ 1.2 at the highest SNR".to_string();
     let t9 = "RMSE gain 1 − RMSE(Optimal) / RMSE(Phase-only) at the lowest SNR in [0.25, 0.55]".to_string();
     let t10 = "RMSE at the highest SNR: Single-carrier / each of Optimal, Random, Phase-only > 1".to_string();
     let t = match snr {
@@ -150,6 +204,8 @@ fn claims_rmse_vs_snr(cx: &mut Ctx, snr: &Loaded<Vec<TidyRow>>) -> Vec<ClaimResu
                 ("C8a", C8_WORDS, t8a),
                 ("C8b", C8_WORDS, t8b),
                 ("C8c", C8_WORDS, t8c),
+                ("C8d", C8_WORDS, t8d),
+                ("C8e", C8_WORDS, t8e),
                 ("C9", C9_WORDS, t9),
                 ("C10", C10_WORDS, t10),
             ]
@@ -233,6 +289,8 @@ fn claims_rmse_vs_snr(cx: &mut Ctx, snr: &Loaded<Vec<TidyRow>>) -> Vec<ClaimResu
     out.push(c8("C8a", C8_WORDS, t8a, Bound::Conditional, "Conditional PEB"));
     out.push(c8("C8b", C8_WORDS, t8b, Bound::KnownPilot, "KnownPilot PEB"));
     out.push(c8("C8c", C8_WORDS, t8c, Bound::PaperStyle, "paper-style CRB"));
+    out.push(c8_pilot(cx, t, "C8d", t8d, PilotScheme::PilotClock));
+    out.push(c8_pilot(cx, t, "C8e", t8e, PilotScheme::PilotGain));
 
     // C9: the gain of the TTDs over phase shifters only at the lowest SNR.
     let (est, data) = match rows_at(cx, f, t, &[SnrScheme::Optimal, SnrScheme::PhaseOnly], true) {
@@ -268,4 +326,47 @@ fn claims_rmse_vs_snr(cx: &mut Ctx, snr: &Loaded<Vec<TidyRow>>) -> Vec<ClaimResu
     };
     out.push(ClaimResult { id: "C10", figure: f, words: C10_WORDS, threshold: t10, checks, data });
     out
+}
+
+/// C8 read against a pilot receiver (docs/claims.md): the pilot estimator `p` on the Optimal
+/// setting at its highest SNR against its own bound; the data add Algorithm 1 against the same
+/// bound on the same trials (how far the paper's estimator is from that receiver).
+fn c8_pilot(cx: &mut Ctx, t: &[TidyRow], id: &'static str, threshold: String, p: PilotScheme) -> ClaimResult {
+    let f = Figure::RmseVsSnr;
+    let (b, name) = match p {
+        PilotScheme::PilotGain => (Bound::PilotGain, "PilotGain PEB"),
+        PilotScheme::PilotClock => (Bound::PilotClock, "PilotClock PEB"),
+    };
+    let quantity = format!("RMSE({}) / {name}", p.label());
+    let rows = rows_at(cx, f, t, &[p], false);
+    let alg1 = cx.series(f, t, SnrScheme::Optimal).map(|v| v[v.len() - 1]);
+    let (est, data) = match rows {
+        Ok(r) => {
+            let r = r[0];
+            let (rm, pb) = (rmse_of(f, r), bound_of(f, r, b));
+            let mut data = format!("at {}: RMSE {}, {name} {}", fmt_x(f, r.x), pm(&rm, " m"), pm(&pb, " m"));
+            if let Ok(a) = &alg1
+                && a.x == r.x
+            {
+                let ra = rmse_of(f, a);
+                let _ = write!(
+                    data,
+                    "; Algorithm 1 on the same trials: RMSE {} = {} × the {name}, {} × its Conditional PEB",
+                    pm(&ra, " m"),
+                    pm(&ratio_of(&ra, &pb), ""),
+                    pm(&ratio_of(&ra, &bound_of(f, a, Bound::Conditional)), "")
+                );
+            }
+            (ratio_of(&rm, &pb), data)
+        }
+        Err(e) => (Err(e), String::new()),
+    };
+    ClaimResult {
+        id,
+        figure: f,
+        words: C8_WORDS,
+        threshold,
+        checks: vec![check(quantity, "", Threshold::AtMost(1.2), est)],
+        data,
+    }
 }
