@@ -114,7 +114,7 @@ impl Experiment for RmseVsSnr {
     }
 
     fn title(&self) -> &'static str {
-        "RMSE of Algorithm 1 vs SNR"
+        "RMSE vs SNR: Algorithm 1 and the pilot estimators"
     }
 
     fn plan(&self, quick: bool, trials: Option<usize>) -> Plan {
