@@ -396,6 +396,32 @@ fn bounds_ladder_quick_orders_the_bounds_and_decides_its_claim() {
         assert_eq!(r["trials"], "2");
         assert!(num(r, "rmse_m") > 0.0);
     }
+    // The three estimators are those of `nfloc locate` on the same trials (seed 1, trials 0 and
+    // 1): one pilot-gain run reports Algorithm 1 and its pilot-clock stage on the same trials.
+    // 1e-12 relative: the two RMSE accumulators add the same squares in another order.
+    let loc = nfloc(&[
+        "locate",
+        "--analog",
+        "ps-focus",
+        "--snr-db",
+        "0",
+        "--trials",
+        "2",
+        "--estimator",
+        "pilot-gain",
+        "--json",
+    ]);
+    ok(&loc);
+    let j: serde_json::Value = serde_json::from_slice(&loc.stdout).unwrap();
+    for (scheme, want) in [
+        ("Algorithm 1 (ps-focus)", &j["algorithm1_same_trials"]["rmse_m"]),
+        ("pilot-clock (ps-focus)", &j["pilot_clock_stage"]["rmse_m"]),
+        ("pilot-gain (ps-focus)", &j["rmse_m"]),
+    ] {
+        let r = rows.iter().find(|r| r["x"] == "0" && r["scheme"] == scheme).unwrap();
+        let (got, want) = (num(r, "rmse_m"), want.as_f64().unwrap());
+        assert!((got / want - 1.0).abs() < 1e-12, "{scheme}: figure {got} vs locate {want}");
+    }
     let rep = nfloc_experiments::check_claims(&d).unwrap();
     let c14 = rep.claims.iter().find(|c| c.id == "C14").expect("C14");
     assert_eq!(c14.verdict(), nfloc_experiments::Verdict::Holds, "{}", c14.ours());
