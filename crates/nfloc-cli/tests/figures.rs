@@ -405,7 +405,7 @@ fn quantisation_quick_run() {
     let text = std::fs::read_to_string(d.join("quantisation.csv")).unwrap();
     assert_eq!(
         text.lines().next().unwrap(),
-        "x,scheme,trials,rmse_m,rmse_ci95_lo_m,rmse_ci95_hi_m,peb_known_pilot_m,peb_conditional_m,peb_paper_style_m,sweep,phase_bits,ttd_step_s"
+        "x,scheme,trials,rmse_m,rmse_ci95_lo_m,rmse_ci95_hi_m,peb_known_pilot_m,peb_conditional_m,peb_paper_style_m,peb_pilot_gain_m,peb_pilot_clock_m,sweep,phase_bits,ttd_step_s"
     );
     let rows = read_table(&d.join("quantisation.csv")).unwrap();
     let num = |r: &std::collections::BTreeMap<String, String>, k: &str| -> f64 {
@@ -444,4 +444,74 @@ fn quantisation_quick_run() {
         let c = rep.claims.iter().find(|c| c.id == id).unwrap();
         assert_ne!(c.verdict(), Verdict::NotCheckable, "{id}: {}", c.ours());
     }
+}
+
+/// `bounds-ladder --quick`: 5 SNRs × 3 estimators on ps-focus, the four bounds in ladder order
+/// with the magnitudes of docs/model.md §11, its claim C15 holding, a parts line from before the
+/// pilot bounds refused as damaged, and its pictures.
+#[test]
+fn bounds_ladder_quick_orders_the_bounds_and_decides_its_claim() {
+    let d = dir("ladder");
+    let ds = d.to_str().unwrap();
+    let out = nfloc(&["figure", "bounds-ladder", "--quick", "--trials", "2", "--json", "--out", ds]);
+    ok(&out);
+    let rows = nfloc_experiments::read_table(&d.join("bounds-ladder.csv")).unwrap();
+    assert_eq!(rows.len(), 15);
+    let num = |r: &std::collections::BTreeMap<String, String>, k: &str| -> f64 {
+        r[k].parse().unwrap_or_else(|_| panic!("{k} = {:?}", r[k]))
+    };
+    for r in &rows {
+        let b = ["peb_known_pilot_m", "peb_pilot_gain_m", "peb_pilot_clock_m", "peb_conditional_m"]
+            .map(|k| num(r, k));
+        assert!(b.windows(2).all(|w| w[0] < w[1]), "ladder out of order: {r:?}");
+        if r["x"] == "0" {
+            // docs/model.md §11 (ps-focus on user 0, 0 dB, user-averaged; 4 digits there):
+            // 3.527e-4, 3.601e-4, 0.2400, 0.2480 m. 1e-3 relative: the rounding of 4 digits.
+            for (v, want) in b.iter().zip([3.527e-4, 3.601e-4, 0.2400, 0.2480]) {
+                assert!((v / want - 1.0).abs() < 1e-3, "{v} vs {want} in {r:?}");
+            }
+        }
+        assert_eq!(r["trials"], "2");
+        assert!(num(r, "rmse_m") > 0.0);
+    }
+    // The three estimators are those of `nfloc locate` on the same trials (seed 1, trials 0 and
+    // 1): one pilot-gain run reports Algorithm 1 and its pilot-clock stage on the same trials.
+    // 1e-12 relative: the two RMSE accumulators add the same squares in another order.
+    let loc = nfloc(&[
+        "locate",
+        "--analog",
+        "ps-focus",
+        "--snr-db",
+        "0",
+        "--trials",
+        "2",
+        "--estimator",
+        "pilot-gain",
+        "--json",
+    ]);
+    ok(&loc);
+    let j: serde_json::Value = serde_json::from_slice(&loc.stdout).unwrap();
+    for (scheme, want) in [
+        ("Algorithm 1 (ps-focus)", &j["algorithm1_same_trials"]["rmse_m"]),
+        ("pilot-clock (ps-focus)", &j["pilot_clock_stage"]["rmse_m"]),
+        ("pilot-gain (ps-focus)", &j["rmse_m"]),
+    ] {
+        let r = rows.iter().find(|r| r["x"] == "0" && r["scheme"] == scheme).unwrap();
+        let (got, want) = (num(r, "rmse_m"), want.as_f64().unwrap());
+        assert!((got / want - 1.0).abs() < 1e-12, "{scheme}: figure {got} vs locate {want}");
+    }
+    let rep = nfloc_experiments::check_claims(&d).unwrap();
+    let c15 = rep.claims.iter().find(|c| c.id == "C15").expect("C15");
+    assert_eq!(c15.verdict(), nfloc_experiments::Verdict::Holds, "{}", c15.ours());
+    assert!(c15.data.contains("synchronisation"), "{}", c15.data);
+    for ext in ["png", "svg"] {
+        assert!(std::fs::metadata(d.join(format!("bounds-ladder.{ext}"))).unwrap().len() > 1000);
+    }
+    // A unit line without the pilot bounds (written before they existed) is damaged, not read
+    // as empty pilot cells: --resume refuses it and names the field.
+    let mut l = lines(&parts(&d, "bounds-ladder"));
+    l[1] = l[1].replacen(",\"peb_pilot_gain_m\":", ",\"old_field\":", 1);
+    std::fs::write(parts(&d, "bounds-ladder"), l.concat()).unwrap();
+    let again = nfloc(&["figure", "bounds-ladder", "--quick", "--trials", "2", "--resume", "--out", ds]);
+    fails(&again, 2, &["line 2", "peb_pilot_gain_m"]);
 }

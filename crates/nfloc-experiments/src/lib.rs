@@ -89,4 +89,7 @@ registry! {
     RmseVsM => rmse_vs_m::RmseVsM, "rmse-vs-m",
     /// Designs for quantised hardware: PEB and RMSE vs phase bits, PEB vs TTD step, 10 dB.
     Quantisation => quantisation::Quantisation, "quantisation",
+    /// The four bounds (KnownPilot ≤ PilotGain ≤ PilotClock ≤ Conditional) and their three
+    /// estimators vs SNR, ps-focus on user 0, each gap labelled with its cause.
+    BoundsLadder => bounds_ladder::BoundsLadder, "bounds-ladder",
 }
