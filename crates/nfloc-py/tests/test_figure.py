@@ -87,6 +87,7 @@ def test_the_table_and_the_npz_are_the_csv(runs):
     assert header == [
         "x", "scheme", "trials", "rmse_m", "rmse_ci95_lo_m", "rmse_ci95_hi_m",
         "peb_known_pilot_m", "peb_conditional_m", "peb_paper_style_m",
+        "peb_pilot_gain_m", "peb_pilot_clock_m",
     ]
     assert len(rows) == 5 * 6
     with np.load(d_cli / f"{NAME}.npz") as z:

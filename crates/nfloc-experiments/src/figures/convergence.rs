@@ -244,25 +244,45 @@ const C4_WORDS: &str = "Once the initial error is small enough, e.g., 0.5 m, it 
 
 const C5_WORDS: &str = "the localization accuracy has been improved from decimeter level to centimeter level";
 
-fn claims_convergence(cx: &mut Ctx) -> Vec<ClaimResult> {
+/// C3, C4 and C5 read on one pair of Algorithm 2 series: `start` (C3, C5: from the random start)
+/// and `s05` (C4: from a prior error of σ = 0.5 m), against the paper's Random and Optimal.
+struct C3To5 {
+    /// The ids of the three claims.
+    ids: [&'static str; 3],
+    /// Their thresholds, in words.
+    thresholds: [String; 3],
+    /// The series of C3 and C5.
+    start: ConvergenceScheme,
+    /// Its name in the checks: `NAME (iteration 0)`, or `NAME, iteration 0)` inside its own
+    /// closing parenthesis.
+    start_in_check: &'static str,
+    /// The series of C4.
+    s05: ConvergenceScheme,
+    /// Its name in the check, before `(sigma = 0.5 m, …)`.
+    s05_in_check: &'static str,
+    /// A further reference printed in the data line (ours: Optimal (peb-conditional)).
+    reference: Option<ConvergenceScheme>,
+}
+
+fn claims_c3_to_c5(cx: &mut Ctx, c: C3To5) -> Vec<ClaimResult> {
+    use ConvergenceScheme as C;
     let f = Figure::Convergence;
-    let t3 = "RMSE (docs/model.md §9) at −5 dB: Alternating at iteration 0 / Random in [0.5, 2], and Alternating at the last iteration / Optimal ≤ 1.5".to_string();
-    let t4 = "RMSE at −5 dB: Alternating (sigma = 0.5 m) at the last iteration / Optimal ≤ 1.2".to_string();
-    let t5 = "RMSE of Alternating at −5 dB: iteration 0 ≥ 0.1 m and the last iteration < 0.1 m".to_string();
+    let [t3, t4, t5] = c.thresholds;
     let t = match cx.load(f, read_tidy) {
         Loaded::Ok(t) => t,
         Loaded::Failed(why) => {
             return vec![
-                unchecked("C3", f, C3_WORDS, t3, why.clone()),
-                unchecked("C4", f, C4_WORDS, t4, why.clone()),
-                unchecked("C5", f, C5_WORDS, t5, why),
+                unchecked(c.ids[0], f, C3_WORDS, t3, why.clone()),
+                unchecked(c.ids[1], f, C4_WORDS, t4, why.clone()),
+                unchecked(c.ids[2], f, C5_WORDS, t5, why),
             ];
         }
     };
-    let alt = cx.series(f, &t, ConvergenceScheme::Alternating);
-    let rnd = cx.series(f, &t, ConvergenceScheme::Random);
-    let opt = cx.series(f, &t, ConvergenceScheme::Optimal);
-    let s05 = cx.series(f, &t, ConvergenceScheme::Prior05);
+    let alt = cx.series(f, &t, c.start);
+    let rnd = cx.series(f, &t, C::Random);
+    let opt = cx.series(f, &t, C::Optimal);
+    let s05 = cx.series(f, &t, c.s05);
+    let reference = c.reference.map(|r| (r, cx.series(f, &t, r)));
     // Random and Optimal do not iterate: their value at iteration 0 is the reference.
     let first = |s: &Result<Vec<&TidyRow>, String>| -> Result<Estimate, String> {
         let s = s.as_ref().map_err(Clone::clone)?;
@@ -278,29 +298,41 @@ fn claims_convergence(cx: &mut Ctx) -> Vec<ClaimResult> {
     let last_x =
         alt.as_ref().ok().map(|s| fmt_x(f, s[s.len() - 1].x)).unwrap_or_else(|| "the last iteration".into());
     let (a0, an, r, o, s) = (first(&alt), last(&alt), first(&rnd), first(&opt), last(&s05));
+    let reference = reference
+        .map(|(id, series)| format!("; {} {}", id.label(), pm(&first(&series), " m")))
+        .unwrap_or_default();
     let data = format!(
-        "RMSE: Alternating {} (iteration 0) -> {} ({last_x}); Random {}; Optimal {}; Alternating (sigma = 0.5 m) {} ({last_x})",
+        "RMSE: {} {} (iteration 0) -> {} ({last_x}); Random {}; Optimal {}{reference}; {} {} ({last_x})",
+        c.start.label(),
         pm(&a0, " m"),
         pm(&an, " m"),
         pm(&r, " m"),
         pm(&o, " m"),
+        c.s05.label(),
         pm(&s, " m")
     );
+    let (start, s05) = (c.start_in_check, c.s05_in_check);
+    let inside = |name: &str, what: &str| -> String {
+        match name.strip_suffix(')') {
+            Some(open) => format!("{open}, {what})"),
+            None => format!("{name} ({what})"),
+        }
+    };
     vec![
         ClaimResult {
-            id: "C3",
+            id: c.ids[0],
             figure: f,
             words: C3_WORDS,
             threshold: t3,
             checks: vec![
                 check(
-                    "Alternating (iteration 0) / Random".into(),
+                    format!("{} / Random", inside(start, "iteration 0")),
                     "",
                     Threshold::Within(0.5, 2.0),
                     ratio_of(&a0, &r),
                 ),
                 check(
-                    format!("Alternating ({last_x}) / Optimal"),
+                    format!("{} / Optimal", inside(start, &last_x)),
                     "",
                     Threshold::AtMost(1.5),
                     ratio_of(&an, &o),
@@ -309,12 +341,12 @@ fn claims_convergence(cx: &mut Ctx) -> Vec<ClaimResult> {
             data: data.clone(),
         },
         ClaimResult {
-            id: "C4",
+            id: c.ids[1],
             figure: f,
             words: C4_WORDS,
             threshold: t4,
             checks: vec![check(
-                format!("Alternating (sigma = 0.5 m, {last_x}) / Optimal"),
+                format!("{} / Optimal", inside(s05, &format!("sigma = 0.5 m, {last_x}"))),
                 "",
                 Threshold::AtMost(1.2),
                 ratio_of(&s, &o),
@@ -322,17 +354,36 @@ fn claims_convergence(cx: &mut Ctx) -> Vec<ClaimResult> {
             data: data.clone(),
         },
         ClaimResult {
-            id: "C5",
+            id: c.ids[2],
             figure: f,
             words: C5_WORDS,
             threshold: t5,
             checks: vec![
-                check("RMSE(Alternating, iteration 0)".into(), " m", Threshold::AtLeast(0.1), a0),
-                check(format!("RMSE(Alternating, {last_x})"), " m", Threshold::Below(0.1), an),
+                check(format!("RMSE({start}, iteration 0)"), " m", Threshold::AtLeast(0.1), a0),
+                check(format!("RMSE({start}, {last_x})"), " m", Threshold::Below(0.1), an),
             ],
             data,
         },
     ]
+}
+
+/// The paper's C3, C4 and C5 on the paper's Alternating series.
+fn claims_convergence(cx: &mut Ctx) -> Vec<ClaimResult> {
+    let t3 = "RMSE (docs/model.md §9) at −5 dB: Alternating at iteration 0 / Random in [0.5, 2], and Alternating at the last iteration / Optimal ≤ 1.5".to_string();
+    let t4 = "RMSE at −5 dB: Alternating (sigma = 0.5 m) at the last iteration / Optimal ≤ 1.2".to_string();
+    let t5 = "RMSE of Alternating at −5 dB: iteration 0 ≥ 0.1 m and the last iteration < 0.1 m".to_string();
+    claims_c3_to_c5(
+        cx,
+        C3To5 {
+            ids: ["C3", "C4", "C5"],
+            thresholds: [t3, t4, t5],
+            start: ConvergenceScheme::Alternating,
+            start_in_check: "Alternating",
+            s05: ConvergenceScheme::Prior05,
+            s05_in_check: "Alternating",
+            reference: None,
+        },
+    )
 }
 
 /// The row of a series at iteration `it`.
@@ -348,108 +399,23 @@ fn at_iteration(f: Figure, s: &Result<Vec<&TidyRow>, String>, it: usize) -> Resu
 /// paper's thresholds, the robust random start for C3 and C5, the robust σ = 0.5 m start for C4
 /// (docs/claims.md, "C3, C4, C5 read again (ours)").
 fn claims_ours(cx: &mut Ctx) -> Vec<ClaimResult> {
-    use ConvergenceScheme as C;
-    let f = Figure::Convergence;
     let t3 = "as C3, with Alternating robust (random start): its iteration 0 / Random in [0.5, 2], its last iteration / Optimal ≤ 1.5".to_string();
     let t4 = "as C4, with Alternating robust (sigma = 0.5 m): its last iteration / Optimal ≤ 1.2".to_string();
     let t5 =
         "as C5, with Alternating robust (random start): iteration 0 ≥ 0.1 m and the last iteration < 0.1 m"
             .to_string();
-    let t = match cx.load(f, read_tidy) {
-        Loaded::Ok(t) => t,
-        Loaded::Failed(why) => {
-            return vec![
-                unchecked("C3o", f, C3_WORDS, t3, why.clone()),
-                unchecked("C4o", f, C4_WORDS, t4, why.clone()),
-                unchecked("C5o", f, C5_WORDS, t5, why),
-            ];
-        }
-    };
-    let rr = cx.series(f, &t, C::RobustRandom);
-    let r05 = cx.series(f, &t, C::Robust05);
-    let rnd = cx.series(f, &t, C::Random);
-    let opt = cx.series(f, &t, C::Optimal);
-    let optp = cx.series(f, &t, C::OptimalPebConditional);
-    let first = |s: &Result<Vec<&TidyRow>, String>| -> Result<Estimate, String> {
-        let s = s.as_ref().map_err(Clone::clone)?;
-        rmse_of(f, s[0])
-    };
-    let last = |s: &Result<Vec<&TidyRow>, String>| -> Result<Estimate, String> {
-        let s = s.as_ref().map_err(Clone::clone)?;
-        if s.len() < 2 {
-            return Err(format!("\"{}\" has fewer than 2 iterations", s[0].scheme));
-        }
-        rmse_of(f, s[s.len() - 1])
-    };
-    let last_x =
-        rr.as_ref().ok().map(|s| fmt_x(f, s[s.len() - 1].x)).unwrap_or_else(|| "the last iteration".into());
-    let (a0, an, r, o, op, s) = (first(&rr), last(&rr), first(&rnd), first(&opt), first(&optp), last(&r05));
-    let data = format!(
-        "RMSE: Alternating robust (random start) {} (iteration 0) -> {} ({last_x}); Random {}; Optimal {}; Optimal (peb-conditional) {}; Alternating robust (sigma = 0.5 m) {} ({last_x})",
-        pm(&a0, " m"),
-        pm(&an, " m"),
-        pm(&r, " m"),
-        pm(&o, " m"),
-        pm(&op, " m"),
-        pm(&s, " m")
-    );
-    vec![
-        ClaimResult {
-            id: "C3o",
-            figure: f,
-            words: C3_WORDS,
-            threshold: t3,
-            checks: vec![
-                check(
-                    "Alternating robust (random start, iteration 0) / Random".into(),
-                    "",
-                    Threshold::Within(0.5, 2.0),
-                    ratio_of(&a0, &r),
-                ),
-                check(
-                    format!("Alternating robust (random start, {last_x}) / Optimal"),
-                    "",
-                    Threshold::AtMost(1.5),
-                    ratio_of(&an, &o),
-                ),
-            ],
-            data: data.clone(),
+    claims_c3_to_c5(
+        cx,
+        C3To5 {
+            ids: ["C3o", "C4o", "C5o"],
+            thresholds: [t3, t4, t5],
+            start: ConvergenceScheme::RobustRandom,
+            start_in_check: "Alternating robust (random start)",
+            s05: ConvergenceScheme::Robust05,
+            s05_in_check: "Alternating robust",
+            reference: Some(ConvergenceScheme::OptimalPebConditional),
         },
-        ClaimResult {
-            id: "C4o",
-            figure: f,
-            words: C4_WORDS,
-            threshold: t4,
-            checks: vec![check(
-                format!("Alternating robust (sigma = 0.5 m, {last_x}) / Optimal"),
-                "",
-                Threshold::AtMost(1.2),
-                ratio_of(&s, &o),
-            )],
-            data: data.clone(),
-        },
-        ClaimResult {
-            id: "C5o",
-            figure: f,
-            words: C5_WORDS,
-            threshold: t5,
-            checks: vec![
-                check(
-                    "RMSE(Alternating robust (random start), iteration 0)".into(),
-                    " m",
-                    Threshold::AtLeast(0.1),
-                    a0,
-                ),
-                check(
-                    format!("RMSE(Alternating robust (random start), {last_x})"),
-                    " m",
-                    Threshold::Below(0.1),
-                    an,
-                ),
-            ],
-            data,
-        },
-    ]
+    )
 }
 
 const I17A_WORDS: &str = "(issue 17, not the paper) With the robust objective, the start sigma in {0.5, 1} m and a random start all reach, by iteration 4, an RMSE <= 1.2x that of the same objective designed at the true positions";
