@@ -195,30 +195,42 @@ pub fn peb_map(
 
 /// An aligned human-readable table of the rows.
 pub fn crb_table(rows: &[CrbRow]) -> String {
-    let k = rows.first().map_or(0, |r| r.peb.per_user_m.len());
-    let mut head = format!("{:>8}  {:<12} {:>12} {:>12}", "SNR[dB]", "bound", "PEB[m]", "mean PEB[m]");
+    aligned_table(
+        &[("PEB", "m"), ("std_d", "m"), ("std_th", "rad")],
+        rows.iter().map(|r| {
+            let p = &r.peb;
+            let users = (0..p.per_user_m.len())
+                .map(|i| vec![Some(p.per_user_m[i]), Some(p.std_range_m[i]), Some(p.std_angle_rad[i])])
+                .collect();
+            (r.snr_db, r.bound, p.total_m, p.user_mean_m, users)
+        }),
+    )
+}
+
+/// The table of [`crb_table`] and [`planar_crb_table`]: one line per (SNR, bound) with the total
+/// and user-averaged PEB, then per user one column per `(name, unit)` of `per_user` (headed
+/// `name{k}[unit]`), every number with 4 significant digits and a missing one as `n/a`. Each row
+/// gives `(SNR in dB, bound, total PEB, user-mean PEB, per user its cells)`.
+fn aligned_table(
+    per_user: &[(&str, &str)],
+    rows: impl Iterator<Item = (f64, BoundSeries, f64, f64, Vec<Vec<Option<f64>>>)>,
+) -> String {
+    let rows: Vec<_> = rows.collect();
+    let k = rows.first().map_or(0, |r| r.4.len());
+    let mut out = format!("{:>8}  {:<12} {:>12} {:>12}", "SNR[dB]", "bound", "PEB[m]", "mean PEB[m]");
     for i in 0..k {
-        head.push_str(&format!(
-            " {:>12} {:>12} {:>12}",
-            format!("PEB{i}[m]"),
-            format!("std_d{i}[m]"),
-            format!("std_th{i}[rad]")
-        ));
+        for (name, unit) in per_user {
+            out.push_str(&format!(" {:>12}", format!("{name}{i}[{unit}]")));
+        }
     }
-    let mut out = head + "\n";
-    for r in rows {
-        out.push_str(&format!(
-            "{:>8.2}  {:<12} {:>12.3e} {:>12.3e}",
-            r.snr_db,
-            r.bound.name(),
-            r.peb.total_m,
-            r.peb.user_mean_m
-        ));
-        for i in 0..k {
-            out.push_str(&format!(
-                " {:>12.3e} {:>12.3e} {:>12.3e}",
-                r.peb.per_user_m[i], r.peb.std_range_m[i], r.peb.std_angle_rad[i]
-            ));
+    out.push('\n');
+    for (snr_db, bound, total, mean, users) in &rows {
+        out.push_str(&format!("{snr_db:>8.2}  {:<12} {total:>12.3e} {mean:>12.3e}", bound.name()));
+        for cell in users.iter().flatten() {
+            match cell {
+                Some(v) => out.push_str(&format!(" {v:>12.3e}")),
+                None => out.push_str(&format!(" {:>12}", "n/a")),
+            }
         }
         out.push('\n');
     }
@@ -325,38 +337,19 @@ impl PlanarCrbRow {
 /// An aligned human-readable table of planar rows: per user the 3-D PEB, the range, azimuth and
 /// elevation standard deviations with their units.
 pub fn planar_crb_table(rows: &[PlanarCrbRow]) -> String {
-    let k = rows.first().map_or(0, |r| r.peb.per_user_m.len());
-    let mut head = format!("{:>8}  {:<12} {:>12} {:>12}", "SNR[dB]", "bound", "PEB[m]", "mean PEB[m]");
-    for i in 0..k {
-        head.push_str(&format!(
-            " {:>12} {:>12} {:>12} {:>12}",
-            format!("PEB{i}[m]"),
-            format!("std_d{i}[m]"),
-            format!("std_th{i}[rad]"),
-            format!("std_ph{i}[rad]")
-        ));
-    }
-    let mut out = head + "\n";
-    for r in rows {
-        let p = &r.peb;
-        out.push_str(&format!(
-            "{:>8.2}  {:<12} {:>12.3e} {:>12.3e}",
-            r.snr_db,
-            r.bound.name(),
-            p.total_m,
-            p.user_mean_m
-        ));
-        for i in 0..k {
-            let ph =
-                p.std_elevation_rad.as_ref().map_or_else(|| "n/a".to_string(), |e| format!("{:.3e}", e[i]));
-            out.push_str(&format!(
-                " {:>12.3e} {:>12.3e} {:>12.3e} {:>12}",
-                p.per_user_m[i], p.std_range_m[i], p.std_azimuth_rad[i], ph
-            ));
-        }
-        out.push('\n');
-    }
-    out
+    aligned_table(
+        &[("PEB", "m"), ("std_d", "m"), ("std_th", "rad"), ("std_ph", "rad")],
+        rows.iter().map(|r| {
+            let p = &r.peb;
+            let users = (0..p.per_user_m.len())
+                .map(|i| {
+                    let ph = p.std_elevation_rad.as_ref().map(|e| e[i]);
+                    vec![Some(p.per_user_m[i]), Some(p.std_range_m[i]), Some(p.std_azimuth_rad[i]), ph]
+                })
+                .collect();
+            (r.snr_db, r.bound, p.total_m, p.user_mean_m, users)
+        }),
+    )
 }
 
 /// The single-user PEB map of a planar array on a plane of points (docs/model.md §10; the `K = 1`
