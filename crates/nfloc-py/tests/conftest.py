@@ -63,3 +63,42 @@ def cli_error(cli):
         return r.returncode, msg[len("error: ") :]
 
     return run
+
+
+@pytest.fixture(scope="session")
+def sigint_during():
+    """``sigint_during(setup, call, after_s, timeout_s)``: runs ``setup`` then ``call`` (Python
+    source, one statement each; ``sys``, ``time`` and ``nfloc`` are imported) in a fresh
+    interpreter, sends SIGINT ``after_s`` seconds after ``setup`` is done, and returns
+    ``(returncode, stdout, stderr, latency_s)``. The child exits 0 printing ``interrupted …`` if
+    the call raised KeyboardInterrupt, 3 printing ``finished`` if it ran to its end."""
+    import signal
+    import sys
+    import textwrap
+    import time
+
+    def run(setup: str, call: str, after_s: float, timeout_s: float) -> tuple[int, str, str, float]:
+        code = textwrap.dedent(
+            f"""
+            import sys, time, nfloc
+            {setup}
+            print("ready", flush=True)
+            t0 = time.perf_counter()
+            try:
+                {call}
+            except KeyboardInterrupt:
+                print(f"interrupted {{time.perf_counter() - t0:.3f}}", flush=True)
+                sys.exit(0)
+            print("finished", flush=True)
+            sys.exit(3)
+            """
+        )
+        p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        assert p.stdout.readline().strip() == "ready"
+        time.sleep(after_s)
+        sent = time.perf_counter()
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=timeout_s)
+        return p.returncode, out, err, time.perf_counter() - sent
+
+    return run

@@ -7,11 +7,6 @@ from __future__ import annotations
 import csv
 import math
 import re
-import signal
-import subprocess
-import sys
-import textwrap
-import time
 import zipfile
 
 import numpy as np
@@ -148,33 +143,16 @@ SMALL = {
 }
 
 
-def test_ctrl_c_interrupts_a_figure_and_keeps_the_finished_units(tmp_path):
+def test_ctrl_c_interrupts_a_figure_and_keeps_the_finished_units(tmp_path, sigint_during):
     """SIGINT during a long figure raises KeyboardInterrupt once the running unit finishes; the
     parts file keeps the header and every finished unit, and no table is written."""
-    code = textwrap.dedent(
-        f"""
-        import sys, time, nfloc
-        sc = nfloc.Scenario.from_dict({SMALL!r})
-        print("ready", flush=True)
-        t0 = time.perf_counter()
-        try:
-            nfloc.figure("rmse-vs-snr", quick=False, trials=1000, scenario=sc, threads=1,
-                         out={str(tmp_path)!r})
-        except KeyboardInterrupt:
-            print(f"interrupted {{time.perf_counter() - t0:.3f}}", flush=True)
-            sys.exit(0)
-        print("finished", flush=True)
-        sys.exit(3)
-        """
+    code, out, err, latency = sigint_during(
+        f"sc = nfloc.Scenario.from_dict({SMALL!r})",
+        f"nfloc.figure('rmse-vs-snr', quick=False, trials=1000, scenario=sc, threads=1, out={str(tmp_path)!r})",
+        3.0,
+        120,
     )
-    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert p.stdout.readline().strip() == "ready"
-    time.sleep(3.0)
-    sent = time.perf_counter()
-    p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=120)
-    latency = time.perf_counter() - sent
-    assert p.returncode == 0, (out, err)
+    assert code == 0, (out, err)
     assert out.startswith("interrupted"), (out, err)
     # One unit (10 trials of a 64-element array, or one design) per worker: seconds at most.
     assert latency < 60, f"{latency:.1f} s from SIGINT to KeyboardInterrupt"

@@ -3,10 +3,6 @@
 from __future__ import annotations
 
 import os
-import signal
-import subprocess
-import sys
-import textwrap
 import threading
 import time
 
@@ -93,32 +89,15 @@ def test_two_threads_locate_concurrently(setup):
     np.testing.assert_array_equal(short.estimates, results["long"].estimates[:16])
 
 
-def test_ctrl_c_interrupts_locate():
+def test_ctrl_c_interrupts_locate(sigint_during):
     """SIGINT during a long locate raises KeyboardInterrupt within a chunk of trials."""
-    code = textwrap.dedent(
-        f"""
-        import sys, time, nfloc
-        sc = nfloc.Scenario.from_dict({SMALL!r})
-        a = nfloc.Analog.preset("random", sc, seed=3)
-        print("ready", flush=True)
-        t0 = time.perf_counter()
-        try:
-            nfloc.locate(sc, a, 20.0, 1_000_000, threads=1)
-        except KeyboardInterrupt:
-            print(f"interrupted {{time.perf_counter() - t0:.3f}}", flush=True)
-            sys.exit(0)
-        print("finished", flush=True)
-        sys.exit(3)
-        """
+    code, out, err, latency = sigint_during(
+        f"sc = nfloc.Scenario.from_dict({SMALL!r}); a = nfloc.Analog.preset('random', sc, seed=3)",
+        "nfloc.locate(sc, a, 20.0, 1_000_000, threads=1)",
+        1.0,
+        60,
     )
-    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert p.stdout.readline().strip() == "ready"
-    time.sleep(1.0)
-    sent = time.perf_counter()
-    p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=60)
-    latency = time.perf_counter() - sent
-    assert p.returncode == 0, (out, err)
+    assert code == 0, (out, err)
     assert out.startswith("interrupted"), (out, err)
     # A chunk is 32 trials of a few ms (debug or release): far below 30 s even on a loaded machine.
     assert latency < 30, f"{latency:.1f} s from SIGINT to KeyboardInterrupt"
