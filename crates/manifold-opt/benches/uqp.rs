@@ -1,7 +1,8 @@
 //! Criterion bench on the vendored instances (`tests/data/`, see its PROVENANCE.md), one id per instance
 //! and solver, from the stored start; and, on the N = 256 instances, the time the default solver
 //! takes to reach Pymanopt's recorded objective (`to-peer-objective/<instance>`, see
-//! [`to_peer_objective`]).
+//! [`to_peer_objective`]); and the same for [`ConjugateGradient::pymanopt`], Pymanopt's own
+//! algorithm (`to-peer-objective-pymanopt-rule/<instance>`), the comparison of issue 18.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use manifold_opt::instance::UqpInstance;
@@ -79,6 +80,17 @@ fn to_peer_objective(inst: &UqpInstance, target: f64) -> Option<ToTarget> {
     })
 }
 
+/// [`ConjugateGradient::pymanopt`] capped at the first iterate that reaches `target`.
+fn pymanopt_rule_to_peer_objective(inst: &UqpInstance, target: f64) -> Option<ConjugateGradient> {
+    let m = ComplexCircle::new(inst.dim());
+    let mut p = QuadraticForm::maximize_dense(inst.r.as_ref());
+    let mut obs = FirstReach { target, stage: 0, seen_start: false, at: None };
+    ConjugateGradient::pymanopt().solve_observed(&m, &mut p, &inst.a0, &mut obs).unwrap();
+    let (_, it) = obs.at?;
+    let stop = StoppingCriteria::default().grad_norm_rel(0.0).unwrap().max_iterations(it.max(1)).unwrap();
+    Some(ConjugateGradient::pymanopt().stopping(stop))
+}
+
 fn bench(c: &mut Criterion) {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
     let mut g = c.benchmark_group("uqp");
@@ -118,6 +130,23 @@ fn bench(c: &mut Criterion) {
             g.bench_with_input(BenchmarkId::new("power+cg", name), &inst, |b, i| {
                 b.iter(|| pc.solve(&m, &mut p.clone(), &i.a0).unwrap().cost)
             });
+        }
+        match pymanopt_rule_to_peer_objective(&inst, target) {
+            None => eprintln!("{name}: the Pymanopt rule does not reach Pymanopt's {target:.10}"),
+            Some(v) => {
+                let s = v.solve(&m, &mut p.clone(), &inst.a0).unwrap();
+                assert!(-s.cost >= target * (1.0 - REACH), "{name}: the capped run does not reach {target}");
+                eprintln!(
+                    "{name}: the Pymanopt rule reaches {target:.10} at {:.10} after {} iterations, {} \
+                     products",
+                    -s.cost, s.info.iterations, s.info.cost_evaluations
+                );
+                g.bench_with_input(
+                    BenchmarkId::new("to-peer-objective-pymanopt-rule", name),
+                    &inst,
+                    |b, i| b.iter(|| v.solve(&m, &mut p.clone(), &i.a0).unwrap().cost),
+                );
+            }
         }
         let Some(capped) = to_peer_objective(&inst, target) else {
             let s = pc.solve(&m, &mut p.clone(), &inst.a0).unwrap();

@@ -1,6 +1,6 @@
 //! Solve a unimodular quadratic program instance (the JSON format of `tests/data/`):
 //!
-//! `cargo run --release -p manifold-opt --example uqp -- --instance FILE [--solver cg-pr|cg-hs|cg-fr|cg-hz|sd|power|power+cg] [--initial quadratic|adaptive] [--switch REL] [--starts K] --json`
+//! `cargo run --release -p manifold-opt --example uqp -- --instance FILE [--solver cg-pr|cg-hs|cg-fr|cg-hz|cg-pymanopt|sd|power|power+cg] [--initial quadratic|adaptive] [--switch REL] [--starts K] --json`
 //!
 //! Starts from the stored `a0` (or from the first `K` stored multi-start phases with
 //! `--starts K`, keeping the best) and prints one JSON line; `seconds` is the median of 7 solves
@@ -74,6 +74,7 @@ fn main() {
         "cg-hs" => Choice::Cg(cg(BetaRule::HestenesStiefel)),
         "cg-fr" => Choice::Cg(cg(BetaRule::FletcherReeves)),
         "cg-hz" => Choice::Cg(cg(BetaRule::HagerZhang)),
+        "cg-pymanopt" => Choice::Cg(ConjugateGradient::pymanopt()),
         "sd" => Choice::Sd(SteepestDescent { line_search: ls, ..Default::default() }),
         "power" => Choice::Power(PhasePowerIteration::default()),
         "power+cg" => {

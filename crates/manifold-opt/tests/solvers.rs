@@ -274,6 +274,9 @@ fn check_rank_one(seed: u64, n: usize) -> Result<(), String> {
     let x0 = m.random_point(&mut rng(seed + 1));
     for sol in [
         ConjugateGradient::default().solve(&m, &mut QuadraticForm::maximize_dense(rm.as_ref()), &x0).unwrap(),
+        ConjugateGradient::pymanopt()
+            .solve(&m, &mut QuadraticForm::maximize_dense(rm.as_ref()), &x0)
+            .unwrap(),
         PowerThenCg::default().solve(&m, &mut QuadraticForm::maximize_dense(rm.as_ref()), &x0).unwrap(),
         PhasePowerIteration::default()
             .solve(&m, &mut QuadraticForm::maximize_dense(rm.as_ref()), &x0)
@@ -393,4 +396,35 @@ fn invalid_parameters_and_starts_are_errors() {
             .solve(&m, &mut QuadraticForm::maximize_dense(r.as_ref()), &short)
             .is_err()
     );
+}
+/// A rank-one case where Pymanopt 2.2.1's `ConjugateGradient()` stalls (run outside the
+/// repository on this `R` and start, numpy 2.4.6): its costs are −0.3114119174764838,
+/// −9.369279256915094, −78.35918254328047, then the line search fails (the doubled step, 8.7
+/// long, meets a direction 5× longer, and ten halvings do not bring the step back) and it stops
+/// at 78.36 of the optimum 480.64. [`ConjugateGradient::pymanopt`] takes the same first steps
+/// (so its rule is Pymanopt's; `1e-12` relative allows the rounding of `aᴴRa` by another BLAS),
+/// then retries along −grad once and reaches the closed form `(Σ|u_n|)²`.
+#[test]
+fn pymanopt_rule_takes_pymanopts_steps_and_survives_its_stall() {
+    let (seed, n) = (68992u64, 18usize);
+    let mut r = rng(seed);
+    let u: Vec<c64> = (0..n).map(|_| gauss(&mut r)).collect();
+    let rm = Mat::from_fn(n, n, |i, j| u[i] * u[j].conj());
+    let m = ComplexCircle::new(n);
+    let x0 = m.random_point(&mut rng(seed + 1));
+    let mut tr = manifold_opt::Trace::default();
+    let s = ConjugateGradient::pymanopt()
+        .solve_observed(&m, &mut QuadraticForm::maximize_dense(rm.as_ref()), &x0, &mut tr)
+        .unwrap();
+    for (rec, py) in tr.0.iter().zip([-0.3114119174764838, -9.369279256915094, -78.35918254328047]) {
+        assert!(
+            (rec.cost / py - 1.0).abs() <= 1e-12,
+            "iteration {}: {} vs Pymanopt's {py}",
+            rec.iteration,
+            rec.cost
+        );
+    }
+    assert!(s.info.restarts >= 1, "{:?}", s.info);
+    let best = u.iter().map(|z| z.norm()).sum::<f64>().powi(2);
+    assert!((-s.cost / best - 1.0).abs() <= 1e-10, "{} vs the closed form {best}", -s.cost);
 }

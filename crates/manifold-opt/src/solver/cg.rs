@@ -99,6 +99,22 @@ impl ConjugateGradient {
     pub fn new(beta: BetaRule) -> Self {
         Self { beta: Some(beta), ..Self::default() }
     }
+    /// Pymanopt 2.2's `ConjugateGradient()` with its defaults: Hestenes–Stiefel+, [`Armijo::pymanopt`],
+    /// and Pymanopt's stopping rules (`‖grad‖ ≤ 1e-6`, step `≤ 1e-10`, 1000 iterations; no
+    /// scale-relative gradient rule). The same iterates as Pymanopt from the same start (up to
+    /// rounding) at a fraction of its products with `R`: Pymanopt evaluates the cost again at
+    /// each accepted point and the gradient separately, here one shared product does both
+    /// (docs/decisions.md entry 61).
+    ///
+    /// On the vendored N = 256 instances it reaches Pymanopt's objective with Pymanopt's
+    /// iteration count (`tests/reference_instances.rs`).
+    pub fn pymanopt() -> Self {
+        Self {
+            beta: Some(BetaRule::HestenesStiefel),
+            line_search: Armijo::pymanopt(),
+            stop: StoppingCriteria::default().grad_norm_rel(0.0).expect("valid"),
+        }
+    }
     /// The line search.
     pub fn line_search(mut self, ls: Armijo) -> Self {
         self.line_search = ls;
@@ -177,13 +193,14 @@ fn descend<M: Manifold, P: Problem<M::Scalar>>(
     let mut eta: Vec<M::Scalar> = g.iter().map(|&v| M::Scalar::scale(v, -1.0)).collect();
     let (mut x_new, mut eg_new, mut g_new) = (vec![z; n], vec![z; n], vec![z; n]);
     let (mut tmp, mut hv, mut ehv) = (vec![z; n], vec![z; n], vec![z; n]);
-    let mut prev_step: Option<(f64, bool)> = None; // (accepted t, accepted at first trial)
+    let mut prev_step: Option<(f64, usize)> = None; // (accepted t, trials it took)
     if let Some(r) = stop.check_gradient(gsq.sqrt(), p.cost_scale(f)) {
         info.stop = r;
         info.grad_norm = gsq.sqrt();
         info.seconds = t_start.elapsed().as_secs_f64();
         return Ok(Solution { point: x, cost: f, info });
     }
+    let mut retried = false;
     loop {
         let mut df = m.inner(&x, &g, &eta);
         if !(df < 0.0) {
@@ -194,19 +211,19 @@ fn descend<M: Manifold, P: Problem<M::Scalar>>(
             info.restarts += 1;
         }
         let eta_norm = m.inner(&x, &eta, &eta).sqrt();
-        let adaptive = |prev: Option<(f64, bool)>| match prev {
+        let adaptive = |prev: Option<(f64, usize)>| match prev {
             None => 1.0 / eta_norm,
-            Some((t, first)) => {
-                if first {
-                    2.0 * t
-                } else {
-                    t
-                }
-            }
+            Some((t, 1)) => 2.0 * t,
+            Some((t, _)) => t,
         };
         let mut t = match ls.initial {
             InitialStep::Fixed(t) => t,
             InitialStep::Adaptive => adaptive(prev_step),
+            InitialStep::PymanoptAdaptive => match prev_step {
+                None => 1.0 / eta_norm,
+                Some((t, 2)) => t,
+                Some((t, _)) => 2.0 * t,
+            },
             InitialStep::Quadratic => {
                 if p.ehess(&x, &eta, &mut ehv) {
                     info.hessian_evaluations += 1;
@@ -225,19 +242,32 @@ fn descend<M: Manifold, P: Problem<M::Scalar>>(
             let f_new = p.cost_and_egrad(&x_new, &mut eg_new);
             info.cost_evaluations += 1;
             let margin = f + ls.c1 * t * df - f_new;
-            if f_new.is_finite() && margin >= 0.0 {
-                accepted = Some((f_new, margin, trial == 0));
+            let last_decreases = ls.accept_decrease_at_last && trial + 1 == ls.max_trials && f_new <= f;
+            if f_new.is_finite() && (margin >= 0.0 || last_decreases) {
+                accepted = Some((f_new, margin, trial + 1));
                 break;
             }
             t *= ls.contraction;
         }
-        let Some((f_new, margin, first)) = accepted else {
+        let Some((f_new, margin, trials)) = accepted else {
+            // A failed search is retried once along −grad from the first step 1/‖grad‖, where
+            // the rule asks for it (docs/decisions.md entry 61).
+            if ls.retry_steepest && !retried {
+                retried = true;
+                prev_step = None;
+                for (e, &gi) in eta.iter_mut().zip(&g) {
+                    *e = M::Scalar::scale(gi, -1.0);
+                }
+                info.restarts += 1;
+                continue;
+            }
             info.stop = StopReason::LineSearchFailed;
             break;
         };
+        retried = false;
         info.gradient_evaluations += 1;
         info.iterations += 1;
-        prev_step = Some((t, first));
+        prev_step = Some((t, trials));
         let step = t * eta_norm;
         m.egrad_to_rgrad(&x_new, &eg_new, &mut g_new);
         let gsq_new = m.inner(&x_new, &g_new, &g_new);

@@ -14,6 +14,12 @@ pub enum InitialStep {
     Quadratic,
     /// A fixed first trial `t₀` (in units of `η`).
     Fixed(f64),
+    /// Pymanopt 2.2's `AdaptiveLineSearcher` rule: the first search starts at `1/‖η‖`, every later
+    /// one at the previous accepted step, kept as it is if that search took exactly one
+    /// contraction (two trials) and doubled otherwise (accepted at the first trial, or after two or
+    /// more contractions). With [`Armijo::pymanopt`] the iterates are Pymanopt's
+    /// (docs/decisions.md entry 61).
+    PymanoptAdaptive,
 }
 
 /// Armijo backtracking: accept the first `t = t₀ ρ^i` with
@@ -25,15 +31,48 @@ pub struct Armijo {
     pub(crate) contraction: f64,
     pub(crate) max_trials: usize,
     pub(crate) initial: InitialStep,
+    /// Accept the last trial if it decreases the cost at all (Pymanopt's rule).
+    pub(crate) accept_decrease_at_last: bool,
+    /// Retry a failed search once along `−grad` with the first step `1/‖grad‖`.
+    pub(crate) retry_steepest: bool,
 }
 
 impl Default for Armijo {
     fn default() -> Self {
-        Self { c1: 1e-4, contraction: 0.5, max_trials: 30, initial: InitialStep::Quadratic }
+        Self {
+            c1: 1e-4,
+            contraction: 0.5,
+            max_trials: 30,
+            initial: InitialStep::Quadratic,
+            accept_decrease_at_last: false,
+            retry_steepest: false,
+        }
     }
 }
 
 impl Armijo {
+    /// Pymanopt 2.2's `AdaptiveLineSearcher` with its defaults: sufficient decrease `c₁ = 0.5`,
+    /// contraction `ρ = 0.5`, at most 10 contractions (11 trials), initial step
+    /// [`InitialStep::PymanoptAdaptive`], and Pymanopt's fallback: when the last trial misses
+    /// the Armijo condition but still decreases the cost, it is accepted (its
+    /// [`super::IterationRecord::armijo_margin`] is then negative). Where no trial decreases the
+    /// cost, Pymanopt stops (a zero step); here the search is tried once more along `−grad` from
+    /// `1/‖grad‖` (a restart, as the first search), and only a second failure stops
+    /// ([`super::StopReason::LineSearchFailed`], at the same point). The doubling can carry a
+    /// step far too long into an iteration whose direction is much longer, and ten contractions
+    /// do not recover it: Pymanopt 2.2.1 stops there at a fraction of the optimum on some
+    /// rank-one instances (`tests/solvers.rs`), the retry goes on. Runs that Pymanopt does not
+    /// stop that way are unchanged.
+    pub fn pymanopt() -> Self {
+        Self {
+            c1: 0.5,
+            contraction: 0.5,
+            max_trials: 11,
+            initial: InitialStep::PymanoptAdaptive,
+            accept_decrease_at_last: true,
+            retry_steepest: true,
+        }
+    }
     /// Sufficient-decrease constant `c₁ ∈ (0, 1)`.
     pub fn c1(mut self, c1: f64) -> Result<Self, OptError> {
         if !(c1 > 0.0 && c1 < 1.0) {

@@ -216,7 +216,8 @@ pub struct IterationRecord {
     pub grad_norm: f64,
     /// Accepted step length `‖t η‖` (0 at the start).
     pub step: f64,
-    /// Armijo sufficient-decrease margin `f(x) + c₁ t ⟨g, η⟩ − f(x⁺)` (≥ 0 when accepted).
+    /// Armijo sufficient-decrease margin `f(x) + c₁ t ⟨g, η⟩ − f(x⁺)` (≥ 0 when accepted, except
+    /// at the last trial of [`Armijo::pymanopt`], which accepts any decrease).
     pub armijo_margin: f64,
 }
 
