@@ -87,12 +87,13 @@ fn every_solver_reaches_pymanopt_on_every_instance() {
 /// Pymanopt's recorded objective on every vendored instance (both families, N = 32 and 256), the
 /// same local maximum (this problem has many: other rules end elsewhere on the full-rank
 /// instances, `tests/full_rank.rs`). It takes fewer steps than Pymanopt reports iterations
-/// (Pymanopt reports one more than the steps it takes: it counts the check that stops it). The
-/// counts are not equal: in the last iterations the cost changes by a few ulps, where the
-/// rounding of `aᴴRa` (numpy's BLAS vs faer) decides the Armijo tests, and this solver stops
-/// there (step or line-search rule) up to 25 steps before Pymanopt, with the objective already
-/// equal to `1e-13` relative. The tolerance is the reference test's `1e-9`
-/// relative, both ways (see `tests/full_rank.rs`); the other maxima are `> 1e-4` away.
+/// (Pymanopt reports one more than the steps it takes: it counts the check that stops it), and
+/// fewer products with `R` than Pymanopt's cost evaluations. The counts are not equal: in the
+/// last iterations the cost changes by a few ulps, where the rounding of `aᴴRa` (numpy's BLAS
+/// vs faer) decides the Armijo tests, and this solver stops there (step or line-search rule) up
+/// to 25 steps before Pymanopt, with the objective already equal to `1e-13` relative. The
+/// tolerance is the reference test's `1e-9` relative, both ways (see `tests/full_rank.rs`); the
+/// other maxima are `> 1e-4` away.
 #[test]
 fn pymanopt_replica_matches_the_recorded_runs() {
     let d = dir();
@@ -105,11 +106,19 @@ fn pymanopt_replica_matches_the_recorded_runs() {
             let py = &rec["pymanopt_cg"];
             let obj = py["objective"].as_f64().unwrap();
             let iters = py["iterations"].as_u64().unwrap() as usize;
+            let evals = py["cost_evaluations"].as_u64().unwrap() as usize;
             let s = solve(&ConjugateGradient::pymanopt(), &inst);
             let f = -s.cost;
             assert!((f / obj - 1.0).abs() <= 1e-9, "{name}: {f} vs Pymanopt's {obj}");
             assert!(s.info.iterations < iters, "{name}: {} steps vs Pymanopt's {iters}", s.info.iterations);
             assert_eq!(s.info.hessian_evaluations, 0, "{name}: the rule needs no Hessian");
+            // One product per trial, against Pymanopt's cost evaluations alone (its gradients
+            // are further products).
+            assert!(
+                s.info.cost_evaluations < evals,
+                "{name}: {} products vs {evals}",
+                s.info.cost_evaluations
+            );
             checked += 1;
         }
     }
