@@ -8,11 +8,16 @@
 //! - `RANGE`: `∂s/∂d = α ā (−1/d − j k_m ∂d_{k,n}/∂d)` (KnownPilot, paper's `D_m`);
 //! - `ANGLE`: `∂s/∂θ = α ā (−j k_m ∂d_{k,n}/∂θ)` (both bounds, paper's `B_m`);
 //! - `CURV`: `α ā (−j k_m (∂d_{k,n}/∂d − 1))`, the Conditional range column: it differs from
-//!   `α ∂ā/∂d` by a multiple of `ā`, which `P⊥` removes (docs/model.md §7 numerics).
+//!   `α ∂ā/∂d` by a multiple of `ā`, which `P⊥` removes (docs/model.md §7 numerics);
+//! - `ELEV` (planar arrays with `N_z ≥ 2` only): `∂s/∂φ = α ā (−j k_m ∂d_{k,n}/∂φ)` (both bounds,
+//!   docs/model.md §10), with the 3-D distances, `∂d_{k,n}/∂d` and its curvature part in the
+//!   other columns.
 //!
 //! With `c_m = 2L / (N_t N_s σ_m²)` and `z` the derivative columns (`Q_m` applied; for the
 //! Conditional bound projected by `P⊥_m`), both expected FIMs are block diagonal over users:
-//! `F_k = Σ_m c_m Re[z_{d,k} z_{θ,k}]ᴴ[z_{d,k} z_{θ,k}]`.
+//! `F_k = Σ_m c_m Re[z_{d,k} z_{θ,k}]ᴴ[z_{d,k} z_{θ,k}]`; on a planar array `F_k` is 3×3 over
+//! `(d_k, θ_k, φ_k)` with `z_{φ,k}` added (docs/model.md §10). Per-user FIMs are stored packed,
+//! `[F_dd, F_dθ, F_θθ, F_dφ, F_θφ, F_φφ]`, so that the 2-D FIM is the first three entries.
 //!
 //! Gradients: for a real loss `ℓ(Y)` write `dℓ = Re Σ_m tr(G_mᴴ dY_m)`. Then with
 //! `y_{m,c,i} = Σ_l τ_{m,i,l} h_{m,c,i,l}`, `τ = exp(j2π f_m t_{i,l})`, `h = Σ_{n∈(i,l)} a_n x_{m,c,n}`:
@@ -25,7 +30,7 @@ use faer::c64;
 use fim_crb::{Bound, MAX_CONDITION};
 use hybrid_array::{AnalogConfig, OrthoError, Partition, orthonormalize, project_out};
 use nf_channel::steering::{common_phase, path_gain, wavenumber};
-use nf_channel::{Band, Polar, Ula, UserGeometry};
+use nf_channel::{Band, PlanarGeometry, Polar, Spherical, Ula, Ura, UserGeometry};
 
 use crate::{DesignError, Objective};
 
@@ -33,7 +38,13 @@ pub(crate) const STEER: usize = 0;
 pub(crate) const RANGE: usize = 1;
 pub(crate) const ANGLE: usize = 2;
 pub(crate) const CURV: usize = 3;
+pub(crate) const ELEV: usize = 4;
+/// Column kinds of a linear array (`N_z = 1`); a planar one adds `ELEV`.
 const KINDS: usize = 4;
+
+/// The packed upper triangle of a per-user FIM: entry `i` is `(PAIRS[i].0, PAIRS[i].1)`, parameters
+/// `0 = d`, `1 = θ`, `2 = φ`; the 2-D FIM is the first three.
+const PAIRS: [(usize, usize); 6] = [(0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2)];
 
 const ZERO: c64 = c64 { re: 0.0, im: 0.0 };
 
@@ -54,11 +65,14 @@ pub struct DesignContext {
     band: Band,
     freqs: Vec<f64>,
     users: Vec<Polar>,
+    /// The planar array and the users' elevations `φ_k` (`N_z ≥ 2` only; then three parameters
+    /// per user, docs/model.md §10).
+    planar: Option<(Ura, Vec<f64>)>,
     noise_var: Vec<f64>,
     snapshots: usize,
     /// `c_m = 2L/(N_t N_s σ_m²)`.
     weight: Vec<f64>,
-    /// `x[(m·4K + c)·N + n]`.
+    /// `x[(m·C + c)·N + n]`, `C = 4K` (linear) or `5K` (planar).
     x: Vec<c64>,
 }
 
@@ -102,13 +116,14 @@ pub(crate) struct Workspace {
     pub y: Vec<c64>,
     /// `g[(m·C + c)·N_d + i]`, the gradient of the loss with respect to `y`.
     pub g: Vec<c64>,
-    /// Projected derivative columns `z[(m·2K + j)·N_d + i]` (`j < K`: range, else angle).
+    /// Projected derivative columns `z[(m·PK + j)·N_d + i]` (`P` parameters per user; `j < K`:
+    /// range, `K ≤ j < 2K`: angle, then elevation).
     z: Vec<c64>,
     /// Orthonormal basis `u[(m·K + k)·N_d + i]` (Conditional).
     u: Vec<c64>,
     /// `R` factors `r[m·K² + a·K + b]` (upper triangular, `A = U R`).
     r: Vec<c64>,
-    /// Least-squares coefficients `β[(m·2K + j)·K + k] = (A⁺ y_j)_k`.
+    /// Least-squares coefficients `β[(m·PK + j)·K + k] = (A⁺ y_j)_k`.
     beta: Vec<c64>,
     /// Scratch: per-element gradient weights.
     gt: Vec<c64>,
@@ -127,10 +142,116 @@ impl DesignContext {
         noise_var: &[f64],
         snapshots: usize,
     ) -> Result<Self, DesignError> {
-        if partition.elements() != ula.elements() {
+        check_common(ula.elements(), band, partition, max_delay_s, users.len(), noise_var, snapshots)?;
+        for (k, u) in users.iter().enumerate() {
+            u.validate(k, ula)?;
+        }
+        let freqs = band.frequencies_hz();
+        let n = ula.elements();
+        let kk = users.len();
+        let cols = KINDS * kk;
+        let mut x = vec![ZERO; freqs.len() * cols * n];
+        for (k, &user) in users.iter().enumerate() {
+            let geom = UserGeometry::new(ula, user);
+            fill_columns(&mut x, cols, kk, k, &freqs, &geom, None);
+        }
+        Ok(Self::assemble(partition, max_delay_s, band, freqs, users.to_vec(), None, noise_var, snapshots, x))
+    }
+
+    /// A context on the planar array `ura` (docs/model.md §10) for users at `(d, θ, φ)`; the other
+    /// arguments as [`Self::new`]. With `N_z ≥ 2` every objective has three parameters per user
+    /// `(d_k, θ_k, φ_k)`: the `ELEV` columns `∂s/∂φ` join the range and angle ones, the per-user
+    /// FIMs are 3×3, the Cartesian metric is `GᵀG = diag(1, d² cos²φ, d²)` (`G = ∂p/∂η`), so
+    /// `tr F_E = Σ_k F_dd + F_θθ/(d² cos²φ) + F_φφ/d²` and `PEB² = Σ_k C_dd + d² cos²φ C_θθ +
+    /// d² C_φφ`, and the paper's objective sums the three derivative columns,
+    /// `Σ_m ‖Q_m (D_m + B_m + E_m)‖_F²` (docs/design.md "Planar arrays"). With `N_z = 1` the users
+    /// must have `φ = 0` and this is [`Self::new`] on the row, to the last bit.
+    pub fn new_planar(
+        ura: &Ura,
+        band: &Band,
+        partition: Partition,
+        max_delay_s: f64,
+        users: &[Spherical],
+        noise_var: &[f64],
+        snapshots: usize,
+    ) -> Result<Self, DesignError> {
+        for (k, u) in users.iter().enumerate() {
+            u.validate(k, ura)?;
+        }
+        if !ura.is_planar() {
+            let polar: Vec<Polar> = users.iter().map(|u| u.azimuthal()).collect();
+            return Self::new(&ura.row(), band, partition, max_delay_s, &polar, noise_var, snapshots);
+        }
+        check_common(ura.elements(), band, partition, max_delay_s, users.len(), noise_var, snapshots)?;
+        let freqs = band.frequencies_hz();
+        let n = ura.elements();
+        let kk = users.len();
+        let cols = (KINDS + 1) * kk;
+        let mut x = vec![ZERO; freqs.len() * cols * n];
+        let mut geom = PlanarGeometry::default();
+        for (k, &user) in users.iter().enumerate() {
+            geom.update(ura, user);
+            fill_columns(&mut x, cols, kk, k, &freqs, geom.azimuth_view(), Some(geom.ddist_delevation_m()));
+        }
+        let polar = users.iter().map(|u| u.azimuthal()).collect();
+        let elev = users.iter().map(|u| u.elevation_rad).collect();
+        Ok(Self::assemble(
+            partition,
+            max_delay_s,
+            band,
+            freqs,
+            polar,
+            Some((*ura, elev)),
+            noise_var,
+            snapshots,
+            x,
+        ))
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn assemble(
+        partition: Partition,
+        max_delay_s: f64,
+        band: &Band,
+        freqs: Vec<f64>,
+        users: Vec<Polar>,
+        planar: Option<(Ura, Vec<f64>)>,
+        noise_var: &[f64],
+        snapshots: usize,
+        x: Vec<c64>,
+    ) -> Self {
+        let gain = partition.elements_per_chain() as f64;
+        let weight = noise_var.iter().map(|v| 2.0 * snapshots as f64 / (gain * v)).collect();
+        Self {
+            partition,
+            max_delay_s,
+            band: *band,
+            freqs,
+            users,
+            planar,
+            noise_var: noise_var.to_vec(),
+            snapshots,
+            weight,
+            x,
+        }
+    }
+}
+
+/// The checks of [`DesignContext::new`] that do not depend on the array's shape.
+fn check_common(
+    elements: usize,
+    band: &Band,
+    partition: Partition,
+    max_delay_s: f64,
+    users: usize,
+    noise_var: &[f64],
+    snapshots: usize,
+) -> Result<(), DesignError> {
+    {
+        if partition.elements() != elements {
             return Err(DesignError::Mismatch {
                 what: "partition elements vs array elements",
-                expected: ula.elements(),
+                expected: elements,
                 got: partition.elements(),
             });
         }
@@ -141,11 +262,8 @@ impl DesignContext {
                 constraint: "must be finite and >= 0",
             });
         }
-        if users.is_empty() {
+        if users == 0 {
             return Err(DesignError::NoUsers);
-        }
-        for (k, u) in users.iter().enumerate() {
-            u.validate(k, ula)?;
         }
         let mm = band.subcarriers();
         if noise_var.len() != mm {
@@ -169,44 +287,42 @@ impl DesignContext {
                 constraint: "must be >= 1",
             });
         }
-        let freqs = band.frequencies_hz();
-        let n = ula.elements();
-        let kk = users.len();
-        let cols = KINDS * kk;
-        let mut x = vec![ZERO; mm * cols * n];
-        for (k, &user) in users.iter().enumerate() {
-            let geom = UserGeometry::new(ula, user);
-            let d = user.range_m;
-            for (m, &f) in freqs.iter().enumerate() {
-                let (kw, alpha, rho) = (wavenumber(f), path_gain(f, d), common_phase(f, d));
-                let base = m * cols;
-                for i in 0..n {
-                    let (s, c) = (kw * geom.excess_m[i]).sin_cos();
-                    let a = rho * c64::new(c, -s);
-                    let aa = a * alpha;
-                    x[(base + STEER * kk + k) * n + i] = a;
-                    x[(base + RANGE * kk + k) * n + i] = aa * c64::new(-1.0 / d, -kw * geom.ddist_drange[i]);
-                    x[(base + ANGLE * kk + k) * n + i] = aa * c64::new(0.0, -kw * geom.ddist_dangle_m[i]);
-                    x[(base + CURV * kk + k) * n + i] =
-                        aa * c64::new(0.0, -kw * geom.ddist_drange_curvature[i]);
-                }
+    }
+    Ok(())
+}
+
+/// Writes user `k`'s columns (module docs) into `x` (`cols` columns per subcarrier); `elevation`
+/// is `∂d_{k,n}/∂φ` for the `ELEV` column of a planar array.
+fn fill_columns(
+    x: &mut [c64],
+    cols: usize,
+    kk: usize,
+    k: usize,
+    freqs: &[f64],
+    geom: &UserGeometry,
+    elevation: Option<&[f64]>,
+) {
+    let n = geom.excess_m.len();
+    let d = geom.user().range_m;
+    for (m, &f) in freqs.iter().enumerate() {
+        let (kw, alpha, rho) = (wavenumber(f), path_gain(f, d), common_phase(f, d));
+        let base = m * cols;
+        for i in 0..n {
+            let (s, c) = (kw * geom.excess_m[i]).sin_cos();
+            let a = rho * c64::new(c, -s);
+            let aa = a * alpha;
+            x[(base + STEER * kk + k) * n + i] = a;
+            x[(base + RANGE * kk + k) * n + i] = aa * c64::new(-1.0 / d, -kw * geom.ddist_drange[i]);
+            x[(base + ANGLE * kk + k) * n + i] = aa * c64::new(0.0, -kw * geom.ddist_dangle_m[i]);
+            x[(base + CURV * kk + k) * n + i] = aa * c64::new(0.0, -kw * geom.ddist_drange_curvature[i]);
+            if let Some(el) = elevation {
+                x[(base + ELEV * kk + k) * n + i] = aa * c64::new(0.0, -kw * el[i]);
             }
         }
-        let gain = partition.elements_per_chain() as f64;
-        let weight = noise_var.iter().map(|v| 2.0 * snapshots as f64 / (gain * v)).collect();
-        Ok(Self {
-            partition,
-            max_delay_s,
-            band: *band,
-            freqs,
-            users: users.to_vec(),
-            noise_var: noise_var.to_vec(),
-            snapshots,
-            weight,
-            x,
-        })
     }
+}
 
+impl DesignContext {
     /// The partition.
     pub fn partition(&self) -> Partition {
         self.partition
@@ -222,9 +338,49 @@ impl DesignContext {
         &self.band
     }
 
-    /// The assumed users.
+    /// The assumed users' range and azimuth `(d_k, θ_k)` (on a planar array their elevations are
+    /// [`Self::elevations_rad`]).
     pub fn users(&self) -> &[Polar] {
         &self.users
+    }
+
+    /// The planar array, when it has `N_z ≥ 2` rows (then three parameters per user).
+    pub fn ura(&self) -> Option<&Ura> {
+        self.planar.as_ref().map(|p| &p.0)
+    }
+
+    /// The assumed users' elevations `φ_k`, radians (planar arrays with `N_z ≥ 2` only).
+    pub fn elevations_rad(&self) -> Option<&[f64]> {
+        self.planar.as_ref().map(|p| p.1.as_slice())
+    }
+
+    /// The assumed users at `(d_k, θ_k, φ_k)` (`φ_k = 0` on a linear array).
+    pub fn spherical_users(&self) -> Vec<Spherical> {
+        let elev = self.elevations_rad();
+        self.users
+            .iter()
+            .enumerate()
+            .map(|(k, u)| Spherical::new(u.range_m, u.angle_rad, elev.map_or(0.0, |e| e[k])))
+            .collect()
+    }
+
+    /// Parameters per user: 2 `(d, θ)`, or 3 `(d, θ, φ)` on a planar array (docs/model.md §10).
+    pub fn params_per_user(&self) -> usize {
+        if self.planar.is_some() { 3 } else { 2 }
+    }
+
+    /// The Cartesian metric `GᵀG` of user `k` on its polar parameters, `(1, d² cos²φ, d²)`
+    /// (`G = ∂p/∂η` has orthogonal columns, docs/model.md §10); on a linear array `(1, d²)` and
+    /// the third entry is unused.
+    pub(crate) fn metric(&self, k: usize) -> [f64; 3] {
+        let d2 = self.users[k].range_m.powi(2);
+        match self.elevations_rad() {
+            None => [1.0, d2, 0.0],
+            Some(e) => {
+                let c = e[k].cos();
+                [1.0, d2 * (c * c), d2]
+            }
+        }
     }
 
     /// The noise variances `σ_m²`.
@@ -251,7 +407,21 @@ impl DesignContext {
     }
 
     pub(crate) fn cols(&self) -> usize {
-        KINDS * self.users.len()
+        self.kind_count() * self.users.len()
+    }
+
+    /// Column kinds held: 4 on a linear array, 5 (with `ELEV`) on a planar one.
+    fn kind_count(&self) -> usize {
+        if self.planar.is_some() { KINDS + 1 } else { KINDS }
+    }
+
+    /// The kind of the `j`-th projected column block (`j / K`: 0 range, 1 angle, 2 elevation).
+    fn z_kind(range: usize, block: usize) -> usize {
+        match block {
+            0 => range,
+            1 => ANGLE,
+            _ => ELEV,
+        }
     }
 
     pub(crate) fn col(&self, kind: usize, k: usize) -> usize {
@@ -265,9 +435,14 @@ impl DesignContext {
         &self.x[lo..lo + n]
     }
 
-    /// The column kinds an objective reads.
-    pub(crate) fn kinds(objective: Objective) -> &'static [usize] {
-        if objective.is_conditional() { &[STEER, ANGLE, CURV] } else { &[RANGE, ANGLE] }
+    /// The column kinds an objective reads (with `ELEV` on a planar array).
+    pub(crate) fn kinds(&self, objective: Objective) -> &'static [usize] {
+        match (objective.is_conditional(), self.planar.is_some()) {
+            (true, false) => &[STEER, ANGLE, CURV],
+            (false, false) => &[RANGE, ANGLE],
+            (true, true) => &[STEER, ANGLE, CURV, ELEV],
+            (false, true) => &[RANGE, ANGLE, ELEV],
+        }
     }
 
     /// Checks the configuration against the context and the objective's identifiability.
@@ -358,9 +533,9 @@ impl DesignContext {
             ws.y.clear();
             ws.y.resize(mm * cc * nd, ZERO);
         } else {
-            let read = Self::kinds(objective);
+            let read = self.kinds(objective);
             for m in 0..mm {
-                for kind in (0..KINDS).filter(|k| !read.contains(k)) {
+                for kind in (0..self.kind_count()).filter(|k| !read.contains(k)) {
                     for k in 0..kk {
                         let c = kind * kk + k;
                         ws.h[(m * cc + c) * gg..(m * cc + c + 1) * gg].fill(ZERO);
@@ -370,7 +545,7 @@ impl DesignContext {
             }
         }
         for m in 0..mm {
-            for &kind in Self::kinds(objective) {
+            for &kind in self.kinds(objective) {
                 for k in 0..kk {
                     let c = kind * kk + k;
                     let x = &self.x[(m * cc + c) * n..(m * cc + c + 1) * n];
@@ -417,16 +592,24 @@ impl DesignContext {
             ws.g.resize(mm * cc * nd, ZERO);
         }
         if objective == Objective::Paper {
+            let elev = self.planar.is_some();
             let mut v = 0.0;
             for m in 0..mm {
                 for k in 0..kk {
                     let (cd, ct) = ((m * cc + RANGE * kk + k) * nd, (m * cc + ANGLE * kk + k) * nd);
+                    let ce = (m * cc + ELEV * kk + k) * nd;
                     for i in 0..nd {
-                        let u = ws.y[cd + i] + ws.y[ct + i];
+                        let mut u = ws.y[cd + i] + ws.y[ct + i];
+                        if elev {
+                            u += ws.y[ce + i];
+                        }
                         v += u.norm_sqr();
                         if grad {
                             ws.g[cd + i] = -2.0 * u;
                             ws.g[ct + i] = -2.0 * u;
+                            if elev {
+                                ws.g[ce + i] = -2.0 * u;
+                            }
                         }
                     }
                 }
@@ -436,53 +619,73 @@ impl DesignContext {
         let bound = objective.bound();
         // A value alone needs no least-squares coefficients (only the gradient reads them).
         self.project(bound, ws, grad)?;
-        // Per-user 2×2 FIMs.
-        let mut fim = vec![[0.0f64; 3]; kk];
-        for m in 0..mm {
-            let w = self.weight[m];
-            for (k, f) in fim.iter_mut().enumerate() {
-                let zd = &ws.z[(m * 2 * kk + k) * nd..(m * 2 * kk + k + 1) * nd];
-                let zt = &ws.z[(m * 2 * kk + kk + k) * nd..(m * 2 * kk + kk + k + 1) * nd];
-                f[0] += w * zd.iter().map(|z| z.norm_sqr()).sum::<f64>();
-                f[1] += w * zd.iter().zip(zt).map(|(a, b)| (a.conj() * b).re).sum::<f64>();
-                f[2] += w * zt.iter().map(|z| z.norm_sqr()).sum::<f64>();
-            }
-        }
-        // ψ_k = ∂ℓ/∂F_k (symmetric 2×2: [ψ00, ψ01, ψ11]).
-        let mut psi = vec![[0.0f64; 3]; kk];
+        let fim = self.accumulate_fims(ws);
+        let three = self.planar.is_some();
+        // ψ_k = ∂ℓ/∂F_k (symmetric, packed as the FIMs).
+        let mut psi = vec![[0.0f64; 6]; kk];
         let loss = match objective {
             Objective::TraceKnown | Objective::TraceConditional => {
                 let mut v = 0.0;
                 for (k, f) in fim.iter().enumerate() {
-                    let d2 = self.users[k].range_m.powi(2);
-                    v += f[0] + f[2] / d2;
-                    psi[k] = [-1.0, 0.0, -1.0 / d2];
+                    let w = self.metric(k);
+                    if three {
+                        v += f[0] + f[2] / w[1] + f[5] / w[2];
+                        psi[k] = [-1.0, 0.0, -1.0 / w[1], 0.0, 0.0, -1.0 / w[2]];
+                    } else {
+                        v += f[0] + f[2] / w[1];
+                        psi[k] = [-1.0, 0.0, -1.0 / w[1], 0.0, 0.0, 0.0];
+                    }
                 }
                 -v
             }
             Objective::PebKnown | Objective::PebConditional => {
-                let mut inv = vec![[0.0f64; 3]; kk];
+                let mut inv = vec![[0.0f64; 6]; kk];
                 let mut p2 = 0.0;
                 for (k, f) in fim.iter().enumerate() {
-                    inv[k] = invert2(f).ok_or_else(|| {
-                        Undefined(format!(
-                            "the FIM of user {k} is singular or ill-conditioned (F_dd = {:e}, F_dθ = {:e}, F_θθ = {:e})",
-                            f[0], f[1], f[2]
-                        ))
+                    let c = if three { invert3(f) } else { invert2(&[f[0], f[1], f[2]]).map(pad2) };
+                    inv[k] = c.ok_or_else(|| {
+                        Undefined(if three {
+                            format!(
+                                "the FIM of user {k} is singular or ill-conditioned (F_dd = {:e}, F_θθ = {:e}, F_φφ = {:e})",
+                                f[0], f[2], f[5]
+                            )
+                        } else {
+                            format!(
+                                "the FIM of user {k} is singular or ill-conditioned (F_dd = {:e}, F_dθ = {:e}, F_θθ = {:e})",
+                                f[0], f[1], f[2]
+                            )
+                        })
                     })?;
-                    let d2 = self.users[k].range_m.powi(2);
-                    p2 += inv[k][0] + d2 * inv[k][2];
+                    let w = self.metric(k);
+                    p2 += if three {
+                        inv[k][0] + w[1] * inv[k][2] + w[2] * inv[k][5]
+                    } else {
+                        inv[k][0] + w[1] * inv[k][2]
+                    };
                 }
                 let p = p2.sqrt();
                 for (k, c) in inv.iter().enumerate() {
-                    // ψ = −(1/2p) F⁻¹ W F⁻¹, W = diag(1, d²).
-                    let d2 = self.users[k].range_m.powi(2);
+                    // ψ = −(1/2p) F⁻¹ W F⁻¹, W = GᵀG = diag(1, d², [d²]) (docs/model.md §10).
+                    let w = self.metric(k);
                     let s = -0.5 / p;
-                    psi[k] = [
-                        s * (c[0] * c[0] + d2 * c[1] * c[1]),
-                        s * (c[0] * c[1] + d2 * c[1] * c[2]),
-                        s * (c[1] * c[1] + d2 * c[2] * c[2]),
-                    ];
+                    psi[k] = if three {
+                        let full = unpack3(c);
+                        let mut out = [0.0; 6];
+                        for (o, &(a, b)) in out.iter_mut().zip(&PAIRS) {
+                            *o = s * (0..3).map(|i| full[a][i] * w[i] * full[i][b]).sum::<f64>();
+                        }
+                        out
+                    } else {
+                        let d2 = w[1];
+                        [
+                            s * (c[0] * c[0] + d2 * c[1] * c[1]),
+                            s * (c[0] * c[1] + d2 * c[1] * c[2]),
+                            s * (c[1] * c[1] + d2 * c[2] * c[2]),
+                            0.0,
+                            0.0,
+                            0.0,
+                        ]
+                    };
                 }
                 p
             }
@@ -494,25 +697,39 @@ impl DesignContext {
         Ok(loss)
     }
 
-    /// The per-user polar FIMs `[F_dd, F_dθ, F_θθ]` of `bound` from `ws.y` (after
-    /// [`Self::forward`] of the bound's PEB objective), leaving the projection in `ws` for
-    /// [`Self::gradient_from_psi`]; the robust objectives combine them over samples
-    /// (docs/model.md §8 ("Designs for uncertain positions")).
-    pub(crate) fn user_fims(&self, bound: Bound, ws: &mut Workspace) -> Result<Vec<[f64; 3]>, Undefined> {
-        let (mm, nd, kk) = (self.subcarriers(), self.partition.rf_chains(), self.users.len());
-        self.project(bound, ws, true)?;
-        let mut fim = vec![[0.0f64; 3]; kk];
+    /// The per-user FIMs of the projected columns `ws.z`, packed `[F_dd, F_dθ, F_θθ, F_dφ, F_θφ,
+    /// F_φφ]` (the last three zero on a linear array).
+    fn accumulate_fims(&self, ws: &Workspace) -> Vec<[f64; 6]> {
+        let (mm, nd, kk, pp) =
+            (self.subcarriers(), self.partition.rf_chains(), self.users.len(), self.params_per_user());
+        let pairs = &PAIRS[..pp * (pp + 1) / 2];
+        let mut fim = vec![[0.0f64; 6]; kk];
         for m in 0..mm {
             let w = self.weight[m];
             for (k, f) in fim.iter_mut().enumerate() {
-                let zd = &ws.z[(m * 2 * kk + k) * nd..(m * 2 * kk + k + 1) * nd];
-                let zt = &ws.z[(m * 2 * kk + kk + k) * nd..(m * 2 * kk + kk + k + 1) * nd];
-                f[0] += w * zd.iter().map(|z| z.norm_sqr()).sum::<f64>();
-                f[1] += w * zd.iter().zip(zt).map(|(a, b)| (a.conj() * b).re).sum::<f64>();
-                f[2] += w * zt.iter().map(|z| z.norm_sqr()).sum::<f64>();
+                let z =
+                    |a: usize| &ws.z[(m * pp * kk + a * kk + k) * nd..(m * pp * kk + a * kk + k + 1) * nd];
+                for (fe, &(a, b)) in f.iter_mut().zip(pairs) {
+                    *fe += if a == b {
+                        w * z(a).iter().map(|z| z.norm_sqr()).sum::<f64>()
+                    } else {
+                        w * z(a).iter().zip(z(b)).map(|(x, y)| (x.conj() * y).re).sum::<f64>()
+                    };
+                }
             }
         }
-        Ok(fim)
+        fim
+    }
+
+    /// The per-user polar FIMs `[F_dd, F_dθ, F_θθ]` of `bound` from `ws.y` (after
+    /// [`Self::forward`] of the bound's PEB objective), leaving the projection in `ws` for
+    /// [`Self::gradient_from_psi`]; the robust objectives combine them over samples
+    /// (docs/model.md §8 ("Designs for uncertain positions")). Linear arrays only (the robust
+    /// objectives are 2-D).
+    pub(crate) fn user_fims(&self, bound: Bound, ws: &mut Workspace) -> Result<Vec<[f64; 3]>, Undefined> {
+        debug_assert!(self.planar.is_none(), "user_fims is for linear arrays");
+        self.project(bound, ws, true)?;
+        Ok(self.accumulate_fims(ws).iter().map(|f| [f[0], f[1], f[2]]).collect())
     }
 
     /// `ws.g = ∂ℓ/∂ȳ` from `ψ_k = ∂ℓ/∂F_k` (symmetric, `[ψ00, ψ01, ψ11]`, `dℓ = Σ tr(ψ_k dF_k)`),
@@ -521,7 +738,8 @@ impl DesignContext {
         let (mm, cc, nd) = (self.subcarriers(), self.cols(), self.partition.rf_chains());
         ws.g.clear();
         ws.g.resize(mm * cc * nd, ZERO);
-        self.fim_backward(bound, psi, ws);
+        let psi: Vec<[f64; 6]> = psi.iter().map(|p| pad2(*p)).collect();
+        self.fim_backward(bound, &psi, ws);
     }
 
     /// `z` (and for the Conditional bound `U`, `R` and, with `coefficients`, `β`) from `y`; `z` is
@@ -530,12 +748,13 @@ impl DesignContext {
         let cond = bound == Bound::Conditional;
         let (mm, cc, nd, kk) =
             (self.subcarriers(), self.cols(), self.partition.rf_chains(), self.users.len());
-        ws.z.resize(mm * 2 * kk * nd, ZERO);
+        let pk = self.params_per_user() * kk;
+        ws.z.resize(mm * pk * nd, ZERO);
         let range = if cond { CURV } else { RANGE };
         for m in 0..mm {
-            for j in 0..2 * kk {
-                let c = if j < kk { range * kk + j } else { ANGLE * kk + (j - kk) };
-                let (src, dst) = ((m * cc + c) * nd, (m * 2 * kk + j) * nd);
+            for j in 0..pk {
+                let c = Self::z_kind(range, j / kk) * kk + j % kk;
+                let (src, dst) = ((m * cc + c) * nd, (m * pk + j) * nd);
                 ws.z[dst..dst + nd].copy_from_slice(&ws.y[src..src + nd]);
             }
         }
@@ -544,7 +763,7 @@ impl DesignContext {
         }
         ws.u.resize(mm * kk * nd, ZERO);
         ws.r.resize(mm * kk * kk, ZERO);
-        ws.beta.resize(mm * 2 * kk * kk, ZERO);
+        ws.beta.resize(mm * pk * kk, ZERO);
         for m in 0..mm {
             let u = &mut ws.u[m * kk * nd..(m + 1) * kk * nd];
             let r = &mut ws.r[m * kk * kk..(m + 1) * kk * kk];
@@ -563,13 +782,13 @@ impl DesignContext {
                 }
             })?;
             // z ← P⊥ y (twice), β = R⁻¹ (Uᴴ y).
-            for j in 0..2 * kk {
-                let z = &mut ws.z[(m * 2 * kk + j) * nd..(m * 2 * kk + j + 1) * nd];
+            for j in 0..pk {
+                let z = &mut ws.z[(m * pk + j) * nd..(m * pk + j + 1) * nd];
                 if !coefficients {
                     project_out(u, nd, z, None);
                     continue;
                 }
-                let coef = &mut ws.beta[(m * 2 * kk + j) * kk..(m * 2 * kk + j + 1) * kk];
+                let coef = &mut ws.beta[(m * pk + j) * kk..(m * pk + j + 1) * kk];
                 project_out(u, nd, z, Some(&mut *coef));
                 for k in (0..kk).rev() {
                     let s: c64 = ((k + 1)..kk).map(|q| r[k * kk + q] * coef[q]).sum();
@@ -582,31 +801,44 @@ impl DesignContext {
 
     /// `G` from `ψ = ∂ℓ/∂F` (module docs): `G_z = 2 c_m Σ ψ z`; Conditional steering columns
     /// `G_{A,k} = −Σ_j G_{z_j} conj(β_{j,k})`.
-    fn fim_backward(&self, bound: Bound, psi: &[[f64; 3]], ws: &mut Workspace) {
+    fn fim_backward(&self, bound: Bound, psi: &[[f64; 6]], ws: &mut Workspace) {
         let cond = bound == Bound::Conditional;
         let (mm, cc, nd, kk) =
             (self.subcarriers(), self.cols(), self.partition.rf_chains(), self.users.len());
+        let pk = self.params_per_user() * kk;
         let range = if cond { CURV } else { RANGE };
         for m in 0..mm {
             let w2 = 2.0 * self.weight[m];
             for (k, p) in psi.iter().enumerate() {
-                let zd = (m * 2 * kk + k) * nd;
-                let zt = (m * 2 * kk + kk + k) * nd;
+                let zd = (m * pk + k) * nd;
+                let zt = (m * pk + kk + k) * nd;
                 let gd = (m * cc + range * kk + k) * nd;
                 let gt = (m * cc + ANGLE * kk + k) * nd;
-                for i in 0..nd {
-                    let (a, b) = (ws.z[zd + i], ws.z[zt + i]);
-                    ws.g[gd + i] = w2 * (a * p[0] + b * p[1]);
-                    ws.g[gt + i] = w2 * (a * p[1] + b * p[2]);
+                if pk == 2 * kk {
+                    for i in 0..nd {
+                        let (a, b) = (ws.z[zd + i], ws.z[zt + i]);
+                        ws.g[gd + i] = w2 * (a * p[0] + b * p[1]);
+                        ws.g[gt + i] = w2 * (a * p[1] + b * p[2]);
+                    }
+                } else {
+                    // Packed ψ: [ψdd, ψdθ, ψθθ, ψdφ, ψθφ, ψφφ].
+                    let ze = (m * pk + 2 * kk + k) * nd;
+                    let ge = (m * cc + ELEV * kk + k) * nd;
+                    for i in 0..nd {
+                        let (a, b, e) = (ws.z[zd + i], ws.z[zt + i], ws.z[ze + i]);
+                        ws.g[gd + i] = w2 * (a * p[0] + b * p[1] + e * p[3]);
+                        ws.g[gt + i] = w2 * (a * p[1] + b * p[2] + e * p[4]);
+                        ws.g[ge + i] = w2 * (a * p[3] + b * p[4] + e * p[5]);
+                    }
                 }
             }
             if cond {
                 for k in 0..kk {
                     let ga = (m * cc + STEER * kk + k) * nd;
-                    for j in 0..2 * kk {
-                        let c = if j < kk { range * kk + j } else { ANGLE * kk + (j - kk) };
+                    for j in 0..pk {
+                        let c = Self::z_kind(range, j / kk) * kk + j % kk;
                         let gz = (m * cc + c) * nd;
-                        let b = ws.beta[(m * 2 * kk + j) * kk + k].conj();
+                        let b = ws.beta[(m * pk + j) * kk + k].conj();
                         for i in 0..nd {
                             let v = ws.g[gz + i] * b;
                             ws.g[ga + i] -= v;
@@ -630,7 +862,7 @@ impl DesignContext {
         egrad.fill(ZERO);
         ws.gt.resize(gg, ZERO);
         for m in 0..mm {
-            for &kind in Self::kinds(objective) {
+            for &kind in self.kinds(objective) {
                 for k in 0..kk {
                     let c = kind * kk + k;
                     // Chains of `N_t` TTDs and TTDs of `N_s` elements walked as chunks (no
@@ -661,7 +893,7 @@ impl DesignContext {
         let mut out = vec![0.0; gg];
         for m in 0..mm {
             let w = TAU * self.freqs[m];
-            for &kind in Self::kinds(objective) {
+            for &kind in self.kinds(objective) {
                 for k in 0..kk {
                     let c = kind * kk + k;
                     let g = &ws.g[(m * cc + c) * nd..(m * cc + c + 1) * nd];
@@ -703,4 +935,65 @@ pub(crate) fn invert2(f: &[f64; 3]) -> Option<[f64; 3]> {
     }
     let det = a * c * (1.0 - rho * rho);
     Some([c / det, -b / det, a / det])
+}
+
+/// A 2-D packed FIM or inverse `[a00, a01, a11]` in the packed 3-D layout (zeros for `φ`).
+fn pad2(f: [f64; 3]) -> [f64; 6] {
+    [f[0], f[1], f[2], 0.0, 0.0, 0.0]
+}
+
+/// The full symmetric 3×3 matrix of a packed `[a00, a01, a11, a02, a12, a22]`.
+fn unpack3(c: &[f64; 6]) -> [[f64; 3]; 3] {
+    [[c[0], c[1], c[3]], [c[1], c[2], c[4]], [c[3], c[4], c[5]]]
+}
+
+/// Inverse of a symmetric positive definite 3×3 packed `[f00, f01, f11, f02, f12, f22]`, or `None`
+/// when a diagonal is not positive or the condition number of the diagonally equilibrated matrix
+/// `R = S F S` (`S = diag(F)^{-1/2}`, as [`invert2`]) exceeds [`MAX_CONDITION`]. `R` has a unit
+/// diagonal, so its eigenvalues are `1 + μ` with `μ` the roots of `μ³ − Pμ − Q = 0`,
+/// `P = r01² + r02² + r12²`, `Q = 2 r01 r02 r12` (closed form by the trigonometric method); the
+/// inverse is `S adj(R) S / det R`.
+pub(crate) fn invert3(f: &[f64; 6]) -> Option<[f64; 6]> {
+    let (a, b, c) = (f[0], f[2], f[5]);
+    if !(a > 0.0 && b > 0.0 && c > 0.0 && f.iter().all(|v| v.is_finite())) {
+        return None;
+    }
+    let s = [1.0 / a.sqrt(), 1.0 / b.sqrt(), 1.0 / c.sqrt()];
+    let (r01, r02, r12) = (f[1] * s[0] * s[1], f[3] * s[0] * s[2], f[4] * s[1] * s[2]);
+    let p = r01 * r01 + r02 * r02 + r12 * r12;
+    let q = 2.0 * r01 * r02 * r12;
+    let (mu_max, mu_min) = if p > 0.0 {
+        let m = 2.0 * (p / 3.0).sqrt();
+        let arg = (1.5 * q / p * (3.0 / p).sqrt()).clamp(-1.0, 1.0);
+        let t = arg.acos() / 3.0;
+        let roots = [0, 1, 2].map(|j| m * (t - TAU * j as f64 / 3.0).cos());
+        (
+            roots.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            roots.iter().copied().fold(f64::INFINITY, f64::min),
+        )
+    } else {
+        (0.0, 0.0)
+    };
+    let lo = 1.0 + mu_min;
+    if !(lo > 0.0) || (1.0 + mu_max) / lo > MAX_CONDITION {
+        return None;
+    }
+    // adj(R) of R = [[1, r01, r02], [r01, 1, r12], [r02, r12, 1]].
+    let adj = [
+        1.0 - r12 * r12,
+        r02 * r12 - r01,
+        1.0 - r02 * r02,
+        r01 * r12 - r02,
+        r01 * r02 - r12,
+        1.0 - r01 * r01,
+    ];
+    let det = adj[0] + r01 * adj[1] + r02 * adj[3];
+    if !(det > 0.0) {
+        return None;
+    }
+    let mut out = [0.0; 6];
+    for (o, (&(i, j), v)) in out.iter_mut().zip(PAIRS.iter().zip(adj)) {
+        *o = s[i] * s[j] * v / det;
+    }
+    Some(out)
 }

@@ -52,7 +52,8 @@ pub use robust::{
     design_robust_best_start,
 };
 pub use schemes::{
-    PRIOR_STREAM, PositionedDesign, RANDOM_ANALOG_STREAM, Scheme, SchemeDesign, build_scheme, default_starts,
-    design_at, perturb_positions, split_focus,
+    PRIOR_STREAM, PlanarPositionedDesign, PositionedDesign, RANDOM_ANALOG_STREAM, Scheme, SchemeDesign,
+    build_scheme, default_starts, design_at, design_at_planar, perturb_positions, split_focus,
+    split_focus_planar,
 };
 pub use setup::Setup;

@@ -593,10 +593,8 @@ impl<'a> RobustState<'a> {
         let c0 = ctx.first();
         let part = c0.partition();
         let kk = c0.users().len();
-        let cols: Vec<usize> = DesignContext::kinds(ctx.base())
-            .iter()
-            .flat_map(|&kind| (0..kk).map(move |k| c0.col(kind, k)))
-            .collect();
+        let cols: Vec<usize> =
+            c0.kinds(ctx.base()).iter().flat_map(|&kind| (0..kk).map(move |k| c0.col(kind, k))).collect();
         let (mm, cc, nd, gg, ns) =
             (c0.subcarriers(), c0.cols(), part.rf_chains(), part.ttds(), part.elements_per_ttd());
         let freqs = c0.frequencies().to_vec();

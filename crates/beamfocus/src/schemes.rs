@@ -1,8 +1,10 @@
 //! The analog schemes the experiments name (docs/model.md §9): `optimal`, `ps-only`, `random`, the
 //! focus presets, `prior(σ)`, and a design at explicit positions.
 
+use hybrid_array::planar::ttd_focus_planar;
 use hybrid_array::{AnalogConfig, Partition, presets};
-use nf_channel::{Band, Cartesian, Polar, Ula, trial_rng};
+use nf_channel::signal::noise_variances;
+use nf_channel::{Band, Cartesian, PlanarScenario, Polar, Spherical, Ula, Ura, trial_rng};
 use rand::{Rng, RngExt};
 use rand_distr::StandardNormal;
 
@@ -93,6 +95,30 @@ pub fn split_focus(
         .iter()
         .map(|&u| presets::ttd_focus(ula, band, partition, max_delay_s, u))
         .collect::<Result<Vec<_>, _>>()?;
+    split_of(&foci, partition, max_delay_s)
+}
+
+/// [`split_focus`] on a planar array, with the 3-D distances of each user (docs/model.md §10).
+pub fn split_focus_planar(
+    ura: &Ura,
+    band: &Band,
+    partition: Partition,
+    max_delay_s: f64,
+    users: &[Spherical],
+) -> Result<AnalogConfig, DesignError> {
+    let foci = users
+        .iter()
+        .map(|&u| ttd_focus_planar(ura, band, partition, max_delay_s, u))
+        .collect::<Result<Vec<_>, _>>()?;
+    split_of(&foci, partition, max_delay_s)
+}
+
+/// Chain `i` of focus `i mod K`.
+fn split_of(
+    foci: &[AnalogConfig],
+    partition: Partition,
+    max_delay_s: f64,
+) -> Result<AnalogConfig, DesignError> {
     let (e, nt) = (partition.elements_per_chain(), partition.ttds_per_chain());
     let mut phases = vec![0.0; partition.elements()];
     let mut delays = vec![0.0; partition.ttds()];
@@ -107,12 +133,24 @@ pub fn split_focus(
 /// The starts of an alternation: the split focus, and for the objectives that are not quadratic
 /// (whose PS step has no per-chain multi-start) also a true-time-delay focus on each user
 /// (docs/model.md §8: the PEB objectives get stuck from random starts and do well from focused ones).
+/// On a planar context ([`DesignContext::ura`]) the foci use the 3-D distances and `ula` is not
+/// read.
 pub fn default_starts(
     ula: &Ula,
     ctx: &DesignContext,
     objective: Objective,
 ) -> Result<Vec<AnalogConfig>, DesignError> {
     let (p, t, users) = (ctx.partition(), ctx.max_delay_s(), ctx.users());
+    if let Some(ura) = ctx.ura() {
+        let users = ctx.spherical_users();
+        let mut starts = vec![split_focus_planar(ura, ctx.band(), p, t, &users)?];
+        if !objective.is_quadratic() && users.len() > 1 {
+            for &u in &users {
+                starts.push(ttd_focus_planar(ura, ctx.band(), p, t, u)?);
+            }
+        }
+        return Ok(starts);
+    }
     let mut starts = vec![split_focus(ula, ctx.band(), p, t, users)?];
     if !objective.is_quadratic() && users.len() > 1 {
         for &u in users {
@@ -252,4 +290,50 @@ pub fn design_at(
         max_delay_s,
     )?;
     Ok(PositionedDesign { analog, positions: at, info: d.info })
+}
+
+/// A design on a planar array at explicit 3-D positions (docs/model.md §8, §10).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanarPositionedDesign {
+    /// The analog setting (for the scenario's partition and `t_max`).
+    pub analog: AnalogConfig,
+    /// The positions `(d, θ, φ)` it was designed at.
+    pub positions: Vec<Spherical>,
+    /// The design record.
+    pub info: DesignInfo,
+}
+
+/// [`design_at`] on the planar scenario `sc` (docs/model.md §10): the context of
+/// [`DesignContext::new_planar`] at `at` (three parameters per user when `N_z ≥ 2`), with the noise
+/// variances of the scenario's SNR at `at`, from the starts of [`default_starts`] (foci with the
+/// 3-D distances), keeping the best; `t_design ≤ max_delay_s` limits the delays in the design.
+pub fn design_at_planar(
+    sc: &PlanarScenario,
+    partition: Partition,
+    max_delay_s: f64,
+    t_design: f64,
+    at: Vec<Spherical>,
+    objective: Objective,
+    options: &DesignOptions,
+) -> Result<PlanarPositionedDesign, DesignError> {
+    if !(t_design.is_finite() && (0.0..=max_delay_s).contains(&t_design)) {
+        return Err(DesignError::InvalidParameter {
+            name: "design t_max",
+            value: t_design,
+            constraint: "must be in [0, t_max of the scenario]",
+        });
+    }
+    let band = sc.band();
+    let polar: Vec<Polar> = at.iter().map(|u| u.azimuthal()).collect();
+    let nv = noise_variances(&band.frequencies_hz(), &polar, sc.snr());
+    let ctx = DesignContext::new_planar(sc.ura(), band, partition, t_design, &at, &nv, sc.snapshots())?;
+    let starts = default_starts(&sc.ura().row(), &ctx, objective)?;
+    let d = design_best_of(&ctx, objective, options, &starts)?;
+    let analog = AnalogConfig::new(
+        partition,
+        d.analog.phases_rad().to_vec(),
+        d.analog.delays_s().to_vec(),
+        max_delay_s,
+    )?;
+    Ok(PlanarPositionedDesign { analog, positions: at, info: d.info })
 }

@@ -205,7 +205,8 @@ pub fn design_on_grid(
         }
     }
     let delays_matter = t_max > 0.0 && ctx.subcarriers() > 1;
-    let cols: Vec<usize> = DesignContext::kinds(objective)
+    let cols: Vec<usize> = ctx
+        .kinds(objective)
         .iter()
         .flat_map(|&kind| (0..ctx.users().len()).map(move |k| ctx.col(kind, k)))
         .collect();

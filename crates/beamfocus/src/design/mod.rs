@@ -411,10 +411,8 @@ mod tests {
             for q in [0usize, 15] {
                 let mut st = State::new(&ctx, obj, &a).unwrap();
                 let base = st.point.clone();
-                let cols: Vec<usize> = DesignContext::kinds(obj)
-                    .iter()
-                    .flat_map(|&kind| (0..2).map(move |k| kind * 2 + k))
-                    .collect();
+                let cols: Vec<usize> =
+                    ctx.kinds(obj).iter().flat_map(|&kind| (0..2).map(move |k| kind * 2 + k)).collect();
                 st.ttd_update(q, TtdUpdate::DelayAndPhase, &cols);
                 let ours = loss_with(&ctx, obj, &st.point, q, st.point.delays[q], 0.0);
                 assert!((ours - st.loss).abs() <= 1e-12 * ours.abs());

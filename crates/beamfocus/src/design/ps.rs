@@ -5,7 +5,7 @@ use faer::{Mat, c64};
 use manifold_opt::{ComplexCircle, Problem, QuadraticForm, Solver};
 
 use super::{DesignOptions, State, ZERO};
-use crate::context::{ANGLE, RANGE, STEER, Workspace};
+use crate::context::{ANGLE, ELEV, RANGE, STEER, Workspace};
 use crate::{DesignContext, DesignError, Objective};
 
 impl State<'_> {
@@ -41,18 +41,25 @@ impl State<'_> {
     }
 
     /// The quadratic terms `(m, columns, weight)` with `ℓ = −Σ w |Σ_c y_{m,c}|²`.
-    pub(super) fn quadratic_terms(&self) -> Vec<(usize, [Option<usize>; 2], f64)> {
+    pub(super) fn quadratic_terms(&self) -> Vec<(usize, [Option<usize>; 3], f64)> {
         let ctx = self.ctx;
+        // On a planar array the elevation column joins (docs/model.md §10).
+        let planar = ctx.ura().is_some();
         let mut t = Vec::new();
         for m in 0..ctx.subcarriers() {
-            for (k, u) in ctx.users().iter().enumerate() {
+            for k in 0..ctx.users().len() {
                 let (r, a) = (ctx.col(RANGE, k), ctx.col(ANGLE, k));
+                let e = planar.then(|| ctx.col(ELEV, k));
                 match self.objective {
-                    Objective::Paper => t.push((m, [Some(r), Some(a)], 1.0)),
+                    Objective::Paper => t.push((m, [Some(r), Some(a), e], 1.0)),
                     Objective::TraceKnown => {
                         let w = ctx.fim_weight(m);
-                        t.push((m, [Some(r), None], w));
-                        t.push((m, [Some(a), None], w / u.range_m.powi(2)));
+                        let metric = ctx.metric(k);
+                        t.push((m, [Some(r), None, None], w));
+                        t.push((m, [Some(a), None, None], w / metric[1]));
+                        if let Some(e) = e {
+                            t.push((m, [Some(e), None, None], w / metric[2]));
+                        }
                     }
                     _ => unreachable!("not a quadratic objective"),
                 }

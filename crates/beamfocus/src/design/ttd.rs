@@ -10,15 +10,16 @@ use faer::c64;
 
 use super::search::{max_envelope, min_real_part};
 use super::{State, TtdUpdate, ZERO, renormalise};
+use crate::DesignError;
 use crate::context::ttd_phasor;
-use crate::{DesignContext, DesignError};
 
 impl State<'_> {
     /// Coordinate-wise TTD step over every delay ([`TtdUpdate::DelayAndPhase`] or
     /// [`TtdUpdate::DelayOnly`]); returns the number of accepted updates.
     pub(super) fn ttd_coordinate(&mut self, update: TtdUpdate) -> Result<usize, DesignError> {
         let ctx = self.ctx;
-        let cols: Vec<usize> = DesignContext::kinds(self.objective)
+        let cols: Vec<usize> = ctx
+            .kinds(self.objective)
             .iter()
             .flat_map(|&kind| (0..ctx.users().len()).map(move |k| ctx.col(kind, k)))
             .collect();
