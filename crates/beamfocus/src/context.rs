@@ -704,6 +704,20 @@ impl DesignContext {
             (self.subcarriers(), self.partition.rf_chains(), self.users.len(), self.params_per_user());
         let pairs = &PAIRS[..pp * (pp + 1) / 2];
         let mut fim = vec![[0.0f64; 6]; kk];
+        if pp == 2 {
+            // The linear path as it always was (two slices, three sums).
+            for m in 0..mm {
+                let w = self.weight[m];
+                for (k, f) in fim.iter_mut().enumerate() {
+                    let zd = &ws.z[(m * 2 * kk + k) * nd..(m * 2 * kk + k + 1) * nd];
+                    let zt = &ws.z[(m * 2 * kk + kk + k) * nd..(m * 2 * kk + kk + k + 1) * nd];
+                    f[0] += w * zd.iter().map(|z| z.norm_sqr()).sum::<f64>();
+                    f[1] += w * zd.iter().zip(zt).map(|(a, b)| (a.conj() * b).re).sum::<f64>();
+                    f[2] += w * zt.iter().map(|z| z.norm_sqr()).sum::<f64>();
+                }
+            }
+            return fim;
+        }
         for m in 0..mm {
             let w = self.weight[m];
             for (k, f) in fim.iter_mut().enumerate() {

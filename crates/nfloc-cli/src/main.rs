@@ -391,14 +391,21 @@ fn run_locate(args: &LocateArgs) -> Result<String, NflocError> {
 }
 
 fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
-    use nfloc::design::{DesignPositions, DesignRequest, design, write_atomic};
+    use nfloc::design::{DesignPositions, DesignRequest, design, design_planar, write_atomic};
     let config = load_config(&args.config)?;
     config.check_limits(&Workload::Design { rounds: args.max_rounds }, &Limits::from_env()?)?;
-    // `--at` first: its form (X,Y or X,Y,Z) follows the array's, whatever the design supports.
+    // `--at` first: its form (X,Y or X,Y,Z) follows the array's.
     let at = DesignPositions::parse_for(&args.at, config.is_planar())?;
-    let setup = config.setup_for(
-        "nfloc design (the objectives of beamfocus have two parameters per user; 3-D designs are not implemented)",
-    )?;
+    // A planar array (`array.rows ≥ 2`) designs with three parameters per user (docs/model.md §10).
+    enum Shape {
+        Linear(Box<nfloc::Setup>),
+        Planar(Box<nfloc::PlanarSetup>),
+    }
+    let shape = if config.is_planar() {
+        Shape::Planar(Box::new(config.planar_setup()?))
+    } else {
+        Shape::Linear(Box::new(config.setup()?))
+    };
     let objective = args.objective;
     nfloc::design::check_max_rounds(args.max_rounds)?;
     let req = DesignRequest {
@@ -421,7 +428,10 @@ fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
             beamfocus::GridMethod::CoordinateAscent
         },
     };
-    let (_, file) = design(&setup, &req)?;
+    let file = match &shape {
+        Shape::Linear(setup) => design(setup, &req)?.1,
+        Shape::Planar(setup) => design_planar(setup, &req)?.1,
+    };
     let text = serde_json::to_string_pretty(&file).map_err(|e| NflocError::Output(e.to_string()))? + "\n";
     write_atomic(&args.out, &text)?;
     let m = &file.metadata;
@@ -453,8 +463,28 @@ fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
             m["snr_db"],
             sig(&b["peb_known_pilot_m"]),
             sig(&b["peb_conditional_m"]),
-        ) + &grid_summary(m, unit)
+        ) + &planar_summary(b)
+            + &grid_summary(m, unit)
     })
+}
+
+/// The per-user line of `nfloc design` on a planar array (nothing for a linear one): each user's
+/// 3-D Conditional PEB and elevation standard deviation at the true positions.
+fn planar_summary(b: &serde_json::Value) -> String {
+    let Some(users) = b.get("per_user").and_then(|u| u.as_array()) else { return String::new() };
+    let sig = |v: &serde_json::Value| v.as_f64().map_or_else(|| "n/a".to_string(), nfloc::limits::format_sig);
+    let parts: Vec<String> = users
+        .iter()
+        .enumerate()
+        .map(|(k, u)| {
+            format!(
+                "user {k} {} m (std elevation {} rad)",
+                sig(&u["peb_conditional_m"]),
+                sig(&u["std_elevation_conditional_rad"])
+            )
+        })
+        .collect();
+    format!("per user, Conditional 3-D PEB: {}\n", parts.join(", "))
 }
 
 /// The line of `nfloc design` on quantised hardware (nothing for continuous hardware).

@@ -174,6 +174,12 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         "[array]\nelements = 32\nrows = 4\n[hybrid]\nrf_chains = 8\nttds_per_chain = 4\n\
          [[users]]\nrange_m = 2.0\nangle_rad = 0.5\nelevation_rad = 0.1\n",
     );
+    let planar_q = write(
+        &dir,
+        "planar-q.toml",
+        "[array]\nelements = 32\nrows = 4\n[hybrid]\nrf_chains = 8\nttds_per_chain = 4\nphase_bits = 3\n\
+         [[users]]\nrange_m = 2.0\nangle_rad = 0.5\nelevation_rad = 0.1\n",
+    );
     add(
         "locate on a planar array",
         args(&["locate", "--config", &planar, "--trials", "1"]),
@@ -181,10 +187,44 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         "array.rows = 4",
     );
     add(
-        "design on a planar array",
-        args(&["design", "--config", &planar, "--at", "1.7,0.9,0.2", "--out", &d("never.json")]),
+        "design --at X,Y,Z behind a planar array",
+        args(&["design", "--config", &planar, "--at", "-1.7,0.9,0.2", "--out", &d("never.json")]),
         2,
-        "array.rows = 4",
+        "--at",
+    );
+    add(
+        "design --at with too many planar positions",
+        args(&["design", "--config", &planar, "--at", "1.7,0.9,0.2;1,1,0", "--out", &d("never.json")]),
+        2,
+        "--at",
+    );
+    add(
+        "robust design on a planar array",
+        args(&[
+            "design",
+            "--config",
+            &planar,
+            "--objective",
+            "robust-peb-conditional",
+            "--prior-sigma",
+            "0.1",
+            "--out",
+            &d("never.json"),
+        ]),
+        2,
+        "--objective",
+    );
+    add(
+        "design --perturb-sigma on a planar array",
+        args(&["design", "--config", &planar, "--perturb-sigma", "0.1", "--out", &d("never.json")]),
+        2,
+        "--perturb-sigma",
+    );
+    add(
+        "design on a planar array with quantised phases",
+        args(&["design", "--config", &planar_q, "--out", &d("never.json")]),
+        2,
+        "hybrid.phase_bits",
     );
     add(
         "design --at X,Y on a planar array",

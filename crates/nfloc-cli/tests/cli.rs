@@ -579,3 +579,75 @@ fn explicit_one_row_config_is_byte_identical_to_the_linear_one() {
     };
     assert_eq!(strip(&nfloc(&l)), strip(&nfloc(&[&l[..], &["--config", e]].concat())));
 }
+
+/// `nfloc design` on URA-C (the vendored planar example, docs/model.md §10): a Conditional-PEB
+/// design with three parameters per user improves the Conditional PEB over ps-focus on user 0
+/// (0.84 m at −10 dB; one round already reaches about 0.2 m, fully digital is 0.13 m), reports
+/// the 3-D PEBs of the library's planar bound for its own analog file bit for bit, and the text
+/// summary has the per-user line. One round keeps the debug-build test short.
+#[test]
+fn design_on_ura_c_improves_on_ps_focus() {
+    let ura_c = example_config("ura-c.toml");
+    let dir = std::env::temp_dir().join(format!("nfloc-cli-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("ura-c-design.json");
+    let out = nfloc(&[
+        "design",
+        "--config",
+        &ura_c,
+        "--objective",
+        "peb-conditional",
+        "--max-rounds",
+        "1",
+        "--json",
+        "--out",
+        f.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let m = &json_lines(&out)[0];
+    assert_eq!(m["array"]["params_per_user"], 3);
+    assert_eq!(m["positions_used"][1]["elevation_rad"].as_f64(), Some(-0.1));
+    let b = &m["bounds_at_true_positions"];
+    let designed = b["peb_conditional_m"].as_f64().unwrap();
+    let focus = nfloc(&["crb", "--config", &ura_c, "--analog", "ps-focus", "--json"]);
+    let focus = json_lines(&focus)[1]["peb_m"].as_f64().unwrap();
+    assert!(designed < 0.5 * focus, "designed {designed} m vs ps-focus {focus} m");
+    // At the true positions the objective is the Conditional PEB itself.
+    assert!((m["value"].as_f64().unwrap() / designed - 1.0).abs() < 1e-12);
+    // The file's own bounds through `nfloc crb --analog-file`, to the bit.
+    let crb = nfloc(&["crb", "--config", &ura_c, "--analog-file", f.to_str().unwrap(), "--json"]);
+    assert!(crb.status.success(), "{}", String::from_utf8_lossy(&crb.stderr));
+    let rows = json_lines(&crb);
+    assert_eq!(rows[1]["peb_m"].as_f64(), Some(designed));
+    assert_eq!(rows[0]["peb_m"], b["peb_known_pilot_m"]);
+    for k in 0..2 {
+        let u = &b["per_user"][k];
+        assert_eq!(rows[1]["peb_per_user_m"][k], u["peb_conditional_m"]);
+        assert_eq!(rows[1]["std_elevation_rad"][k], u["std_elevation_conditional_rad"]);
+        assert_eq!(rows[0]["std_elevation_rad"][k], u["std_elevation_known_pilot_rad"]);
+    }
+    // The text summary, at explicit X,Y,Z positions (the true ones): the per-user 3-D line.
+    let at = (0..2)
+        .map(|k| {
+            let p = &m["positions_used"][k];
+            format!("{},{},{}", p["x_m"], p["y_m"], p["z_m"])
+        })
+        .collect::<Vec<_>>()
+        .join(";");
+    let out = nfloc(&[
+        "design",
+        "--config",
+        &ura_c,
+        "--at",
+        &at,
+        "--objective",
+        "trace-known",
+        "--max-rounds",
+        "1",
+        "--out",
+        dir.join("ura-c-at.json").to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("(at)") && text.contains("per user, Conditional 3-D PEB: user 0 "), "{text}");
+}

@@ -4,16 +4,17 @@
 use std::path::Path;
 
 use beamfocus::{
-    DesignOptions, GridMethod, GridOptions, Objective, PositionPrior, PositionedDesign, TtdUpdate, design_at,
-    design_at_on_grid, design_robust_at, perturb_positions,
+    DesignOptions, GridMethod, GridOptions, Objective, PlanarPositionedDesign, PositionPrior,
+    PositionedDesign, TtdUpdate, design_at, design_at_on_grid, design_at_planar, design_robust_at,
+    perturb_positions,
 };
-use fim_crb::{Bound, expected_fim};
+use fim_crb::{Bound, expected_fim, planar_expected_fim};
 use hybrid_array::{Combiner, Quantisation};
-use nf_channel::{Cartesian, Cartesian3, Polar, trial_rng};
+use nf_channel::{Cartesian, Cartesian3, Polar, Spherical, trial_rng};
 use serde_json::{Value, json};
 
 use crate::analog::AnalogFile;
-use crate::{NflocError, Setup};
+use crate::{NflocError, PlanarSetup, Setup};
 
 /// Where the design assumes the users are.
 #[derive(Debug, Clone, PartialEq)]
@@ -123,9 +124,7 @@ pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(PositionedDesign, A
         DesignPositions::At3(_) => {
             return Err(NflocError::InvalidArgument {
                 name: "--at",
-                message: "X,Y,Z positions need a planar array (array.rows >= 2), and the analog design \
-                          is linear-array only so far: give X,Y"
-                    .into(),
+                message: "X,Y,Z positions need a planar array (array.rows >= 2): give X,Y".into(),
             });
         }
     };
@@ -275,6 +274,144 @@ pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(PositionedDesign, A
                 }),
             );
         }
+        file.metadata = m;
+    }
+    Ok((d, file))
+}
+
+/// Designs for the planar `setup` (docs/model.md §8, §10; `array.rows ≥ 2`: three parameters per
+/// user) at the true positions or at `--at X,Y,Z;…`, with a point objective on continuous
+/// hardware; returns the design and the analog file. The metadata has the keys of [`design`]
+/// (positions with `elevation_rad` and `z_m`) and, at the true positions, both bounds' total and
+/// user-mean PEBs and per user the 3-D PEB and the standard deviations of range, azimuth and
+/// elevation (`bounds_at_true_positions.per_user`). The robust objectives, `--perturb-sigma` and
+/// quantised hardware are 2-D so far: usage errors naming `--objective`, `--perturb-sigma` and
+/// `hybrid.phase_bits`/`hybrid.ttd_step_s`.
+pub fn design_planar(
+    setup: &PlanarSetup,
+    req: &DesignRequest,
+) -> Result<(PlanarPositionedDesign, AnalogFile), NflocError> {
+    let sc = &setup.scenario;
+    let users = sc.users();
+    let at: Vec<Spherical> = match &req.at {
+        DesignPositions::True => users.to_vec(),
+        DesignPositions::At3(p) => {
+            if p.len() != users.len() {
+                return Err(NflocError::InvalidArgument {
+                    name: "--at",
+                    message: format!("{} positions given, the scenario has {} users", p.len(), users.len()),
+                });
+            }
+            let sph: Vec<Spherical> = p.iter().map(|c| c.to_spherical()).collect();
+            for (k, u) in sph.iter().enumerate() {
+                u.validate(k, sc.ura())
+                    .map_err(|e| NflocError::InvalidArgument { name: "--at", message: e.to_string() })?;
+            }
+            sph
+        }
+        DesignPositions::At(_) => {
+            return Err(NflocError::InvalidArgument {
+                name: "--at",
+                message: "the scenario's array is planar (array.rows >= 2): give X,Y,Z positions".into(),
+            });
+        }
+    };
+    if req.objective.is_robust() {
+        return Err(NflocError::InvalidArgument {
+            name: "--objective",
+            message: format!(
+                "the robust objective {} has a prior over (x, y) and is for linear arrays (array.rows = 1); on a planar array use a point objective",
+                req.objective
+            ),
+        });
+    }
+    if req.prior_sigma_m.is_some() {
+        return Err(NflocError::InvalidArgument {
+            name: "--prior-sigma",
+            message: format!("the objective {} designs for one position", req.objective),
+        });
+    }
+    if req.perturb_sigma_m.is_some() {
+        return Err(NflocError::InvalidArgument {
+            name: "--perturb-sigma",
+            message: "the prior(σ) perturbation is in (x, y), for linear arrays (array.rows = 1)".into(),
+        });
+    }
+    if !req.quantisation.is_continuous() {
+        return Err(NflocError::InvalidArgument {
+            name: "hybrid.phase_bits",
+            message: "designs on quantised hardware (hybrid.phase_bits, hybrid.ttd_step_s) are for linear arrays (array.rows = 1) so far".into(),
+        });
+    }
+    let t_design = req.t_max_s.unwrap_or(setup.max_delay_s);
+    if !(t_design.is_finite() && (0.0..=setup.max_delay_s).contains(&t_design)) {
+        return Err(NflocError::InvalidArgument {
+            name: "--t-max",
+            message: format!(
+                "{t_design:e} s is outside [0, {:e}] s (the configured t_max)",
+                setup.max_delay_s
+            ),
+        });
+    }
+    let d =
+        design_at_planar(sc, setup.partition, setup.max_delay_s, t_design, at, req.objective, &req.options)?;
+    let info = &d.info;
+    let comb = Combiner::new(&d.analog, sc.band());
+    let mut pebs = serde_json::Map::new();
+    let mut per_user = vec![serde_json::Map::new(); users.len()];
+    for (name, bound) in [("known_pilot", Bound::KnownPilot), ("conditional", Bound::Conditional)] {
+        match planar_expected_fim(sc, &comb, bound).and_then(|f| f.peb()) {
+            Ok(p) => {
+                pebs.insert(format!("peb_{name}_m"), json!(p.total_m));
+                pebs.insert(format!("peb_{name}_user_mean_m"), json!(p.user_mean_m));
+                for (k, u) in per_user.iter_mut().enumerate() {
+                    u.insert(format!("peb_{name}_m"), json!(p.per_user_m[k]));
+                    u.insert(format!("std_range_{name}_m"), json!(p.std_range_m[k]));
+                    u.insert(format!("std_azimuth_{name}_rad"), json!(p.std_azimuth_rad[k]));
+                    let el = p.std_elevation_rad.as_ref().map(|e| e[k]);
+                    u.insert(format!("std_elevation_{name}_rad"), json!(el));
+                }
+            }
+            Err(e) => {
+                pebs.insert(format!("peb_{name}_m"), Value::Null);
+                pebs.insert(format!("peb_{name}_user_mean_m"), json!(e.to_string()));
+            }
+        }
+    }
+    pebs.insert("per_user".into(), Value::Array(per_user.into_iter().map(Value::Object).collect()));
+    let scheme = match (&req.at, t_design == 0.0) {
+        (DesignPositions::At(_) | DesignPositions::At3(_), _) => "at",
+        (DesignPositions::True, true) => "ps-only",
+        (DesignPositions::True, false) => "optimal",
+    };
+    let ura = sc.ura();
+    let mut file = AnalogFile::from_config(&d.analog);
+    let meta = json!({
+        "objective": req.objective.name(),
+        "objective_unit": req.objective.unit(),
+        "scheme": scheme,
+        "prior_sigma_m": Value::Null,
+        "prior_samples": Value::Null,
+        "perturb_sigma_m": Value::Null,
+        "seed": req.seed,
+        "ttd_update": req.options.ttd_update.name(),
+        "design_t_max_s": t_design,
+        "array": {"elements": ura.per_row(), "rows": ura.rows(), "params_per_user": ura.params_per_user()},
+        "positions_used": d.positions.iter().map(|p| {
+            let c = p.to_cartesian();
+            json!({"range_m": p.range_m, "angle_rad": p.azimuth_rad, "elevation_rad": p.elevation_rad,
+                   "x_m": c.x_m, "y_m": c.y_m, "z_m": c.z_m})
+        }).collect::<Vec<_>>(),
+        "value": info.value(),
+        "values_per_round": info.values,
+        "rounds": info.values.len() - 1,
+        "converged": info.converged,
+        "design_seconds": info.seconds,
+        "snr_db": sc.snr().db(),
+        "bounds_at_true_positions": pebs,
+        "nfloc_version": env!("CARGO_PKG_VERSION"),
+    });
+    if let Value::Object(m) = meta {
         file.metadata = m;
     }
     Ok((d, file))
