@@ -26,7 +26,7 @@ pub enum NflocError {
     #[error("invalid configuration: {0}")]
     InvalidConfig(String),
     /// A planar configuration (`array.rows ≥ 2`, docs/model.md §10) given to a computation that
-    /// is linear-array only so far (Algorithm 1, the analog design, maps, figures).
+    /// is linear-array only so far (Algorithm 1, maps, figures).
     #[error(
         "array.rows = {rows}: {what} does not support planar arrays (array.rows >= 2) yet; use array.rows = 1"
     )]
