@@ -1011,3 +1011,61 @@ pub(crate) fn invert3(f: &[f64; 6]) -> Option<[f64; 6]> {
     }
     Some(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn full(c: &[f64; 6]) -> [[f64; 3]; 3] {
+        unpack3(c)
+    }
+
+    /// `F · invert3(F) = I` on badly scaled SPD matrices (diagonals from 1e-6 to 1e8, the spread
+    /// of range and angle information): each entry of the product within 1e-12 of the identity's,
+    /// a rounding allowance of ~1e3 ε for a condition number of ~1e2 after equilibration (the
+    /// scaling is exact in the equilibrated form).
+    #[test]
+    fn invert3_is_the_inverse() {
+        let scales = [1e-6, 3.0, 1e8];
+        for (r01, r02, r12) in [(0.3, -0.2, 0.5), (0.0, 0.0, 0.0), (-0.7, 0.1, 0.2), (0.9, 0.85, 0.8)] {
+            let s = scales.map(f64::sqrt);
+            let f = [
+                s[0] * s[0],
+                r01 * s[0] * s[1],
+                s[1] * s[1],
+                r02 * s[0] * s[2],
+                r12 * s[1] * s[2],
+                s[2] * s[2],
+            ];
+            let c = invert3(&f).expect("well conditioned");
+            let (ff, cc) = (full(&f), full(&c));
+            for i in 0..3 {
+                for j in 0..3 {
+                    // (S R S)(S⁻¹ R⁻¹ S⁻¹) = I entry by entry scales with s_i/s_j.
+                    let p: f64 = (0..3).map(|q| ff[i][q] * cc[q][j]).sum();
+                    let want = if i == j { 1.0 } else { 0.0 };
+                    assert!((p - want).abs() <= 1e-12 * (s[i] / s[j]).max(1.0), "({i},{j}): {p}");
+                }
+            }
+        }
+    }
+
+    /// A block-diagonal 3×3 inverts as its 2×2 block and its scalar; a singular, a nearly singular
+    /// (condition 4e12 > MAX_CONDITION), an indefinite and a non-finite matrix give `None`.
+    #[test]
+    fn invert3_agrees_with_invert2_and_refuses_bad_matrices() {
+        let f2 = [4.0, 1.5, 2.0];
+        let c2 = invert2(&f2).unwrap();
+        let c3 = invert3(&[4.0, 1.5, 2.0, 0.0, 0.0, 5.0]).unwrap();
+        for (a, b) in c2.iter().zip(&c3[..3]) {
+            assert!((a - b).abs() <= 4.0 * f64::EPSILON * a.abs().max(1.0));
+        }
+        assert!(c3[3] == 0.0 && c3[4] == 0.0 && (c3[5] - 0.2).abs() <= 1e-16);
+        let e = 1e-12;
+        assert!(invert3(&[1.0, 1.0, 1.0, 0.0, 0.0, 1.0]).is_none());
+        assert!(invert3(&[1.0, 1.0 - e / 2.0, 1.0, 0.0, 0.0, 1.0]).is_none());
+        assert!(invert3(&[1.0, 0.0, 1.0, 0.0, 2.0, 1.0]).is_none());
+        assert!(invert3(&[1.0, 0.0, 1.0, 0.0, f64::NAN, 1.0]).is_none());
+        assert!(invert3(&[-1.0, 0.0, 1.0, 0.0, 0.0, 1.0]).is_none());
+    }
+}
