@@ -47,7 +47,8 @@ pub use alternating::{
 pub use context::{DesignContext, ObjectiveGradient};
 pub use design::{
     Design, DesignInfo, DesignOptions, GRID_REL_TOL, GridDesign, GridInfo, GridMethod, GridOptions,
-    PositionedGridDesign, TtdUpdate, design, design_at_on_grid, design_best_of, design_on_grid,
+    PositionedGridDesign, TtdUpdate, design, design_at_on_grid, design_at_planar_on_grid, design_best_of,
+    design_on_grid,
 };
 pub use error::DesignError;
 pub use objective::{DesignBound, Objective};

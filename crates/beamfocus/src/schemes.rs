@@ -316,6 +316,27 @@ pub fn design_at_planar(
     objective: Objective,
     options: &DesignOptions,
 ) -> Result<PlanarPositionedDesign, DesignError> {
+    let ctx = planar_context(sc, partition, max_delay_s, t_design, &at)?;
+    let starts = default_starts(&sc.ura().row(), &ctx, objective)?;
+    let d = design_best_of(&ctx, objective, options, &starts)?;
+    let analog = AnalogConfig::new(
+        partition,
+        d.analog.phases_rad().to_vec(),
+        d.analog.delays_s().to_vec(),
+        max_delay_s,
+    )?;
+    Ok(PlanarPositionedDesign { analog, positions: at, info: d.info })
+}
+
+/// The planar design context at `at` with delays in `[0, t_design]` (`t_design ≤ max_delay_s`),
+/// the noise variances of the scenario's SNR at `at` (docs/model.md §5, §10).
+pub(crate) fn planar_context(
+    sc: &PlanarScenario,
+    partition: Partition,
+    max_delay_s: f64,
+    t_design: f64,
+    at: &[Spherical],
+) -> Result<DesignContext, DesignError> {
     if !(t_design.is_finite() && (0.0..=max_delay_s).contains(&t_design)) {
         return Err(DesignError::InvalidParameter {
             name: "design t_max",
@@ -326,14 +347,5 @@ pub fn design_at_planar(
     let band = sc.band();
     let polar: Vec<Polar> = at.iter().map(|u| u.azimuthal()).collect();
     let nv = noise_variances(&band.frequencies_hz(), &polar, sc.snr());
-    let ctx = DesignContext::new_planar(sc.ura(), band, partition, t_design, &at, &nv, sc.snapshots())?;
-    let starts = default_starts(&sc.ura().row(), &ctx, objective)?;
-    let d = design_best_of(&ctx, objective, options, &starts)?;
-    let analog = AnalogConfig::new(
-        partition,
-        d.analog.phases_rad().to_vec(),
-        d.analog.delays_s().to_vec(),
-        max_delay_s,
-    )?;
-    Ok(PlanarPositionedDesign { analog, positions: at, info: d.info })
+    DesignContext::new_planar(sc.ura(), band, partition, t_design, at, &nv, sc.snapshots())
 }

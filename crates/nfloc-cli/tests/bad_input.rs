@@ -174,12 +174,6 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         "[array]\nelements = 32\nrows = 4\n[hybrid]\nrf_chains = 8\nttds_per_chain = 4\n\
          [[users]]\nrange_m = 2.0\nangle_rad = 0.5\nelevation_rad = 0.1\n",
     );
-    let planar_q = write(
-        &dir,
-        "planar-q.toml",
-        "[array]\nelements = 32\nrows = 4\n[hybrid]\nrf_chains = 8\nttds_per_chain = 4\nphase_bits = 3\n\
-         [[users]]\nrange_m = 2.0\nangle_rad = 0.5\nelevation_rad = 0.1\n",
-    );
     add(
         "locate on a planar array",
         args(&["locate", "--config", &planar, "--trials", "1"]),
@@ -219,12 +213,6 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         args(&["design", "--config", &planar, "--perturb-sigma", "0.1", "--out", &d("never.json")]),
         2,
         "--perturb-sigma",
-    );
-    add(
-        "design on a planar array with quantised phases",
-        args(&["design", "--config", &planar_q, "--out", &d("never.json")]),
-        2,
-        "hybrid.phase_bits",
     );
     add(
         "design --at X,Y on a planar array",

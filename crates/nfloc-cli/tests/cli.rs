@@ -651,3 +651,48 @@ fn design_on_ura_c_improves_on_ps_focus() {
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(text.contains("(at)") && text.contains("per user, Conditional 3-D PEB: user 0 "), "{text}");
 }
+
+/// A planar design on 3-bit phase shifters (docs/model.md §10, §12): the `quantisation` record
+/// of the linear design, the grid design never worse than the rounded one (the coordinate
+/// ascent starts from it and only accepts improvements), every phase on the 3-bit grid, and the
+/// reported Conditional PEB that of the file through `nfloc crb --analog-file`, to the bit.
+#[test]
+fn planar_design_on_quantised_phases() {
+    let cfg = tmp(
+        "planar-q.toml",
+        "[array]\nelements = 32\nrows = 4\n[hybrid]\nrf_chains = 8\nttds_per_chain = 4\nphase_bits = 3\n\
+         [[users]]\nrange_m = 0.5\nangle_rad = 0.5\nelevation_rad = 0.1\n",
+    );
+    let f = cfg.with_file_name("planar-q-design.json");
+    let out = nfloc(&[
+        "design",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--objective",
+        "peb-conditional",
+        "--max-rounds",
+        "2",
+        "--json",
+        "--out",
+        f.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let m = &json_lines(&out)[0];
+    let q = &m["quantisation"];
+    assert_eq!(q["phase_bits"], 3);
+    let (grid, rounded) = (q["grid_value"].as_f64().unwrap(), q["rounded_value"].as_f64().unwrap());
+    assert!(grid <= rounded, "grid {grid} m vs rounded {rounded} m");
+    assert_eq!(m["value"].as_f64(), Some(grid));
+    let file: AnalogFile = serde_json::from_str(&std::fs::read_to_string(&f).unwrap()).unwrap();
+    let step = std::f64::consts::TAU / 8.0;
+    for p in &file.phases_rad {
+        let k = p / step;
+        assert!((k - k.round()).abs() < 1e-9, "phase {p} rad is not on the 3-bit grid");
+    }
+    let crb =
+        nfloc(&["crb", "--config", cfg.to_str().unwrap(), "--analog-file", f.to_str().unwrap(), "--json"]);
+    assert!(crb.status.success(), "{}", String::from_utf8_lossy(&crb.stderr));
+    let rows = json_lines(&crb);
+    assert_eq!(rows[1]["bound"], "conditional");
+    assert_eq!(rows[1]["peb_m"], m["bounds_at_true_positions"]["peb_conditional_m"]);
+}

@@ -4,9 +4,9 @@
 use std::path::Path;
 
 use beamfocus::{
-    DesignOptions, GridMethod, GridOptions, Objective, PlanarPositionedDesign, PositionPrior,
-    PositionedDesign, TtdUpdate, design_at, design_at_on_grid, design_at_planar, design_robust_at,
-    perturb_positions,
+    DesignOptions, GridInfo, GridMethod, GridOptions, Objective, PlanarPositionedDesign, PositionPrior,
+    PositionedDesign, TtdUpdate, design_at, design_at_on_grid, design_at_planar, design_at_planar_on_grid,
+    design_robust_at, perturb_positions,
 };
 use fim_crb::{Bound, expected_fim, planar_expected_fim};
 use hybrid_array::{Combiner, Quantisation};
@@ -255,38 +255,40 @@ pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(PositionedDesign, A
             // stage keeps its record in `values_per_round`.
             m.insert("value".into(), json!(g.value()));
             m.insert("design_seconds".into(), json!(info.seconds + g.seconds));
-            m.insert(
-                "quantisation".into(),
-                json!({
-                    "phase_bits": q.phase_bits(),
-                    "ttd_step_s": q.ttd_step_s(),
-                    "method": g.method.name(),
-                    "continuous_value": g.continuous_value,
-                    "rounded_value": g.rounded_value,
-                    "grid_value": g.value(),
-                    "values_per_sweep": g.values,
-                    "sweeps": g.values.len() - 1,
-                    "phase_moves": g.phase_moves,
-                    "delay_moves": g.delay_moves,
-                    "converged": g.converged,
-                    "fell_back_to_rounded": g.fell_back,
-                    "grid_seconds": g.seconds,
-                }),
-            );
+            m.insert("quantisation".into(), grid_metadata(q, &g));
         }
         file.metadata = m;
     }
     Ok((d, file))
 }
 
+/// The `quantisation` record of a design on the grid.
+fn grid_metadata(q: &Quantisation, g: &GridInfo) -> Value {
+    json!({
+        "phase_bits": q.phase_bits(),
+        "ttd_step_s": q.ttd_step_s(),
+        "method": g.method.name(),
+        "continuous_value": g.continuous_value,
+        "rounded_value": g.rounded_value,
+        "grid_value": g.value(),
+        "values_per_sweep": g.values,
+        "sweeps": g.values.len() - 1,
+        "phase_moves": g.phase_moves,
+        "delay_moves": g.delay_moves,
+        "converged": g.converged,
+        "fell_back_to_rounded": g.fell_back,
+        "grid_seconds": g.seconds,
+    })
+}
+
 /// Designs for the planar `setup` (docs/model.md §8, §10; `array.rows ≥ 2`: three parameters per
-/// user) at the true positions or at `--at X,Y,Z;…`, with a point objective on continuous
-/// hardware; returns the design and the analog file. The metadata has the keys of [`design`]
-/// (positions with `elevation_rad` and `z_m`) and, at the true positions, both bounds' total and
-/// user-mean PEBs and per user the 3-D PEB and the standard deviations of range, azimuth and
-/// elevation (`bounds_at_true_positions.per_user`). The robust objectives, `--perturb-sigma` and
-/// quantised hardware are 2-D so far: usage errors naming `--objective`, `--perturb-sigma` and
-/// `hybrid.phase_bits`/`hybrid.ttd_step_s`.
+/// user) at the true positions or at `--at X,Y,Z;…`, with a point objective on continuous or
+/// quantised hardware; returns the design and the analog file. The metadata has the keys of
+/// [`design`] (positions with `elevation_rad` and `z_m`, the `quantisation` record on quantised
+/// hardware) and, at the true positions, both bounds' total and user-mean PEBs and per user the
+/// 3-D PEB and the standard deviations of range, azimuth and elevation
+/// (`bounds_at_true_positions.per_user`). The robust objectives and `--perturb-sigma` are 2-D so
+/// far: usage errors naming `--objective` and `--perturb-sigma`.
 pub fn design_planar(
     setup: &PlanarSetup,
     req: &DesignRequest,
@@ -337,12 +339,6 @@ pub fn design_planar(
             message: "the prior(σ) perturbation is in (x, y), for linear arrays (array.rows = 1)".into(),
         });
     }
-    if !req.quantisation.is_continuous() {
-        return Err(NflocError::InvalidArgument {
-            name: "hybrid.phase_bits",
-            message: "designs on quantised hardware (hybrid.phase_bits, hybrid.ttd_step_s) are for linear arrays (array.rows = 1) so far".into(),
-        });
-    }
     let t_design = req.t_max_s.unwrap_or(setup.max_delay_s);
     if !(t_design.is_finite() && (0.0..=setup.max_delay_s).contains(&t_design)) {
         return Err(NflocError::InvalidArgument {
@@ -353,8 +349,36 @@ pub fn design_planar(
             ),
         });
     }
-    let d =
-        design_at_planar(sc, setup.partition, setup.max_delay_s, t_design, at, req.objective, &req.options)?;
+    let q = &req.quantisation;
+    let (d, grid) = if q.is_continuous() {
+        (
+            design_at_planar(
+                sc,
+                setup.partition,
+                setup.max_delay_s,
+                t_design,
+                at,
+                req.objective,
+                &req.options,
+            )?,
+            None,
+        )
+    } else {
+        let g = design_at_planar_on_grid(
+            sc,
+            setup.partition,
+            setup.max_delay_s,
+            t_design,
+            &at,
+            req.objective,
+            &req.options,
+            q,
+            req.method,
+            &GridOptions::default(),
+        )?;
+        let d = PlanarPositionedDesign { analog: g.analog, positions: at, info: g.continuous.info };
+        (d, Some(g.info))
+    };
     let info = &d.info;
     let comb = Combiner::new(&d.analog, sc.band());
     let mut pebs = serde_json::Map::new();
@@ -411,7 +435,13 @@ pub fn design_planar(
         "bounds_at_true_positions": pebs,
         "nfloc_version": env!("CARGO_PKG_VERSION"),
     });
-    if let Value::Object(m) = meta {
+    if let Value::Object(mut m) = meta {
+        if let Some(g) = grid {
+            // As for a linear array: `value` and `design_seconds` are the final design's.
+            m.insert("value".into(), json!(g.value()));
+            m.insert("design_seconds".into(), json!(info.seconds + g.seconds));
+            m.insert("quantisation".into(), grid_metadata(q, &g));
+        }
         file.metadata = m;
     }
     Ok((d, file))

@@ -31,8 +31,8 @@ use std::f64::consts::{PI, TAU};
 use std::time::Instant;
 
 use faer::c64;
-use hybrid_array::{AnalogConfig, Quantisation};
-use nf_channel::Polar;
+use hybrid_array::{AnalogConfig, Partition, Quantisation};
+use nf_channel::{PlanarScenario, Polar, Spherical};
 
 use super::search::{envelope2, golden_max, trig_sum};
 use super::{Design, DesignOptions, State, ZERO, renormalise};
@@ -282,6 +282,35 @@ pub fn design_at_on_grid(
     d.rounded = widen(&d.rounded)?;
     d.continuous.analog = widen(&d.continuous.analog)?;
     Ok(PositionedGridDesign { design: d, positions: at })
+}
+
+/// [`design_at_on_grid`] on a planar scenario (docs/model.md §10, §12): the continuous design of
+/// [`crate::design_at_planar`]'s context and starts, then [`design_on_grid`]; `analog` and
+/// `rounded` are returned for `max_delay_s`.
+#[allow(clippy::too_many_arguments)]
+pub fn design_at_planar_on_grid(
+    sc: &PlanarScenario,
+    partition: Partition,
+    max_delay_s: f64,
+    t_design: f64,
+    at: &[Spherical],
+    objective: Objective,
+    options: &DesignOptions,
+    quant: &Quantisation,
+    method: GridMethod,
+    grid: &GridOptions,
+) -> Result<GridDesign, DesignError> {
+    let ctx = crate::schemes::planar_context(sc, partition, max_delay_s, t_design, at)?;
+    let starts = default_starts(&sc.ura().row(), &ctx, objective)?;
+    let continuous = design_best_of(&ctx, objective, options, &starts)?;
+    let mut d = design_on_grid(&ctx, objective, quant, method, grid, options, continuous)?;
+    let widen = |a: &AnalogConfig| {
+        AnalogConfig::new(partition, a.phases_rad().to_vec(), a.delays_s().to_vec(), max_delay_s)
+    };
+    d.analog = widen(&d.analog)?;
+    d.rounded = widen(&d.rounded)?;
+    d.continuous.analog = widen(&d.continuous.analog)?;
+    Ok(d)
 }
 
 /// Index of the phase level nearest to `psi` for `levels` levels.

@@ -37,7 +37,7 @@ mod ttd;
 
 pub use grid::{
     GRID_REL_TOL, GridDesign, GridInfo, GridMethod, GridOptions, PositionedGridDesign, design_at_on_grid,
-    design_on_grid,
+    design_at_planar_on_grid, design_on_grid,
 };
 pub(crate) use search::{max_envelope, min_real_part};
 
