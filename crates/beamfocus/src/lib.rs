@@ -15,7 +15,11 @@
 //!   discrete coordinate ascent ([`GridMethod::CoordinateAscent`]), never worse than the baseline;
 //! - [`Scheme`]: `optimal`, `ps-only`, `random`, the focus presets and `prior(σ)`, built for a
 //!   [`Setup`] (scenario, partition, `t_max`);
-//! - [`alternating_localization`]: Algorithm 2 (localise, redesign at the estimate, observe anew).
+//! - [`alternating_localization`]: Algorithm 2 (localise, redesign at the estimate, observe anew);
+//! - planar arrays (docs/model.md §10): [`DesignContext::new_planar`] gives every point objective
+//!   three parameters per user `(d, θ, φ)` with the Cartesian metric `diag(1, d² cos²φ, d²)`, and
+//!   [`design_at_planar`] designs from the 3-D foci ([`split_focus_planar`]); `rows = 1` is the
+//!   linear context to the bit.
 //!
 //! ```
 //! use beamfocus::{DesignOptions, Objective, Scheme, Setup, build_scheme};
@@ -43,7 +47,8 @@ pub use alternating::{
 pub use context::{DesignContext, ObjectiveGradient};
 pub use design::{
     Design, DesignInfo, DesignOptions, GRID_REL_TOL, GridDesign, GridInfo, GridMethod, GridOptions,
-    PositionedGridDesign, TtdUpdate, design, design_at_on_grid, design_best_of, design_on_grid,
+    PositionedGridDesign, TtdUpdate, design, design_at_on_grid, design_at_planar_on_grid, design_best_of,
+    design_on_grid,
 };
 pub use error::DesignError;
 pub use objective::{DesignBound, Objective};
@@ -52,7 +57,8 @@ pub use robust::{
     design_robust_best_start,
 };
 pub use schemes::{
-    PRIOR_STREAM, PositionedDesign, RANDOM_ANALOG_STREAM, Scheme, SchemeDesign, build_scheme, default_starts,
-    design_at, perturb_positions, split_focus,
+    PRIOR_STREAM, PlanarPositionedDesign, PositionedDesign, RANDOM_ANALOG_STREAM, Scheme, SchemeDesign,
+    build_scheme, default_starts, design_at, design_at_planar, perturb_positions, split_focus,
+    split_focus_planar,
 };
 pub use setup::Setup;

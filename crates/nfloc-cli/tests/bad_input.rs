@@ -181,10 +181,38 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         "array.rows = 4",
     );
     add(
-        "design on a planar array",
-        args(&["design", "--config", &planar, "--at", "1.7,0.9,0.2", "--out", &d("never.json")]),
+        "design --at X,Y,Z behind a planar array",
+        args(&["design", "--config", &planar, "--at", "-1.7,0.9,0.2", "--out", &d("never.json")]),
         2,
-        "array.rows = 4",
+        "--at",
+    );
+    add(
+        "design --at with too many planar positions",
+        args(&["design", "--config", &planar, "--at", "1.7,0.9,0.2;1,1,0", "--out", &d("never.json")]),
+        2,
+        "--at",
+    );
+    add(
+        "robust design on a planar array",
+        args(&[
+            "design",
+            "--config",
+            &planar,
+            "--objective",
+            "robust-peb-conditional",
+            "--prior-sigma",
+            "0.1",
+            "--out",
+            &d("never.json"),
+        ]),
+        2,
+        "--objective",
+    );
+    add(
+        "design --perturb-sigma on a planar array",
+        args(&["design", "--config", &planar, "--perturb-sigma", "0.1", "--out", &d("never.json")]),
+        2,
+        "--perturb-sigma",
     );
     add(
         "design --at X,Y on a planar array",

@@ -579,3 +579,120 @@ fn explicit_one_row_config_is_byte_identical_to_the_linear_one() {
     };
     assert_eq!(strip(&nfloc(&l)), strip(&nfloc(&[&l[..], &["--config", e]].concat())));
 }
+
+/// `nfloc design` on URA-C (the vendored planar example, docs/model.md §10): a Conditional-PEB
+/// design with three parameters per user improves the Conditional PEB over ps-focus on user 0
+/// (0.84 m at −10 dB; one round already reaches about 0.2 m, fully digital is 0.13 m), reports
+/// the 3-D PEBs of the library's planar bound for its own analog file bit for bit, and the text
+/// summary has the per-user line. One round keeps the debug-build test short.
+#[test]
+fn design_on_ura_c_improves_on_ps_focus() {
+    let ura_c = example_config("ura-c.toml");
+    let dir = std::env::temp_dir().join(format!("nfloc-cli-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("ura-c-design.json");
+    let out = nfloc(&[
+        "design",
+        "--config",
+        &ura_c,
+        "--objective",
+        "peb-conditional",
+        "--max-rounds",
+        "1",
+        "--json",
+        "--out",
+        f.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let m = &json_lines(&out)[0];
+    assert_eq!(m["array"]["params_per_user"], 3);
+    assert_eq!(m["positions_used"][1]["elevation_rad"].as_f64(), Some(-0.1));
+    let b = &m["bounds_at_true_positions"];
+    let designed = b["peb_conditional_m"].as_f64().unwrap();
+    let focus = nfloc(&["crb", "--config", &ura_c, "--analog", "ps-focus", "--json"]);
+    let focus = json_lines(&focus)[1]["peb_m"].as_f64().unwrap();
+    assert!(designed < 0.5 * focus, "designed {designed} m vs ps-focus {focus} m");
+    // At the true positions the objective is the Conditional PEB itself.
+    assert!((m["value"].as_f64().unwrap() / designed - 1.0).abs() < 1e-12);
+    // The file's own bounds through `nfloc crb --analog-file`, to the bit.
+    let crb = nfloc(&["crb", "--config", &ura_c, "--analog-file", f.to_str().unwrap(), "--json"]);
+    assert!(crb.status.success(), "{}", String::from_utf8_lossy(&crb.stderr));
+    let rows = json_lines(&crb);
+    assert_eq!(rows[1]["peb_m"].as_f64(), Some(designed));
+    assert_eq!(rows[0]["peb_m"], b["peb_known_pilot_m"]);
+    for k in 0..2 {
+        let u = &b["per_user"][k];
+        assert_eq!(rows[1]["peb_per_user_m"][k], u["peb_conditional_m"]);
+        assert_eq!(rows[1]["std_elevation_rad"][k], u["std_elevation_conditional_rad"]);
+        assert_eq!(rows[0]["std_elevation_rad"][k], u["std_elevation_known_pilot_rad"]);
+    }
+    // The text summary, at explicit X,Y,Z positions (the true ones): the per-user 3-D line.
+    let at = (0..2)
+        .map(|k| {
+            let p = &m["positions_used"][k];
+            format!("{},{},{}", p["x_m"], p["y_m"], p["z_m"])
+        })
+        .collect::<Vec<_>>()
+        .join(";");
+    let out = nfloc(&[
+        "design",
+        "--config",
+        &ura_c,
+        "--at",
+        &at,
+        "--objective",
+        "trace-known",
+        "--max-rounds",
+        "1",
+        "--out",
+        dir.join("ura-c-at.json").to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("(at)") && text.contains("per user, Conditional 3-D PEB: user 0 "), "{text}");
+}
+
+/// A planar design on 3-bit phase shifters (docs/model.md §10, §12): the `quantisation` record
+/// of the linear design, the grid design never worse than the rounded one (the coordinate
+/// ascent starts from it and only accepts improvements), every phase on the 3-bit grid, and the
+/// reported Conditional PEB that of the file through `nfloc crb --analog-file`, to the bit.
+#[test]
+fn planar_design_on_quantised_phases() {
+    let cfg = tmp(
+        "planar-q.toml",
+        "[array]\nelements = 32\nrows = 4\n[hybrid]\nrf_chains = 8\nttds_per_chain = 4\nphase_bits = 3\n\
+         [[users]]\nrange_m = 0.5\nangle_rad = 0.5\nelevation_rad = 0.1\n",
+    );
+    let f = cfg.with_file_name("planar-q-design.json");
+    let out = nfloc(&[
+        "design",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--objective",
+        "peb-conditional",
+        "--max-rounds",
+        "2",
+        "--json",
+        "--out",
+        f.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let m = &json_lines(&out)[0];
+    let q = &m["quantisation"];
+    assert_eq!(q["phase_bits"], 3);
+    let (grid, rounded) = (q["grid_value"].as_f64().unwrap(), q["rounded_value"].as_f64().unwrap());
+    assert!(grid <= rounded, "grid {grid} m vs rounded {rounded} m");
+    assert_eq!(m["value"].as_f64(), Some(grid));
+    let file: AnalogFile = serde_json::from_str(&std::fs::read_to_string(&f).unwrap()).unwrap();
+    let step = std::f64::consts::TAU / 8.0;
+    for p in &file.phases_rad {
+        let k = p / step;
+        assert!((k - k.round()).abs() < 1e-9, "phase {p} rad is not on the 3-bit grid");
+    }
+    let crb =
+        nfloc(&["crb", "--config", cfg.to_str().unwrap(), "--analog-file", f.to_str().unwrap(), "--json"]);
+    assert!(crb.status.success(), "{}", String::from_utf8_lossy(&crb.stderr));
+    let rows = json_lines(&crb);
+    assert_eq!(rows[1]["bound"], "conditional");
+    assert_eq!(rows[1]["peb_m"], m["bounds_at_true_positions"]["peb_conditional_m"]);
+}
