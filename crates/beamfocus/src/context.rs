@@ -746,6 +746,24 @@ impl DesignContext {
         Ok(self.accumulate_fims(ws).iter().map(|f| [f[0], f[1], f[2]]).collect())
     }
 
+    /// The per-user polar FIMs of a planar context, packed `[F_dd, F_dθ, F_θθ, F_dφ, F_θφ, F_φφ]`
+    /// (docs/model.md §10), leaving the projection in `ws` for [`Self::gradient_from_psi3`]: the
+    /// 3-D counterpart of [`Self::user_fims`] for the robust objectives on planar arrays.
+    pub(crate) fn user_fims3(&self, bound: Bound, ws: &mut Workspace) -> Result<Vec<[f64; 6]>, Undefined> {
+        debug_assert!(self.planar.is_some(), "user_fims3 is for planar arrays");
+        self.project(bound, ws, true)?;
+        Ok(self.accumulate_fims(ws))
+    }
+
+    /// `ws.g = ∂ℓ/∂ȳ` from packed 3×3 `ψ_k = ∂ℓ/∂F_k` (`dℓ = Σ tr(ψ_k dF_k)`), after
+    /// [`Self::user_fims3`] on the same `ws`.
+    pub(crate) fn gradient_from_psi3(&self, bound: Bound, psi: &[[f64; 6]], ws: &mut Workspace) {
+        let (mm, cc, nd) = (self.subcarriers(), self.cols(), self.partition.rf_chains());
+        ws.g.clear();
+        ws.g.resize(mm * cc * nd, ZERO);
+        self.fim_backward(bound, psi, ws);
+    }
+
     /// `ws.g = ∂ℓ/∂ȳ` from `ψ_k = ∂ℓ/∂F_k` (symmetric, `[ψ00, ψ01, ψ11]`, `dℓ = Σ tr(ψ_k dF_k)`),
     /// after [`Self::user_fims`] on the same `ws`.
     pub(crate) fn gradient_from_psi(&self, bound: Bound, psi: &[[f64; 3]], ws: &mut Workspace) {
@@ -957,7 +975,7 @@ fn pad2(f: [f64; 3]) -> [f64; 6] {
 }
 
 /// The full symmetric 3×3 matrix of a packed `[a00, a01, a11, a02, a12, a22]`.
-fn unpack3(c: &[f64; 6]) -> [[f64; 3]; 3] {
+pub(crate) fn unpack3(c: &[f64; 6]) -> [[f64; 3]; 3] {
     [[c[0], c[1], c[3]], [c[1], c[2], c[4]], [c[3], c[4], c[5]]]
 }
 

@@ -53,8 +53,8 @@ pub use design::{
 pub use error::DesignError;
 pub use objective::{DesignBound, Objective};
 pub use robust::{
-    DEFAULT_PRIOR_SAMPLES, PositionPrior, RobustContext, design_robust, design_robust_at,
-    design_robust_best_start,
+    DEFAULT_PRIOR_SAMPLES, PlanarPositionPrior, PositionPrior, RobustContext, design_robust,
+    design_robust_at, design_robust_at_planar, design_robust_best_start,
 };
 pub use schemes::{
     PRIOR_STREAM, PlanarPositionedDesign, PositionedDesign, RANDOM_ANALOG_STREAM, Scheme, SchemeDesign,

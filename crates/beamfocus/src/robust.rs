@@ -18,22 +18,28 @@
 //! PEB_s) E⁻¹E⁻¹` for the second, the same at the largest sample only for the third), the polar
 //! `Ψ = J Ψ^E Jᵀ` goes through each sample's own chain rule ([`DesignContext`]) and the sample
 //! gradients are summed in sample order.
+//!
+//! On a planar array ([`RobustContext::new_planar`], docs/model.md §10) the prior is 3-D
+//! ([`PlanarPositionPrior`], isotropic in `(x, y, z)`), every sample is a planar
+//! [`DesignContext`] with 3×3 polar FIMs over `(d, θ, φ)`, `J = ∂(d, θ, φ)/∂(x, y, z)` is 3×3 and
+//! the same three combinations apply; with one row it is the linear context to the last bit.
 
 use std::f64::consts::{PI, TAU};
 use std::time::Instant;
 
 use faer::c64;
 use fim_crb::Bound;
+use hybrid_array::planar::ttd_focus_planar;
 use hybrid_array::{AnalogConfig, Partition, presets};
 use manifold_opt::{Armijo, BetaRule, ComplexCircle, ConjugateGradient, Problem, Solver, StoppingCriteria};
-use nf_channel::{Band, Cartesian, Polar, Ula};
+use nf_channel::{Band, Cartesian, Cartesian3, PlanarScenario, Polar, Spherical, Ula, Ura};
 use rayon::prelude::*;
 
-use crate::context::{Point, Undefined, Workspace, invert2, ttd_phasor};
+use crate::context::{Point, Undefined, Workspace, invert2, invert3, ttd_phasor, unpack3};
 use crate::design::max_envelope;
 use crate::{
     Design, DesignContext, DesignError, DesignInfo, DesignOptions, Objective, ObjectiveGradient,
-    PositionedDesign, Setup, TtdUpdate, split_focus,
+    PlanarPositionedDesign, PositionedDesign, Setup, TtdUpdate, split_focus, split_focus_planar,
 };
 
 const ZERO: c64 = c64 { re: 0.0, im: 0.0 };
@@ -204,6 +210,280 @@ fn whiten(z: &[[f64; 2]]) -> Vec<[f64; 2]> {
         .collect()
 }
 
+/// An isotropic Gaussian prior over each user's **3-D** Cartesian position on a planar array,
+/// `p_k ~ N(μ_k, σ² I₃)` in `(x, y, z)` (docs/model.md §8 ("Designs for uncertain positions"),
+/// §10; docs/design.md "Robust objectives on planar arrays").
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanarPositionPrior {
+    means: Vec<Spherical>,
+    sigma_m: f64,
+}
+
+impl PlanarPositionPrior {
+    /// `N(μ_k, σ² I₃)` for every user (`σ` finite and `≥ 0` m).
+    pub fn isotropic(means: Vec<Spherical>, sigma_m: f64) -> Result<Self, DesignError> {
+        if means.is_empty() {
+            return Err(DesignError::NoUsers);
+        }
+        if !(sigma_m.is_finite() && sigma_m >= 0.0) {
+            return Err(DesignError::InvalidParameter {
+                name: "prior sigma",
+                value: sigma_m,
+                constraint: "must be finite and >= 0 m",
+            });
+        }
+        Ok(Self { means, sigma_m })
+    }
+
+    /// The means `(d, θ, φ)`.
+    pub fn means(&self) -> &[Spherical] {
+        &self.means
+    }
+
+    /// `σ`, metres.
+    pub fn sigma_m(&self) -> f64 {
+        self.sigma_m
+    }
+
+    /// The 2-D prior of a one-row array (`φ = 0`): [`PositionPrior::isotropic`] of `(d, θ)`.
+    fn azimuthal(&self) -> Result<PositionPrior, DesignError> {
+        PositionPrior::isotropic(self.means.iter().map(|u| u.azimuthal()).collect(), self.sigma_m)
+    }
+
+    /// `count` deterministic joint samples (docs/model.md §8, docs/design.md "Robust objectives on
+    /// planar arrays"). On a planar array (`rows ≥ 2`): the standard points `z_s = r_s u_s`,
+    /// `r_s = F⁻¹((s + ½)/S)` with `F` the CDF of the radius of a 3-D standard normal (the
+    /// chi distribution with 3 degrees of freedom), the unit directions `u_s = (√(1−w²) cos ψ,
+    /// √(1−w²) sin ψ, w)`, `w = 1 − 2 frac(½ + s/g)`, `ψ = 2π frac(½ + s/g²) + k·γ/2` (`g` the
+    /// plastic number, the low-discrepancy R₂ sequence; `γ` the golden angle, turned by user),
+    /// whitened so that their sample mean is exactly 0 and their sample covariance exactly `I₃`,
+    /// then `p_{s,k} = μ_k + σ z_s`. Joint samples with a user not in front of the array
+    /// (`|θ|, |φ| < π/2`) or on an element are dropped; more than a quarter dropped is
+    /// [`DesignError::PriorSamples`]. On a one-row array: the samples of the 2-D prior
+    /// ([`PositionPrior::samples`], `φ = 0`). A point prior gives one sample (the means).
+    pub fn samples(&self, ura: &Ura, count: usize) -> Result<(Vec<Vec<Spherical>>, Vec<f64>), DesignError> {
+        for (k, u) in self.means.iter().enumerate() {
+            u.validate(k, ura)?;
+        }
+        if !ura.is_planar() {
+            let (s, w) = self.azimuthal()?.samples(&ura.row(), count)?;
+            let s = s.into_iter().map(|j| j.into_iter().map(Spherical::from_polar).collect()).collect();
+            return Ok((s, w));
+        }
+        if count < 4 {
+            return Err(DesignError::InvalidParameter {
+                name: "prior samples",
+                value: count as f64,
+                constraint: "must be >= 4 on a planar array (a 3-D sample covariance needs four points)",
+            });
+        }
+        if self.sigma_m == 0.0 {
+            return Ok((vec![self.means.clone()], vec![1.0]));
+        }
+        let golden = PI * (3.0 - 5f64.sqrt());
+        // The plastic number, root of g³ = g + 1 (R₂ sequence).
+        let g = 1.324_717_957_244_746_f64;
+        let frac = |v: f64| v - v.floor();
+        let per_user: Vec<Vec<[f64; 3]>> = (0..self.means.len())
+            .map(|k| {
+                let raw: Vec<[f64; 3]> = (0..count)
+                    .map(|s| {
+                        let r = chi3_quantile((s as f64 + 0.5) / count as f64);
+                        let w = 1.0 - 2.0 * frac(0.5 + s as f64 / g);
+                        let psi = TAU * frac(0.5 + s as f64 / (g * g)) + k as f64 * golden / 2.0;
+                        let (sn, cs) = psi.sin_cos();
+                        let rho = (1.0 - w * w).max(0.0).sqrt();
+                        [r * rho * cs, r * rho * sn, r * w]
+                    })
+                    .collect();
+                whiten3(&raw)
+            })
+            .collect();
+        let mut out = Vec::with_capacity(count);
+        for s in 0..count {
+            let joint: Vec<Spherical> = self
+                .means
+                .iter()
+                .zip(&per_user)
+                .map(|(mu, z)| {
+                    let m = mu.to_cartesian();
+                    let z = z[s];
+                    let sg = self.sigma_m;
+                    Cartesian3::new(m.x_m + sg * z[0], m.y_m + sg * z[1], m.z_m + sg * z[2]).to_spherical()
+                })
+                .collect();
+            if joint.iter().enumerate().all(|(k, p)| p.validate(k, ura).is_ok()) {
+                out.push(joint);
+            }
+        }
+        if 4 * out.len() < 3 * count {
+            return Err(DesignError::PriorSamples { valid: out.len(), samples: count });
+        }
+        let w = vec![1.0 / out.len() as f64; out.len()];
+        Ok((out, w))
+    }
+}
+
+/// The CDF of the radius of a 3-D standard normal (chi, 3 degrees of freedom):
+/// `F(r) = P(3/2, r²/2)`, the regularised lower incomplete gamma function by its series
+/// `P(a, x) = xᵃ e⁻ˣ / Γ(a) Σ_n xⁿ / (a (a+1) ⋯ (a+n))` (positive terms, no cancellation),
+/// `Γ(3/2) = √π / 2`.
+fn chi3_cdf(r: f64) -> f64 {
+    if r <= 0.0 {
+        return 0.0;
+    }
+    let x = 0.5 * r * r;
+    let (mut term, mut sum) = (1.0 / 1.5, 1.0 / 1.5);
+    for n in 1..2000 {
+        term *= x / (1.5 + n as f64);
+        sum += term;
+        if term < 1e-17 * sum {
+            break;
+        }
+    }
+    (x.powf(1.5) * (-x).exp() * sum / (0.5 * PI.sqrt())).min(1.0)
+}
+
+/// `F⁻¹(p)` of [`chi3_cdf`] by bisection on `[0, 12]` (`F(12) = 1 − 4e-30`), `0 < p < 1`.
+fn chi3_quantile(p: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0f64, 12.0f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if chi3_cdf(mid) < p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// 3-D points with sample mean 0 and sample covariance `I₃` (mean removal and the inverse
+/// Cholesky factor of their covariance, as [`whiten`]).
+fn whiten3(z: &[[f64; 3]]) -> Vec<[f64; 3]> {
+    let n = z.len() as f64;
+    let mean: [f64; 3] = std::array::from_fn(|a| z.iter().map(|p| p[a]).sum::<f64>() / n);
+    let c: Vec<[f64; 3]> = z.iter().map(|p| std::array::from_fn(|a| p[a] - mean[a])).collect();
+    let cov = |a: usize, b: usize| c.iter().map(|p| p[a] * p[b]).sum::<f64>() / n;
+    let l00 = cov(0, 0).sqrt();
+    let (l10, l20) = (cov(1, 0) / l00, cov(2, 0) / l00);
+    let l11 = (cov(1, 1) - l10 * l10).sqrt();
+    let l21 = (cov(2, 1) - l20 * l10) / l11;
+    let l22 = (cov(2, 2) - l20 * l20 - l21 * l21).sqrt();
+    c.iter()
+        .map(|p| {
+            let w0 = p[0] / l00;
+            let w1 = (p[1] - l10 * w0) / l11;
+            [w0, w1, (p[2] - l20 * w0 - l21 * w1) / l22]
+        })
+        .collect()
+}
+
+/// `Jᵀ F J` for a packed symmetric 3×3 `F = [f00, f01, f11, f02, f12, f22]` (the layout of the
+/// planar FIMs, docs/model.md §10).
+fn congruence3_t(f: &[f64; 6], j: &[[f64; 3]; 3]) -> [f64; 6] {
+    let fm = unpack3(f);
+    let m: [[f64; 3]; 3] = std::array::from_fn(|a| {
+        std::array::from_fn(|b| {
+            (0..3).map(|p| (0..3).map(|q| j[p][a] * fm[p][q] * j[q][b]).sum::<f64>()).sum()
+        })
+    });
+    pack3(&m)
+}
+
+/// `J Ψ Jᵀ` for a packed symmetric 3×3 `Ψ`.
+fn congruence3(psi: &[f64; 6], j: &[[f64; 3]; 3]) -> [f64; 6] {
+    let pm = unpack3(psi);
+    let m: [[f64; 3]; 3] = std::array::from_fn(|a| {
+        std::array::from_fn(|b| {
+            (0..3).map(|p| (0..3).map(|q| j[a][p] * pm[p][q] * j[b][q]).sum::<f64>()).sum()
+        })
+    });
+    pack3(&m)
+}
+
+/// The packed upper triangle of a 3×3 (off-diagonals symmetrised).
+fn pack3(m: &[[f64; 3]; 3]) -> [f64; 6] {
+    [
+        m[0][0],
+        0.5 * (m[0][1] + m[1][0]),
+        m[1][1],
+        0.5 * (m[0][2] + m[2][0]),
+        0.5 * (m[1][2] + m[2][1]),
+        m[2][2],
+    ]
+}
+
+/// The packed symmetric matrices the robust combination works on: 2×2 `[a00, a01, a11]` (linear
+/// arrays) and 3×3 `[a00, a01, a11, a02, a12, a22]` (planar ones).
+trait Sym: Copy + Send + Sync {
+    const ZERO: Self;
+    fn entries(&self) -> &[f64];
+    fn entries_mut(&mut self) -> &mut [f64];
+    fn inv(&self, what: impl FnOnce() -> String) -> Result<Self, Undefined>;
+    fn trace(&self) -> f64;
+    fn sq(&self) -> Self;
+    fn map_entries(&self, f: impl Fn(f64) -> f64) -> Self;
+}
+
+impl Sym for [f64; 3] {
+    const ZERO: Self = [0.0; 3];
+    fn entries(&self) -> &[f64] {
+        self
+    }
+    fn entries_mut(&mut self) -> &mut [f64] {
+        self
+    }
+    fn inv(&self, what: impl FnOnce() -> String) -> Result<Self, Undefined> {
+        inverse(self, what)
+    }
+    fn trace(&self) -> f64 {
+        self[0] + self[2]
+    }
+    fn sq(&self) -> Self {
+        square(self)
+    }
+    fn map_entries(&self, f: impl Fn(f64) -> f64) -> Self {
+        self.map(f)
+    }
+}
+
+impl Sym for [f64; 6] {
+    const ZERO: Self = [0.0; 6];
+    fn entries(&self) -> &[f64] {
+        self
+    }
+    fn entries_mut(&mut self) -> &mut [f64] {
+        self
+    }
+    fn inv(&self, what: impl FnOnce() -> String) -> Result<Self, Undefined> {
+        invert3(self).ok_or_else(|| {
+            Undefined(format!(
+                "the {} is singular or ill-conditioned (E_xx = {:.3e}, E_yy = {:.3e}, E_zz = {:.3e} 1/m^2)",
+                what(),
+                self[0],
+                self[2],
+                self[5]
+            ))
+        })
+    }
+    fn trace(&self) -> f64 {
+        self[0] + self[2] + self[5]
+    }
+    fn sq(&self) -> Self {
+        let a = unpack3(self);
+        let m: [[f64; 3]; 3] =
+            std::array::from_fn(|r| std::array::from_fn(|c| (0..3).map(|i| a[r][i] * a[i][c]).sum()));
+        pack3(&m)
+    }
+    fn map_entries(&self, f: impl Fn(f64) -> f64) -> Self {
+        self.map(f)
+    }
+}
+
 /// `J = ∂η/∂p` at a polar position: `[[cos θ, sin θ], [−sin θ/d, cos θ/d]]` (rows d, θ; columns
 /// x, y; docs/model.md §3).
 fn jacobian(p: Polar) -> [[f64; 2]; 2] {
@@ -258,8 +538,10 @@ pub struct RobustContext {
     objective: Objective,
     samples: Vec<DesignContext>,
     weights: Vec<f64>,
-    /// `J = ∂η/∂p` per sample and user.
+    /// `J = ∂η/∂p` per sample and user (linear arrays; empty on a planar one).
     jac: Vec<Vec<[[f64; 2]; 2]>>,
+    /// `J = ∂η/∂p` (3×3, rows `d, θ, φ`, columns `x, y, z`) per sample and user on a planar array.
+    jac3: Option<Vec<Vec<[[f64; 3]; 3]>>>,
 }
 
 impl RobustContext {
@@ -292,7 +574,64 @@ impl RobustContext {
             .map(|users| DesignContext::new(ula, band, partition, max_delay_s, users, noise_var, snapshots))
             .collect::<Result<Vec<_>, _>>()?;
         let jac = positions.iter().map(|u| u.iter().map(|&p| jacobian(p)).collect()).collect();
-        Ok(Self { objective, samples, weights, jac })
+        Ok(Self { objective, samples, weights, jac, jac3: None })
+    }
+
+    /// A robust `objective` on the planar array `ura` over `count` samples of the 3-D `prior`
+    /// (docs/model.md §8, §10; docs/design.md "Robust objectives on planar arrays"): each sample is
+    /// a [`DesignContext::new_planar`], its 3×3 polar FIMs map to Cartesian ones
+    /// `E = Jᵀ F J` (`J = ∂(d, θ, φ)/∂(x, y, z)`) and the PEBs are `sqrt(Σ_k tr E_k⁻¹)` over
+    /// `(x, y, z)`; the gradients go back through `Ψ = J Ψ^E Jᵀ`. The other arguments as
+    /// [`Self::new`]. With `rows = 1` this is [`Self::new`] on the row with the 2-D prior of
+    /// the same `σ`, to the last bit.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new_planar(
+        ura: &Ura,
+        band: &Band,
+        partition: Partition,
+        max_delay_s: f64,
+        prior: &PlanarPositionPrior,
+        count: usize,
+        noise_var: &[f64],
+        snapshots: usize,
+        objective: Objective,
+    ) -> Result<Self, DesignError> {
+        if !ura.is_planar() {
+            for (k, u) in prior.means().iter().enumerate() {
+                u.validate(k, ura)?;
+            }
+            let p2 = prior.azimuthal()?;
+            return Self::new(
+                &ura.row(),
+                band,
+                partition,
+                max_delay_s,
+                &p2,
+                count,
+                noise_var,
+                snapshots,
+                objective,
+            );
+        }
+        if !objective.is_robust() {
+            return Err(DesignError::Mismatch {
+                what: "a robust context needs a robust objective (robust-…); point objectives",
+                expected: 0,
+                got: 1,
+            });
+        }
+        let (positions, weights) = prior.samples(ura, count)?;
+        let samples = positions
+            .iter()
+            .map(|users| {
+                DesignContext::new_planar(ura, band, partition, max_delay_s, users, noise_var, snapshots)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let jac3 = positions
+            .iter()
+            .map(|u| u.iter().map(|&p| p.jacobian_spherical_wrt_cartesian()).collect())
+            .collect();
+        Ok(Self { objective, samples, weights, jac: Vec::new(), jac3: Some(jac3) })
     }
 
     /// The objective.
@@ -394,6 +733,9 @@ impl RobustContext {
     /// The loss from every sample's `y`; with `grad`, also every sample's `g = ∂ℓ/∂ȳ`.
     fn eval(&self, wss: &mut [Workspace], grad: bool) -> Result<f64, Undefined> {
         let bound = self.bound();
+        if let Some(jac3) = &self.jac3 {
+            return self.eval_planar(jac3, wss, grad);
+        }
         // Per sample (in parallel; collected in sample order, and the first undefined sample in
         // that order is the error reported, as a sequential loop would).
         let cart = self
@@ -410,30 +752,153 @@ impl RobustContext {
             .collect::<Vec<Result<Vec<[f64; 3]>, Undefined>>>()
             .into_iter()
             .collect::<Result<Vec<_>, _>>()?;
-        let kk = self.jac[0].len();
+        let (loss, psi_e) = self.combine(&cart)?;
+        if grad {
+            self.samples.par_iter().zip(wss.par_iter_mut()).enumerate().for_each(|(s, (c, ws))| {
+                let psi: Vec<[f64; 3]> =
+                    psi_e[s].iter().zip(&self.jac[s]).map(|(p, j)| congruence(p, j)).collect();
+                c.gradient_from_psi(bound, &psi, ws);
+            });
+        }
+        Ok(loss)
+    }
+
+    /// [`Self::eval`] on a planar array. The expected-FIM objective combines the Cartesian FIMs
+    /// `E_{s,k} = Jᵀ F J` over samples (as on a linear array, 3×3). The mean and the worst case
+    /// need only each sample's `tr E_{s,k}⁻¹ = tr(G F⁻¹ Gᵀ) = tr(F⁻¹ GᵀG)` (`G = J⁻¹ = ∂p/∂η`,
+    /// `GᵀG = diag(1, d² cos²φ, d²)`), computed in that polar form: the diagonally scaled polar
+    /// FIM is far better conditioned than the Cartesian one of a near-field user (whose rounding
+    /// noise, ~cond·ε, would otherwise reach 1e-11 relative), and `Ψ = J Ψ^E Jᵀ =
+    /// −(c_s / 2 PEB_s) F⁻¹ GᵀG F⁻¹` is the same matrix (docs/design.md "Robust objectives on
+    /// planar arrays").
+    fn eval_planar(
+        &self,
+        jac3: &[Vec<[[f64; 3]; 3]>],
+        wss: &mut [Workspace],
+        grad: bool,
+    ) -> Result<f64, Undefined> {
+        let bound = self.bound();
+        let polar = self
+            .samples
+            .par_iter()
+            .zip(wss.par_iter_mut())
+            .enumerate()
+            .map(|(s, (c, ws))| {
+                c.user_fims3(bound, ws).map_err(|Undefined(r)| Undefined(format!("prior sample {s}: {r}")))
+            })
+            .collect::<Vec<Result<Vec<[f64; 6]>, Undefined>>>()
+            .into_iter()
+            .collect::<Result<Vec<_>, _>>()?;
+        let (loss, psi): (f64, Vec<Vec<[f64; 6]>>) = if matches!(self.objective, Objective::RobustPeb(_)) {
+            let cart: Vec<Vec<[f64; 6]>> = polar
+                .iter()
+                .zip(jac3)
+                .map(|(f, j)| f.iter().zip(j).map(|(f, j)| congruence3_t(f, j)).collect())
+                .collect();
+            let (loss, psi_e) = self.combine(&cart)?;
+            if !grad {
+                return Ok(loss);
+            }
+            let psi = psi_e
+                .iter()
+                .zip(jac3)
+                .map(|(p, j)| p.iter().zip(j).map(|(p, j)| congruence3(p, j)).collect())
+                .collect();
+            (loss, psi)
+        } else {
+            let ns = self.samples.len();
+            let mut pebs = Vec::with_capacity(ns);
+            let mut cw = Vec::with_capacity(ns);
+            for (s, (row, c)) in polar.iter().zip(&self.samples).enumerate() {
+                let mut p2 = 0.0;
+                let mut per = Vec::with_capacity(row.len());
+                for (k, f) in row.iter().enumerate() {
+                    let i = invert3(f).ok_or_else(|| {
+                        Undefined(format!(
+                            "the FIM of user {k} at prior sample {s} is singular or ill-conditioned (F_dd = {:e}, F_θθ = {:e}, F_φφ = {:e})",
+                            f[0], f[2], f[5]
+                        ))
+                    })?;
+                    let w = c.metric(k);
+                    p2 += i[0] + w[1] * i[2] + w[2] * i[5];
+                    per.push((i, w));
+                }
+                pebs.push(p2.sqrt());
+                cw.push(per);
+            }
+            let (loss, coef): (f64, Vec<f64>) = if matches!(self.objective, Objective::RobustMeanPeb(_)) {
+                (self.weights.iter().zip(&pebs).map(|(w, p)| w * p).sum(), self.weights.clone())
+            } else {
+                let mut best = 0;
+                for (s, p) in pebs.iter().enumerate() {
+                    if *p > pebs[best] {
+                        best = s;
+                    }
+                }
+                let mut c = vec![0.0; ns];
+                c[best] = 1.0;
+                (pebs[best], c)
+            };
+            if !loss.is_finite() {
+                return Err(Undefined(format!("the robust objective is not finite ({loss:e} m)")));
+            }
+            if !grad {
+                return Ok(loss);
+            }
+            let psi = cw
+                .iter()
+                .enumerate()
+                .map(|(s, per)| {
+                    let scale = -0.5 * coef[s] / pebs[s];
+                    per.iter()
+                        .map(|(i, w)| {
+                            // −(c_s / 2 PEB_s) F⁻¹ W F⁻¹, W = diag(w).
+                            let a = unpack3(i);
+                            let m: [[f64; 3]; 3] = std::array::from_fn(|r| {
+                                std::array::from_fn(|q| {
+                                    scale * (0..3).map(|x| a[r][x] * w[x] * a[x][q]).sum::<f64>()
+                                })
+                            });
+                            pack3(&m)
+                        })
+                        .collect()
+                })
+                .collect();
+            (loss, psi)
+        };
+        self.samples.par_iter().zip(wss.par_iter_mut()).zip(&psi).for_each(|((c, ws), p)| {
+            c.gradient_from_psi3(bound, p, ws);
+        });
+        Ok(loss)
+    }
+
+    /// The robust loss from the Cartesian FIMs `E_{s,k}` (2×2 or 3×3, packed) and `Ψ^E = ∂ℓ/∂E`
+    /// per sample and user (module docs).
+    fn combine<T: Sym>(&self, cart: &[Vec<T>]) -> Result<(f64, Vec<Vec<T>>), Undefined> {
+        let kk = self.first().users().len();
         let ns = self.samples.len();
         // Ψ^E per sample and user.
-        let mut psi_e = vec![vec![[0.0f64; 3]; kk]; ns];
+        let mut psi_e = vec![vec![T::ZERO; kk]; ns];
         let loss = match self.objective {
             Objective::RobustPeb(_) => {
                 let mut p2 = 0.0;
                 let mut inv = Vec::with_capacity(kk);
                 for k in 0..kk {
-                    let mut e = [0.0; 3];
+                    let mut e = T::ZERO;
                     for (s, w) in self.weights.iter().enumerate() {
-                        for q in 0..3 {
-                            e[q] += w * cart[s][k][q];
+                        for (q, v) in e.entries_mut().iter_mut().enumerate() {
+                            *v += w * cart[s][k].entries()[q];
                         }
                     }
-                    let i = inverse(&e, || format!("prior-expected Cartesian FIM of user {k}"))?;
-                    p2 += i[0] + i[2];
+                    let i = e.inv(|| format!("prior-expected Cartesian FIM of user {k}"))?;
+                    p2 += i.trace();
                     inv.push(i);
                 }
                 let p = p2.sqrt();
                 for (s, w) in self.weights.iter().enumerate() {
                     for k in 0..kk {
-                        let sq = square(&inv[k]);
-                        psi_e[s][k] = sq.map(|v| -0.5 * w * v / p);
+                        let sq = inv[k].sq();
+                        psi_e[s][k] = sq.map_entries(|v| -0.5 * w * v / p);
                     }
                 }
                 p
@@ -445,8 +910,8 @@ impl RobustContext {
                     let mut p2 = 0.0;
                     let mut inv = Vec::with_capacity(kk);
                     for (k, e) in row.iter().enumerate() {
-                        let i = inverse(e, || format!("Cartesian FIM of user {k} at prior sample {s}"))?;
-                        p2 += i[0] + i[2];
+                        let i = e.inv(|| format!("Cartesian FIM of user {k} at prior sample {s}"))?;
+                        p2 += i.trace();
                         inv.push(i);
                     }
                     pebs.push(p2.sqrt());
@@ -467,8 +932,8 @@ impl RobustContext {
                 };
                 for s in 0..ns {
                     for k in 0..kk {
-                        let sq = square(&invs[s][k]);
-                        psi_e[s][k] = sq.map(|v| -0.5 * coef[s] * v / pebs[s]);
+                        let sq = invs[s][k].sq();
+                        psi_e[s][k] = sq.map_entries(|v| -0.5 * coef[s] * v / pebs[s]);
                     }
                 }
                 loss
@@ -478,14 +943,7 @@ impl RobustContext {
         if !loss.is_finite() {
             return Err(Undefined(format!("the robust objective is not finite ({loss:e} m)")));
         }
-        if grad {
-            self.samples.par_iter().zip(wss.par_iter_mut()).enumerate().for_each(|(s, (c, ws))| {
-                let psi: Vec<[f64; 3]> =
-                    psi_e[s].iter().zip(&self.jac[s]).map(|(p, j)| congruence(p, j)).collect();
-                c.gradient_from_psi(bound, &psi, ws);
-            });
-        }
-        Ok(loss)
+        Ok((loss, psi_e))
     }
 
     /// `Σ_s egrad_s` (after `eval` with `grad`).
@@ -782,9 +1240,20 @@ pub fn design_robust_best_start(
             starts.push(presets::ttd_focus(ula, band, p, t, u)?);
         }
     }
+    let mut d = design_robust_from_best(ctx, options, &starts)?;
+    d.info.seconds = t0.elapsed().as_secs_f64();
+    Ok(d)
+}
+
+/// The alternation from the start of `starts` with the best robust value.
+fn design_robust_from_best(
+    ctx: &RobustContext,
+    options: &DesignOptions,
+    starts: &[AnalogConfig],
+) -> Result<Design, DesignError> {
     let mut best: Option<(f64, &AnalogConfig)> = None;
     let mut last_err = None;
-    for s in &starts {
+    for s in starts {
         match ctx.value(s) {
             Ok(v) if best.is_none_or(|b| v < b.0) => best = Some((v, s)),
             Ok(_) => {}
@@ -793,9 +1262,82 @@ pub fn design_robust_best_start(
         }
     }
     let (_, start) = best.ok_or_else(|| last_err.unwrap_or(DesignError::NoStarts))?;
-    let mut d = design_robust(ctx, options, start)?;
+    design_robust(ctx, options, start)
+}
+
+/// The robust counterpart of [`crate::design_at_planar`] (docs/design.md "Robust objectives on
+/// planar arrays"): a robust `objective` over `count` samples of the 3-D `prior` on the
+/// scenario's array, delays limited to `t_design ≤ max_delay_s` in the design and the setting
+/// returned for `max_delay_s`. The starts are the split focus at the prior's means and, with
+/// several users, a true-time-delay focus on each mean (the 3-D foci on a planar array); the
+/// noise variances are those of the means. The record's positions are the means.
+#[allow(clippy::too_many_arguments)]
+pub fn design_robust_at_planar(
+    sc: &PlanarScenario,
+    partition: Partition,
+    max_delay_s: f64,
+    t_design: f64,
+    prior: &PlanarPositionPrior,
+    count: usize,
+    objective: Objective,
+    options: &DesignOptions,
+) -> Result<PlanarPositionedDesign, DesignError> {
+    let t0 = Instant::now();
+    if !(t_design.is_finite() && (0.0..=max_delay_s).contains(&t_design)) {
+        return Err(DesignError::InvalidParameter {
+            name: "design t_max",
+            value: t_design,
+            constraint: "must be in [0, t_max of the scenario]",
+        });
+    }
+    if prior.means().len() != sc.users().len() {
+        return Err(DesignError::Mismatch {
+            what: "prior means vs scenario users",
+            expected: sc.users().len(),
+            got: prior.means().len(),
+        });
+    }
+    let (ura, band) = (sc.ura(), sc.band());
+    let means = prior.means();
+    let polar: Vec<Polar> = means.iter().map(|u| u.azimuthal()).collect();
+    let nv = nf_channel::signal::noise_variances(&band.frequencies_hz(), &polar, sc.snr());
+    let ctx = RobustContext::new_planar(
+        ura,
+        band,
+        partition,
+        t_design,
+        prior,
+        count,
+        &nv,
+        sc.snapshots(),
+        objective,
+    )?;
+    let mut starts = Vec::new();
+    if ura.is_planar() {
+        starts.push(split_focus_planar(ura, band, partition, t_design, means)?);
+        if means.len() > 1 {
+            for &u in means {
+                starts.push(ttd_focus_planar(ura, band, partition, t_design, u)?);
+            }
+        }
+    } else {
+        let row = ura.row();
+        starts.push(split_focus(&row, band, partition, t_design, &polar)?);
+        if polar.len() > 1 {
+            for &u in &polar {
+                starts.push(presets::ttd_focus(&row, band, partition, t_design, u)?);
+            }
+        }
+    }
+    let mut d = design_robust_from_best(&ctx, options, &starts)?;
     d.info.seconds = t0.elapsed().as_secs_f64();
-    Ok(d)
+    let analog = AnalogConfig::new(
+        partition,
+        d.analog.phases_rad().to_vec(),
+        d.analog.delays_s().to_vec(),
+        max_delay_s,
+    )?;
+    Ok(PlanarPositionedDesign { analog, positions: means.to_vec(), info: d.info })
 }
 
 /// Designs a robust objective for the setup's partition over `count` samples of `prior`, with
@@ -899,6 +1441,95 @@ mod tests {
         // A prior so wide that most samples fall behind the array.
         let near = PositionPrior::isotropic(vec![Polar::new(0.05, 0.0)], 10.0).unwrap();
         assert!(matches!(near.samples(&ula, 16), Err(DesignError::PriorSamples { .. })));
+    }
+
+    /// The 3-D samples have sample mean `μ_k` and covariance `σ² I₃` to rounding (1e-12 m,
+    /// 1e-12 m² on means of a few metres and σ² = 0.01 m²: sums of 16–64 terms of that size), are
+    /// deterministic, stay in front of the array, and a point prior is one sample.
+    #[test]
+    fn planar_samples_match_the_prior_moments() {
+        let ura = Ura::new(16, 8, 5e-4, 5e-4).unwrap();
+        let means = vec![Spherical::new(3.0, 0.4, 0.2), Spherical::new(2.0, -0.3, -0.1)];
+        let sigma = 0.1;
+        let prior = PlanarPositionPrior::isotropic(means.clone(), sigma).unwrap();
+        for count in [4, 16, 64] {
+            let (s, w) = prior.samples(&ura, count).unwrap();
+            assert_eq!(s.len(), count);
+            assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-15);
+            for k in 0..2 {
+                let pts: Vec<[f64; 3]> = s
+                    .iter()
+                    .map(|j| {
+                        let c = j[k].to_cartesian();
+                        [c.x_m, c.y_m, c.z_m]
+                    })
+                    .collect();
+                let m = means[k].to_cartesian();
+                let n = count as f64;
+                let mean: [f64; 3] = std::array::from_fn(|a| pts.iter().map(|p| p[a]).sum::<f64>() / n);
+                for (a, b) in mean.iter().zip([m.x_m, m.y_m, m.z_m]) {
+                    assert!((a - b).abs() < 1e-12, "mean {count}: {a} vs {b}");
+                }
+                for a in 0..3 {
+                    for b in 0..3 {
+                        let c = pts.iter().map(|p| (p[a] - mean[a]) * (p[b] - mean[b])).sum::<f64>() / n;
+                        let want = if a == b { sigma * sigma } else { 0.0 };
+                        assert!((c - want).abs() < 1e-12, "covariance {count} ({a},{b}): {c} vs {want}");
+                    }
+                }
+            }
+        }
+        assert_eq!(prior.samples(&ura, 16).unwrap(), prior.samples(&ura, 16).unwrap());
+        assert!(prior.samples(&ura, 3).is_err());
+        let point = PlanarPositionPrior::isotropic(means.clone(), 0.0).unwrap();
+        assert_eq!(point.samples(&ura, 16).unwrap(), (vec![means.clone()], vec![1.0]));
+        assert!(PlanarPositionPrior::isotropic(means.clone(), f64::NAN).is_err());
+        assert!(PlanarPositionPrior::isotropic(vec![], 0.1).is_err());
+        // A prior so wide that most samples fall behind the array.
+        let near = PlanarPositionPrior::isotropic(vec![Spherical::new(0.05, 0.0, 0.0)], 10.0).unwrap();
+        assert!(matches!(near.samples(&ura, 16), Err(DesignError::PriorSamples { .. })));
+    }
+
+    /// The chi-3 CDF: `F(0) = 0`, `F(12) = 1`, its derivative the density `√(2/π) r² e^{−r²/2}`
+    /// by central differences (h = 1e-5: truncation ~h²·F'''/6 ~ 1e-11, rounding 1e-16/h ~ 1e-11;
+    /// tolerance 1e-9), and the quantile its inverse (bisection to 1e-15 in r; 1e-12 in p).
+    #[test]
+    fn chi3_cdf_and_quantile() {
+        assert_eq!(chi3_cdf(0.0), 0.0);
+        assert!((chi3_cdf(12.0) - 1.0).abs() < 1e-15);
+        let h = 1e-5;
+        for r in [0.1, 0.5, 1.0, 1.5, 2.0, 3.0, 4.5] {
+            let fd = (chi3_cdf(r + h) - chi3_cdf(r - h)) / (2.0 * h);
+            let pdf = (2.0 / PI).sqrt() * r * r * (-0.5 * r * r).exp();
+            assert!((fd - pdf).abs() < 1e-9, "r = {r}: {fd} vs {pdf}");
+        }
+        for p in [0.01, 0.3, 0.5, 0.9, 0.999] {
+            assert!((chi3_cdf(chi3_quantile(p)) - p).abs() < 1e-12, "p = {p}");
+        }
+    }
+
+    /// `tr(Ψ^E JᵀFJ) = tr((JΨ^EJᵀ) F)` for packed 3×3 matrices, and the packed square is `A·A`.
+    #[test]
+    fn congruences3_are_adjoint() {
+        let j = Spherical::new(3.0, 0.4, -0.3).jacobian_spherical_wrt_cartesian();
+        let f = [3.0, -0.7, 2.0, 0.4, 0.2, 1.5];
+        let p = [0.3, 0.9, -1.1, 0.25, -0.6, 0.8];
+        let tr = |a: &[f64; 6], b: &[f64; 6]| {
+            a[0] * b[0] + a[2] * b[2] + a[5] * b[5] + 2.0 * (a[1] * b[1] + a[3] * b[3] + a[4] * b[4])
+        };
+        let lhs = tr(&p, &congruence3_t(&f, &j));
+        let rhs = tr(&congruence3(&p, &j), &f);
+        assert!((lhs - rhs).abs() < 1e-14 * lhs.abs().max(1.0));
+        let sq = Sym::sq(&f);
+        let i = invert3(&f).unwrap();
+        // A⁻¹ A² A⁻¹ = I.
+        let (a, b, c) = (unpack3(&i), unpack3(&sq), unpack3(&i));
+        for r in 0..3 {
+            for s in 0..3 {
+                let v: f64 = (0..3).map(|x| (0..3).map(|y| a[r][x] * b[x][y] * c[y][s]).sum::<f64>()).sum();
+                assert!((v - if r == s { 1.0 } else { 0.0 }).abs() < 1e-12);
+            }
+        }
     }
 
     /// `Jᵀ(J Ψ Jᵀ)`-consistency: `tr(Ψ^E JᵀFJ) = tr((JΨ^EJᵀ) F)` for random symmetric matrices.
