@@ -193,7 +193,21 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         "--at",
     );
     add(
-        "robust design on a planar array",
+        "robust design on a planar array without --prior-sigma",
+        args(&[
+            "design",
+            "--config",
+            &planar,
+            "--objective",
+            "robust-peb-conditional",
+            "--out",
+            &d("never.json"),
+        ]),
+        2,
+        "--prior-sigma",
+    );
+    add(
+        "robust design on a planar array with --prior-samples 3 (a 3-D covariance needs four)",
         args(&[
             "design",
             "--config",
@@ -202,11 +216,13 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
             "robust-peb-conditional",
             "--prior-sigma",
             "0.1",
+            "--prior-samples",
+            "3",
             "--out",
             &d("never.json"),
         ]),
         2,
-        "--objective",
+        "prior samples",
     );
     add(
         "design --perturb-sigma on a planar array",

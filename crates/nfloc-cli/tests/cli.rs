@@ -652,6 +652,66 @@ fn design_on_ura_c_improves_on_ps_focus() {
     assert!(text.contains("(at)") && text.contains("per user, Conditional 3-D PEB: user 0 "), "{text}");
 }
 
+/// A robust design on URA-C (docs/design.md "Robust objectives on planar arrays"): the expected
+/// Conditional FIM's PEB over an isotropic 3-D prior of σ = 5 cm, four samples and one round (a
+/// short debug-build test); the record names the scheme and the prior and the objective
+/// improves. With σ = 0 the prior is the true positions and the robust value is the 3-D
+/// Conditional PEB at them, which the record reports through fim-crb's planar bound (an
+/// independent code path; 1e-9 relative: the Cartesian `tr (JᵀFJ)⁻¹` and the polar form round
+/// differently, docs/design.md).
+#[test]
+fn robust_design_on_ura_c() {
+    let ura_c = example_config("ura-c.toml");
+    let dir = std::env::temp_dir().join(format!("nfloc-cli-robust-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("ura-c-robust.json");
+    let out = nfloc(&[
+        "design",
+        "--config",
+        &ura_c,
+        "--objective",
+        "robust-peb-conditional",
+        "--prior-sigma",
+        "0.05",
+        "--prior-samples",
+        "4",
+        "--max-rounds",
+        "1",
+        "--json",
+        "--out",
+        f.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let m = &json_lines(&out)[0];
+    assert_eq!(m["scheme"], "robust");
+    assert_eq!(m["objective"], "robust-peb-conditional");
+    assert_eq!(m["prior_sigma_m"].as_f64(), Some(0.05));
+    assert_eq!(m["prior_samples"].as_u64(), Some(4));
+    assert_eq!(m["array"]["params_per_user"], 3);
+    let v = m["values_per_round"].as_array().unwrap();
+    let (first, last) = (v[0].as_f64().unwrap(), v[v.len() - 1].as_f64().unwrap());
+    assert!(last.is_finite() && last > 0.0 && last < first, "{first} m -> {last} m");
+    let point = nfloc(&[
+        "design",
+        "--config",
+        &ura_c,
+        "--objective",
+        "robust-peb-conditional",
+        "--prior-sigma",
+        "0",
+        "--max-rounds",
+        "1",
+        "--json",
+        "--out",
+        dir.join("ura-c-robust0.json").to_str().unwrap(),
+    ]);
+    assert!(point.status.success(), "{}", String::from_utf8_lossy(&point.stderr));
+    let m = &json_lines(&point)[0];
+    let value = m["value"].as_f64().unwrap();
+    let at_truth = m["bounds_at_true_positions"]["peb_conditional_m"].as_f64().unwrap();
+    assert!((value / at_truth - 1.0).abs() < 1e-9, "{value} m vs {at_truth} m");
+}
+
 /// A planar design on 3-bit phase shifters (docs/model.md §10, §12): the `quantisation` record
 /// of the linear design, the grid design never worse than the rounded one (the coordinate
 /// ascent starts from it and only accepts improvements), every phase on the 3-bit grid, and the

@@ -4,9 +4,9 @@
 use std::path::Path;
 
 use beamfocus::{
-    DesignOptions, GridInfo, GridMethod, GridOptions, Objective, PlanarPositionedDesign, PositionPrior,
-    PositionedDesign, TtdUpdate, design_at, design_at_on_grid, design_at_planar, design_at_planar_on_grid,
-    design_robust_at, perturb_positions,
+    DesignOptions, GridInfo, GridMethod, GridOptions, Objective, PlanarPositionPrior, PlanarPositionedDesign,
+    PositionPrior, PositionedDesign, TtdUpdate, design_at, design_at_on_grid, design_at_planar,
+    design_at_planar_on_grid, design_robust_at, design_robust_at_planar, perturb_positions,
 };
 use fim_crb::{Bound, expected_fim, planar_expected_fim};
 use hybrid_array::{Combiner, Quantisation};
@@ -287,8 +287,10 @@ fn grid_metadata(q: &Quantisation, g: &GridInfo) -> Value {
 /// [`design`] (positions with `elevation_rad` and `z_m`, the `quantisation` record on quantised
 /// hardware) and, at the true positions, both bounds' total and user-mean PEBs and per user the
 /// 3-D PEB and the standard deviations of range, azimuth and elevation
-/// (`bounds_at_true_positions.per_user`). The robust objectives and `--perturb-sigma` are 2-D so
-/// far: usage errors naming `--objective` and `--perturb-sigma`.
+/// (`bounds_at_true_positions.per_user`). A robust objective designs for the isotropic 3-D prior
+/// of `--prior-sigma` in `(x, y, z)` ([`PlanarPositionPrior`], docs/design.md "Robust objectives
+/// on planar arrays"; continuous hardware only). `--perturb-sigma` is 2-D so far: a usage error
+/// naming it.
 pub fn design_planar(
     setup: &PlanarSetup,
     req: &DesignRequest,
@@ -318,20 +320,36 @@ pub fn design_planar(
             });
         }
     };
-    if req.objective.is_robust() {
-        return Err(NflocError::InvalidArgument {
-            name: "--objective",
-            message: format!(
-                "the robust objective {} has a prior over (x, y) and is for linear arrays (array.rows = 1); on a planar array use a point objective",
-                req.objective
-            ),
-        });
-    }
-    if req.prior_sigma_m.is_some() {
-        return Err(NflocError::InvalidArgument {
-            name: "--prior-sigma",
-            message: format!("the objective {} designs for one position", req.objective),
-        });
+    let robust = req.objective.is_robust();
+    match (robust, req.prior_sigma_m, req.perturb_sigma_m) {
+        (true, None, _) => {
+            return Err(NflocError::InvalidArgument {
+                name: "--prior-sigma",
+                message: format!(
+                    "the objective {} designs for a prior: give its --prior-sigma S (metres)",
+                    req.objective
+                ),
+            });
+        }
+        (true, _, Some(_)) => {
+            return Err(NflocError::InvalidArgument {
+                name: "--perturb-sigma",
+                message: format!(
+                    "the objective {} designs for a prior around the assumed positions; --perturb-sigma (one perturbed draw) is for the point objectives",
+                    req.objective
+                ),
+            });
+        }
+        (false, Some(_), _) => {
+            return Err(NflocError::InvalidArgument {
+                name: "--prior-sigma",
+                message: format!(
+                    "the objective {} designs for one position; use a robust-… objective to design for a prior",
+                    req.objective
+                ),
+            });
+        }
+        _ => {}
     }
     if req.perturb_sigma_m.is_some() {
         return Err(NflocError::InvalidArgument {
@@ -350,7 +368,33 @@ pub fn design_planar(
         });
     }
     let q = &req.quantisation;
-    let (d, grid) = if q.is_continuous() {
+    let robust_sigma = req.prior_sigma_m.filter(|_| robust);
+    let (d, grid) = if let Some(sigma) = robust_sigma {
+        if !q.is_continuous() {
+            return Err(NflocError::InvalidArgument {
+                name: "--objective",
+                message: format!(
+                    "the robust objective {} designs for continuous hardware; on quantised hardware (phase_bits, ttd_step_s) use a point objective",
+                    req.objective
+                ),
+            });
+        }
+        let prior = PlanarPositionPrior::isotropic(at, sigma)
+            .map_err(|e| NflocError::InvalidArgument { name: "--prior-sigma", message: e.to_string() })?;
+        (
+            design_robust_at_planar(
+                sc,
+                setup.partition,
+                setup.max_delay_s,
+                t_design,
+                &prior,
+                req.prior_samples,
+                req.objective,
+                &req.options,
+            )?,
+            None,
+        )
+    } else if q.is_continuous() {
         (
             design_at_planar(
                 sc,
@@ -404,6 +448,7 @@ pub fn design_planar(
     }
     pebs.insert("per_user".into(), Value::Array(per_user.into_iter().map(Value::Object).collect()));
     let scheme = match (&req.at, t_design == 0.0) {
+        _ if robust => "robust",
         (DesignPositions::At(_) | DesignPositions::At3(_), _) => "at",
         (DesignPositions::True, true) => "ps-only",
         (DesignPositions::True, false) => "optimal",
@@ -414,8 +459,8 @@ pub fn design_planar(
         "objective": req.objective.name(),
         "objective_unit": req.objective.unit(),
         "scheme": scheme,
-        "prior_sigma_m": Value::Null,
-        "prior_samples": Value::Null,
+        "prior_sigma_m": req.prior_sigma_m,
+        "prior_samples": if robust { json!(req.prior_samples) } else { Value::Null },
         "perturb_sigma_m": Value::Null,
         "seed": req.seed,
         "ttd_update": req.options.ttd_update.name(),
