@@ -18,8 +18,9 @@
 //! - [`alternating_localization`]: Algorithm 2 (localise, redesign at the estimate, observe anew);
 //! - planar arrays (docs/model.md §10): [`DesignContext::new_planar`] gives every point objective
 //!   three parameters per user `(d, θ, φ)` with the Cartesian metric `diag(1, d² cos²φ, d²)`, and
-//!   [`design_at_planar`] designs from the 3-D foci ([`split_focus_planar`]); `rows = 1` is the
-//!   linear context to the bit.
+//!   [`design_at_planar`] designs from the 3-D foci ([`split_focus_planar`]); the robust
+//!   objectives take a 3-D prior ([`PlanarPositionPrior`], [`RobustContext::new_planar`],
+//!   [`design_robust_at_planar`]); `rows = 1` is the linear context to the bit.
 //!
 //! ```
 //! use beamfocus::{DesignOptions, Objective, Scheme, Setup, build_scheme};
