@@ -59,7 +59,7 @@ pub use robust::{
 };
 pub use schemes::{
     PRIOR_STREAM, PlanarPositionedDesign, PositionedDesign, RANDOM_ANALOG_STREAM, Scheme, SchemeDesign,
-    build_scheme, default_starts, design_at, design_at_planar, perturb_positions, split_focus,
-    split_focus_planar,
+    build_scheme, default_starts, design_at, design_at_planar, perturb_positions, perturb_positions_planar,
+    split_focus, split_focus_planar,
 };
 pub use setup::Setup;

@@ -4,7 +4,7 @@
 use hybrid_array::planar::ttd_focus_planar;
 use hybrid_array::{AnalogConfig, Partition, presets};
 use nf_channel::signal::noise_variances;
-use nf_channel::{Band, Cartesian, PlanarScenario, Polar, Spherical, Ula, Ura, trial_rng};
+use nf_channel::{Band, Cartesian, Cartesian3, PlanarScenario, Polar, Spherical, Ula, Ura, trial_rng};
 use rand::{Rng, RngExt};
 use rand_distr::StandardNormal;
 
@@ -185,6 +185,51 @@ pub fn perturb_positions<R: Rng + ?Sized>(
                 let dy: f64 = rng.sample(StandardNormal);
                 let p = Cartesian::new(c.x_m + sigma_m * dx, c.y_m + sigma_m * dy).to_polar();
                 if p.validate(k, ula).is_ok() {
+                    return Ok(p);
+                }
+            }
+            Err(DesignError::PriorDraw { user: k, sigma_m, draws: PRIOR_DRAWS })
+        })
+        .collect()
+}
+
+/// Perturbs each user on a planar array by i.i.d. `N(0, σ²)` errors in x, y and z (drawn in that
+/// order from `rng`), redrawing a user whose perturbed position is not valid (not in front of
+/// the array, `|θ|, |φ| < π/2`, or on an element); the 3-D `prior(σ)` draw. With one row it is
+/// [`perturb_positions`] on the row (draws in x and y only, `φ = 0`), to the last bit.
+pub fn perturb_positions_planar<R: Rng + ?Sized>(
+    ura: &Ura,
+    users: &[Spherical],
+    sigma_m: f64,
+    rng: &mut R,
+) -> Result<Vec<Spherical>, DesignError> {
+    if !ura.is_planar() {
+        for (k, u) in users.iter().enumerate() {
+            u.validate(k, ura)?;
+        }
+        let polar: Vec<Polar> = users.iter().map(|u| u.azimuthal()).collect();
+        let p = perturb_positions(&ura.row(), &polar, sigma_m, rng)?;
+        return Ok(p.into_iter().map(Spherical::from_polar).collect());
+    }
+    if !(sigma_m.is_finite() && sigma_m >= 0.0) {
+        return Err(DesignError::InvalidParameter {
+            name: "sigma_m",
+            value: sigma_m,
+            constraint: "must be finite and >= 0",
+        });
+    }
+    users
+        .iter()
+        .enumerate()
+        .map(|(k, u)| {
+            let c = u.to_cartesian();
+            for _ in 0..PRIOR_DRAWS {
+                let dx: f64 = rng.sample(StandardNormal);
+                let dy: f64 = rng.sample(StandardNormal);
+                let dz: f64 = rng.sample(StandardNormal);
+                let p = Cartesian3::new(c.x_m + sigma_m * dx, c.y_m + sigma_m * dy, c.z_m + sigma_m * dz)
+                    .to_spherical();
+                if p.validate(k, ura).is_ok() {
                     return Ok(p);
                 }
             }

@@ -231,3 +231,31 @@ fn planar_design_improves_and_never_gets_worse() {
     let v = ctx.value(obj, &d.analog).unwrap();
     assert!(v < best_start, "designed {v} m vs best start {best_start} m");
 }
+
+/// The 3-D `prior(σ)` draw: reproducible for a seed, every position valid, the errors in x, y
+/// and z all nonzero, and with one row exactly the linear draw (`==`).
+#[test]
+fn planar_perturbation_is_3d_reproducible_and_linear_on_one_row() {
+    use beamfocus::{perturb_positions, perturb_positions_planar};
+    let c = Case::small();
+    let draw = |seed| {
+        perturb_positions_planar(&c.ura, &c.users, 0.005, &mut ChaCha8Rng::seed_from_u64(seed)).unwrap()
+    };
+    let (a, b) = (draw(3), draw(3));
+    assert_eq!(a, b);
+    assert_ne!(a, draw(4));
+    for (k, (p, u)) in a.iter().zip(&c.users).enumerate() {
+        p.validate(k, &c.ura).unwrap();
+        let (p, u) = (p.to_cartesian(), u.to_cartesian());
+        for e in [p.x_m - u.x_m, p.y_m - u.y_m, p.z_m - u.z_m] {
+            assert!(e != 0.0 && e.abs() < 0.05, "error {e} m for sigma 5 mm");
+        }
+    }
+    assert!(perturb_positions_planar(&c.ura, &c.users, f64::NAN, &mut ChaCha8Rng::seed_from_u64(1)).is_err());
+    let row = Ura::new(32, 1, 0.5e-3, 0.5e-3).unwrap();
+    let polar = vec![Polar::new(0.6, 0.3), Polar::new(0.8, -0.25)];
+    let sph: Vec<Spherical> = polar.iter().map(|&p| Spherical::from_polar(p)).collect();
+    let lin = perturb_positions(&row.row(), &polar, 0.03, &mut ChaCha8Rng::seed_from_u64(9)).unwrap();
+    let pl = perturb_positions_planar(&row, &sph, 0.03, &mut ChaCha8Rng::seed_from_u64(9)).unwrap();
+    assert_eq!(pl, lin.into_iter().map(Spherical::from_polar).collect::<Vec<_>>());
+}

@@ -225,8 +225,20 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         "prior samples",
     );
     add(
-        "design --perturb-sigma on a planar array",
-        args(&["design", "--config", &planar, "--perturb-sigma", "0.1", "--out", &d("never.json")]),
+        "design --perturb-sigma with a robust objective on a planar array",
+        args(&[
+            "design",
+            "--config",
+            &planar,
+            "--objective",
+            "robust-peb-conditional",
+            "--prior-sigma",
+            "0.1",
+            "--perturb-sigma",
+            "0.1",
+            "--out",
+            &d("never.json"),
+        ]),
         2,
         "--perturb-sigma",
     );

@@ -712,6 +712,47 @@ fn robust_design_on_ura_c() {
     assert!((value / at_truth - 1.0).abs() < 1e-9, "{value} m vs {at_truth} m");
 }
 
+/// `nfloc design --perturb-sigma` on URA-C: one seeded 3-D perturbation of the assumed positions
+/// (the `prior(σ)` scheme), recorded in `positions_used` and reproducible for a seed.
+#[test]
+fn perturbed_design_on_ura_c_moves_in_3d() {
+    let ura_c = example_config("ura-c.toml");
+    let dir = std::env::temp_dir().join(format!("nfloc-cli-perturb3-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |name: &str| {
+        let out = nfloc(&[
+            "design",
+            "--config",
+            &ura_c,
+            "--perturb-sigma",
+            "0.05",
+            "--seed",
+            "7",
+            "--max-rounds",
+            "1",
+            "--json",
+            "--out",
+            dir.join(name).to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        json_lines(&out)[0].clone()
+    };
+    let (a, b) = (run("p-a.json"), run("p-b.json"));
+    assert_eq!(a["scheme"], "prior");
+    assert_eq!(a["perturb_sigma_m"].as_f64(), Some(0.05));
+    assert_eq!(a["positions_used"], b["positions_used"]);
+    // The true positions: (4 m, π/3, 0.1 rad) and (4 m, π/4, −0.1 rad).
+    let truth = [(4.0f64, std::f64::consts::FRAC_PI_3, 0.1f64), (4.0, std::f64::consts::FRAC_PI_4, -0.1)];
+    for (k, (d, th, ph)) in truth.iter().enumerate() {
+        let p = &a["positions_used"][k];
+        let t = [d * ph.cos() * th.cos(), d * ph.cos() * th.sin(), d * ph.sin()];
+        for (key, want) in ["x_m", "y_m", "z_m"].iter().zip(t) {
+            let e = p[*key].as_f64().unwrap() - want;
+            assert!(e != 0.0 && e.abs() < 0.5, "user {k} {key}: moved by {e} m (sigma 5 cm)");
+        }
+    }
+}
+
 /// A planar design on 3-bit phase shifters (docs/model.md §10, §12): the `quantisation` record
 /// of the linear design, the grid design never worse than the rounded one (the coordinate
 /// ascent starts from it and only accepts improvements), every phase on the 3-bit grid, and the

@@ -7,6 +7,7 @@ use beamfocus::{
     DesignOptions, GridInfo, GridMethod, GridOptions, Objective, PlanarPositionPrior, PlanarPositionedDesign,
     PositionPrior, PositionedDesign, TtdUpdate, design_at, design_at_on_grid, design_at_planar,
     design_at_planar_on_grid, design_robust_at, design_robust_at_planar, perturb_positions,
+    perturb_positions_planar,
 };
 use fim_crb::{Bound, expected_fim, planar_expected_fim};
 use hybrid_array::{Combiner, Quantisation};
@@ -289,15 +290,15 @@ fn grid_metadata(q: &Quantisation, g: &GridInfo) -> Value {
 /// 3-D PEB and the standard deviations of range, azimuth and elevation
 /// (`bounds_at_true_positions.per_user`). A robust objective designs for the isotropic 3-D prior
 /// of `--prior-sigma` in `(x, y, z)` ([`PlanarPositionPrior`], docs/design.md "Robust objectives
-/// on planar arrays"; continuous hardware only). `--perturb-sigma` is 2-D so far: a usage error
-/// naming it.
+/// on planar arrays"; continuous hardware only); `--perturb-sigma` perturbs the assumed
+/// positions once in `(x, y, z)` ([`perturb_positions_planar`], the `prior(σ)` scheme).
 pub fn design_planar(
     setup: &PlanarSetup,
     req: &DesignRequest,
 ) -> Result<(PlanarPositionedDesign, AnalogFile), NflocError> {
     let sc = &setup.scenario;
     let users = sc.users();
-    let at: Vec<Spherical> = match &req.at {
+    let mut at: Vec<Spherical> = match &req.at {
         DesignPositions::True => users.to_vec(),
         DesignPositions::At3(p) => {
             if p.len() != users.len() {
@@ -351,11 +352,13 @@ pub fn design_planar(
         }
         _ => {}
     }
-    if req.perturb_sigma_m.is_some() {
-        return Err(NflocError::InvalidArgument {
-            name: "--perturb-sigma",
-            message: "the prior(σ) perturbation is in (x, y), for linear arrays (array.rows = 1)".into(),
-        });
+    if let Some(sigma) = req.perturb_sigma_m {
+        at = perturb_positions_planar(
+            sc.ura(),
+            &at,
+            sigma,
+            &mut trial_rng(req.seed, beamfocus::PRIOR_STREAM),
+        )?;
     }
     let t_design = req.t_max_s.unwrap_or(setup.max_delay_s);
     if !(t_design.is_finite() && (0.0..=setup.max_delay_s).contains(&t_design)) {
@@ -449,6 +452,7 @@ pub fn design_planar(
     pebs.insert("per_user".into(), Value::Array(per_user.into_iter().map(Value::Object).collect()));
     let scheme = match (&req.at, t_design == 0.0) {
         _ if robust => "robust",
+        _ if req.perturb_sigma_m.is_some() => "prior",
         (DesignPositions::At(_) | DesignPositions::At3(_), _) => "at",
         (DesignPositions::True, true) => "ps-only",
         (DesignPositions::True, false) => "optimal",
@@ -461,7 +465,7 @@ pub fn design_planar(
         "scheme": scheme,
         "prior_sigma_m": req.prior_sigma_m,
         "prior_samples": if robust { json!(req.prior_samples) } else { Value::Null },
-        "perturb_sigma_m": Value::Null,
+        "perturb_sigma_m": req.perturb_sigma_m,
         "seed": req.seed,
         "ttd_update": req.options.ttd_update.name(),
         "design_t_max_s": t_design,
