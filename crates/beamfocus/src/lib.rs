@@ -18,8 +18,9 @@
 //! - [`alternating_localization`]: Algorithm 2 (localise, redesign at the estimate, observe anew);
 //! - planar arrays (docs/model.md §10): [`DesignContext::new_planar`] gives every point objective
 //!   three parameters per user `(d, θ, φ)` with the Cartesian metric `diag(1, d² cos²φ, d²)`, and
-//!   [`design_at_planar`] designs from the 3-D foci ([`split_focus_planar`]); `rows = 1` is the
-//!   linear context to the bit.
+//!   [`design_at_planar`] designs from the 3-D foci ([`split_focus_planar`]); the robust
+//!   objectives take a 3-D prior ([`PlanarPositionPrior`], [`RobustContext::new_planar`],
+//!   [`design_robust_at_planar`]); `rows = 1` is the linear context to the bit.
 //!
 //! ```
 //! use beamfocus::{DesignOptions, Objective, Scheme, Setup, build_scheme};
@@ -53,12 +54,12 @@ pub use design::{
 pub use error::DesignError;
 pub use objective::{DesignBound, Objective};
 pub use robust::{
-    DEFAULT_PRIOR_SAMPLES, PositionPrior, RobustContext, design_robust, design_robust_at,
-    design_robust_best_start,
+    DEFAULT_PRIOR_SAMPLES, PlanarPositionPrior, PositionPrior, RobustContext, design_robust,
+    design_robust_at, design_robust_at_planar, design_robust_best_start,
 };
 pub use schemes::{
     PRIOR_STREAM, PlanarPositionedDesign, PositionedDesign, RANDOM_ANALOG_STREAM, Scheme, SchemeDesign,
-    build_scheme, default_starts, design_at, design_at_planar, perturb_positions, split_focus,
-    split_focus_planar,
+    build_scheme, default_starts, design_at, design_at_planar, perturb_positions, perturb_positions_planar,
+    split_focus, split_focus_planar,
 };
 pub use setup::Setup;

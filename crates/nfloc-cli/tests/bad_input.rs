@@ -193,7 +193,21 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         "--at",
     );
     add(
-        "robust design on a planar array",
+        "robust design on a planar array without --prior-sigma",
+        args(&[
+            "design",
+            "--config",
+            &planar,
+            "--objective",
+            "robust-peb-conditional",
+            "--out",
+            &d("never.json"),
+        ]),
+        2,
+        "--prior-sigma",
+    );
+    add(
+        "robust design on a planar array with --prior-samples 3 (a 3-D covariance needs four)",
         args(&[
             "design",
             "--config",
@@ -202,15 +216,29 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
             "robust-peb-conditional",
             "--prior-sigma",
             "0.1",
+            "--prior-samples",
+            "3",
             "--out",
             &d("never.json"),
         ]),
         2,
-        "--objective",
+        "prior samples",
     );
     add(
-        "design --perturb-sigma on a planar array",
-        args(&["design", "--config", &planar, "--perturb-sigma", "0.1", "--out", &d("never.json")]),
+        "design --perturb-sigma with a robust objective on a planar array",
+        args(&[
+            "design",
+            "--config",
+            &planar,
+            "--objective",
+            "robust-peb-conditional",
+            "--prior-sigma",
+            "0.1",
+            "--perturb-sigma",
+            "0.1",
+            "--out",
+            &d("never.json"),
+        ]),
         2,
         "--perturb-sigma",
     );

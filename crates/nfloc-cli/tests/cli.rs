@@ -652,6 +652,107 @@ fn design_on_ura_c_improves_on_ps_focus() {
     assert!(text.contains("(at)") && text.contains("per user, Conditional 3-D PEB: user 0 "), "{text}");
 }
 
+/// A robust design on URA-C (docs/design.md "Robust objectives on planar arrays"): the expected
+/// Conditional FIM's PEB over an isotropic 3-D prior of σ = 5 cm, four samples and one round (a
+/// short debug-build test); the record names the scheme and the prior and the objective
+/// improves. With σ = 0 the prior is the true positions and the robust value is the 3-D
+/// Conditional PEB at them, which the record reports through fim-crb's planar bound (an
+/// independent code path; 1e-9 relative: the Cartesian `tr (JᵀFJ)⁻¹` and the polar form round
+/// differently, docs/design.md).
+#[test]
+fn robust_design_on_ura_c() {
+    let ura_c = example_config("ura-c.toml");
+    let dir = std::env::temp_dir().join(format!("nfloc-cli-robust-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("ura-c-robust.json");
+    let out = nfloc(&[
+        "design",
+        "--config",
+        &ura_c,
+        "--objective",
+        "robust-peb-conditional",
+        "--prior-sigma",
+        "0.05",
+        "--prior-samples",
+        "4",
+        "--max-rounds",
+        "1",
+        "--json",
+        "--out",
+        f.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let m = &json_lines(&out)[0];
+    assert_eq!(m["scheme"], "robust");
+    assert_eq!(m["objective"], "robust-peb-conditional");
+    assert_eq!(m["prior_sigma_m"].as_f64(), Some(0.05));
+    assert_eq!(m["prior_samples"].as_u64(), Some(4));
+    assert_eq!(m["array"]["params_per_user"], 3);
+    let v = m["values_per_round"].as_array().unwrap();
+    let (first, last) = (v[0].as_f64().unwrap(), v[v.len() - 1].as_f64().unwrap());
+    assert!(last.is_finite() && last > 0.0 && last < first, "{first} m -> {last} m");
+    let point = nfloc(&[
+        "design",
+        "--config",
+        &ura_c,
+        "--objective",
+        "robust-peb-conditional",
+        "--prior-sigma",
+        "0",
+        "--max-rounds",
+        "1",
+        "--json",
+        "--out",
+        dir.join("ura-c-robust0.json").to_str().unwrap(),
+    ]);
+    assert!(point.status.success(), "{}", String::from_utf8_lossy(&point.stderr));
+    let m = &json_lines(&point)[0];
+    let value = m["value"].as_f64().unwrap();
+    let at_truth = m["bounds_at_true_positions"]["peb_conditional_m"].as_f64().unwrap();
+    assert!((value / at_truth - 1.0).abs() < 1e-9, "{value} m vs {at_truth} m");
+}
+
+/// `nfloc design --perturb-sigma` on URA-C: one seeded 3-D perturbation of the assumed positions
+/// (the `prior(σ)` scheme), recorded in `positions_used` and reproducible for a seed.
+#[test]
+fn perturbed_design_on_ura_c_moves_in_3d() {
+    let ura_c = example_config("ura-c.toml");
+    let dir = std::env::temp_dir().join(format!("nfloc-cli-perturb3-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |name: &str| {
+        let out = nfloc(&[
+            "design",
+            "--config",
+            &ura_c,
+            "--perturb-sigma",
+            "0.05",
+            "--seed",
+            "7",
+            "--max-rounds",
+            "1",
+            "--json",
+            "--out",
+            dir.join(name).to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        json_lines(&out)[0].clone()
+    };
+    let (a, b) = (run("p-a.json"), run("p-b.json"));
+    assert_eq!(a["scheme"], "prior");
+    assert_eq!(a["perturb_sigma_m"].as_f64(), Some(0.05));
+    assert_eq!(a["positions_used"], b["positions_used"]);
+    // The true positions: (4 m, π/3, 0.1 rad) and (4 m, π/4, −0.1 rad).
+    let truth = [(4.0f64, std::f64::consts::FRAC_PI_3, 0.1f64), (4.0, std::f64::consts::FRAC_PI_4, -0.1)];
+    for (k, (d, th, ph)) in truth.iter().enumerate() {
+        let p = &a["positions_used"][k];
+        let t = [d * ph.cos() * th.cos(), d * ph.cos() * th.sin(), d * ph.sin()];
+        for (key, want) in ["x_m", "y_m", "z_m"].iter().zip(t) {
+            let e = p[*key].as_f64().unwrap() - want;
+            assert!(e != 0.0 && e.abs() < 0.5, "user {k} {key}: moved by {e} m (sigma 5 cm)");
+        }
+    }
+}
+
 /// A planar design on 3-bit phase shifters (docs/model.md §10, §12): the `quantisation` record
 /// of the linear design, the grid design never worse than the rounded one (the coordinate
 /// ascent starts from it and only accepts improvements), every phase on the 3-bit grid, and the
