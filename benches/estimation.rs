@@ -3,6 +3,8 @@
 //! - `trial/pilot-clock_k2`, `trial/pilot-gain_k2`: the same trial with the pilot estimators after
 //!   Algorithm 1 (synthesis keeping the pilots + Algorithm 1 + the pilot stage, docs/model.md §11);
 //! - `trial/fully-digital_k2`: the same with the fully digital array (`N_d = N = 256`, `Q_m = I`);
+//! - `trial_part/{synthesize,localize}_{ps-focus,fully-digital}`: the two halves of those trials
+//!   (synthesis alone; Algorithm 1 alone on the observation of trial 1);
 //! - `loglik_grid/200x200`: the single-user likelihood on the numpy peer's 200 × 200 grid
 //!   (`d ∈ [6, 10] m`, `θ ∈ [π/6, π/2.5]`, ps-focus on user 0, R from one synthesis at −10 dB).
 
@@ -51,6 +53,26 @@ fn benches(c: &mut Criterion) {
             loc_d.localize(sc.ula(), &digital, &obs, 2, &region).unwrap().0
         })
     });
+    g.finish();
+
+    // The two halves of a trial, for the profile of docs/decisions.md: synthesis alone, and
+    // Algorithm 1 alone on one fixed observation.
+    let mut g = c.benchmark_group("trial_part");
+    g.sample_size(10);
+    for (name, comb) in [("ps-focus", &q), ("fully-digital", &digital)] {
+        let mut t = 0u64;
+        g.bench_function(BenchmarkId::new(format!("synthesize_{name}"), "table_i"), |b| {
+            b.iter(|| {
+                t += 1;
+                synthesize(&sc, comb, &mut trial_rng(1, t))
+            })
+        });
+        let obs = synthesize(&sc, comb, &mut trial_rng(1, 1));
+        let mut l = Localizer::new(sc.ula(), comb, ApParams::default()).unwrap();
+        g.bench_function(BenchmarkId::new(format!("localize_{name}"), "table_i"), |b| {
+            b.iter(|| l.localize(sc.ula(), comb, &obs, 2, &region).unwrap().0)
+        });
+    }
     g.finish();
 
     let obs = synthesize(&sc, &q, &mut trial_rng(1, 0));

@@ -9,8 +9,9 @@ use hybrid_array::Combiner;
 use nf_channel::{Polar, Ula};
 
 use crate::likelihood::{Projector, UserLikelihood, concentrated_log_likelihood};
-use crate::search::{CoarseSearch, SearchParams, refine};
+use crate::search::{CoarseSearch, Refined, SearchParams, refine};
 use crate::{MleError, Observation, SearchRegion};
+use rayon::prelude::*;
 
 /// Newton steps given to each coarse candidate before the best one is refined to convergence.
 pub const SCREEN_NEWTON: usize = 3;
@@ -93,10 +94,16 @@ impl Localizer {
         let count = self.params.search.candidates_for(comb, proj.rank());
         let cands = self.coarse.candidates(ula, comb, obs, proj, region, count);
         // Screen every candidate with a few Newton steps, then refine the best to convergence.
+        // The screenings are independent (each starts from its candidate with its own evaluator),
+        // so they run in parallel; collected in candidate order and compared in that order, the
+        // winner is the one of a sequential loop, bit for bit, whatever the thread count.
         let screen = SearchParams { max_newton: SCREEN_NEWTON, ..self.params.search.clone() };
+        let screened: Vec<Refined> = cands
+            .par_iter()
+            .map_init(UserLikelihood::new, |ev, &c| refine(ev, ula, comb, obs, proj, region, c, &screen))
+            .collect();
         let mut best: Option<(f64, Polar)> = None;
-        for c in cands {
-            let r = refine(&mut self.ev, ula, comb, obs, proj, region, c, &screen);
+        for r in screened {
             if best.is_none_or(|(v, _)| r.value > v) {
                 best = Some((r.value, r.position));
             }

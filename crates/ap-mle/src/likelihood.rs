@@ -14,11 +14,14 @@ use nf_channel::{Polar, Ula, UserGeometry};
 
 use crate::{MleError, Observation};
 
+/// Largest `N_d` for which `R x` is a plain loop (see [`matvec`]).
+pub(crate) const SMALL_MATVEC: usize = 16;
+
 /// `y ← R x`: a plain loop for small `N_d` (a GEMV call costs more than the product there),
 /// faer's GEMV beyond (sequential: trials are the parallel unit).
 fn matvec(r: &Mat<c64>, x: &[c64], y: &mut [c64]) {
     let n = x.len();
-    if n <= 16 {
+    if n <= SMALL_MATVEC {
         y.fill(c64::new(0.0, 0.0));
         for (j, &xj) in x.iter().enumerate() {
             let col = r.col(j);
@@ -131,6 +134,12 @@ pub struct UserLikelihood {
     ad: Vec<c64>,
     at: Vec<c64>,
     ra: Vec<c64>,
+    /// Batches of [`UserLikelihood::value_grad_many`]: `[m][point][i]` of `s̄`, `∂s̄/∂d`, `∂s̄/∂θ`
+    /// and `R_m s̄`.
+    many_a: Vec<c64>,
+    many_ad: Vec<c64>,
+    many_at: Vec<c64>,
+    many_ra: Vec<c64>,
 }
 
 impl UserLikelihood {
@@ -219,6 +228,84 @@ impl UserLikelihood {
     }
 }
 
+impl UserLikelihood {
+    /// [`UserLikelihood::value_grad`] at each of `users` (the same projector), into `out`.
+    ///
+    /// For `N_d ≤` [`SMALL_MATVEC`] a loop of [`UserLikelihood::value_grad`] (the same bits).
+    /// Beyond, the products `R_m s̄` of all points are one matrix product `R_m [s̄_1 … s̄_P]` per
+    /// subcarrier, which reads `R_m` once instead of `P` times (docs/decisions.md entry 61); the
+    /// formulas are those of [`UserLikelihood::value_grad`] (docs/model.md §6), so the results
+    /// equal its own up to the rounding of the product (tested to 1e-12 relative).
+    pub(crate) fn value_grad_many(
+        &mut self,
+        ula: &Ula,
+        comb: &Combiner,
+        obs: &Observation,
+        users: &[Polar],
+        proj: &Projector,
+        out: &mut Vec<(f64, [f64; 2])>,
+    ) {
+        out.clear();
+        let (mm, nd, np) = (comb.subcarriers(), comb.partition().rf_chains(), users.len());
+        if nd <= SMALL_MATVEC || np < 2 {
+            out.extend(users.iter().map(|&u| self.value_grad(ula, comb, obs, u, proj)));
+            return;
+        }
+        let zero = c64::new(0.0, 0.0);
+        for v in [&mut self.many_a, &mut self.many_ad, &mut self.many_at, &mut self.many_ra] {
+            v.clear();
+            v.resize(mm * np * nd, zero);
+        }
+        let ks: Vec<c64> = comb.frequencies_hz().iter().map(|&f| c64::new(0.0, -wavenumber(f))).collect();
+        for (p, &user) in users.iter().enumerate() {
+            self.geom.update(ula, user);
+            comb.combine_user(&self.geom, RangeColumn::Curvature, &mut self.steer, &mut self.scratch);
+            for (m, &k) in ks.iter().enumerate() {
+                let lo = (m * np + p) * nd;
+                let a = &mut self.many_a[lo..lo + nd];
+                a.copy_from_slice(self.steer.phasor(m));
+                proj.apply(m, a);
+                let ad = &mut self.many_ad[lo..lo + nd];
+                for (x, z) in ad.iter_mut().zip(self.steer.range_weighted(m)) {
+                    *x = z * k;
+                }
+                proj.apply(m, ad);
+                let at = &mut self.many_at[lo..lo + nd];
+                for (x, z) in at.iter_mut().zip(self.steer.angle_weighted(m)) {
+                    *x = z * k;
+                }
+                proj.apply(m, at);
+            }
+        }
+        out.resize(np, (0.0, [0.0, 0.0]));
+        for m in 0..mm {
+            let block = m * np * nd..(m + 1) * np * nd;
+            faer::linalg::matmul::matmul(
+                faer::MatMut::from_column_major_slice_mut(&mut self.many_ra[block.clone()], nd, np),
+                faer::Accum::Replace,
+                obs.covariance(m).as_ref(),
+                faer::MatRef::from_column_major_slice(&self.many_a[block], nd, np),
+                c64::new(1.0, 0.0),
+                faer::Par::Seq,
+            );
+            for (p, o) in out.iter_mut().enumerate() {
+                let lo = (m * np + p) * nd;
+                let a = &self.many_a[lo..lo + nd];
+                let n: f64 = a.iter().map(|z| z.norm_sqr()).sum();
+                if !(n > 0.0) {
+                    continue;
+                }
+                let ra = &self.many_ra[lo..lo + nd];
+                let fm = dot(a, ra).re / n;
+                o.0 += fm;
+                let d1 = |x: &[c64]| 2.0 * (dot(x, ra).re - fm * dot(x, a).re) / n;
+                o.1[0] += d1(&self.many_ad[lo..lo + nd]);
+                o.1[1] += d1(&self.many_at[lo..lo + nd]);
+            }
+        }
+    }
+}
+
 /// `J(η) = Σ_m tr(P[S_m(η)] R_m)` for all users at once (docs/model.md §6).
 pub fn concentrated_log_likelihood(
     ula: &Ula,
@@ -252,4 +339,67 @@ pub fn likelihood_map(ula: &Ula, comb: &Combiner, obs: &Observation, points: &[P
         .with_min_len(64)
         .map_init(UserLikelihood::new, |ev, &p| ev.value(ula, comb, obs, p, &proj))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hybrid_array::{AnalogConfig, Partition};
+    use nf_channel::{Band, Scenario, Snr, trial_rng};
+
+    fn scene(elements: usize, analog: &AnalogConfig) -> (Scenario, Combiner) {
+        let sc = Scenario::new(
+            Ula::new(elements, 5e-4).unwrap(),
+            Band::new(300e9, 30e9, 4).unwrap(),
+            vec![Polar::new(1.2, 0.35), Polar::new(1.6, -0.3)],
+            32,
+            Snr::from_db(0.0).unwrap(),
+        )
+        .unwrap();
+        let comb = Combiner::new(analog, sc.band());
+        (sc, comb)
+    }
+
+    /// The batched evaluation against one [`UserLikelihood::value_grad`] per point, with and
+    /// without a user projected out: the same bits for small `N_d` (the same loop), and for
+    /// `N_d = 64` (one matrix product per subcarrier instead of GEMVs) equal to 1e-12 relative
+    /// (value) and 1e-12 of the gradient's scale `|∇|` at that point (each entry; rounding of
+    /// sums of 64·4 products of O(1) terms is ~1e-14 relative; the gradient entries can be near 0).
+    #[test]
+    fn batched_evaluations_equal_single_ones() {
+        let digital = AnalogConfig::fully_digital(64).unwrap();
+        let hybrid =
+            AnalogConfig::random(Partition::new(64, 8, 4).unwrap(), 5e-9, &mut trial_rng(3, 0)).unwrap();
+        let pts =
+            [Polar::new(1.19, 0.351), Polar::new(1.21, 0.349), Polar::new(0.9, -0.1), Polar::new(1.6, -0.3)];
+        for (analog, exact) in [(&hybrid, true), (&digital, false)] {
+            let (sc, comb) = scene(64, analog);
+            let obs = crate::synthesize(&sc, &comb, &mut trial_rng(2, 0));
+            let nd = comb.partition().rf_chains();
+            for proj in [
+                Projector::identity(nd),
+                Projector::complement_of(sc.ula(), &comb, &sc.users()[1..]).unwrap(),
+            ] {
+                let (mut ev, mut many) = (UserLikelihood::new(), Vec::new());
+                ev.value_grad_many(sc.ula(), &comb, &obs, &pts, &proj, &mut many);
+                assert_eq!(many.len(), pts.len());
+                for (&p, &(f, g)) in pts.iter().zip(&many) {
+                    let (f1, g1) = UserLikelihood::new().value_grad(sc.ula(), &comb, &obs, p, &proj);
+                    if exact {
+                        assert_eq!(
+                            (f.to_bits(), g.map(f64::to_bits)),
+                            (f1.to_bits(), g1.map(f64::to_bits)),
+                            "N_d = {nd}"
+                        );
+                    } else {
+                        let scale = g1[0].hypot(g1[1]);
+                        assert!((f - f1).abs() <= 1e-12 * f1.abs(), "value {f} vs {f1}");
+                        for i in 0..2 {
+                            assert!((g[i] - g1[i]).abs() <= 1e-12 * scale, "gradient {g:?} vs {g1:?}");
+                        }
+                    }
+                }
+            }
+        }
+    }
 }

@@ -30,6 +30,38 @@ fn pack(covariances: &[Mat<c64>]) -> Vec<PackedHermitian> {
     }
 }
 
+/// `R = (1/L) Y Yᴴ` of one `N_d × L` block. For `N_d ≤` [`PACKED_MAX_CHAINS`] the plain product
+/// (its bits are those every golden output was made with); beyond, only the lower triangle is
+/// multiplied and mirrored (half the work of the `N_d² L` product, and `R` exactly Hermitian),
+/// equal to the plain product up to rounding (docs/decisions.md entry 61).
+fn sample_covariance(y: &Mat<c64>) -> Mat<c64> {
+    let (nd, l) = (y.nrows(), y.ncols());
+    let scale = c64::new(1.0 / l as f64, 0.0);
+    if nd <= PACKED_MAX_CHAINS {
+        return y * y.adjoint() * faer::Scale(scale);
+    }
+    use faer::linalg::matmul::triangular::{BlockStructure, matmul};
+    let mut r = Mat::<c64>::zeros(nd, nd);
+    matmul(
+        r.as_mut(),
+        BlockStructure::TriangularLower,
+        faer::Accum::Replace,
+        y.as_ref(),
+        BlockStructure::Rectangular,
+        y.adjoint(),
+        BlockStructure::Rectangular,
+        scale,
+        faer::get_global_parallelism(),
+    );
+    for j in 0..nd {
+        for i in 0..j {
+            r[(i, j)] = r[(j, i)].conj();
+        }
+        r[(j, j)] = c64::new(r[(j, j)].re, 0.0);
+    }
+    r
+}
+
 impl Observation {
     /// From combined snapshots `Y_m` (`N_d × L` each).
     ///
@@ -40,8 +72,7 @@ impl Observation {
         let l = y.first().map_or(0, |m| m.ncols());
         assert!(l > 0, "at least one snapshot");
         assert!(y.iter().all(|m| m.ncols() == l && m.nrows() == y[0].nrows()), "equal shapes");
-        let covariances: Vec<Mat<c64>> =
-            y.iter().map(|Y| Y * Y.adjoint() * faer::Scale(c64::new(1.0 / l as f64, 0.0))).collect();
+        let covariances: Vec<Mat<c64>> = y.iter().map(|Y| sample_covariance(Y)).collect();
         let packed = pack(&covariances);
         Self { covariances, snapshots: l, packed }
     }
@@ -273,4 +304,32 @@ pub(crate) fn rayleigh_sum<'a>(forms: &[PackedHermitian], vectors: impl Fn(usize
         }
     }
     nf_channel::simd::arch().dispatch(Op { forms, vectors })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Hermitian product for large `N_d` against the plain one: equal to 1e-13 of `‖R‖_F`
+    /// (each entry is a sum of `L = 40` products of O(1) terms, rounding ~1e-15 relative), exactly
+    /// Hermitian, and the plain product itself for `N_d ≤ 16`.
+    #[test]
+    fn sample_covariance_is_the_plain_product() {
+        for nd in [8usize, 16, 17, 64] {
+            let v = |i: usize| c64::new((0.37 * i as f64).sin(), (1.13 * i as f64 + 0.5).cos());
+            let y = Mat::<c64>::from_fn(nd, 40, |i, j| v(i * 41 + j));
+            let plain = &y * y.adjoint() * faer::Scale(c64::new(1.0 / 40.0, 0.0));
+            let r = sample_covariance(&y);
+            if nd <= PACKED_MAX_CHAINS {
+                assert_eq!(r, plain, "N_d = {nd}");
+                continue;
+            }
+            assert!((&r - &plain).norm_l2() <= 1e-13 * plain.norm_l2(), "N_d = {nd}");
+            for i in 0..nd {
+                for j in 0..nd {
+                    assert_eq!(r[(i, j)], r[(j, i)].conj(), "N_d = {nd}: not Hermitian at ({i}, {j})");
+                }
+            }
+        }
+    }
 }

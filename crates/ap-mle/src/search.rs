@@ -236,6 +236,8 @@ impl Subspace {
 /// users and trials.
 pub struct CoarseSearch {
     valid: Option<((SearchRegion, usize, usize), Vec<bool>)>,
+    /// The chain shifts `e^{+j2π lo_i p / P}`, keyed by `(N_d, N_t N_s)`.
+    shift: Option<((usize, usize), Vec<c64>)>,
     fft: Arc<dyn Fft<f64>>,
     p: usize,
     subcarriers: Vec<usize>,
@@ -274,7 +276,16 @@ impl CoarseSearch {
         let d = ula.aperture_m().max(ula.spacing_m());
         let dc = params.ring_phase_rad / (wavenumber(fc) * d * d);
         let scratch = vec![c64::new(0.0, 0.0); fft.get_inplace_scratch_len()];
-        Ok(Self { valid: None, fft, p, subcarriers, dc, scratch, buf: vec![c64::new(0.0, 0.0); p] })
+        Ok(Self {
+            valid: None,
+            shift: None,
+            fft,
+            p,
+            subcarriers,
+            dc,
+            scratch,
+            buf: vec![c64::new(0.0, 0.0); p],
+        })
     }
 
     /// The coarse map's `count` largest local maxima within `region`, best first.
@@ -305,13 +316,18 @@ impl CoarseSearch {
         let mut step = vec![c64::new(0.0, 0.0); n];
         let mut stat = vec![0.0; p];
         let mut a = vec![c64::new(0.0, 0.0); nd];
-        // Shift of chain i by its first element: e^{+j2π lo_i p / P}.
-        let shift: Vec<c64> = (0..nd * p)
-            .map(|ip| {
-                let (i, pp) = (ip / p, ip % p);
-                c64::from_polar(1.0, std::f64::consts::TAU * ((i * per_chain * pp) % p) as f64 / p as f64)
-            })
-            .collect();
+        // Shift of chain i by its first element: e^{+j2π lo_i p / P}. It depends only on the
+        // partition and P: computed once and kept across calls.
+        let shift_key = (nd, per_chain);
+        let shift = match self.shift.take() {
+            Some((k, s)) if k == shift_key => s,
+            _ => (0..nd * p)
+                .map(|ip| {
+                    let (i, pp) = (ip / p, ip % p);
+                    c64::from_polar(1.0, std::f64::consts::TAU * ((i * per_chain * pp) % p) as f64 / p as f64)
+                })
+                .collect(),
+        };
         // Cells of the common grid inside the region (independent of the subcarrier).
         let to_polar = |q: usize, g: usize| -> Option<Polar> {
             let u = ug(g);
@@ -457,6 +473,7 @@ impl CoarseSearch {
         let picked: Vec<(usize, usize)> = peaks.into_iter().take(count).map(|(_, q, g)| (q, g)).collect();
         let out = picked.into_iter().filter_map(|(q, g)| to_polar(q, g)).collect();
         self.valid = Some((key, valid));
+        self.shift = Some((shift_key, shift));
         out
     }
 }
@@ -528,6 +545,7 @@ pub fn refine(
         (f, [-p.range_m * p.range_m * g[0], g[1]])
     };
     let (mut f, mut g) = grad_wt(ev, x);
+    let mut batch = Vec::with_capacity(4);
     let mut it = 0;
     while it < params.max_newton {
         it += 1;
@@ -535,10 +553,16 @@ pub fn refine(
         let hw = 1e-4 * w;
         let ht = 1e-3 * beam;
         let at = |w: f64, t: f64| region.clamp(Polar::new(1.0 / w, t));
-        let gwp = grad_wt(ev, at(w + hw, x.angle_rad)).1;
-        let gwm = grad_wt(ev, at(w - hw, x.angle_rad)).1;
-        let gtp = grad_wt(ev, at(w, x.angle_rad + ht)).1;
-        let gtm = grad_wt(ev, at(w, x.angle_rad - ht)).1;
+        // The four probes in one batch (one product per subcarrier for large N_d).
+        let probes = [
+            at(w + hw, x.angle_rad),
+            at(w - hw, x.angle_rad),
+            at(w, x.angle_rad + ht),
+            at(w, x.angle_rad - ht),
+        ];
+        ev.value_grad_many(ula, comb, obs, &probes, proj, &mut batch);
+        let g_wt = |i: usize| [-probes[i].range_m * probes[i].range_m * batch[i].1[0], batch[i].1[1]];
+        let (gwp, gwm, gtp, gtm) = (g_wt(0), g_wt(1), g_wt(2), g_wt(3));
         let hww = (gwp[0] - gwm[0]) / (2.0 * hw);
         let htt = (gtp[1] - gtm[1]) / (2.0 * ht);
         let hwt = 0.5 * ((gwp[1] - gwm[1]) / (2.0 * hw) + (gtp[0] - gtm[0]) / (2.0 * ht));
