@@ -72,7 +72,7 @@ impl Observation {
         let l = y.first().map_or(0, |m| m.ncols());
         assert!(l > 0, "at least one snapshot");
         assert!(y.iter().all(|m| m.ncols() == l && m.nrows() == y[0].nrows()), "equal shapes");
-        let covariances: Vec<Mat<c64>> = y.iter().map(|Y| sample_covariance(Y)).collect();
+        let covariances: Vec<Mat<c64>> = y.iter().map(sample_covariance).collect();
         let packed = pack(&covariances);
         Self { covariances, snapshots: l, packed }
     }
