@@ -251,10 +251,9 @@ impl UserLikelihood {
             out.extend(users.iter().map(|&u| self.value_grad(ula, comb, obs, u, proj)));
             return;
         }
-        let zero = c64::new(0.0, 0.0);
+        // Every entry is written below (copies, weighted copies, the product with Replace).
         for v in [&mut self.many_a, &mut self.many_ad, &mut self.many_at, &mut self.many_ra] {
-            v.clear();
-            v.resize(mm * np * nd, zero);
+            v.resize(mm * np * nd, c64::new(0.0, 0.0));
         }
         let ks: Vec<c64> = comb.frequencies_hz().iter().map(|&f| c64::new(0.0, -wavenumber(f))).collect();
         for (p, &user) in users.iter().enumerate() {
