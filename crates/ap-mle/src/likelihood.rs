@@ -233,7 +233,7 @@ impl UserLikelihood {
     ///
     /// For `N_d ≤` [`SMALL_MATVEC`] a loop of [`UserLikelihood::value_grad`] (the same bits).
     /// Beyond, the products `R_m s̄` of all points are one matrix product `R_m [s̄_1 … s̄_P]` per
-    /// subcarrier, which reads `R_m` once instead of `P` times (docs/decisions.md entry 61); the
+    /// subcarrier, which reads `R_m` once instead of `P` times (docs/decisions.md entry 63); the
     /// formulas are those of [`UserLikelihood::value_grad`] (docs/model.md §6), so the results
     /// equal its own up to the rounding of the product (tested to 1e-12 relative).
     pub(crate) fn value_grad_many(

@@ -33,7 +33,7 @@ fn pack(covariances: &[Mat<c64>]) -> Vec<PackedHermitian> {
 /// `R = (1/L) Y Yᴴ` of one `N_d × L` block. For `N_d ≤` [`PACKED_MAX_CHAINS`] the plain product
 /// (its bits are those every golden output was made with); beyond, only the lower triangle is
 /// multiplied and mirrored (half the work of the `N_d² L` product, and `R` exactly Hermitian),
-/// equal to the plain product up to rounding (docs/decisions.md entry 61).
+/// equal to the plain product up to rounding (docs/decisions.md entry 63).
 fn sample_covariance(y: &Mat<c64>) -> Mat<c64> {
     let (nd, l) = (y.nrows(), y.ncols());
     let scale = c64::new(1.0 / l as f64, 0.0);

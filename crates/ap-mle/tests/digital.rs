@@ -1,5 +1,5 @@
 //! The large-`N_d` path of Algorithm 1 (a fully digital array, `N_d > 16`): batched Hessian
-//! probes and Hermitian sample covariances (docs/decisions.md entry 61) against the estimates
+//! probes and Hermitian sample covariances (docs/decisions.md entry 63) against the estimates
 //! the estimator gave before them.
 
 use ap_mle::{ApParams, Localizer, SearchRegion, synthesize};
