@@ -92,4 +92,10 @@ registry! {
     /// The four bounds (KnownPilot ≤ PilotGain ≤ PilotClock ≤ Conditional) and their three
     /// estimators vs SNR, ps-focus on user 0, each gap labelled with its cause.
     BoundsLadder => bounds_ladder::BoundsLadder, "bounds-ladder",
+    /// The Conditional and KnownPilot PEBs vs range from 1 m to 2·d_F, linear 256 × 1 and
+    /// planar 64 × 4, each array's Fraunhofer distance marked (the near/far-field transition).
+    NearFar => near_far::NearFar, "near-far",
+    /// Linear 256 × 1 vs planar 64 × 4, 32 × 8, 16 × 16: per-user PEBs vs SNR, users at
+    /// elevation 0 and 0.2 rad, ps-focus on user 0.
+    Planar => planar::Planar, "planar",
 }

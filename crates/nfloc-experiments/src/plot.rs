@@ -477,6 +477,17 @@ impl Axis {
         Axis { lo, hi, log: true, major, minor, labels: Labels::Decades }
     }
 
+    /// A log₁₀ axis over the whole decades that enclose `[min, max]` (both > 0), without a
+    /// margin (a point on a decade may sit on the frame), ticked as [`Axis::decades`].
+    pub(crate) fn whole_decades(min: f64, max: f64) -> Axis {
+        let (min, max) = if min > 0.0 && min.is_finite() && max.is_finite() { (min, max) } else { (1.0, 10.0) };
+        // 1e-9 decades of slack: an x of exactly 10^k is on the decade, not one decade further.
+        let lo = (min.log10() + 1e-9).floor();
+        let hi = (max.log10() - 1e-9).ceil().max(lo + 1.0);
+        let (major, minor) = decade_ticks(lo, hi);
+        Axis { lo, hi, log: true, major, minor, labels: Labels::Decades }
+    }
+
     /// A log₁₀ axis with ticks exactly at `values` (all > 0), 5 % of the span as margin.
     pub(crate) fn log_at(values: &[f64]) -> Axis {
         let mut t: Vec<f64> =
@@ -1018,6 +1029,9 @@ pub enum XAxis {
     Integer,
     /// Logarithmic, ticks at the plan's x values that the data use (`N_t`, `M`).
     LogAtValues,
+    /// Logarithmic over the whole decades that enclose the data, ticks at the decades and minor
+    /// ticks at 2…9 × each decade (range in `near-far`).
+    LogDecades,
 }
 
 /// The x axis of a line figure over the data `xs`.
@@ -1028,6 +1042,7 @@ fn x_axis(plan: &Plan, xs: &[f64]) -> Axis {
             let used: Vec<f64> = plan.xs.iter().copied().filter(|v| xs.contains(v)).collect();
             Axis::log_at(if used.is_empty() { xs } else { &used })
         }
+        XAxis::LogDecades => Axis::whole_decades(min, max),
         XAxis::Integer => Axis::linear(min, max, true),
         XAxis::Linear => Axis::linear(min, max, false),
     }

@@ -31,6 +31,8 @@ pub mod bounds_ladder;
 pub mod convergence;
 pub mod crb_vs_snr;
 pub mod heatmap;
+pub mod near_far;
+pub mod planar;
 pub mod quantisation;
 pub mod rmse_vs_m;
 pub mod rmse_vs_nt;

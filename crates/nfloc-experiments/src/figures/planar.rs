@@ -1,0 +1,248 @@
+//! `planar`: a linear array and planar arrays of the same element count (256 × 1, 64 × 4, 32 × 8,
+//! 16 × 16; docs/model.md §10) at Table I's band, partition (`N_d`, `N_t` over the linear index
+//! `n = q·N_y + p`), `L` and spacing, with the configuration's users at elevation `φ = 0` (user 0)
+//! and `φ = 0.2 rad` (user 1). Per user, against SNR: the KnownPilot and Conditional PEBs of the
+//! phase-conjugate focus on user 0 (`ps-focus`, 3-D distance).
+//!
+//! Choices (docs/decisions.md, "The planar figure"): against SNR, not elevation, because the
+//! elevations are fixed by issue 14 (0 and 0.2 rad) and SNR is where an estimator's threshold
+//! shows; ps-focus because it is defined on every array (no 3-D design exists yet) and is the
+//! setting of docs/model.md §10's magnitudes. A linear array cannot represent a user at `φ ≠ 0`:
+//! its element distances `sqrt(d² + y² − 2dy cos φ sin θ)` are those of the in-plane user at the
+//! same range and azimuth `θ' = asin(cos φ sin θ)`, so its data are exactly that user's and its
+//! position is known only up to a rotation about the array axis. The linear row shows user 1
+//! rotated into the plane `(d, θ', 0)`: its bound is the linear array's bound with the elevation
+//! given (a rotation about the Y axis is an isometry, so the error of the rotated estimate is the
+//! 3-D error of an estimator told φ).
+
+use nfloc::{Config, NflocError};
+use serde_json::json;
+
+use nfloc::analog::AnalogPreset;
+
+use super::near_far::{on_array, preset_bounds};
+use super::rmse_vs_snr::{snr_points, snr_text};
+use crate::engine::{TIDY_COLUMNS, opt, tidy_table};
+use crate::experiment::{
+    Experiment, Finished, Plan, Row, SchemeDef, SchemeId, Setting, Table, Unit, UnitContext, per_scheme_units,
+};
+use crate::plot::{self, BoundKind, Kind, Panel, Series, XAxis};
+use crate::{ExperimentError, Figure};
+
+scheme_ids! {
+    /// The four arrays of `planar`, 256 elements each, ps-focus on user 0.
+    pub enum PlanarScheme {
+        /// Table I's linear array (user 1 rotated into the plane).
+        Linear = "256 × 1",
+        /// 64 elements per row, 4 rows.
+        Rows4 = "64 × 4",
+        /// 32 elements per row, 8 rows.
+        Rows8 = "32 × 8",
+        /// 16 × 16.
+        Rows16 = "16 × 16",
+    }
+}
+
+impl PlanarScheme {
+    /// The number of rows `N_z`.
+    pub fn rows(self) -> usize {
+        match self {
+            PlanarScheme::Linear => 1,
+            PlanarScheme::Rows4 => 4,
+            PlanarScheme::Rows8 => 8,
+            PlanarScheme::Rows16 => 16,
+        }
+    }
+}
+
+/// The elevation of user 1 (and of every odd-numbered user), radians; the others are at 0.
+pub const ELEVATION_RAD: f64 = 0.2;
+
+/// The per-user columns of `planar.csv`, after the tidy ones: per user `k` (the figure's two
+/// users) its KnownPilot and Conditional PEBs and its RMSE (empty without trials), metres.
+pub const USER_COLUMNS: [&str; 6] = [
+    "peb_known_pilot_u0_m",
+    "peb_conditional_u0_m",
+    "rmse_u0_m",
+    "peb_known_pilot_u1_m",
+    "peb_conditional_u1_m",
+    "rmse_u1_m",
+];
+
+/// The number of users the figure is drawn for: user 0 at `φ = 0`, user 1 at [`ELEVATION_RAD`].
+pub const USERS: usize = 2;
+
+/// The configuration of scheme `id` at SNR `snr_db`: the base on the scheme's array, user 1 at
+/// [`ELEVATION_RAD`], and on the linear array user 1 rotated into the plane
+/// (`θ' = asin(cos φ sin θ)`, `φ = 0`; the same distance to every element).
+///
+/// # Errors
+/// [`NflocError::InvalidConfig`] unless the base has exactly [`USERS`] users, and those of
+/// [`on_array`].
+pub fn config_for(base: &Config, id: PlanarScheme, snr_db: f64) -> Result<Config, NflocError> {
+    if base.users.len() != USERS {
+        return Err(NflocError::InvalidConfig(format!(
+            "the planar figure needs exactly {USERS} [[users]] (user 0 at elevation 0, user 1 at {ELEVATION_RAD} rad), got {}",
+            base.users.len()
+        )));
+    }
+    let mut c = on_array(base, id.rows())?;
+    c.signal.snr_db = snr_db;
+    for (k, u) in c.users.iter_mut().enumerate() {
+        let phi = if k % 2 == 1 { ELEVATION_RAD } else { 0.0 };
+        if id.rows() == 1 {
+            u.angle_rad = (phi.cos() * u.angle_rad.sin()).asin();
+            u.elevation_rad = 0.0;
+        } else {
+            u.elevation_rad = phi;
+        }
+    }
+    Ok(c)
+}
+
+/// One (x, scheme) of the per-user table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PerUser {
+    /// SNR, dB.
+    pub x: f64,
+    /// The scheme.
+    pub scheme: String,
+    /// Per user `[KnownPilot, Conditional]` PEB, m.
+    pub pebs: Vec<[Option<f64>; 2]>,
+    /// Per user the RMSE `sqrt(mean_t |p_k − p̂_k|²)`, m (`None` without trials).
+    pub rmse: Vec<Option<f64>>,
+}
+
+/// The per-user table of a finished run, scheme-major then by x (the order of the tidy table).
+pub fn per_user(f: &Finished) -> Vec<PerUser> {
+    let k = f.spec.config.users.len();
+    let mut out: Vec<PerUser> = Vec::new();
+    for (s, name) in f.spec.schemes.iter().enumerate() {
+        for (xi, &x) in f.spec.xs.iter().enumerate() {
+            let rows: Vec<&Row> = f.rows().filter(|r| r.scheme == s && r.x == xi).collect();
+            if rows.is_empty() {
+                continue;
+            }
+            let pebs = rows
+                .iter()
+                .find_map(|r| r.extra.as_ref().and_then(|e| serde_json::from_value(e["peb_per_user_m"].clone()).ok()))
+                .unwrap_or_else(|| vec![[None, None]; k]);
+            let sq: Vec<&Vec<f64>> = rows.iter().flat_map(|r| r.sq_err.iter()).collect();
+            let rmse = (0..k)
+                .map(|u| {
+                    (!sq.is_empty()).then(|| (sq.iter().map(|t| t[u]).sum::<f64>() / sq.len() as f64).sqrt())
+                })
+                .collect();
+            out.push(PerUser { x, scheme: name.clone(), pebs, rmse });
+        }
+    }
+    out
+}
+
+/// The `planar` figure.
+pub struct Planar;
+
+impl Experiment for Planar {
+    fn figure(&self) -> Figure {
+        Figure::Planar
+    }
+
+    fn title(&self) -> &'static str {
+        "Linear vs planar arrays of 256 elements: per-user PEB (Table I band and partition, ps-focus on user 0)"
+    }
+
+    fn plan(&self, quick: bool, _trials: Option<usize>) -> Plan {
+        Plan {
+            x_label: "SNR [dB]",
+            x_axis: XAxis::Linear,
+            y_label: "PEB of the user [m]",
+            xs: snr_points(quick),
+            schemes: PlanarScheme::ALL.iter().map(|&s| SchemeDef::new(s, Setting::PsFocus)).collect(),
+            trials: 0,
+        }
+    }
+
+    /// One unit per array, every SNR.
+    fn units(&self, plan: &Plan) -> Vec<Unit> {
+        per_scheme_units(plan, 0..0)
+    }
+
+    fn set_x(&self, config: &mut Config, x: f64) {
+        config.signal.snr_db = x;
+    }
+
+    fn run_unit(&self, cx: &UnitContext, unit: &Unit) -> Result<Vec<Row>, NflocError> {
+        let id = PlanarScheme::ALL[unit.scheme];
+        let mut rows = Vec::new();
+        for (xi, &x) in cx.plan.xs.iter().enumerate() {
+            let setup = config_for(cx.base, id, x)?.planar_setup()?;
+            let (mean, users) = preset_bounds(&setup, AnalogPreset::PsFocus)?;
+            let mut row = Row::new(unit, xi, Vec::new(), mean);
+            row.extra = Some(json!({ "peb_per_user_m": users }));
+            rows.push(row);
+        }
+        Ok(rows)
+    }
+
+    /// The tidy table (user-averaged, docs/figures.md) with per user its two PEBs and its RMSE.
+    fn table(&self, f: &Finished) -> Result<Table, ExperimentError> {
+        let mut t = tidy_table(f);
+        let per = per_user(f);
+        if per.len() != t.records.len() || per.iter().any(|p| p.pebs.len() != USERS || p.rmse.len() != USERS) {
+            return Err(NflocError::Output("planar: the per-user table does not match the tidy one".into()).into());
+        }
+        for (rec, p) in t.records.iter_mut().zip(&per) {
+            for (b, r) in p.pebs.iter().zip(&p.rmse) {
+                rec.extend([opt(b[0]), opt(b[1]), opt(*r)]);
+            }
+        }
+        t.header = TIDY_COLUMNS.iter().copied().chain(USER_COLUMNS).collect();
+        t.summary = json!({ "elevation_rad": [0.0, ELEVATION_RAD], "rows": t.summary });
+        Ok(t)
+    }
+
+    /// Per user one panel of the Conditional PEBs (and RMSEs) and one of the KnownPilot PEBs,
+    /// every array in each.
+    fn plot(&self, f: &Finished, stem: &std::path::Path) -> Result<(), ExperimentError> {
+        let per = per_user(f);
+        let k = f.spec.config.users.len().min(USERS);
+        let mut panels = Vec::new();
+        for (b, bi) in [(BoundKind::Conditional, 1), (BoundKind::KnownPilot, 0)] {
+            for u in 0..k {
+                let phi = if u % 2 == 1 { ELEVATION_RAD } else { 0.0 };
+                let mut series = Vec::new();
+                for s in PlanarScheme::ALL {
+                    let mine = || per.iter().filter(|p| p.scheme == s.label());
+                    let pts = |g: &dyn Fn(&PerUser) -> Option<f64>| {
+                        mine().filter_map(|p| g(p).filter(|v| v.is_finite() && *v > 0.0).map(|v| (p.x, v))).collect()
+                    };
+                    series.push(Series {
+                        name: format!("{}: {}", s.label(), b.name()),
+                        scheme: s.label().into(),
+                        kind: Kind::Bound(b),
+                        pts: pts(&|p| p.pebs[u][bi]),
+                    });
+                    if b == BoundKind::Conditional {
+                        series.push(Series {
+                            name: format!("{}: RMSE (Algorithm 1)", s.label()),
+                            scheme: s.label().into(),
+                            kind: Kind::Rmse,
+                            pts: pts(&|p| p.rmse[u]),
+                        });
+                    }
+                }
+                let what = if b == BoundKind::Conditional { "Conditional" } else { "KnownPilot" };
+                panels.push(Panel {
+                    caption: Some(format!("user {u} (φ = {phi} rad): {what}")),
+                    series,
+                });
+            }
+        }
+        plot::lines(stem, self.title(), f.plan, panels, false)?;
+        Ok(())
+    }
+
+    fn x_text(&self, x: f64) -> String {
+        snr_text(x)
+    }
+}
