@@ -189,7 +189,20 @@ fn passing_files() -> Vec<(&'static str, String)> {
         quant.push(bound(x, "Rounded (3-bit PS)", 0.25 * (1.0 + rl)));
         quant.push(bound(x, "Grid-aware (3-bit PS)", 0.25 * (1.0 + gl)));
     }
+    // near-far: Conditional PEBs ∝ d² (ps-focus linear, fully digital), ∝ d³ (planar ps-focus).
+    let mut near = Vec::new();
+    for x in [1.0, 1.99, 4.0, 10.0, 32.53, 65.07] {
+        for (s, c, p) in [
+            ("linear 256 × 1 (ps-focus)", 1e-2, 2),
+            ("planar 64 × 4 (ps-focus)", 40.0, 3),
+            ("linear 256 × 1 (fully digital)", 2e-3, 2),
+            ("planar 64 × 4 (fully digital)", 4e-2, 2),
+        ] {
+            near.push(bound(x, s, c * f64::powi(x, p)));
+        }
+    }
     vec![
+        ("near-far", tidy(&near)),
         ("heatmap", heat),
         ("track", track),
         ("convergence", tidy(&conv)),
@@ -249,9 +262,9 @@ fn assert_verdict(rep: &ClaimsReport, id: &str, want: Verdict) {
     );
 }
 
-const IDS: [&str; 25] = [
+const IDS: [&str; 27] = [
     "C1", "C2", "C3", "C3o", "C4", "C4o", "C5", "C5o", "C6", "C7", "C8a", "C8b", "C8c", "C8d", "C8e", "C9",
-    "C10", "C11", "C12", "C13", "C14a", "C14b", "C15", "I17a", "I17b",
+    "C10", "C11", "C12", "C13", "C14a", "C14b", "C15", "C16", "C17", "I17a", "I17b",
 ];
 
 #[test]
@@ -280,6 +293,22 @@ fn claims_that_do_not_hold() {
     // Optimal does not improve with N_t.
     let dir = edited("c12", "rmse-vs-nt", |t| set_rmse(t, "32,Optimal,", 2.0, 0.02));
     assert_verdict(&check(&dir), "C12", Verdict::DoesNotHold);
+}
+
+#[test]
+fn near_far_claims_read_the_slopes() {
+    // The planar fully digital bound at 65.07 m ×4: its slope beyond 2 d_F is 2.50, C16 fails;
+    // C17 (the ps-focus series) is untouched.
+    let dir = edited("c16", "near-far", |t| set_field(t, "65.07,planar 64 × 4 (fully digital),", 7, "6.775e2"));
+    let rep = check(&dir);
+    assert_verdict(&rep, "C16", Verdict::DoesNotHold);
+    assert_verdict(&rep, "C17", Verdict::Holds);
+    assert!(claim(&rep, "C16").ours().contains("beyond 2 d_F = 2.50"), "{}", claim(&rep, "C16").ours());
+    // Without the planar ps-focus series C17 is not checkable and the scheme is a problem.
+    let dir = edited("c17", "near-far", |t| t.replace(",planar 64 × 4 (ps-focus),", ",planar,"));
+    let rep = check(&dir);
+    assert_verdict(&rep, "C17", Verdict::NotCheckable);
+    assert!(!rep.problems.is_empty());
 }
 
 #[test]

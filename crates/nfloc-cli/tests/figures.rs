@@ -515,3 +515,111 @@ fn bounds_ladder_quick_orders_the_bounds_and_decides_its_claim() {
     let again = nfloc(&["figure", "bounds-ladder", "--quick", "--trials", "2", "--resume", "--out", ds]);
     fails(&again, 2, &["line 2", "peb_pilot_gain_m"]);
 }
+
+/// The `nfloc crb --json` rows of a scenario file `toml` at its SNR with `--analog analog`:
+/// `(bound, user-averaged PEB, per-user PEBs)`.
+fn crb_rows(d: &Path, toml: &str, analog: &str) -> Vec<(String, f64, Vec<f64>)> {
+    let cfg = d.join("scenario.toml");
+    std::fs::write(&cfg, toml).unwrap();
+    let out = nfloc(&["crb", "--config", cfg.to_str().unwrap(), "--analog", analog, "--json"]);
+    ok(&out);
+    String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let j: serde_json::Value = serde_json::from_str(l).unwrap();
+            let per = j["peb_per_user_m"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+            (j["bound"].as_str().unwrap().to_string(), j["peb_user_mean_m"].as_f64().unwrap(), per)
+        })
+        .collect()
+}
+
+/// `near-far --quick`: 10 ranges × 4 arrays, bounds only; the linear ps-focus and the planar
+/// fully digital rows at 10 m are what `nfloc crb` gives for the same scenario files; C16 and
+/// C17 hold; the pictures exist.
+#[test]
+fn near_far_quick_matches_crb_and_decides_its_claims() {
+    let d = dir("near-far");
+    let ds = d.to_str().unwrap();
+    ok(&nfloc(&["figure", "near-far", "--quick", "--out", ds]));
+    let rows = nfloc_experiments::read_table(&d.join("near-far.csv")).unwrap();
+    assert_eq!(rows.len(), 40);
+    let xs: Vec<&str> = rows.iter().take(10).map(|r| r["x"].as_str()).collect();
+    assert_eq!(xs, ["1", "1.778", "3.162", "5.623", "10", "17.78", "31.62", "32.53", "56.23", "65.07"]);
+    let num = |r: &std::collections::BTreeMap<String, String>, k: &str| -> f64 { r[k].parse().unwrap() };
+    for r in &rows {
+        assert!(num(r, "peb_known_pilot_m") < num(r, "peb_conditional_m"), "{r:?}");
+        assert!(r["rmse_m"].is_empty() && r["trials"] == "0", "{r:?}");
+    }
+    let users = "[[users]]\nrange_m = 10.0\nangle_rad = 1.0471975511965976\n\n[[users]]\nrange_m = 10.0\nangle_rad = 0.7853981633974483\n";
+    for (scheme, array, analog) in [
+        ("linear 256 × 1 (ps-focus)", "", "ps-focus"),
+        ("planar 64 × 4 (fully digital)", "[array]\nelements = 64\nrows = 4\n\n", "fully-digital"),
+    ] {
+        let want = crb_rows(&d, &format!("{array}{users}"), analog);
+        let r = rows.iter().find(|r| r["x"] == "10" && r["scheme"] == scheme).unwrap();
+        for (bound, col) in [("known-pilot", "peb_known_pilot_m"), ("conditional", "peb_conditional_m")] {
+            let w = want.iter().find(|w| w.0 == bound).unwrap().1;
+            // 1e-12 relative: the same computation, printed through two text formats.
+            assert!((num(r, col) / w - 1.0).abs() < 1e-12, "{scheme} {bound}: {} vs {w}", num(r, col));
+        }
+    }
+    let rep = nfloc_experiments::check_claims(&d).unwrap();
+    for id in ["C16", "C17"] {
+        let c = rep.claims.iter().find(|c| c.id == id).unwrap();
+        assert_eq!(c.verdict(), nfloc_experiments::Verdict::Holds, "{id}: {}", c.ours());
+    }
+    for ext in ["png", "svg"] {
+        assert!(std::fs::metadata(d.join(format!("near-far.{ext}"))).unwrap().len() > 1000);
+    }
+}
+
+/// `planar --quick`: 5 SNRs × 4 arrays; per user both bounds, their mean is the user-averaged
+/// column, the 64 × 4 row at −10 dB is `nfloc crb` of the same scenario (user 1 at 0.2 rad), and
+/// the linear row's user 1 is that user rotated into the plane (`θ' = asin(cos φ sin θ)`).
+#[test]
+fn planar_quick_has_per_user_bounds_of_crb() {
+    let d = dir("planar");
+    let ds = d.to_str().unwrap();
+    ok(&nfloc(&["figure", "planar", "--quick", "--out", ds]));
+    let rows = nfloc_experiments::read_table(&d.join("planar.csv")).unwrap();
+    assert_eq!(rows.len(), 20);
+    let num = |r: &std::collections::BTreeMap<String, String>, k: &str| -> f64 {
+        r[k].parse().unwrap_or_else(|_| panic!("{k} = {:?}", r[k]))
+    };
+    for r in &rows {
+        for (mean, per) in [
+            ("peb_known_pilot_m", ["peb_known_pilot_u0_m", "peb_known_pilot_u1_m"]),
+            ("peb_conditional_m", ["peb_conditional_u0_m", "peb_conditional_u1_m"]),
+        ] {
+            let m = 0.5 * (num(r, per[0]) + num(r, per[1]));
+            // 1e-12 relative: (a + b)/2 against the library's own sum, rounded differently.
+            assert!((m / num(r, mean) - 1.0).abs() < 1e-12, "{mean}: {r:?}");
+        }
+        assert!(r["rmse_u0_m"].is_empty() && r["rmse_u1_m"].is_empty());
+    }
+    let users = |th1: f64, phi1: f64| {
+        format!(
+            "[[users]]\nrange_m = 8.0\nangle_rad = 1.0471975511965976\n\n[[users]]\nrange_m = 8.0\nangle_rad = {th1:?}\nelevation_rad = {phi1:?}\n"
+        )
+    };
+    let th = std::f64::consts::FRAC_PI_4;
+    let rotated = (0.2f64.cos() * th.sin()).asin();
+    for (scheme, toml) in [
+        ("64 × 4", format!("[array]\nelements = 64\nrows = 4\n\n[signal]\nsnr_db = -10.0\n\n{}", users(th, 0.2))),
+        ("256 × 1", format!("[signal]\nsnr_db = -10.0\n\n{}", users(rotated, 0.0))),
+    ] {
+        let want = crb_rows(&d, &toml, "ps-focus");
+        let r = rows.iter().find(|r| r["x"] == "-10" && r["scheme"] == scheme).unwrap();
+        for (bound, b) in [("known-pilot", "known_pilot"), ("conditional", "conditional")] {
+            let w = &want.iter().find(|w| w.0 == bound).unwrap().2;
+            for (k, wk) in w.iter().enumerate() {
+                let got = num(r, &format!("peb_{b}_u{k}_m"));
+                assert!((got / wk - 1.0).abs() < 1e-12, "{scheme} {bound} user {k}: {got} vs {wk}");
+            }
+        }
+    }
+    for ext in ["png", "svg"] {
+        assert!(std::fs::metadata(d.join(format!("planar.{ext}"))).unwrap().len() > 1000);
+    }
+}

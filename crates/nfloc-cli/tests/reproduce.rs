@@ -70,6 +70,22 @@ fn check_table(fig: &str, rows: &[BTreeMap<String, String>], xs: usize, schemes:
     assert_eq!(names.len(), schemes, "{fig}: schemes {names:?}");
 }
 
+/// A bounds-only table of figures that offer KnownPilot and Conditional only: `xs × schemes`
+/// rows, no trials, KnownPilot < Conditional, the other bound columns empty.
+fn check_bounds_only(fig: &str, rows: &[BTreeMap<String, String>], xs: usize, schemes: usize) {
+    assert_eq!(rows.len(), xs * schemes, "{fig}: rows");
+    for r in rows {
+        assert_eq!(r["trials"], "0", "{fig}: {r:?}");
+        let (known, cond) = (pos(r, "peb_known_pilot_m", fig), pos(r, "peb_conditional_m", fig));
+        assert!(known < cond, "{fig}: KnownPilot {known} >= Conditional {cond} in {r:?}");
+        for k in ["rmse_m", "peb_paper_style_m", "peb_pilot_gain_m", "peb_pilot_clock_m"] {
+            assert!(r[k].is_empty(), "{fig}: {k} in {r:?}");
+        }
+    }
+    let names: std::collections::BTreeSet<&str> = rows.iter().map(|r| r["scheme"].as_str()).collect();
+    assert_eq!(names.len(), schemes, "{fig}: schemes {names:?}");
+}
+
 #[test]
 fn reproduce_runs_every_figure_and_lists_them() {
     let d = std::env::temp_dir().join(format!("nfloc-reproduce-{}", std::process::id()));
@@ -217,6 +233,24 @@ fn reproduce_runs_every_figure_and_lists_them() {
                     rows.iter().cloned().partition(|r| r["sweep"] == "phase-bits");
                 check_table(n, &bits, 5, 3, TRIALS);
                 check_table(n, &steps, 4, 2, 0);
+            }
+            // 10 ranges × 4 arrays (planar ones among them): KnownPilot and Conditional only
+            // (the paper-style and pilot bounds are not computed for planar arrays).
+            Figure::NearFar => {
+                assert_eq!(header(&csv), TABLE);
+                check_bounds_only(n, &rows, 10, 4);
+            }
+            // 5 SNRs × 4 arrays, the tidy columns then per user its two bounds and RMSE.
+            Figure::Planar => {
+                let mut want: Vec<&str> = TABLE.to_vec();
+                want.extend(nfloc_experiments::figures::planar::USER_COLUMNS);
+                assert_eq!(header(&csv), want);
+                check_bounds_only(n, &rows, 5, 4);
+                for r in &rows {
+                    for k in ["peb_known_pilot_u0_m", "peb_conditional_u0_m", "peb_known_pilot_u1_m", "peb_conditional_u1_m"] {
+                        pos(r, k, n);
+                    }
+                }
             }
         }
     }

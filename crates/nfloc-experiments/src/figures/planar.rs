@@ -246,3 +246,48 @@ impl Experiment for Planar {
         snr_text(x)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nf_channel::Spherical;
+    use nf_channel::planar::planar_element_distance_m;
+
+    /// The linear row's user 1 rotated into the plane has the distance of the true 3-D user to
+    /// every element of the row (the linear model sees exactly that user), to rounding.
+    #[test]
+    fn the_rotated_user_has_the_true_distances() {
+        let base = Config::default();
+        let lin = config_for(&base, PlanarScheme::Linear, -10.0).unwrap();
+        let u = &base.users[1];
+        let (truth, rot) = (
+            Spherical::new(u.range_m, u.angle_rad, ELEVATION_RAD),
+            Spherical::new(lin.users[1].range_m, lin.users[1].angle_rad, lin.users[1].elevation_rad),
+        );
+        assert_eq!(rot.elevation_rad, 0.0);
+        assert!((rot.azimuth_rad - u.angle_rad).abs() > 1e-3, "the rotation must change θ");
+        for n in [0, 1, 100, 255] {
+            let y = n as f64 * base.array.spacing_m;
+            let (a, b) = (planar_element_distance_m(truth, y, 0.0), planar_element_distance_m(rot, y, 0.0));
+            // 1e-14 relative: cos φ sin θ and sin θ' = cos φ sin θ round differently.
+            assert!((a / b - 1.0).abs() < 1e-14, "element {n}: {a} vs {b}");
+        }
+        // The planar arrays keep the users as they are, user 1 at 0.2 rad; user 0 is untouched.
+        let p = config_for(&base, PlanarScheme::Rows8, -10.0).unwrap();
+        assert_eq!((p.array.elements, p.array.rows, p.array.row_spacing_m), (32, 8, base.array.spacing_m));
+        assert_eq!((p.users[1].angle_rad, p.users[1].elevation_rad), (u.angle_rad, ELEVATION_RAD));
+        assert_eq!(p.users[0], lin.users[0]);
+    }
+
+    /// Three users, or an element count that the rows do not divide, are configuration errors.
+    #[test]
+    fn bad_bases_are_errors() {
+        let mut c = Config::default();
+        c.users.push(c.users[0].clone());
+        assert!(matches!(config_for(&c, PlanarScheme::Rows4, 0.0), Err(NflocError::InvalidConfig(_))));
+        let mut c = Config::default();
+        c.array.elements = 250;
+        let e = config_for(&c, PlanarScheme::Rows16, 0.0).unwrap_err().to_string();
+        assert!(e.contains("array.elements"), "{e}");
+    }
+}
