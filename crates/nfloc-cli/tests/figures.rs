@@ -574,14 +574,15 @@ fn near_far_quick_matches_crb_and_decides_its_claims() {
     }
 }
 
-/// `planar --quick`: 5 SNRs × 4 arrays; per user both bounds, their mean is the user-averaged
-/// column, the 64 × 4 row at −10 dB is `nfloc crb` of the same scenario (user 1 at 0.2 rad), and
-/// the linear row's user 1 is that user rotated into the plane (`θ' = asin(cos φ sin θ)`).
+/// `planar --quick --trials 2`: 5 SNRs × 4 arrays; per user both bounds, their mean is the
+/// user-averaged column, the 64 × 4 row at −10 dB is `nfloc crb` of the same scenario (user 1 at
+/// 0.2 rad), and the linear row's user 1 is that user rotated into the plane
+/// (`θ' = asin(cos φ sin θ)`); the linear row's RMSEs combine to the tidy RMSE.
 #[test]
 fn planar_quick_has_per_user_bounds_of_crb() {
     let d = dir("planar");
     let ds = d.to_str().unwrap();
-    ok(&nfloc(&["figure", "planar", "--quick", "--out", ds]));
+    ok(&nfloc(&["figure", "planar", "--quick", "--trials", "2", "--out", ds]));
     let rows = nfloc_experiments::read_table(&d.join("planar.csv")).unwrap();
     assert_eq!(rows.len(), 20);
     let num = |r: &std::collections::BTreeMap<String, String>, k: &str| -> f64 {
@@ -596,7 +597,14 @@ fn planar_quick_has_per_user_bounds_of_crb() {
             // 1e-12 relative: (a + b)/2 against the library's own sum, rounded differently.
             assert!((m / num(r, mean) - 1.0).abs() < 1e-12, "{mean}: {r:?}");
         }
-        assert!(r["rmse_u0_m"].is_empty() && r["rmse_u1_m"].is_empty());
+        if r["scheme"] == "256 × 1" {
+            // docs/model.md §9: RMSE = (1/K) Σ_k RMSE_k; 1e-12 relative (two summation orders).
+            let m = 0.5 * (num(r, "rmse_u0_m") + num(r, "rmse_u1_m"));
+            assert!((m / num(r, "rmse_m") - 1.0).abs() < 1e-12, "{r:?}");
+            assert_eq!(r["trials"], "2");
+        } else {
+            assert!(r["rmse_u0_m"].is_empty() && r["rmse_u1_m"].is_empty() && r["trials"] == "0", "{r:?}");
+        }
     }
     let users = |th1: f64, phi1: f64| {
         format!(

@@ -240,12 +240,21 @@ fn reproduce_runs_every_figure_and_lists_them() {
                 assert_eq!(header(&csv), TABLE);
                 check_bounds_only(n, &rows, 10, 4);
             }
-            // 5 SNRs × 4 arrays, the tidy columns then per user its two bounds and RMSE.
+            // 5 SNRs × 4 arrays, the tidy columns then per user its two bounds and RMSE; the
+            // linear array with Algorithm 1's trials, the planar ones bounds only.
             Figure::Planar => {
                 let mut want: Vec<&str> = TABLE.to_vec();
                 want.extend(nfloc_experiments::figures::planar::USER_COLUMNS);
                 assert_eq!(header(&csv), want);
-                check_bounds_only(n, &rows, 5, 4);
+                let (lin, planar): (Vec<_>, Vec<_>) = rows.iter().cloned().partition(|r| r["scheme"] == "256 × 1");
+                check_bounds_only(n, &planar, 5, 3);
+                assert_eq!(lin.len(), 5, "{n}");
+                for r in &lin {
+                    assert_eq!(r["trials"], TRIALS.to_string(), "{n}: {r:?}");
+                    for k in ["rmse_m", "rmse_u0_m", "rmse_u1_m"] {
+                        pos(r, k, n);
+                    }
+                }
                 for r in &rows {
                     for k in ["peb_known_pilot_u0_m", "peb_conditional_u0_m", "peb_known_pilot_u1_m", "peb_conditional_u1_m"] {
                         pos(r, k, n);

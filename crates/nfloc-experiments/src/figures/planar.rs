@@ -2,7 +2,8 @@
 //! 16 × 16; docs/model.md §10) at Table I's band, partition (`N_d`, `N_t` over the linear index
 //! `n = q·N_y + p`), `L` and spacing, with the configuration's users at elevation `φ = 0` (user 0)
 //! and `φ = 0.2 rad` (user 1). Per user, against SNR: the KnownPilot and Conditional PEBs of the
-//! phase-conjugate focus on user 0 (`ps-focus`, 3-D distance).
+//! phase-conjugate focus on user 0 (`ps-focus`, 3-D distance), and the RMSE of Algorithm 1 where
+//! the library has the estimator ([`PlanarScheme::has_estimator`]: the linear array).
 //!
 //! Choices (docs/decisions.md, "The planar figure"): against SNR, not elevation, because the
 //! elevations are fixed by issue 14 (0 and 0.2 rad) and SNR is where an estimator's threshold
@@ -24,7 +25,8 @@ use super::near_far::{on_array, preset_bounds};
 use super::rmse_vs_snr::{snr_points, snr_text};
 use crate::engine::{TIDY_COLUMNS, opt, tidy_table};
 use crate::experiment::{
-    Experiment, Finished, Plan, Row, SchemeDef, SchemeId, Setting, Table, Unit, UnitContext, per_scheme_units,
+    CHUNK, Experiment, Finished, Plan, Row, SchemeDef, SchemeId, Setting, Table, Unit, UnitContext, algorithm_1,
+    analog_for, monte_carlo_trials,
 };
 use crate::plot::{self, BoundKind, Kind, Panel, Series, XAxis};
 use crate::{ExperimentError, Figure};
@@ -44,6 +46,13 @@ scheme_ids! {
 }
 
 impl PlanarScheme {
+    /// Whether the figure runs Algorithm 1 on the array: the linear one (the 2-D estimator of
+    /// docs/model.md §6 on the in-plane scenario). The planar arrays need the 3-D estimator,
+    /// which this version does not have: their rows are bounds only (`trials` 0, no RMSE).
+    pub fn has_estimator(self) -> bool {
+        self == PlanarScheme::Linear
+    }
+
     /// The number of rows `N_z`.
     pub fn rows(self) -> usize {
         match self {
@@ -148,23 +157,36 @@ impl Experiment for Planar {
     }
 
     fn title(&self) -> &'static str {
-        "Linear vs planar arrays of 256 elements: per-user PEB (Table I band and partition, ps-focus on user 0)"
+        "Linear vs planar arrays of 256 elements: per-user PEB and RMSE (Table I band and partition, ps-focus on user 0)"
     }
 
-    fn plan(&self, quick: bool, _trials: Option<usize>) -> Plan {
+    fn plan(&self, quick: bool, trials: Option<usize>) -> Plan {
         Plan {
             x_label: "SNR [dB]",
             x_axis: XAxis::Linear,
             y_label: "PEB of the user [m]",
             xs: snr_points(quick),
             schemes: PlanarScheme::ALL.iter().map(|&s| SchemeDef::new(s, Setting::PsFocus)).collect(),
-            trials: 0,
+            trials: monte_carlo_trials(quick, trials),
         }
     }
 
-    /// One unit per array, every SNR.
+    /// The arrays with an estimator ([`PlanarScheme::has_estimator`]): one unit per (SNR, block
+    /// of [`CHUNK`] trials); the others: one bounds-only unit covering every SNR.
     fn units(&self, plan: &Plan) -> Vec<Unit> {
-        per_scheme_units(plan, 0..0)
+        let mut out = Vec::new();
+        for (s, id) in PlanarScheme::ALL.iter().enumerate() {
+            if !id.has_estimator() {
+                out.push(Unit { scheme: s, x: 0, trials: 0..0 });
+                continue;
+            }
+            for x in 0..plan.xs.len() {
+                for lo in (0..plan.trials).step_by(CHUNK) {
+                    out.push(Unit { scheme: s, x, trials: lo..(lo + CHUNK).min(plan.trials) });
+                }
+            }
+        }
+        out
     }
 
     fn set_x(&self, config: &mut Config, x: f64) {
@@ -173,11 +195,21 @@ impl Experiment for Planar {
 
     fn run_unit(&self, cx: &UnitContext, unit: &Unit) -> Result<Vec<Row>, NflocError> {
         let id = PlanarScheme::ALL[unit.scheme];
+        let xs: Vec<usize> = if id.has_estimator() { vec![unit.x] } else { (0..cx.plan.xs.len()).collect() };
         let mut rows = Vec::new();
-        for (xi, &x) in cx.plan.xs.iter().enumerate() {
-            let setup = config_for(cx.base, id, x)?.planar_setup()?;
-            let (mean, users) = preset_bounds(&setup, AnalogPreset::PsFocus)?;
-            let mut row = Row::new(unit, xi, Vec::new(), mean);
+        for xi in xs {
+            let c = config_for(cx.base, id, cx.plan.xs[xi])?;
+            let (mean, users) = preset_bounds(&c.planar_setup()?, AnalogPreset::PsFocus)?;
+            let sq = if unit.trials.is_empty() {
+                Vec::new()
+            } else {
+                // The linear array: Algorithm 1 of docs/model.md §6 on the in-plane scenario
+                // (user 1 rotated), through the same ps-focus setting.
+                let setup = c.setup()?;
+                let a = cx.cache.get(xi, unit.scheme, || analog_for(&setup, Setting::PsFocus))?;
+                algorithm_1(&setup, &a, unit.trials.clone(), cx.seed)?
+            };
+            let mut row = Row::new(unit, xi, sq, mean);
             row.extra = Some(json!({ "peb_per_user_m": users }));
             rows.push(row);
         }
