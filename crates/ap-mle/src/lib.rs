@@ -10,6 +10,8 @@
 //! - the coarse-to-fine search ([`search`]): Fresnel + FFT over `sin θ` per range ring, then
 //!   Newton on the exact model;
 //! - Algorithm 1 ([`Localizer`]) and the Monte Carlo harness ([`montecarlo`]);
+//! - Algorithm 1 on planar arrays with 3-D users ([`planar`], [`planar_montecarlo`],
+//!   docs/model.md §10);
 //! - the estimators that use the pilots, `pilot-gain` and `pilot-clock` ([`pilot`],
 //!   docs/model.md §11).
 
@@ -19,6 +21,8 @@ pub mod likelihood;
 pub mod montecarlo;
 mod observe;
 pub mod pilot;
+pub mod planar;
+pub mod planar_montecarlo;
 mod region;
 pub mod search;
 
@@ -26,5 +30,6 @@ pub use ap::{ApInfo, ApParams, ApStep, Localizer};
 pub use error::MleError;
 pub use likelihood::{Projector, UserLikelihood, concentrated_log_likelihood, likelihood_map};
 pub use observe::{Observation, combined_channels, synthesize, synthesize_exact, synthesize_with_pilots};
+pub use planar::{PlanarLocalizer, PlanarRegion, synthesize_planar};
 pub use region::SearchRegion;
 pub use search::SearchParams;

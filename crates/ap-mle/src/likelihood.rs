@@ -85,6 +85,12 @@ impl Projector {
         Ok(Self { rf_chains: nd, rank: r, basis })
     }
 
+    /// From bases already orthonormalised per subcarrier, laid out `[m][r][i]` (the planar
+    /// projector of [`crate::planar`] builds them from 3-D users).
+    pub(crate) fn from_basis(rf_chains: usize, rank: usize, basis: Vec<c64>) -> Self {
+        Self { rf_chains, rank, basis }
+    }
+
     /// Number of users projected out.
     pub fn rank(&self) -> usize {
         self.rank

@@ -139,20 +139,20 @@ fn padded_fft(fft: &dyn Fft<f64>, buf: &mut [c64], scratch: &mut [c64], x: &[c64
 /// Signal-subspace form of `P⊥RP⊥` for large `N_d`: a few dominant eigenpairs (subspace
 /// iteration from the largest columns, Rayleigh–Ritz), a white floor for the rest, and the
 /// element-domain weights `Qᴴv` of each eigenvector and of each projected-out basis vector.
-struct Subspace {
+pub(crate) struct Subspace {
     /// Element-domain weights `(Qᴴ v)` (length N): eigenvectors first, then the basis.
-    weights: Vec<Vec<c64>>,
+    pub(crate) weights: Vec<Vec<c64>>,
     /// `Some(λ)` for an eigenvector, `None` for a projected-out basis vector.
-    lambdas: Vec<Option<f64>>,
+    pub(crate) lambdas: Vec<Option<f64>>,
     /// Mean of the remaining eigenvalues.
-    floor: f64,
+    pub(crate) floor: f64,
 }
 
 impl Subspace {
     const RANK: usize = 3;
     const ITERATIONS: usize = 8;
 
-    fn new(r: &faer::Mat<c64>, proj: &Projector, m: usize, comb: &Combiner) -> Self {
+    pub(crate) fn new(r: &faer::Mat<c64>, proj: &Projector, m: usize, comb: &Combiner) -> Self {
         use faer::Mat;
         let nd = r.nrows();
         // R̃ = P⊥ R P⊥, column by column.

@@ -1,0 +1,1047 @@
+//! Algorithm 1 on a planar array with 3-D users (docs/model.md §6, §10): the same alternating
+//! projection over users as [`crate::Localizer`], with three parameters `(d, θ, φ)` per user.
+//!
+//! - **Synthesis** ([`synthesize_planar`]): the draws of [`crate::synthesize`] (pilots, then the
+//!   noise in `N_d` dimensions) with the 3-D channel of docs/model.md §10.
+//! - **Likelihood** ([`PlanarLikelihood`]): the per-user form `Σ_m s̄ᴴR_ms̄/s̄ᴴs̄` of docs/model.md
+//!   §6 with `b_n = exp(−jk_m(d_{k,n} − d_k))` on the exact 3-D distance and its analytic gradient
+//!   in `(d, θ, φ)`: `∂b/∂d = −jk(∂d_{k,n}/∂d − 1)b`, `∂b/∂θ = −jk(∂d_{k,n}/∂θ)b`,
+//!   `∂b/∂φ = −jk(∂d_{k,n}/∂φ)b`.
+//! - **Coarse stage** ([`PlanarCoarseSearch`]): range rings × a 2-D direction grid over
+//!   `(u_y, u_z) = (cos φ sin θ, sin φ)`. On ring `c` the Fresnel phase of element `(y, z)` is
+//!   `k(y u_y + z u_z) − k(y² + z²)c` with `c = (1 − u_y²)/(2d)` on rings `c_q = (q + ½)Δc`
+//!   (exact for the row term; the
+//!   column term and the cross term `yz u_y u_z/d` are dropped, at most `k z_max²/(2d_min)` and
+//!   `k y_max z_max/(2d_min)` rad, docs/decisions.md). Each chain is split into row segments;
+//!   one zero-padded FFT over the column index per segment gives it on `u_y = pλ_m/(P Δ_y)`, and the
+//!   row phase `exp(jk z_q u_z)` is applied exactly on the common `u_z` grid. The statistic is
+//!   interpolated linearly in `u_y` onto a common grid and summed over the coarse subcarriers.
+//!   No dense `N × N` matrix is ever formed.
+//! - **Refinement** ([`refine_planar`]): damped Newton in `(1/d, θ, φ)` on the exact model with
+//!   the analytic gradient and a central-difference Hessian of it.
+//! - **Algorithm 1** ([`PlanarLocalizer`]).
+//!
+//! With `rows = 1` use the linear [`crate::Localizer`]: the Monte Carlo of
+//! [`crate::planar_montecarlo`] routes such scenarios there, so their numbers are the linear
+//! code's to the bit.
+
+use std::f64::consts::FRAC_PI_2;
+use std::sync::Arc;
+use std::time::Instant;
+
+use faer::{Mat, c64};
+use hybrid_array::{CombineScratch, Combiner, PlanarCombinedSteering, RangeColumn, orthonormalize};
+use nf_channel::signal::complex_gaussian;
+use nf_channel::steering::{common_phase, path_gain, wavenumber};
+use nf_channel::{Band, Pilots, PlanarGeometry, PlanarScenario, SPEED_OF_LIGHT_M_PER_S, Spherical, Ura};
+use rand::Rng;
+use rustfft::{Fft, FftPlanner};
+
+use crate::ap::SCREEN_NEWTON;
+use crate::likelihood::Projector;
+use crate::observe::PackedHermitian;
+use crate::search::{EXACT_FORM_MAX_CHAINS, Subspace};
+use crate::{ApParams, MleError, Observation, SearchParams};
+
+// ---------------------------------------------------------------------------------------------
+// Region
+
+/// Where the planar Algorithm 1 looks for users: a box in `(d, θ, φ)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanarRegion {
+    /// Smallest range, m (> 0).
+    pub range_min_m: f64,
+    /// Largest range, m.
+    pub range_max_m: f64,
+    /// Smallest azimuth, rad (> −π/2).
+    pub azimuth_min_rad: f64,
+    /// Largest azimuth, rad (< π/2).
+    pub azimuth_max_rad: f64,
+    /// Smallest elevation, rad (> −π/2).
+    pub elevation_min_rad: f64,
+    /// Largest elevation, rad (< π/2).
+    pub elevation_max_rad: f64,
+}
+
+impl PlanarRegion {
+    /// The default, as [`crate::SearchRegion::default_for`] with the diagonal aperture: ranges
+    /// `[0.5 m, max(d_F, 2 m)]` (`d_F = 2D²/λ_c`, docs/model.md §10), azimuth and elevation
+    /// within 1 mrad of ±π/2.
+    pub fn default_for(ura: &Ura, band: &Band) -> Self {
+        let edge = FRAC_PI_2 - 1e-3;
+        Self {
+            range_min_m: 0.5,
+            range_max_m: ura
+                .fraunhofer_distance_m(band.carrier_hz())
+                .max(crate::region::MIN_DEFAULT_RANGE_MAX_M),
+            azimuth_min_rad: -edge,
+            azimuth_max_rad: edge,
+            elevation_min_rad: -edge,
+            elevation_max_rad: edge,
+        }
+    }
+
+    /// Checks that the bounds are finite, ordered and inside `d > 0`, `|θ|, |φ| < π/2`.
+    pub fn validate(&self) -> Result<(), MleError> {
+        let bad = |s: &str| Err(MleError::EmptyRegion(s.to_string()));
+        let all = [
+            self.range_min_m,
+            self.range_max_m,
+            self.azimuth_min_rad,
+            self.azimuth_max_rad,
+            self.elevation_min_rad,
+            self.elevation_max_rad,
+        ];
+        if all.iter().any(|v| !v.is_finite()) {
+            return bad("bounds must be finite");
+        }
+        if !(self.range_min_m > 0.0 && self.range_min_m < self.range_max_m) {
+            return bad("need 0 < range_min_m < range_max_m");
+        }
+        let angles = |lo: f64, hi: f64| lo > -FRAC_PI_2 && lo < hi && hi < FRAC_PI_2;
+        if !angles(self.azimuth_min_rad, self.azimuth_max_rad) {
+            return bad("need -pi/2 < azimuth_min_rad < azimuth_max_rad < pi/2");
+        }
+        if !angles(self.elevation_min_rad, self.elevation_max_rad) {
+            return bad("need -pi/2 < elevation_min_rad < elevation_max_rad < pi/2");
+        }
+        Ok(())
+    }
+
+    /// Does the region contain `p`?
+    pub fn contains(&self, p: Spherical) -> bool {
+        (self.range_min_m..=self.range_max_m).contains(&p.range_m)
+            && (self.azimuth_min_rad..=self.azimuth_max_rad).contains(&p.azimuth_rad)
+            && (self.elevation_min_rad..=self.elevation_max_rad).contains(&p.elevation_rad)
+    }
+
+    /// The nearest point of the region (clamping each coordinate).
+    pub fn clamp(&self, p: Spherical) -> Spherical {
+        Spherical::new(
+            p.range_m.clamp(self.range_min_m, self.range_max_m),
+            p.azimuth_rad.clamp(self.azimuth_min_rad, self.azimuth_max_rad),
+            p.elevation_rad.clamp(self.elevation_min_rad, self.elevation_max_rad),
+        )
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Synthesis
+
+/// Combined channel vectors `h_{m,k} = α ρ Q_m b_{m,k}` of the 3-D users (docs/model.md §3, §10),
+/// `[m][k]`, each of length `N_d`.
+pub fn planar_combined_channels(sc: &PlanarScenario, comb: &Combiner) -> Vec<Vec<Vec<c64>>> {
+    let mut geom = PlanarGeometry::default();
+    let mut steer = PlanarCombinedSteering::default();
+    let mut scratch = CombineScratch::default();
+    let freqs = comb.frequencies_hz();
+    let mut h = vec![Vec::with_capacity(sc.users().len()); freqs.len()];
+    for &u in sc.users() {
+        geom.update_distances(sc.ura(), u);
+        comb.combine_planar_user(&geom, RangeColumn::None, false, &mut steer, &mut scratch);
+        for (m, &f) in freqs.iter().enumerate() {
+            let s = common_phase(f, u.range_m) * path_gain(f, u.range_m);
+            h[m].push(steer.phasor(m).iter().map(|z| z * s).collect());
+        }
+    }
+    h
+}
+
+/// One planar observation (docs/model.md §4–5, §10), drawn as [`crate::synthesize`] draws a
+/// linear one: pilots `c_k(l)` (user-major), then the combined noise `CN(0, σ_m² N_t N_s I)` in
+/// `N_d` dimensions (subcarrier, snapshot, chain).
+pub fn synthesize_planar<R: Rng + ?Sized>(sc: &PlanarScenario, comb: &Combiner, rng: &mut R) -> Observation {
+    let pilots = Pilots::random(sc.users().len(), sc.snapshots(), rng);
+    let h = planar_combined_channels(sc, comb);
+    let nv = sc.noise_variances();
+    let nd = comb.partition().rf_chains();
+    let c = pilots.symbols();
+    let y: Vec<Mat<c64>> = (0..comb.subcarriers())
+        .map(|m| {
+            let var = nv[m] * comb.gain();
+            let hm = Mat::from_fn(nd, h[m].len(), |i, k| h[m][k][i]);
+            let mut y = &hm * c;
+            for l in 0..pilots.snapshots() {
+                for i in 0..nd {
+                    y[(i, l)] += complex_gaussian(rng, var);
+                }
+            }
+            y
+        })
+        .collect();
+    Observation::from_snapshots(&y)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Likelihood
+
+#[inline]
+fn dot(x: &[c64], y: &[c64]) -> c64 {
+    x.iter().zip(y).map(|(a, b)| a.conj() * b).sum()
+}
+
+/// `y ← R x` (faer's GEMV, sequential: trials are the parallel unit).
+fn matvec(r: &Mat<c64>, x: &[c64], y: &mut [c64]) {
+    faer::linalg::matmul::matmul(
+        faer::ColMut::from_slice_mut(y).as_mat_mut(),
+        faer::Accum::Replace,
+        r.as_ref(),
+        faer::ColRef::from_slice(x).as_mat(),
+        c64::new(1.0, 0.0),
+        faer::Par::Seq,
+    );
+}
+
+/// The projector `P⊥_{m,−k}` orthogonal to the combined steering vectors of the 3-D `users`,
+/// per subcarrier (docs/model.md §6). Errors if they are linearly dependent on a subcarrier.
+pub fn planar_projector(ura: &Ura, comb: &Combiner, users: &[Spherical]) -> Result<Projector, MleError> {
+    let nd = comb.partition().rf_chains();
+    let mm = comb.subcarriers();
+    let r = users.len();
+    if r >= nd {
+        return Err(MleError::TooManyUsers { users: r + 1, rf_chains: nd });
+    }
+    let mut basis = vec![c64::new(0.0, 0.0); mm * r * nd];
+    let mut geom = PlanarGeometry::default();
+    let mut steer = PlanarCombinedSteering::default();
+    let mut scratch = CombineScratch::default();
+    for (j, &u) in users.iter().enumerate() {
+        geom.update_distances(ura, u);
+        comb.combine_planar_user(&geom, RangeColumn::None, false, &mut steer, &mut scratch);
+        for m in 0..mm {
+            let lo = (m * r + j) * nd;
+            basis[lo..lo + nd].copy_from_slice(steer.phasor(m));
+        }
+    }
+    for m in 0..mm {
+        orthonormalize(&mut basis[m * r * nd..(m + 1) * r * nd], nd, None)
+            .map_err(|_| MleError::DependentSteering { subcarrier: m })?;
+    }
+    Ok(Projector::from_basis(nd, r, basis))
+}
+
+/// Reusable evaluator of the planar per-user likelihood `Σ_m s̄ᴴR_ms̄/s̄ᴴs̄`,
+/// `s̄ = P⊥_{m,−k} Q_m b_{m,k}` (docs/model.md §6, §10), and its gradient in `(d, θ, φ)`.
+#[derive(Debug, Clone, Default)]
+pub struct PlanarLikelihood {
+    geom: PlanarGeometry,
+    steer: PlanarCombinedSteering,
+    scratch: CombineScratch,
+    a: Vec<c64>,
+    ad: Vec<c64>,
+    at: Vec<c64>,
+    ap: Vec<c64>,
+    ra: Vec<c64>,
+}
+
+impl PlanarLikelihood {
+    /// An evaluator with empty buffers.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// `Σ_m s̄ᴴ R_m s̄ / s̄ᴴ s̄` at `user` with the other users projected out by `proj`.
+    pub fn value(
+        &mut self,
+        ura: &Ura,
+        comb: &Combiner,
+        obs: &Observation,
+        user: Spherical,
+        proj: &Projector,
+    ) -> f64 {
+        self.geom.update_distances(ura, user);
+        comb.combine_planar_user(&self.geom, RangeColumn::None, false, &mut self.steer, &mut self.scratch);
+        let (mm, nd) = (comb.subcarriers(), comb.partition().rf_chains());
+        if proj.rank() > 0 {
+            self.a.clear();
+            for m in 0..mm {
+                self.a.extend_from_slice(self.steer.phasor(m));
+                proj.apply(m, &mut self.a[m * nd..]);
+            }
+        }
+        let a = |m: usize| -> &[c64] {
+            if proj.rank() == 0 { self.steer.phasor(m) } else { &self.a[m * nd..(m + 1) * nd] }
+        };
+        if !obs.packed_all().is_empty() {
+            return crate::observe::rayleigh_sum(obs.packed_all(), a);
+        }
+        let mut total = 0.0;
+        for m in 0..mm {
+            let a = a(m);
+            let n: f64 = a.iter().map(|z| z.norm_sqr()).sum();
+            if n > 0.0 {
+                self.ra.resize(nd, c64::new(0.0, 0.0));
+                matvec(obs.covariance(m), a, &mut self.ra);
+                total += dot(a, &self.ra).re / n;
+            }
+        }
+        total
+    }
+
+    /// The value and its gradient `[∂/∂d, ∂/∂θ, ∂/∂φ]` (per metre, per radian):
+    /// `∂f_m = (2Re(∂s̄ᴴ R s̄) − f_m · 2Re(∂s̄ᴴ s̄)) / s̄ᴴ s̄` (docs/model.md §6, §10).
+    pub fn value_grad(
+        &mut self,
+        ura: &Ura,
+        comb: &Combiner,
+        obs: &Observation,
+        user: Spherical,
+        proj: &Projector,
+    ) -> (f64, [f64; 3]) {
+        self.geom.update(ura, user);
+        comb.combine_planar_user(
+            &self.geom,
+            RangeColumn::Curvature,
+            true,
+            &mut self.steer,
+            &mut self.scratch,
+        );
+        let (mut total, mut g) = (0.0, [0.0; 3]);
+        for (m, &f) in comb.frequencies_hz().iter().enumerate() {
+            let k = c64::new(0.0, -wavenumber(f));
+            let fill = |v: &mut Vec<c64>, src: &[c64], scale: c64| {
+                v.clear();
+                v.extend(src.iter().map(|z| z * scale));
+                proj.apply(m, v);
+            };
+            fill(&mut self.a, self.steer.phasor(m), c64::new(1.0, 0.0));
+            fill(&mut self.ad, self.steer.range_weighted(m), k);
+            fill(&mut self.at, self.steer.azimuth_weighted(m), k);
+            fill(&mut self.ap, self.steer.elevation_weighted(m).expect("asked for"), k);
+            let n: f64 = self.a.iter().map(|z| z.norm_sqr()).sum();
+            if !(n > 0.0) {
+                continue;
+            }
+            self.ra.resize(self.a.len(), c64::new(0.0, 0.0));
+            matvec(obs.covariance(m), &self.a, &mut self.ra);
+            let fm = dot(&self.a, &self.ra).re / n;
+            total += fm;
+            let (ra, a) = (&self.ra, &self.a);
+            let d1 = |x: &[c64]| 2.0 * (dot(x, ra).re - fm * dot(x, a).re) / n;
+            g[0] += d1(&self.ad);
+            g[1] += d1(&self.at);
+            g[2] += d1(&self.ap);
+        }
+        (total, g)
+    }
+}
+
+/// `J(η) = Σ_m tr(P[S_m(η)] R_m)` for 3-D users on a planar array (docs/model.md §6, §10).
+pub fn planar_concentrated_log_likelihood(
+    ura: &Ura,
+    comb: &Combiner,
+    obs: &Observation,
+    users: &[Spherical],
+) -> Result<f64, MleError> {
+    let nd = comb.partition().rf_chains();
+    if users.len() > nd {
+        return Err(MleError::TooManyUsers { users: users.len(), rf_chains: nd });
+    }
+    let mut total = 0.0;
+    let mut ev = PlanarLikelihood::new();
+    for k in 0..users.len() {
+        let proj = planar_projector(ura, comb, &users[..k])?;
+        total += ev.value(ura, comb, obs, users[k], &proj);
+    }
+    Ok(total)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Coarse stage
+
+/// A run of consecutive elements of one chain within one row.
+#[derive(Debug, Clone, Copy)]
+struct Segment {
+    chain: usize,
+    row: usize,
+    /// Column `p` of the first element.
+    col0: usize,
+    /// Linear index of the first element.
+    n0: usize,
+    len: usize,
+}
+
+/// The coarse-search machinery for one (planar array, combiner): FFT plan, ring spacing and the
+/// chains' row segments, reused across users and trials.
+pub struct PlanarCoarseSearch {
+    fft: Arc<dyn Fft<f64>>,
+    p: usize,
+    gz: usize,
+    subcarriers: Vec<usize>,
+    dc: f64,
+    segments: Vec<Segment>,
+    scratch: Vec<c64>,
+    buf: Vec<c64>,
+}
+
+impl std::fmt::Debug for PlanarCoarseSearch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PlanarCoarseSearch")
+            .field("p", &self.p)
+            .field("gz", &self.gz)
+            .field("subcarriers", &self.subcarriers)
+            .finish()
+    }
+}
+
+impl PlanarCoarseSearch {
+    /// Plans the search for `ura`, `comb`: `P ≥ N_y` samples of `u_y` (as the linear stage:
+    /// spacing at most one null-to-peak beamwidth `λ/(N_yΔ_y)`), `G_z = 4N_zΔ_z/λ_c` (even, ≥ 4)
+    /// samples of `u_z` over `[−1, 1)` (spacing half a null-to-peak beamwidth `λ/(N_zΔ_z)`), rings
+    /// `Δc = ring_phase/(k_c D²)` with the diagonal aperture (docs/decisions.md).
+    pub fn new(ura: &Ura, comb: &Combiner, params: &SearchParams) -> Result<Self, MleError> {
+        params.validate()?;
+        if comb.partition().elements() != ura.elements() {
+            return Err(MleError::Mismatch {
+                what: "combiner elements vs planar array elements",
+                expected: ura.elements(),
+                got: comb.partition().elements(),
+            });
+        }
+        let ny = ura.per_row();
+        let p = if params.fft_len == 0 {
+            ny.next_power_of_two()
+        } else {
+            params.fft_len.max(ny.next_power_of_two())
+        };
+        let fft = FftPlanner::new().plan_fft_inverse(p);
+        let mm = comb.subcarriers();
+        let want = if params.coarse_subcarriers == 0 { mm } else { params.coarse_subcarriers.min(mm) };
+        let subcarriers: Vec<usize> = if want <= 1 {
+            vec![mm / 2]
+        } else {
+            let mut v: Vec<usize> = (0..want).map(|i| (i * (mm - 1) + (want - 1) / 2) / (want - 1)).collect();
+            v.dedup();
+            v
+        };
+        let fc = comb.frequencies_hz()[mm / 2];
+        let lam_c = SPEED_OF_LIGHT_M_PER_S / fc;
+        let gz = ((4.0 * ura.rows() as f64 * ura.spacing_z_m() / lam_c).ceil() as usize).max(4);
+        let gz = gz + gz % 2;
+        let d = ura.aperture_m().max(ura.spacing_y_m());
+        let dc = params.ring_phase_rad / (wavenumber(fc) * d * d);
+        let part = comb.partition();
+        let per_chain = part.elements_per_chain();
+        let mut segments = Vec::new();
+        for chain in 0..part.rf_chains() {
+            let (mut n, end) = (chain * per_chain, (chain + 1) * per_chain);
+            while n < end {
+                let (row, col0) = (n / ny, n % ny);
+                let len = (ny - col0).min(end - n);
+                segments.push(Segment { chain, row, col0, n0: n, len });
+                n += len;
+            }
+        }
+        let scratch = vec![c64::new(0.0, 0.0); fft.get_inplace_scratch_len()];
+        Ok(Self { fft, p, gz, subcarriers, dc, segments, scratch, buf: vec![c64::new(0.0, 0.0); p] })
+    }
+
+    /// Number of `u_z` samples of the common grid.
+    pub fn elevation_samples(&self) -> usize {
+        self.gz
+    }
+
+    /// The coarse map's `count` largest local maxima within `region`, best first.
+    #[allow(clippy::too_many_arguments)]
+    pub fn candidates(
+        &mut self,
+        ura: &Ura,
+        comb: &Combiner,
+        obs: &Observation,
+        proj: &Projector,
+        region: &PlanarRegion,
+        count: usize,
+    ) -> Vec<Spherical> {
+        let (p, gz) = (self.p, self.gz);
+        let ug = |g: usize| -1.0 + 2.0 * g as f64 / p as f64;
+        let uz = |g: usize| -1.0 + 2.0 * g as f64 / gz as f64;
+        // Rings: c = (1 − u_y²)/(2d) up to its largest value in the region.
+        let smin = if region.azimuth_min_rad <= 0.0 && region.azimuth_max_rad >= 0.0 {
+            0.0
+        } else {
+            region.azimuth_min_rad.sin().abs().min(region.azimuth_max_rad.sin().abs())
+        };
+        let cmin_phi = region.elevation_min_rad.cos().min(region.elevation_max_rad.cos());
+        let cmax = (1.0 - (smin * cmin_phi).powi(2)) / (2.0 * region.range_min_m);
+        // Rings at c_q = (q + 1/2)Δc: every c in [0, c_max] (the far field c = 0 included) is
+        // within Δc/2 of one.
+        let rings = (cmax / self.dc - 0.5).max(0.0).ceil() as usize + 1;
+        let dc = self.dc;
+        let to_sph = |q: usize, gy: usize, gzi: usize| -> Option<Spherical> {
+            let (uy, uzv, c) = (ug(gy), uz(gzi), (q as f64 + 0.5) * dc);
+            if c <= 0.0 || uy * uy + uzv * uzv >= 1.0 {
+                return None;
+            }
+            let cphi = (1.0 - uzv * uzv).sqrt();
+            let s = Spherical::new((1.0 - uy * uy) / (2.0 * c), (uy / cphi).asin(), uzv.asin());
+            region.contains(s).then_some(s)
+        };
+        let cells = p * gz;
+        let valid: Vec<bool> =
+            (0..rings * cells).map(|i| to_sph(i / cells, (i % cells) / gz, i % gz).is_some()).collect();
+        let part = comb.partition();
+        let nd = part.rf_chains();
+        let n = ura.elements();
+        let (ny, dy, dz) = (ura.per_row(), ura.spacing_y_m(), ura.spacing_z_m());
+        let nseg = self.segments.len();
+        let mut map = vec![0.0; rings * cells];
+        let mut z = vec![c64::new(0.0, 0.0); n];
+        let mut ring = vec![c64::new(0.0, 0.0); n];
+        let mut step = vec![c64::new(0.0, 0.0); n];
+        let mut seg_fft = vec![c64::new(0.0, 0.0); nseg * p];
+        let mut rowphase = vec![c64::new(0.0, 0.0); ura.rows() * gz];
+        let mut stat = vec![0.0; cells];
+        let mut need = vec![false; cells];
+        let mut a = vec![c64::new(0.0, 0.0); nd];
+        let mut interp = vec![(0usize, 0.0f64); p];
+        let shift: Vec<c64> = self
+            .segments
+            .iter()
+            .flat_map(|s| {
+                (0..p).map(move |pp| {
+                    c64::from_polar(1.0, std::f64::consts::TAU * ((s.col0 * pp) % p) as f64 / p as f64)
+                })
+            })
+            .collect();
+        for m in self.subcarriers.clone() {
+            let f = comb.frequencies_hz()[m];
+            let k = wavenumber(f);
+            let t = comb.ttd_phasors(m);
+            let ps = comb.phase_shifters();
+            for i in 0..n {
+                let (y, zz) = ((i % ny) as f64 * dy, (i / ny) as f64 * dz);
+                let (s, c) = (k * (y * y + zz * zz) * dc).sin_cos();
+                step[i] = c64::new(c, -s);
+                let (s0, c0) = (0.5 * k * (y * y + zz * zz) * dc).sin_cos();
+                ring[i] = c64::new(c0, -s0);
+                z[i] = t[i / part.elements_per_ttd()] * ps[i] * ring[i];
+            }
+            for q in 0..ura.rows() {
+                for g in 0..gz {
+                    rowphase[q * gz + g] = c64::from_polar(1.0, k * q as f64 * dz * uz(g));
+                }
+            }
+            let du = SPEED_OF_LIGHT_M_PER_S / f / dy / p as f64;
+            for (g, it) in interp.iter_mut().enumerate() {
+                let x = (ug(g) / du).rem_euclid(p as f64);
+                *it = (x.floor() as usize % p, x - x.floor());
+            }
+            let r_m = obs.covariance(m);
+            let exact = nd <= EXACT_FORM_MAX_CHAINS;
+            let form = exact.then(|| obs.packed(m).cloned().unwrap_or_else(|| PackedHermitian::new(r_m)));
+            let sub = (!exact).then(|| Subspace::new(r_m, proj, m, comb));
+            for q in 0..rings {
+                need.fill(false);
+                for (g, &(i0, _)) in interp.iter().enumerate() {
+                    for gzi in 0..gz {
+                        if valid[q * cells + g * gz + gzi] {
+                            need[i0 * gz + gzi] = true;
+                            need[((i0 + 1) % p) * gz + gzi] = true;
+                        }
+                    }
+                }
+                if let Some(rp) = &form {
+                    // Per segment: F_s(u_p) = Σ_t z_{n0+t} e^{j2π(col0+t)p/P}.
+                    for (si, s) in self.segments.iter().enumerate() {
+                        self.buf.fill(c64::new(0.0, 0.0));
+                        self.buf[..s.len].copy_from_slice(&z[s.n0..s.n0 + s.len]);
+                        self.fft.process_with_scratch(&mut self.buf, &mut self.scratch);
+                        for pp in 0..p {
+                            seg_fft[si * p + pp] = self.buf[pp] * shift[si * p + pp];
+                        }
+                    }
+                    nf_channel::simd::arch().dispatch(PlanarForms {
+                        rp,
+                        segments: &self.segments,
+                        seg_fft: &seg_fft,
+                        rowphase: &rowphase,
+                        need: &need,
+                        proj,
+                        m,
+                        p,
+                        gz,
+                        a: &mut a,
+                        stat: &mut stat,
+                    });
+                } else if let Some(sub) = &sub {
+                    self.subspace_stat(sub, ura, &z, &ring, &rowphase, &shift, &mut seg_fft, &mut stat);
+                }
+                for (g, &(i0, w)) in interp.iter().enumerate() {
+                    let i1 = (i0 + 1) % p;
+                    for gzi in 0..gz {
+                        map[q * cells + g * gz + gzi] +=
+                            (1.0 - w) * stat[i0 * gz + gzi] + w * stat[i1 * gz + gzi];
+                    }
+                }
+                for ((zi, ri), si) in z.iter_mut().zip(ring.iter_mut()).zip(&step) {
+                    *zi *= si;
+                    *ri *= si;
+                }
+            }
+        }
+        // Local maxima over the 26 neighbours (u_y wraps around, u_z and the rings do not).
+        let mut peaks: Vec<(f64, usize)> = Vec::new();
+        for q in 0..rings {
+            for g in 0..p {
+                for gzi in 0..gz {
+                    let idx = q * cells + g * gz + gzi;
+                    if !valid[idx] {
+                        continue;
+                    }
+                    let v = map[idx];
+                    let mut is_peak = true;
+                    'nb: for nq in q.saturating_sub(1)..(q + 2).min(rings) {
+                        for dg in [p - 1, 0, 1] {
+                            let ng = (g + dg) % p;
+                            for nz in gzi.saturating_sub(1)..(gzi + 2).min(gz) {
+                                let j = nq * cells + ng * gz + nz;
+                                if j != idx && valid[j] && map[j] > v {
+                                    is_peak = false;
+                                    break 'nb;
+                                }
+                            }
+                        }
+                    }
+                    if is_peak {
+                        peaks.push((v, idx));
+                    }
+                }
+            }
+        }
+        peaks.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        peaks
+            .into_iter()
+            .take(count)
+            .filter_map(|(_, i)| to_sph(i / cells, (i % cells) / gz, i % gz))
+            .collect()
+    }
+
+    /// The signal-subspace statistic for many chains (`N_d >` [`EXACT_FORM_MAX_CHAINS`]):
+    /// `floor + Σ_j (λ_j − floor)|v_jᴴā|² / (|ā|² − Σ_b |u_bᴴā|²)`, each inner product an FFT
+    /// per row of the element-domain weights `conj(Qᴴv)` times the ring phase.
+    #[allow(clippy::too_many_arguments)]
+    fn subspace_stat(
+        &mut self,
+        sub: &Subspace,
+        ura: &Ura,
+        z: &[c64],
+        ring: &[c64],
+        rowphase: &[c64],
+        shift: &[c64],
+        seg_fft: &mut [c64],
+        stat: &mut [f64],
+    ) {
+        let (p, gz, ny, rows) = (self.p, self.gz, ura.per_row(), ura.rows());
+        let cells = p * gz;
+        // |ā|²: Σ|Q_in|² when every chain has one element, else from the segment FFTs.
+        let mut norm2 = vec![0.0; cells];
+        if self.segments.iter().all(|s| s.len == 1) && self.segments.len() == z.len() {
+            let total: f64 = z.iter().map(|v| v.norm_sqr()).sum();
+            norm2.fill(total);
+        } else {
+            for (si, s) in self.segments.iter().enumerate() {
+                self.buf.fill(c64::new(0.0, 0.0));
+                self.buf[..s.len].copy_from_slice(&z[s.n0..s.n0 + s.len]);
+                self.fft.process_with_scratch(&mut self.buf, &mut self.scratch);
+                for pp in 0..p {
+                    seg_fft[si * p + pp] = self.buf[pp] * shift[si * p + pp];
+                }
+            }
+            let nd = self.segments.last().map_or(0, |s| s.chain + 1);
+            let mut acc = vec![c64::new(0.0, 0.0); nd];
+            for pp in 0..p {
+                for g in 0..gz {
+                    acc.fill(c64::new(0.0, 0.0));
+                    for (si, s) in self.segments.iter().enumerate() {
+                        acc[s.chain] += seg_fft[si * p + pp] * rowphase[s.row * gz + g];
+                    }
+                    norm2[pp * gz + g] = acc.iter().map(|v| v.norm_sqr()).sum();
+                }
+            }
+        }
+        let mut num = vec![0.0; cells];
+        let mut rowfft = vec![c64::new(0.0, 0.0); rows * p];
+        for (w, lam) in sub.weights.iter().zip(&sub.lambdas) {
+            for q in 0..rows {
+                self.buf.fill(c64::new(0.0, 0.0));
+                for col in 0..ny {
+                    let nn = q * ny + col;
+                    self.buf[col] = w[nn].conj() * ring[nn];
+                }
+                self.fft.process_with_scratch(&mut self.buf, &mut self.scratch);
+                rowfft[q * p..(q + 1) * p].copy_from_slice(&self.buf);
+            }
+            for pp in 0..p {
+                for g in 0..gz {
+                    let v: c64 = (0..rows).map(|q| rowfft[q * p + pp] * rowphase[q * gz + g]).sum();
+                    let c2 = v.norm_sqr();
+                    match lam {
+                        Some(l) => num[pp * gz + g] += (l - sub.floor) * c2,
+                        None => norm2[pp * gz + g] -= c2,
+                    }
+                }
+            }
+        }
+        for i in 0..cells {
+            stat[i] = if norm2[i] > 0.0 { sub.floor + num[i] / norm2[i] } else { 0.0 };
+        }
+    }
+}
+
+/// The exact coarse statistic `āᴴRā/āᴴā` at every needed `(u_y, u_z)` sample, with
+/// `ā_i = Σ_{s ∈ i} F_s(u_y) e^{jk z_s u_z}` and one projection pass, compiled for the
+/// instruction set of `nf_channel::simd::arch()`.
+struct PlanarForms<'a> {
+    rp: &'a PackedHermitian,
+    segments: &'a [Segment],
+    seg_fft: &'a [c64],
+    rowphase: &'a [c64],
+    need: &'a [bool],
+    proj: &'a Projector,
+    m: usize,
+    p: usize,
+    gz: usize,
+    a: &'a mut [c64],
+    stat: &'a mut [f64],
+}
+
+impl pulp::WithSimd for PlanarForms<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
+        let PlanarForms { rp, segments, seg_fft, rowphase, need, proj, m, p, gz, a, stat } = self;
+        for pp in 0..p {
+            for g in 0..gz {
+                let idx = pp * gz + g;
+                if !need[idx] {
+                    continue;
+                }
+                a.fill(c64::new(0.0, 0.0));
+                for (si, s) in segments.iter().enumerate() {
+                    a[s.chain] += seg_fft[si * p + pp] * rowphase[s.row * gz + g];
+                }
+                proj.apply_once(m, a);
+                let (q, n) = rp.form_and_norm(simd, a);
+                stat[idx] = if n > 0.0 { q / n } else { 0.0 };
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Refinement
+
+/// Result of a planar refinement.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanarRefined {
+    /// The estimate.
+    pub position: Spherical,
+    /// The per-user likelihood there.
+    pub value: f64,
+    /// Newton iterations used.
+    pub iterations: usize,
+}
+
+/// Solves `H s = −g` for a negative definite `3 × 3` `H` (Cholesky of `−H`); `None` otherwise.
+fn newton_step(h: [[f64; 3]; 3], g: [f64; 3]) -> Option<[f64; 3]> {
+    // −H = L Lᵀ.
+    let a = |i: usize, j: usize| -h[i][j];
+    let mut l = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..=i {
+            let s: f64 = (0..j).map(|k| l[i][k] * l[j][k]).sum();
+            if i == j {
+                let d = a(i, i) - s;
+                if !(d > 0.0) {
+                    return None;
+                }
+                l[i][i] = d.sqrt();
+            } else {
+                l[i][j] = (a(i, j) - s) / l[j][j];
+            }
+        }
+    }
+    // (−H) s = g.
+    let mut y = [0.0; 3];
+    for i in 0..3 {
+        y[i] = (g[i] - (0..i).map(|k| l[i][k] * y[k]).sum::<f64>()) / l[i][i];
+    }
+    let mut s = [0.0; 3];
+    for i in (0..3).rev() {
+        s[i] = (y[i] - (i + 1..3).map(|k| l[k][i] * s[k]).sum::<f64>()) / l[i][i];
+    }
+    s.iter().all(|v| v.is_finite()).then_some(s)
+}
+
+/// Damped Newton on the exact planar per-user likelihood from `start`, kept inside `region`, in
+/// `x = (w, θ, φ)` with `w = 1/d` (as [`crate::search::refine`]: the likelihood is nearly
+/// quadratic in `1/d`). Gradient analytic (`∂f/∂w = −d² ∂f/∂d`), Hessian the symmetrised central
+/// difference of it; steps limited to a quarter beamwidth in each angle (`λ/(D_y cos θ cos φ)`
+/// and `λ/(D_z cos φ)`) and half of `w`, halved until the likelihood does not decrease;
+/// gradient ascent scaled by the diagonal curvature where the Hessian is not negative definite.
+#[allow(clippy::too_many_arguments)]
+pub fn refine_planar(
+    ev: &mut PlanarLikelihood,
+    ura: &Ura,
+    comb: &Combiner,
+    obs: &Observation,
+    proj: &Projector,
+    region: &PlanarRegion,
+    start: Spherical,
+    params: &SearchParams,
+) -> PlanarRefined {
+    let lam = SPEED_OF_LIGHT_M_PER_S / comb.frequencies_hz()[comb.subcarriers() / 2];
+    let dy = ((ura.per_row() - 1) as f64 * ura.spacing_y_m()).max(ura.spacing_y_m());
+    let dz = ((ura.rows() - 1) as f64 * ura.spacing_z_m()).max(ura.spacing_z_m());
+    let (beam_t, beam_p) = (lam / dy, lam / dz);
+    let grad_x = |ev: &mut PlanarLikelihood, s: Spherical| -> (f64, [f64; 3]) {
+        let (f, g) = ev.value_grad(ura, comb, obs, s, proj);
+        (f, [-s.range_m * s.range_m * g[0], g[1], g[2]])
+    };
+    let at = |x: [f64; 3]| region.clamp(Spherical::new(1.0 / x[0], x[1], x[2]));
+    let mut s = region.clamp(start);
+    let (mut f, mut g) = grad_x(ev, s);
+    let mut it = 0;
+    while it < params.max_newton {
+        it += 1;
+        let x = [1.0 / s.range_m, s.azimuth_rad, s.elevation_rad];
+        let hstep = [1e-4 * x[0], 1e-3 * beam_t, 1e-3 * beam_p];
+        let mut cols = [[0.0; 3]; 3];
+        for (j, col) in cols.iter_mut().enumerate() {
+            let (mut xp, mut xm) = (x, x);
+            xp[j] += hstep[j];
+            xm[j] -= hstep[j];
+            let (gp, gm) = (grad_x(ev, at(xp)).1, grad_x(ev, at(xm)).1);
+            for i in 0..3 {
+                col[i] = (gp[i] - gm[i]) / (2.0 * hstep[j]);
+            }
+        }
+        let mut h = [[0.0; 3]; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                h[i][j] = 0.5 * (cols[j][i] + cols[i][j]);
+            }
+        }
+        let mut st = newton_step(h, g).unwrap_or_else(|| [0, 1, 2].map(|i| g[i] / h[i][i].abs().max(1e-300)));
+        let cphi = s.elevation_rad.cos().max(0.05);
+        let max = [0.5 * x[0], 0.25 * beam_t / (s.azimuth_rad.cos() * cphi).max(0.05), 0.25 * beam_p / cphi];
+        let scale = (0..3).map(|i| st[i].abs() / max[i]).fold(1.0, f64::max);
+        st = st.map(|v| v / scale);
+        let mut accepted = false;
+        for _ in 0..30 {
+            if (st[0] / x[0]).abs() < params.range_tol_rel
+                && st[1].abs() < params.angle_tol_rad
+                && st[2].abs() < params.angle_tol_rad
+            {
+                return PlanarRefined { position: s, value: f, iterations: it };
+            }
+            let cand = at([x[0] + st[0], x[1] + st[1], x[2] + st[2]]);
+            let (fc, gc) = grad_x(ev, cand);
+            if fc >= f {
+                let moved = [
+                    (cand.range_m - s.range_m).abs() / s.range_m,
+                    (cand.azimuth_rad - s.azimuth_rad).abs(),
+                    (cand.elevation_rad - s.elevation_rad).abs(),
+                ];
+                s = cand;
+                f = fc;
+                g = gc;
+                accepted = true;
+                if moved[0] < params.range_tol_rel
+                    && moved[1] < params.angle_tol_rad
+                    && moved[2] < params.angle_tol_rad
+                {
+                    return PlanarRefined { position: s, value: f, iterations: it };
+                }
+                break;
+            }
+            st = st.map(|v| 0.5 * v);
+        }
+        if !accepted {
+            break;
+        }
+    }
+    PlanarRefined { position: s, value: f, iterations: it }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Algorithm 1
+
+/// How many of the coarse map's largest local maxima the planar Algorithm 1 evaluates on the
+/// exact likelihood before it screens the best [`SearchParams::candidates_for`] of them with
+/// Newton steps. The Fresnel map of a planar array near its smallest ranges (0.5 m, 0.1 d_F at
+/// URA-C) is far from the exact one: with ps-focus at URA-C and 30 dB, the first coarse peak
+/// near a user ranked 89th, behind a plateau of peaks at 0.5 m whose exact likelihood is half of
+/// the user's. One exact evaluation costs about one Newton gradient.
+pub const RERANKED_PEAKS: usize = 128;
+
+/// One step of the planar Algorithm 1 (as [`crate::ApStep`], with 3-D estimates).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanarApStep {
+    /// Sweep (0 = initialisation).
+    pub sweep: usize,
+    /// The user just updated.
+    pub user: usize,
+    /// Current estimates of the users found so far.
+    pub estimates: Vec<Spherical>,
+    /// Concentrated log-likelihood of those estimates.
+    pub log_likelihood: f64,
+}
+
+/// What the planar Algorithm 1 returns besides the estimates (as [`crate::ApInfo`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanarApInfo {
+    /// Every step, in order.
+    pub steps: Vec<PlanarApStep>,
+    /// Sweeps run after the initialisation.
+    pub sweeps: usize,
+    /// True if the last sweep moved no estimate by more than `tol_m`.
+    pub converged: bool,
+    /// Final `J(η)`.
+    pub log_likelihood: f64,
+    /// Wall time, seconds.
+    pub seconds: f64,
+}
+
+/// A reusable localiser for one planar array (`rows ≥ 2`) and combiner: Algorithm 1 of
+/// docs/model.md §6 with three parameters per user (docs/model.md §10).
+#[derive(Debug)]
+pub struct PlanarLocalizer {
+    coarse: PlanarCoarseSearch,
+    ev: PlanarLikelihood,
+    params: ApParams,
+}
+
+impl PlanarLocalizer {
+    /// A localiser for `ura` and `comb` with the knobs of the linear one.
+    pub fn new(ura: &Ura, comb: &Combiner, params: ApParams) -> Result<Self, MleError> {
+        if !(params.tol_m.is_finite() && params.tol_m > 0.0) {
+            return Err(MleError::InvalidParameter {
+                name: "tol_m",
+                value: params.tol_m,
+                constraint: "must be > 0",
+            });
+        }
+        Ok(Self {
+            coarse: PlanarCoarseSearch::new(ura, comb, &params.search)?,
+            ev: PlanarLikelihood::new(),
+            params,
+        })
+    }
+
+    fn search_one(
+        &mut self,
+        ura: &Ura,
+        comb: &Combiner,
+        obs: &Observation,
+        proj: &Projector,
+        region: &PlanarRegion,
+    ) -> Spherical {
+        let count = self.params.search.candidates_for(comb, proj.rank());
+        // Re-rank the coarse peaks by the exact likelihood (one evaluation each) and keep the
+        // best `count` for the Newton screening (docs/decisions.md, "Planar coarse stage").
+        let mut cands: Vec<(f64, Spherical)> = self
+            .coarse
+            .candidates(ura, comb, obs, proj, region, count.max(RERANKED_PEAKS))
+            .into_iter()
+            .map(|c| (self.ev.value(ura, comb, obs, c, proj), c))
+            .collect();
+        cands.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let cands = cands.into_iter().take(count).map(|(_, c)| c);
+        let screen = SearchParams { max_newton: SCREEN_NEWTON, ..self.params.search.clone() };
+        let mut best: Option<(f64, Spherical)> = None;
+        for c in cands {
+            let r = refine_planar(&mut self.ev, ura, comb, obs, proj, region, c, &screen);
+            if best.is_none_or(|(v, _)| r.value > v) {
+                best = Some((r.value, r.position));
+            }
+        }
+        match best {
+            Some((_, s)) => {
+                refine_planar(&mut self.ev, ura, comb, obs, proj, region, s, &self.params.search).position
+            }
+            None => region.clamp(Spherical::new(1.0, 0.0, 0.0)),
+        }
+    }
+
+    /// Localises `k_users` users from `obs` within `region` (Algorithm 1, docs/model.md §6).
+    pub fn localize(
+        &mut self,
+        ura: &Ura,
+        comb: &Combiner,
+        obs: &Observation,
+        k_users: usize,
+        region: &PlanarRegion,
+    ) -> Result<(Vec<Spherical>, PlanarApInfo), MleError> {
+        let t0 = Instant::now();
+        let nd = comb.partition().rf_chains();
+        if k_users == 0 {
+            return Err(MleError::NoUsers);
+        }
+        if k_users >= nd {
+            return Err(MleError::TooManyUsers { users: k_users, rf_chains: nd });
+        }
+        if obs.subcarriers() != comb.subcarriers() || obs.rf_chains() != nd {
+            return Err(MleError::Mismatch {
+                what: "observation vs combiner (subcarriers x chains)",
+                expected: comb.subcarriers() * nd,
+                got: obs.subcarriers() * obs.rf_chains(),
+            });
+        }
+        region.validate()?;
+        let mut est: Vec<Spherical> = Vec::with_capacity(k_users);
+        let mut steps = Vec::new();
+        for k in 0..k_users {
+            let proj = planar_projector(ura, comb, &est)?;
+            let s = self.search_one(ura, comb, obs, &proj, region);
+            est.push(s);
+            steps.push(PlanarApStep {
+                sweep: 0,
+                user: k,
+                estimates: est.clone(),
+                log_likelihood: planar_concentrated_log_likelihood(ura, comb, obs, &est)?,
+            });
+        }
+        let mut converged = k_users == 1;
+        let mut sweeps = 0;
+        if k_users > 1 {
+            while sweeps < self.params.max_sweeps {
+                sweeps += 1;
+                let mut moved: f64 = 0.0;
+                for k in 0..k_users {
+                    let others: Vec<Spherical> =
+                        est.iter().enumerate().filter(|(j, _)| *j != k).map(|(_, p)| *p).collect();
+                    let proj = planar_projector(ura, comb, &others)?;
+                    let r = refine_planar(
+                        &mut self.ev,
+                        ura,
+                        comb,
+                        obs,
+                        &proj,
+                        region,
+                        est[k],
+                        &self.params.search,
+                    );
+                    moved = moved.max(r.position.to_cartesian().distance_m(est[k].to_cartesian()));
+                    est[k] = r.position;
+                    steps.push(PlanarApStep {
+                        sweep: sweeps,
+                        user: k,
+                        estimates: est.clone(),
+                        log_likelihood: planar_concentrated_log_likelihood(ura, comb, obs, &est)?,
+                    });
+                }
+                if moved <= self.params.tol_m {
+                    converged = true;
+                    break;
+                }
+            }
+        }
+        let log_likelihood = steps.last().map_or(0.0, |s| s.log_likelihood);
+        Ok((
+            est,
+            PlanarApInfo { steps, sweeps, converged, log_likelihood, seconds: t0.elapsed().as_secs_f64() },
+        ))
+    }
+}
