@@ -345,9 +345,10 @@ fn run_locate(args: &LocateArgs) -> Result<String, NflocError> {
     let snrs = if s.snr_db.is_empty() { vec![config.signal.snr_db] } else { s.snr_db.clone() };
     let work = Workload::Locate { snrs: snrs.len(), trials: args.trials, threads: args.threads };
     config.check_limits(&work, &Limits::from_env()?)?;
-    let setup = config.setup_for(
-        "nfloc locate (Algorithm 1 of ap-mle estimates range and azimuth only; 3-D estimation is not implemented)",
-    )?;
+    if config.is_planar() {
+        return run_locate_planar(args, &config, &snrs);
+    }
+    let setup = config.setup()?;
     let quant = config.quantisation()?;
     let analog = match &s.analog_file {
         Some(path) => AnalogFile::load_on_grid(path, &setup, &quant)?,
@@ -384,6 +385,51 @@ fn run_locate(args: &LocateArgs) -> Result<String, NflocError> {
             println!("{}", nfloc::locate::locate_header());
         }
         let line = if json { row.to_json().to_string() } else { nfloc::locate::locate_line(row) };
+        println!("{line}");
+        let _ = std::io::stdout().flush();
+    })?;
+    Ok(String::new())
+}
+
+/// `nfloc locate` on a planar configuration (`array.rows >= 2`, docs/model.md §10): Algorithm 1
+/// with three parameters per user against the 3-D bounds; the JSON lines gain the per-coordinate
+/// RMSEs and `std_elevation_rad`. The pilot estimators are not extended to 3-D (usage error).
+fn run_locate_planar(args: &LocateArgs, config: &Config, snrs: &[f64]) -> Result<String, NflocError> {
+    let s = &args.scenario;
+    if args.estimator.pilot_model().is_some() {
+        return Err(NflocError::InvalidArgument {
+            name: "--estimator",
+            message: format!(
+                "{} is not available on planar arrays (array.rows = {} >= 2) yet; use ap",
+                args.estimator.name(),
+                config.array.rows
+            ),
+        });
+    }
+    let setup = config.planar_setup()?;
+    let quant = config.quantisation()?;
+    let analog = match &s.analog_file {
+        Some(path) => AnalogFile::load_planar_on_grid(path, &setup, &quant)?,
+        None => planar_preset_on_grid(&setup, s.analog, s.focus_user, s.seed, &quant)?,
+    };
+    for &x in snrs {
+        nf_channel::Snr::from_db(x)?;
+    }
+    nfloc::locate::check_planar_users(&setup, &analog)?;
+    let params = ap_mle::montecarlo::McParams {
+        trials: args.trials,
+        seed: s.seed,
+        threads: args.threads,
+        ..Default::default()
+    };
+    use std::io::Write;
+    let json = args.json;
+    let mut header = !json;
+    nfloc::locate::planar_locate_rows(&setup, &analog, snrs, &params, |row| {
+        if std::mem::take(&mut header) {
+            println!("{}", nfloc::locate::locate_header());
+        }
+        let line = if json { row.to_json().to_string() } else { nfloc::locate::planar_locate_line(row) };
         println!("{line}");
         let _ = std::io::stdout().flush();
     })?;

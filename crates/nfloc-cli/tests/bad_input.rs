@@ -175,10 +175,21 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
          [[users]]\nrange_m = 2.0\nangle_rad = 0.5\nelevation_rad = 0.1\n",
     );
     add(
-        "locate on a planar array",
-        args(&["locate", "--config", &planar, "--trials", "1"]),
+        "locate --estimator pilot-gain on a planar array",
+        args(&["locate", "--config", &planar, "--trials", "1", "--estimator", "pilot-gain"]),
         2,
-        "array.rows = 4",
+        "--estimator",
+    );
+    let p = write(
+        &dir,
+        "planar-k-ge-nd.toml",
+        "[array]\nelements = 32\nrows = 4\n[hybrid]\nrf_chains = 2\nttds_per_chain = 4\n",
+    );
+    add(
+        "K >= N_d for planar localisation",
+        args(&["locate", "--config", &p, "--trials", "1"]),
+        2,
+        "RF chains",
     );
     add(
         "design on a planar array",

@@ -368,3 +368,94 @@ pub fn pilot_locate_line(r: &PilotLocateRow) -> String {
     line.push_str(&format!(" {:>9.4} {:>10.2}", s.period_miss_fraction, s.seconds_per_trial * 1e3));
     line
 }
+
+// ---------------------------------------------------------------------------------------------
+// Planar arrays (docs/model.md §10)
+
+/// One SNR point of `nfloc locate` on a planar array: the 3-D Monte Carlo statistics of
+/// Algorithm 1 with three parameters per user, against both bounds.
+#[derive(Debug, Clone)]
+pub struct PlanarLocateRow {
+    /// SNR, dB.
+    pub snr_db: f64,
+    /// The run's statistics.
+    pub summary: ap_mle::planar_montecarlo::PlanarMcSummary,
+}
+
+impl PlanarLocateRow {
+    /// The JSON line of `--json`: the keys of [`LocateRow::to_json`] (`bias_xy_m` becomes
+    /// `bias_xyz_m`, the RMSE and PEBs are 3-D) and the per-coordinate RMSEs beside the
+    /// Conditional bound's polar standard deviations, with the elevation's.
+    pub fn to_json(&self) -> serde_json::Value {
+        let s = &self.summary;
+        json!({
+            "snr_db": self.snr_db,
+            "trials": s.trials,
+            "rmse_m": s.rmse_m,
+            "rmse_per_user_m": s.rmse_per_user_m,
+            "peb_conditional_m": s.peb_conditional_m,
+            "peb_known_pilot_m": s.peb_known_pilot_m,
+            "peb_conditional_per_user_m": s.conditional.per_user_m,
+            "peb_known_pilot_per_user_m": s.known_pilot.per_user_m,
+            "efficiency": s.efficiency,
+            "efficiency_per_user": s.efficiency_per_user,
+            "rmse_range_m": s.rmse_range_m,
+            "rmse_azimuth_rad": s.rmse_azimuth_rad,
+            "rmse_elevation_rad": s.rmse_elevation_rad,
+            "std_range_m": s.conditional.std_range_m,
+            "std_azimuth_rad": s.conditional.std_azimuth_rad,
+            "std_elevation_rad": s.conditional.std_elevation_rad,
+            "bias_xyz_m": s.bias_xyz_m,
+            "outlier_fraction": s.outlier_fraction,
+            "seconds_per_trial": s.seconds_per_trial,
+        })
+    }
+}
+
+/// [`locate_line`] for a planar row (same columns; RMSE and PEBs 3-D).
+pub fn planar_locate_line(r: &PlanarLocateRow) -> String {
+    let s = &r.summary;
+    format!(
+        "{:>8.2} {:>7} {:>12.3e} {:>12.3e} {:>12.3e} {:>8.3} {:>9.4} {:>10.2}",
+        r.snr_db,
+        s.trials,
+        s.rmse_m,
+        s.peb_conditional_m,
+        s.peb_known_pilot_m,
+        s.efficiency,
+        s.outlier_fraction,
+        s.seconds_per_trial * 1e3
+    )
+}
+
+/// [`check_users`] for a planar setup: `K ≤ N_d − 1` (docs/model.md §6).
+pub fn check_planar_users(setup: &crate::PlanarSetup, analog: &AnalogConfig) -> Result<(), NflocError> {
+    let (k, nd) = (setup.scenario.users().len(), analog.partition().rf_chains());
+    if k >= nd {
+        return Err(MleError::TooManyUsers { users: k, rf_chains: nd }.into());
+    }
+    Ok(())
+}
+
+/// [`locate_rows`] on a planar setup (docs/model.md §10): the Monte Carlo of
+/// `ap_mle::planar_montecarlo::run_planar` at every SNR with `params`' trials, seed, threads,
+/// Algorithm 1 settings and outlier factor (the default 3-D region). A one-row setup runs the
+/// linear code, to the bit.
+pub fn planar_locate_rows(
+    setup: &crate::PlanarSetup,
+    analog: &AnalogConfig,
+    snrs_db: &[f64],
+    params: &McParams,
+    mut on_row: impl FnMut(&PlanarLocateRow),
+) -> Result<Vec<PlanarLocateRow>, NflocError> {
+    let p = ap_mle::planar_montecarlo::PlanarMcParams::from_linear(params);
+    let mut rows = Vec::new();
+    for &snr_db in snrs_db {
+        let sc = setup.scenario.with_snr(Snr::from_db(snr_db)?);
+        let summary = ap_mle::planar_montecarlo::run_planar(&sc, analog, &p)?;
+        let row = PlanarLocateRow { snr_db, summary };
+        on_row(&row);
+        rows.push(row);
+    }
+    Ok(rows)
+}
