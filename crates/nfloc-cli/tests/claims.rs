@@ -299,7 +299,8 @@ fn claims_that_do_not_hold() {
 fn near_far_claims_read_the_slopes() {
     // The planar fully digital bound at 65.07 m ×4: its slope beyond 2 d_F is 2.50, C16 fails;
     // C17 (the ps-focus series) is untouched.
-    let dir = edited("c16", "near-far", |t| set_field(t, "65.07,planar 64 × 4 (fully digital),", 7, "6.775e2"));
+    let dir =
+        edited("c16", "near-far", |t| set_field(t, "65.07,planar 64 × 4 (fully digital),", 7, "6.775e2"));
     let rep = check(&dir);
     assert_verdict(&rep, "C16", Verdict::DoesNotHold);
     assert_verdict(&rep, "C17", Verdict::Holds);

@@ -597,14 +597,10 @@ fn planar_quick_has_per_user_bounds_of_crb() {
             // 1e-12 relative: (a + b)/2 against the library's own sum, rounded differently.
             assert!((m / num(r, mean) - 1.0).abs() < 1e-12, "{mean}: {r:?}");
         }
-        if r["scheme"] == "256 × 1" {
-            // docs/model.md §9: RMSE = (1/K) Σ_k RMSE_k; 1e-12 relative (two summation orders).
-            let m = 0.5 * (num(r, "rmse_u0_m") + num(r, "rmse_u1_m"));
-            assert!((m / num(r, "rmse_m") - 1.0).abs() < 1e-12, "{r:?}");
-            assert_eq!(r["trials"], "2");
-        } else {
-            assert!(r["rmse_u0_m"].is_empty() && r["rmse_u1_m"].is_empty() && r["trials"] == "0", "{r:?}");
-        }
+        // docs/model.md §9: RMSE = (1/K) Σ_k RMSE_k; 1e-12 relative (two summation orders).
+        let m = 0.5 * (num(r, "rmse_u0_m") + num(r, "rmse_u1_m"));
+        assert!((m / num(r, "rmse_m") - 1.0).abs() < 1e-12, "{r:?}");
+        assert_eq!(r["trials"], "2");
     }
     let users = |th1: f64, phi1: f64| {
         format!(
@@ -614,7 +610,10 @@ fn planar_quick_has_per_user_bounds_of_crb() {
     let th = std::f64::consts::FRAC_PI_4;
     let rotated = (0.2f64.cos() * th.sin()).asin();
     for (scheme, toml) in [
-        ("64 × 4", format!("[array]\nelements = 64\nrows = 4\n\n[signal]\nsnr_db = -10.0\n\n{}", users(th, 0.2))),
+        (
+            "64 × 4",
+            format!("[array]\nelements = 64\nrows = 4\n\n[signal]\nsnr_db = -10.0\n\n{}", users(th, 0.2)),
+        ),
         ("256 × 1", format!("[signal]\nsnr_db = -10.0\n\n{}", users(rotated, 0.0))),
     ] {
         let want = crb_rows(&d, &toml, "ps-focus");
@@ -626,6 +625,33 @@ fn planar_quick_has_per_user_bounds_of_crb() {
                 assert!((got / wk - 1.0).abs() < 1e-12, "{scheme} {bound} user {k}: {got} vs {wk}");
             }
         }
+    }
+    // The 64 × 4 RMSE at 20 dB is `nfloc locate`'s on the same scenario, seed and trials (the same
+    // 3-D Algorithm 1 through two callers). 1e-6 relative: the two differ by 4e-9 relative
+    // (measured; not bit-identical, unexplained), a different trial or setting by O(1).
+    let cfg = d.join("scenario.toml");
+    std::fs::write(&cfg, format!("[array]\nelements = 64\nrows = 4\n\n{}", users(th, 0.2))).unwrap();
+    let loc = nfloc(&[
+        "locate",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--analog",
+        "ps-focus",
+        "--snr-db",
+        "20",
+        "--trials",
+        "2",
+        "--json",
+    ]);
+    ok(&loc);
+    let j: serde_json::Value = serde_json::from_slice(&loc.stdout).unwrap();
+    let r = rows.iter().find(|r| r["x"] == "20" && r["scheme"] == "64 × 4").unwrap();
+    for (col, want) in [
+        ("rmse_m", j["rmse_m"].as_f64().unwrap()),
+        ("rmse_u0_m", j["rmse_per_user_m"][0].as_f64().unwrap()),
+        ("rmse_u1_m", j["rmse_per_user_m"][1].as_f64().unwrap()),
+    ] {
+        assert!((num(r, col) / want - 1.0).abs() < 1e-6, "{col}: figure {} vs locate {want}", num(r, col));
     }
     for ext in ["png", "svg"] {
         assert!(std::fs::metadata(d.join(format!("planar.{ext}"))).unwrap().len() > 1000);

@@ -70,6 +70,17 @@ fn check_table(fig: &str, rows: &[BTreeMap<String, String>], xs: usize, schemes:
     assert_eq!(names.len(), schemes, "{fig}: schemes {names:?}");
 }
 
+/// The per-user cells of `planar.csv` that must hold a positive number.
+const USER_KEYS: [&str; 7] = [
+    "rmse_m",
+    "peb_known_pilot_u0_m",
+    "peb_conditional_u0_m",
+    "rmse_u0_m",
+    "peb_known_pilot_u1_m",
+    "peb_conditional_u1_m",
+    "rmse_u1_m",
+];
+
 /// A bounds-only table of figures that offer KnownPilot and Conditional only: `xs × schemes`
 /// rows, no trials, KnownPilot < Conditional, the other bound columns empty.
 fn check_bounds_only(fig: &str, rows: &[BTreeMap<String, String>], xs: usize, schemes: usize) {
@@ -240,23 +251,17 @@ fn reproduce_runs_every_figure_and_lists_them() {
                 assert_eq!(header(&csv), TABLE);
                 check_bounds_only(n, &rows, 10, 4);
             }
-            // 5 SNRs × 4 arrays, the tidy columns then per user its two bounds and RMSE; the
-            // linear array with Algorithm 1's trials, the planar ones bounds only.
+            // 5 SNRs × 4 arrays, the tidy columns then per user its two bounds and RMSE.
             Figure::Planar => {
                 let mut want: Vec<&str> = TABLE.to_vec();
                 want.extend(nfloc_experiments::figures::planar::USER_COLUMNS);
                 assert_eq!(header(&csv), want);
-                let (lin, planar): (Vec<_>, Vec<_>) = rows.iter().cloned().partition(|r| r["scheme"] == "256 × 1");
-                check_bounds_only(n, &planar, 5, 3);
-                assert_eq!(lin.len(), 5, "{n}");
-                for r in &lin {
-                    assert_eq!(r["trials"], TRIALS.to_string(), "{n}: {r:?}");
-                    for k in ["rmse_m", "rmse_u0_m", "rmse_u1_m"] {
-                        pos(r, k, n);
-                    }
-                }
+                assert_eq!(rows.len(), 20, "{n}");
                 for r in &rows {
-                    for k in ["peb_known_pilot_u0_m", "peb_conditional_u0_m", "peb_known_pilot_u1_m", "peb_conditional_u1_m"] {
+                    assert_eq!(r["trials"], TRIALS.to_string(), "{n}: {r:?}");
+                    let (known, cond) = (pos(r, "peb_known_pilot_m", n), pos(r, "peb_conditional_m", n));
+                    assert!(known < cond, "{n}: {r:?}");
+                    for k in USER_KEYS {
                         pos(r, k, n);
                     }
                 }

@@ -480,7 +480,8 @@ impl Axis {
     /// A log₁₀ axis over the whole decades that enclose `[min, max]` (both > 0), without a
     /// margin (a point on a decade may sit on the frame), ticked as [`Axis::decades`].
     pub(crate) fn whole_decades(min: f64, max: f64) -> Axis {
-        let (min, max) = if min > 0.0 && min.is_finite() && max.is_finite() { (min, max) } else { (1.0, 10.0) };
+        let (min, max) =
+            if min > 0.0 && min.is_finite() && max.is_finite() { (min, max) } else { (1.0, 10.0) };
         // 1e-9 decades of slack: an x of exactly 10^k is on the decade, not one decade further.
         let lo = (min.log10() + 1e-9).floor();
         let hi = (max.log10() - 1e-9).ceil().max(lo + 1.0);

@@ -13,10 +13,10 @@
 //! loss does not enter: the curves show geometry alone. Bounds only: no Monte Carlo.
 
 use fim_crb::{Bound as FimBound, planar_expected_fim};
-use hybrid_array::Combiner;
+use hybrid_array::{AnalogConfig, Combiner};
+use nf_channel::Ura;
 use nfloc::analog::{AnalogPreset, planar_preset};
 use nfloc::{Config, NflocError, PlanarSetup};
-use nf_channel::Ura;
 
 use crate::claims::*;
 use crate::engine::{TableRow, table_rows};
@@ -124,9 +124,13 @@ pub fn preset_bounds(
     setup: &PlanarSetup,
     which: AnalogPreset,
 ) -> Result<(Pebs, Vec<[Option<f64>; 2]>), NflocError> {
-    let a = planar_preset(setup, which, 0, 1)?;
+    bounds_of(setup, &planar_preset(setup, which, 0, 1)?)
+}
+
+/// [`preset_bounds`] through the analog configuration `a`.
+pub fn bounds_of(setup: &PlanarSetup, a: &AnalogConfig) -> Result<(Pebs, Vec<[Option<f64>; 2]>), NflocError> {
     let sc = &setup.scenario;
-    let comb = Combiner::new(&a, sc.band());
+    let comb = Combiner::new(a, sc.band());
     let peb = |b| planar_expected_fim(sc, &comb, b).and_then(|f| f.peb()).ok();
     let (kp, c) = (peb(FimBound::KnownPilot), peb(FimBound::Conditional));
     let mean = |p: &Option<fim_crb::PlanarPositionErrorBound>| {
@@ -338,7 +342,12 @@ fn claims_near_far(cx: &mut Ctx, t: &Loaded<Vec<TidyRow>>) -> Vec<ClaimResult> {
         words: C16_WORDS,
         threshold: t16,
         checks,
-        data: format!("d_F: linear {} m, planar {} m; slopes: {}", fmt_sig(dfl, 4), fmt_sig(dfp, 4), parts.join("; ")),
+        data: format!(
+            "d_F: linear {} m, planar {} m; slopes: {}",
+            fmt_sig(dfl, 4),
+            fmt_sig(dfp, 4),
+            parts.join("; ")
+        ),
     };
     let c17 = ClaimResult {
         id: "C17",

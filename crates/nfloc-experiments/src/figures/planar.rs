@@ -2,8 +2,8 @@
 //! 16 × 16; docs/model.md §10) at Table I's band, partition (`N_d`, `N_t` over the linear index
 //! `n = q·N_y + p`), `L` and spacing, with the configuration's users at elevation `φ = 0` (user 0)
 //! and `φ = 0.2 rad` (user 1). Per user, against SNR: the KnownPilot and Conditional PEBs of the
-//! phase-conjugate focus on user 0 (`ps-focus`, 3-D distance), and the RMSE of Algorithm 1 where
-//! the library has the estimator ([`PlanarScheme::has_estimator`]: the linear array).
+//! phase-conjugate focus on user 0 (`ps-focus`, 3-D distance), and the RMSE of Algorithm 1 (3-D
+//! on the planar arrays; docs/model.md §6, §10).
 //!
 //! Choices (docs/decisions.md, "The planar figure"): against SNR, not elevation, because the
 //! elevations are fixed by issue 14 (0 and 0.2 rad) and SNR is where an estimator's threshold
@@ -19,14 +19,19 @@
 use nfloc::{Config, NflocError};
 use serde_json::json;
 
-use nfloc::analog::AnalogPreset;
+use std::ops::Range;
 
-use super::near_far::{on_array, preset_bounds};
+use ap_mle::planar_montecarlo::{PlanarTrialLocalizer, run_planar_trial};
+use hybrid_array::{AnalogConfig, Combiner};
+use nfloc::PlanarSetup;
+use nfloc::analog::{AnalogPreset, planar_preset};
+
+use super::near_far::{bounds_of, on_array};
 use super::rmse_vs_snr::{snr_points, snr_text};
 use crate::engine::{TIDY_COLUMNS, opt, tidy_table};
 use crate::experiment::{
-    CHUNK, Experiment, Finished, Plan, Row, SchemeDef, SchemeId, Setting, Table, Unit, UnitContext, algorithm_1,
-    analog_for, monte_carlo_trials,
+    Experiment, Finished, Plan, Row, SchemeDef, SchemeId, Setting, Table, Unit, UnitContext,
+    monte_carlo_trials,
 };
 use crate::plot::{self, BoundKind, Kind, Panel, Series, XAxis};
 use crate::{ExperimentError, Figure};
@@ -46,13 +51,6 @@ scheme_ids! {
 }
 
 impl PlanarScheme {
-    /// Whether the figure runs Algorithm 1 on the array: the linear one (the 2-D estimator of
-    /// docs/model.md §6 on the in-plane scenario). The planar arrays need the 3-D estimator,
-    /// which this version does not have: their rows are bounds only (`trials` 0, no RMSE).
-    pub fn has_estimator(self) -> bool {
-        self == PlanarScheme::Linear
-    }
-
     /// The number of rows `N_z`.
     pub fn rows(self) -> usize {
         match self {
@@ -77,6 +75,9 @@ pub const USER_COLUMNS: [&str; 6] = [
     "peb_conditional_u1_m",
     "rmse_u1_m",
 ];
+
+/// Trials per point of `--quick` (without `--trials`).
+pub const QUICK_TRIALS: usize = 4;
 
 /// The number of users the figure is drawn for: user 0 at `φ = 0`, user 1 at [`ELEVATION_RAD`].
 pub const USERS: usize = 2;
@@ -109,6 +110,30 @@ pub fn config_for(base: &Config, id: PlanarScheme, snr_db: f64) -> Result<Config
     Ok(c)
 }
 
+/// Algorithm 1 (docs/model.md §6; 3-D on a planar array, the linear code on one row) through
+/// the fixed setting `a` for the given trials, each on its stream `trial_rng(seed, t)`, the
+/// estimates matched to the users: squared 3-D errors per trial and user, m².
+pub fn planar_algorithm_1(
+    setup: &PlanarSetup,
+    a: &AnalogConfig,
+    trials: Range<usize>,
+    seed: u64,
+) -> Result<Vec<Vec<f64>>, NflocError> {
+    if trials.is_empty() {
+        return Ok(Vec::new());
+    }
+    let sc = &setup.scenario;
+    let comb = Combiner::new(a, sc.band());
+    let region = ap_mle::PlanarRegion::default_for(sc.ura(), sc.band());
+    let mut loc = PlanarTrialLocalizer::new(sc, &comb, ap_mle::ApParams::default())?;
+    trials
+        .map(|t| {
+            let o = run_planar_trial(sc, &comb, &mut loc, &region, seed, t)?;
+            Ok(o.errors_xyz_m.iter().map(|e| e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).collect())
+        })
+        .collect()
+}
+
 /// One (x, scheme) of the per-user table.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PerUser {
@@ -134,7 +159,9 @@ pub fn per_user(f: &Finished) -> Vec<PerUser> {
             }
             let pebs = rows
                 .iter()
-                .find_map(|r| r.extra.as_ref().and_then(|e| serde_json::from_value(e["peb_per_user_m"].clone()).ok()))
+                .find_map(|r| {
+                    r.extra.as_ref().and_then(|e| serde_json::from_value(e["peb_per_user_m"].clone()).ok())
+                })
                 .unwrap_or_else(|| vec![[None, None]; k]);
             let sq: Vec<&Vec<f64>> = rows.iter().flat_map(|r| r.sq_err.iter()).collect();
             let rmse = (0..k)
@@ -167,26 +194,10 @@ impl Experiment for Planar {
             y_label: "PEB of the user [m]",
             xs: snr_points(quick),
             schemes: PlanarScheme::ALL.iter().map(|&s| SchemeDef::new(s, Setting::PsFocus)).collect(),
-            trials: monte_carlo_trials(quick, trials),
+            // Quick: 4 trials (one unit per point), so `reproduce --quick` stays about a minute on
+            // two cores (a 3-D trial costs ~0.1 s of CPU there).
+            trials: trials.unwrap_or(if quick { QUICK_TRIALS } else { monte_carlo_trials(false, None) }),
         }
-    }
-
-    /// The arrays with an estimator ([`PlanarScheme::has_estimator`]): one unit per (SNR, block
-    /// of [`CHUNK`] trials); the others: one bounds-only unit covering every SNR.
-    fn units(&self, plan: &Plan) -> Vec<Unit> {
-        let mut out = Vec::new();
-        for (s, id) in PlanarScheme::ALL.iter().enumerate() {
-            if !id.has_estimator() {
-                out.push(Unit { scheme: s, x: 0, trials: 0..0 });
-                continue;
-            }
-            for x in 0..plan.xs.len() {
-                for lo in (0..plan.trials).step_by(CHUNK) {
-                    out.push(Unit { scheme: s, x, trials: lo..(lo + CHUNK).min(plan.trials) });
-                }
-            }
-        }
-        out
     }
 
     fn set_x(&self, config: &mut Config, x: f64) {
@@ -195,33 +206,25 @@ impl Experiment for Planar {
 
     fn run_unit(&self, cx: &UnitContext, unit: &Unit) -> Result<Vec<Row>, NflocError> {
         let id = PlanarScheme::ALL[unit.scheme];
-        let xs: Vec<usize> = if id.has_estimator() { vec![unit.x] } else { (0..cx.plan.xs.len()).collect() };
-        let mut rows = Vec::new();
-        for xi in xs {
-            let c = config_for(cx.base, id, cx.plan.xs[xi])?;
-            let (mean, users) = preset_bounds(&c.planar_setup()?, AnalogPreset::PsFocus)?;
-            let sq = if unit.trials.is_empty() {
-                Vec::new()
-            } else {
-                // The linear array: Algorithm 1 of docs/model.md §6 on the in-plane scenario
-                // (user 1 rotated), through the same ps-focus setting.
-                let setup = c.setup()?;
-                let a = cx.cache.get(xi, unit.scheme, || analog_for(&setup, Setting::PsFocus))?;
-                algorithm_1(&setup, &a, unit.trials.clone(), cx.seed)?
-            };
-            let mut row = Row::new(unit, xi, sq, mean);
-            row.extra = Some(json!({ "peb_per_user_m": users }));
-            rows.push(row);
-        }
-        Ok(rows)
+        let xi = unit.x;
+        let setup = config_for(cx.base, id, cx.plan.xs[xi])?.planar_setup()?;
+        let a = cx.cache.get(xi, unit.scheme, || planar_preset(&setup, AnalogPreset::PsFocus, 0, 1))?;
+        let (mean, users) = bounds_of(&setup, &a)?;
+        let sq = planar_algorithm_1(&setup, &a, unit.trials.clone(), cx.seed)?;
+        let mut row = Row::new(unit, xi, sq, mean);
+        row.extra = Some(json!({ "peb_per_user_m": users }));
+        Ok(vec![row])
     }
 
     /// The tidy table (user-averaged, docs/figures.md) with per user its two PEBs and its RMSE.
     fn table(&self, f: &Finished) -> Result<Table, ExperimentError> {
         let mut t = tidy_table(f);
         let per = per_user(f);
-        if per.len() != t.records.len() || per.iter().any(|p| p.pebs.len() != USERS || p.rmse.len() != USERS) {
-            return Err(NflocError::Output("planar: the per-user table does not match the tidy one".into()).into());
+        if per.len() != t.records.len() || per.iter().any(|p| p.pebs.len() != USERS || p.rmse.len() != USERS)
+        {
+            return Err(
+                NflocError::Output("planar: the per-user table does not match the tidy one".into()).into()
+            );
         }
         for (rec, p) in t.records.iter_mut().zip(&per) {
             for (b, r) in p.pebs.iter().zip(&p.rmse) {
@@ -246,7 +249,9 @@ impl Experiment for Planar {
                 for s in PlanarScheme::ALL {
                     let mine = || per.iter().filter(|p| p.scheme == s.label());
                     let pts = |g: &dyn Fn(&PerUser) -> Option<f64>| {
-                        mine().filter_map(|p| g(p).filter(|v| v.is_finite() && *v > 0.0).map(|v| (p.x, v))).collect()
+                        mine()
+                            .filter_map(|p| g(p).filter(|v| v.is_finite() && *v > 0.0).map(|v| (p.x, v)))
+                            .collect()
                     };
                     series.push(Series {
                         name: format!("{}: {}", s.label(), b.name()),
@@ -264,10 +269,7 @@ impl Experiment for Planar {
                     }
                 }
                 let what = if b == BoundKind::Conditional { "Conditional" } else { "KnownPilot" };
-                panels.push(Panel {
-                    caption: Some(format!("user {u} (φ = {phi} rad): {what}")),
-                    series,
-                });
+                panels.push(Panel { caption: Some(format!("user {u} (φ = {phi} rad): {what}")), series });
             }
         }
         plot::lines(stem, self.title(), f.plan, panels, false)?;
