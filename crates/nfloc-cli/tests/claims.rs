@@ -493,7 +493,7 @@ fn the_three_reports_carry_the_same_text_and_no_debug_output() {
             assert!(!page.contains(debug), "debug text {debug:?} in a report");
         }
         assert!(page.contains("heatmap.csv is missing"), "the missing file is not reported");
-        assert!(page.contains("24 hold, 0 do not hold, 0 inconclusive, 1 not checkable"), "{page}");
+        assert!(page.contains("26 hold, 0 do not hold, 0 inconclusive, 1 not checkable"), "{page}");
     }
 }
 

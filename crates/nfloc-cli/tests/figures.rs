@@ -545,7 +545,7 @@ fn near_far_quick_matches_crb_and_decides_its_claims() {
     let rows = nfloc_experiments::read_table(&d.join("near-far.csv")).unwrap();
     assert_eq!(rows.len(), 40);
     let xs: Vec<&str> = rows.iter().take(10).map(|r| r["x"].as_str()).collect();
-    assert_eq!(xs, ["1", "1.778", "3.162", "5.623", "10", "17.78", "31.62", "32.53", "56.23", "65.07"]);
+    assert_eq!(xs, ["1", "1.778", "3.162", "5.623", "10", "17.78", "31.62", "32.54", "56.23", "65.07"]);
     let num = |r: &std::collections::BTreeMap<String, String>, k: &str| -> f64 { r[k].parse().unwrap() };
     for r in &rows {
         assert!(num(r, "peb_known_pilot_m") < num(r, "peb_conditional_m"), "{r:?}");

@@ -60,9 +60,9 @@ impl NearFarScheme {
 }
 
 /// The largest range of the figure, metres: twice the Fraunhofer distance of Table I's linear
-/// array (`2 · 32.53 m`, docs/model.md §9), written with 4 significant digits.
+/// array (`2 · 32.535 m`, docs/model.md §9), written with 4 significant digits.
 pub fn max_range_m() -> f64 {
-    round_sig(2.0 * fraunhofer_m(&Config::default(), 1).unwrap_or(32.53), 4)
+    round_sig(2.0 * fraunhofer_m(&Config::default(), 1).unwrap_or(32.535), 4)
 }
 
 /// `x` rounded to `sig` significant digits (the ranges of the CSV read as written).
@@ -80,7 +80,7 @@ fn ranges(quick: bool) -> Vec<f64> {
         .map(|i| round_sig(10f64.powf(f64::from(i) / per_decade), 4))
         .take_while(|&x| x < top * 0.999)
         .collect();
-    xs.push(round_sig(fraunhofer_m(&Config::default(), 1).unwrap_or(32.53), 4));
+    xs.push(round_sig(fraunhofer_m(&Config::default(), 1).unwrap_or(32.535), 4));
     xs.push(top);
     xs.sort_by(f64::total_cmp);
     xs.dedup();
@@ -95,7 +95,7 @@ fn ranges(quick: bool) -> Vec<f64> {
 /// [`NflocError::InvalidConfig`] naming `array.elements` if `N` is not a multiple of `rows`.
 pub fn on_array(base: &Config, rows: usize) -> Result<Config, NflocError> {
     let n = base.array.elements * base.array.rows;
-    if rows == 0 || n % rows != 0 {
+    if rows == 0 || !n.is_multiple_of(rows) {
         return Err(NflocError::InvalidConfig(format!(
             "array.elements = {} × array.rows = {} = {n} elements cannot be laid out in {rows} rows",
             base.array.elements, base.array.rows
@@ -116,19 +116,19 @@ pub fn fraunhofer_m(base: &Config, rows: usize) -> Result<f64, NflocError> {
     Ok(ura.fraunhofer_distance_m(c.band.carrier_hz))
 }
 
+/// One user's `[KnownPilot, Conditional]` PEBs, metres (`None`: singular).
+pub type UserPebs = [Option<f64>; 2];
+
 /// The user-averaged KnownPilot and Conditional PEBs (expected, the scenario's `L`;
 /// docs/model.md §7, §10) of a planar setup through the analog preset `which` (focus presets on
 /// user 0), and the per-user ones (`[KnownPilot, Conditional]` per user); `None` where the FIM is
 /// singular.
-pub fn preset_bounds(
-    setup: &PlanarSetup,
-    which: AnalogPreset,
-) -> Result<(Pebs, Vec<[Option<f64>; 2]>), NflocError> {
+pub fn preset_bounds(setup: &PlanarSetup, which: AnalogPreset) -> Result<(Pebs, Vec<UserPebs>), NflocError> {
     bounds_of(setup, &planar_preset(setup, which, 0, 1)?)
 }
 
 /// [`preset_bounds`] through the analog configuration `a`.
-pub fn bounds_of(setup: &PlanarSetup, a: &AnalogConfig) -> Result<(Pebs, Vec<[Option<f64>; 2]>), NflocError> {
+pub fn bounds_of(setup: &PlanarSetup, a: &AnalogConfig) -> Result<(Pebs, Vec<UserPebs>), NflocError> {
     let sc = &setup.scenario;
     let comb = Combiner::new(a, sc.band());
     let peb = |b| planar_expected_fim(sc, &comb, b).and_then(|f| f.peb()).ok();
