@@ -1,5 +1,6 @@
 //! The `nfloc` command-line interface.
 
+use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -11,7 +12,7 @@ use nfloc::analog::{AnalogFile, AnalogPreset, planar_preset_on_grid, preset_on_g
 use nfloc::crb::{BoundSeries, crb_rows, crb_table, planar_crb_rows, planar_crb_table};
 use nfloc::limits::{Limits, Workload};
 use nfloc::{Config, NflocError};
-use nfloc_experiments::{ExperimentError, Figure, FigureOptions, FigureReport};
+use nfloc_experiments::{ExperimentError, Figure, FigureOptions, FigureReport, fmt_sig};
 
 /// The command-line parser of an option enum: its possible values (shown by `--help` and listed
 /// in the error for an unknown one) come from the enum's own list of names
@@ -515,29 +516,73 @@ fn report_line(rep: &FigureReport, json: bool) -> String {
             "complete": rep.complete,
             "files": rep.files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),
             "seconds": rep.seconds,
+            "unit_seconds": unit_seconds(rep),
+            "schemes": rep.schemes,
         })
         .to_string()
             + "\n"
     } else if rep.complete {
         format!(
-            "{}: {} units run, {} reused{}, {:.1} s -> {}\n",
+            "{}: {} units run, {} reused{}, {} s -> {}\n{}",
             rep.figure.name(),
             rep.ran,
             rep.reused,
             repaired(rep),
-            rep.seconds,
-            rep.files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ")
+            fmt_sig(rep.seconds, 4),
+            rep.files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", "),
+            scheme_lines(rep)
         )
     } else {
         format!(
-            "{}: shard done ({} units run, {} reused{}, {:.1} s); combine the shards with `nfloc merge`\n",
+            "{}: shard done ({} units run, {} reused{}, {} s); combine the shards with `nfloc merge`\n{}",
             rep.figure.name(),
             rep.ran,
             rep.reused,
             repaired(rep),
-            rep.seconds
+            fmt_sig(rep.seconds, 4),
+            scheme_lines(rep)
         )
     }
+}
+
+/// The units' wall times of a figure, summed over its schemes, seconds.
+fn unit_seconds(rep: &FigureReport) -> f64 {
+    rep.schemes.iter().map(|t| t.unit_seconds).sum()
+}
+
+/// One line per scheme that ran units: their count and their wall times summed, seconds (4
+/// significant digits). Units run in parallel: the sum is thread-seconds, not elapsed time.
+fn scheme_lines(rep: &FigureReport) -> String {
+    let width = rep.schemes.iter().map(|t| t.scheme.chars().count()).max().unwrap_or(0);
+    rep.schemes
+        .iter()
+        .filter(|t| t.units > 0)
+        .map(|t| {
+            format!("  {:<width$}  {:>4} units  {:>9} s\n", t.scheme, t.units, fmt_sig(t.unit_seconds, 4))
+        })
+        .collect()
+}
+
+/// The closing table of `reproduce`: per figure its elapsed time and its units' times summed
+/// (across threads), seconds, and the totals.
+fn time_table(reps: &[FigureReport]) -> String {
+    let width = reps.iter().map(|r| r.figure.name().len()).max().unwrap_or(0).max(5);
+    let mut out = format!(
+        "time per figure (s; units: wall times of the units summed across threads):\n  {:<width$}  {:>9}  {:>9}\n",
+        "figure", "elapsed", "units"
+    );
+    for r in reps {
+        let _ = writeln!(
+            out,
+            "  {:<width$}  {:>9}  {:>9}",
+            r.figure.name(),
+            fmt_sig(r.seconds, 4),
+            fmt_sig(unit_seconds(r), 4)
+        );
+    }
+    let (wall, units) = (reps.iter().map(|r| r.seconds).sum(), reps.iter().map(unit_seconds).sum());
+    let _ = writeln!(out, "  {:<width$}  {:>9}  {:>9}", "total", fmt_sig(wall, 4), fmt_sig(units, 4));
+    out
 }
 
 fn run_figure(args: &FigureArgs) -> Result<String, ExperimentError> {
@@ -556,6 +601,9 @@ fn run_reproduce(args: &ReproduceArgs) -> Result<String, ExperimentError> {
         use std::io::Write;
         let _ = std::io::stdout().flush();
     })?;
+    if !args.run.json {
+        out += &time_table(&reps);
+    }
     if reps.iter().all(|r| r.complete) && !args.run.json {
         let d = args.run.out.display();
         out += &format!("wrote {d}/claims.txt, {d}/index.html and {d}/README.md\n");
@@ -611,5 +659,51 @@ fn main() -> ExitCode {
             eprintln!("error: {e}");
             ExitCode::from(e.exit_code())
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn report(figure: Figure, seconds: f64, schemes: &[(&str, usize, f64)]) -> FigureReport {
+        FigureReport {
+            figure,
+            ran: schemes.iter().map(|s| s.1).sum(),
+            reused: 0,
+            repaired_lines: 0,
+            complete: true,
+            interrupted: false,
+            files: Vec::new(),
+            seconds,
+            schemes: schemes
+                .iter()
+                .map(|&(scheme, units, unit_seconds)| nfloc_experiments::SchemeTime {
+                    scheme: scheme.into(),
+                    units,
+                    unit_seconds,
+                })
+                .collect(),
+        }
+    }
+
+    /// The scheme lines (schemes without units left out) and the closing table: 4 significant
+    /// digits, the figures' unit times are their schemes' sums, the totals the columns' sums.
+    #[test]
+    fn the_text_report_gives_times_per_scheme_and_per_figure() {
+        let a = report(
+            Figure::RmseVsM,
+            1.5,
+            &[("ps-focus", 3, 1.25), ("random", 0, 0.0), ("Fully digital", 3, 1.5)],
+        );
+        let b = report(Figure::CrbVsSnr, 0.02, &[("ps-focus", 1, 0.01)]);
+        assert_eq!(
+            scheme_lines(&a),
+            "  ps-focus          3 units      1.250 s\n  Fully digital     3 units      1.500 s\n"
+        );
+        assert_eq!(
+            time_table(&[a, b]),
+            "time per figure (s; units: wall times of the units summed across threads):\n  figure        elapsed      units\n  rmse-vs-m       1.500      2.750\n  crb-vs-snr    0.02000    0.01000\n  total           1.520      2.760\n"
+        );
     }
 }

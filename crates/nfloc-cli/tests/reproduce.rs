@@ -114,6 +114,10 @@ fn reproduce_runs_every_figure_and_lists_them() {
     assert!(csvs(&d) == before, "a resumed complete run rewrote a CSV with other bytes");
     let index = std::fs::read_to_string(d.join("index.html")).expect("index.html");
     let readme = std::fs::read_to_string(d.join("README.md")).expect("README.md");
+    // Each figure's run time, from its run record (nfloc_experiments::run_time).
+    for (what, text) in [("index.html", &index), ("README.md", &readme)] {
+        assert_eq!(text.matches("Run time: ").count(), Figure::ALL.len(), "{what}");
+    }
     for f in Figure::ALL {
         let n = f.name();
         for ext in ["csv", "npz", "json", "png", "svg"] {

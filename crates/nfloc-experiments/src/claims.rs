@@ -848,6 +848,10 @@ pub fn report_pages(dir: &Path, rep: &ClaimsReport) -> (String, String) {
                 h,
                 "<img src=\"{n}.png\" alt=\"{n}\" width=\"1000\">\n<p>Data: <a href=\"{n}.csv\">{n}.csv</a>, run record: <a href=\"{n}.json\">{n}.json</a></p>"
             );
+            if let Some(t) = run_time(dir, n) {
+                let _ = write!(m, "{}\n\n", md(&t));
+                let _ = writeln!(h, "<p><small>{}</small></p>", esc(&t));
+            }
         } else {
             let _ = write!(m, "{n}.csv is missing.\n\n");
             let _ = writeln!(h, "<p class=\"problem\">{n}.csv is missing.</p>");
@@ -898,6 +902,34 @@ pub fn report_pages(dir: &Path, rep: &ClaimsReport) -> (String, String) {
     }
     h += "</body></html>\n";
     (m, h)
+}
+
+/// The run time of figure `name` from its run record `DIR/NAME.json` (`seconds` and, after
+/// `nfloc reproduce` / `nfloc figure`, `schemes`): "Run time: 12.34 s elapsed; units per scheme
+/// (wall times summed across threads): ps-focus 10.21 s (4 units), ...". None when the record is
+/// missing or has no time (a damaged record is reported elsewhere, through the claims).
+pub fn run_time(dir: &Path, name: &str) -> Option<String> {
+    let text = std::fs::read_to_string(dir.join(format!("{name}.json"))).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    let mut line = format!("Run time: {} s elapsed", fmt_sig(v["seconds"].as_f64()?, 4));
+    let schemes: Vec<String> = v["schemes"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|t| {
+            let units = t["units"].as_u64().filter(|&u| u > 0)?;
+            let what = if units == 1 { "unit" } else { "units" };
+            Some(format!(
+                "{} {} s ({units} {what})",
+                t["scheme"].as_str()?,
+                fmt_sig(t["unit_seconds"].as_f64()?, 4)
+            ))
+        })
+        .collect();
+    if !schemes.is_empty() {
+        let _ = write!(line, "; units per scheme (wall times summed across threads): {}", schemes.join(", "));
+    }
+    Some(line)
 }
 
 /// Writes `dir/claims.txt` ([`claims_text`]), `dir/README.md` and `dir/index.html`
@@ -996,5 +1028,34 @@ mod tests {
         assert_eq!(fmt_pm(740.2, 78.4), "740 ± 78");
         assert_eq!(fmt_pm(13.9, 5.2), "13.9 ± 5.2");
         assert_eq!(fmt_pm(1.0526, 0.01053), "1.05 ± 0.011");
+    }
+
+    /// The run-time line of the pages, from a run record: 4 significant digits, schemes without
+    /// units left out; nothing from a missing record or one without `seconds` (a merged or
+    /// older folder), and no scheme part from a record without `schemes`.
+    #[test]
+    fn run_time_reads_the_run_record() {
+        let dir = std::env::temp_dir().join(format!("nfloc-run-time-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let record = |name: &str, v: serde_json::Value| {
+            std::fs::write(dir.join(format!("{name}.json")), v.to_string()).unwrap();
+        };
+        record(
+            "a",
+            serde_json::json!({"seconds": 12.3456, "schemes": [
+                {"scheme": "ps-focus", "units": 4, "unit_seconds": 20.0},
+                {"scheme": "random", "units": 0, "unit_seconds": 0.0},
+                {"scheme": "Fully digital", "units": 1, "unit_seconds": 0.0123}]}),
+        );
+        assert_eq!(
+            run_time(&dir, "a").unwrap(),
+            "Run time: 12.35 s elapsed; units per scheme (wall times summed across threads): ps-focus 20.00 s (4 units), Fully digital 0.01230 s (1 unit)"
+        );
+        record("merged", serde_json::json!({"seconds": 0.5}));
+        assert_eq!(run_time(&dir, "merged").unwrap(), "Run time: 0.5000 s elapsed");
+        record("old", serde_json::json!({"figure": "old"}));
+        assert_eq!(run_time(&dir, "old"), None);
+        assert_eq!(run_time(&dir, "missing"), None);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

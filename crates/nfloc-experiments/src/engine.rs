@@ -405,6 +405,39 @@ pub struct FigureReport {
     pub files: Vec<PathBuf>,
     /// Wall time, seconds.
     pub seconds: f64,
+    /// The time of the units run now, per scheme in table order (reused units count nothing;
+    /// empty after [`merge`], which runs none).
+    pub schemes: Vec<SchemeTime>,
+}
+
+/// The compute time one figure spent on one scheme: the wall time of each of the scheme's units
+/// that ran, summed. Units run in parallel, so this is thread-seconds (about the CPU time across
+/// threads): with 2 threads busy the schemes' sum is about twice the figure's elapsed seconds.
+/// Wall times differ from run to run; they are reported (text, `--json`, `NAME.json`,
+/// `index.html`) and never enter the CSV or the npz.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SchemeTime {
+    /// The scheme's name, as in the table.
+    pub scheme: String,
+    /// Its units that ran.
+    pub units: usize,
+    /// Their wall times summed, seconds.
+    pub unit_seconds: f64,
+}
+
+/// Sums the wall times of the units that ran, per scheme (`timed`: unit, seconds).
+fn scheme_times(spec: &Spec, units: &[Unit], timed: &[(usize, f64)]) -> Vec<SchemeTime> {
+    let mut out: Vec<SchemeTime> = spec
+        .schemes
+        .iter()
+        .map(|name| SchemeTime { scheme: name.clone(), units: 0, unit_seconds: 0.0 })
+        .collect();
+    for &(u, secs) in timed {
+        let t = &mut out[units[u].scheme];
+        t.units += 1;
+        t.unit_seconds += secs;
+    }
+    out
 }
 
 fn spec_for(fig: Figure, config: &Config, opts: &FigureOptions) -> (Spec, Plan, Vec<Unit>) {
@@ -501,14 +534,16 @@ pub fn run_figure_until(
     let bar = progress_bar(opts.progress, pending.len() as u64, fig.name());
     let cache = DesignCache::default();
     let cx = UnitContext { base: config, plan: &plan, seed: opts.seed, cache: &cache };
-    let work = || -> Result<Vec<Option<UnitOut>>, NflocError> {
+    let work = || -> Result<Vec<Option<(UnitOut, f64)>>, NflocError> {
         pending
             .par_iter()
             .map(|&u| {
                 if stop.load(Ordering::Relaxed) {
                     return Ok(None);
                 }
+                let started = Instant::now();
                 let rows = experiment.run_unit(&cx, &units[u])?;
+                let secs = started.elapsed().as_secs_f64();
                 let out = UnitOut { unit: u, rows };
                 let line = json_line(&out)?;
                 {
@@ -525,7 +560,7 @@ pub fn run_figure_until(
                     }
                 }
                 bar.inc(1);
-                Ok(Some(out))
+                Ok(Some((out, secs)))
             })
             .collect()
     };
@@ -539,14 +574,16 @@ pub fn run_figure_until(
     };
     bar.finish_and_clear();
     let interrupted = new.iter().any(Option::is_none);
-    let new: Vec<UnitOut> = new.into_iter().flatten().collect();
+    let new: Vec<(UnitOut, f64)> = new.into_iter().flatten().collect();
     let ran = new.len();
-    for u in new {
+    let timed: Vec<(usize, f64)> = new.iter().map(|(u, secs)| (u.unit, *secs)).collect();
+    let schemes = scheme_times(&spec, &units, &timed);
+    for (u, _) in new {
         done.insert(u.unit, u);
     }
     let complete = !interrupted && done.len() == units.len();
     let files = if complete {
-        write_outputs(&spec, &plan, &done, dir, t0.elapsed().as_secs_f64())?
+        write_outputs(&spec, &plan, &done, dir, t0.elapsed().as_secs_f64(), Some(&schemes))?
     } else {
         Vec::new()
     };
@@ -559,6 +596,7 @@ pub fn run_figure_until(
         interrupted,
         files,
         seconds: t0.elapsed().as_secs_f64(),
+        schemes,
     })
 }
 
@@ -675,7 +713,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<FigureReport>, Experime
         }
         let plan = fig.experiment().plan(spec.quick, Some(spec.trials).filter(|&t| t > 0));
         write_parts(&parts_path(out, fig), &spec, &done)?;
-        let files = write_outputs(&spec, &plan, &done, out, t0.elapsed().as_secs_f64())?;
+        let files = write_outputs(&spec, &plan, &done, out, t0.elapsed().as_secs_f64(), None)?;
         reports.push(FigureReport {
             figure: fig,
             ran: 0,
@@ -685,6 +723,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<FigureReport>, Experime
             interrupted: false,
             files,
             seconds: t0.elapsed().as_secs_f64(),
+            schemes: Vec::new(),
         });
     }
     Ok(reports)
@@ -823,6 +862,7 @@ fn write_outputs(
     done: &BTreeMap<usize, UnitOut>,
     dir: &Path,
     seconds: f64,
+    schemes: Option<&[SchemeTime]>,
 ) -> Result<Vec<PathBuf>, ExperimentError> {
     let experiment = spec.figure.experiment();
     let name = spec.figure.name();
@@ -839,7 +879,7 @@ fn write_outputs(
     write_atomic(&csv_path, std::str::from_utf8(&csv_bytes).map_err(output_err)?)?;
     let npz_path = dir.join(format!("{name}.npz"));
     crate::npz::write_npz(&npz_path, &table.header, &table.records)?;
-    let meta = json!({
+    let mut meta = json!({
         "figure": name,
         "spec": spec,
         "nfloc_version": env!("CARGO_PKG_VERSION"),
@@ -847,6 +887,10 @@ fn write_outputs(
         "seconds": seconds,
         "summary": table.summary,
     });
+    if let Some(schemes) = schemes {
+        // Not after `merge`: it ran no unit (the shards' own records hold their times).
+        meta["schemes"] = json!(schemes);
+    }
     let json_path = dir.join(format!("{name}.json"));
     write_atomic(&json_path, &(serde_json::to_string_pretty(&meta).map_err(output_err)? + "\n"))?;
     Ok(vec![csv_path, npz_path, json_path, dir.join(format!("{name}.png")), dir.join(format!("{name}.svg"))])

@@ -27,11 +27,11 @@ pub mod plot;
 
 pub use claims::{
     CI95_Z, Check, ClaimResult, ClaimsError, ClaimsReport, Estimate, Noise, Threshold, Verdict, check_claims,
-    claims_text, fmt_pm, fmt_sig, report_pages, write_report,
+    claims_text, fmt_pm, fmt_sig, report_pages, run_time, write_report,
 };
 pub use engine::{
-    FigureOptions, FigureReport, TEST_ABORT_ENV, TIDY_COLUMNS, merge, parse_shard, read_table, reproduce,
-    run_figure, run_figure_until,
+    FigureOptions, FigureReport, SchemeTime, TEST_ABORT_ENV, TIDY_COLUMNS, merge, parse_shard, read_table,
+    reproduce, run_figure, run_figure_until,
 };
 pub use error::ExperimentError;
 pub use experiment::{Experiment, SchemeId};
