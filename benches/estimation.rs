@@ -3,6 +3,9 @@
 //! - `trial/pilot-clock_k2`, `trial/pilot-gain_k2`: the same trial with the pilot estimators after
 //!   Algorithm 1 (synthesis keeping the pilots + Algorithm 1 + the pilot stage, docs/model.md §11);
 //! - `trial/fully-digital_k2`: the same with the fully digital array (`N_d = N = 256`, `Q_m = I`);
+//! - `planar/ps-focus_k2/ura_c`: one planar Monte Carlo trial at URA-C (docs/model.md §10:
+//!   128 × 8, 16 chains of 8 TTDs, ps-focus on user 0, 30 dB): 3-D synthesis + the planar
+//!   Algorithm 1 (`ap_mle::planar`), K = 2, default region;
 //! - `loglik_grid/200x200`: the single-user likelihood on the numpy peer's 200 × 200 grid
 //!   (`d ∈ [6, 10] m`, `θ ∈ [π/6, π/2.5]`, ps-focus on user 0, R from one synthesis at −10 dB).
 
@@ -53,6 +56,8 @@ fn benches(c: &mut Criterion) {
     });
     g.finish();
 
+    planar(c);
+
     let obs = synthesize(&sc, &q, &mut trial_rng(1, 0));
     let pts: Vec<Polar> = (0..200)
         .flat_map(|i| {
@@ -68,6 +73,27 @@ fn benches(c: &mut Criterion) {
     g.sample_size(10);
     g.bench_with_input(BenchmarkId::new("exact", "200x200"), &pts, |b, p| {
         b.iter(|| likelihood_map(sc.ula(), &q, &obs, p))
+    });
+    g.finish();
+}
+
+fn planar(c: &mut Criterion) {
+    use ap_mle::planar::{PlanarLocalizer, PlanarRegion, synthesize_planar};
+    let sc = nf_channel::PlanarScenario::ura_c().with_snr(nf_channel::Snr::from_db(30.0).unwrap());
+    let part = Partition::new(1024, 16, 8).unwrap();
+    let a = hybrid_array::planar::ps_focus_planar(sc.ura(), sc.band(), part, 5e-9, sc.users()[0]).unwrap();
+    let q = Combiner::new(&a, sc.band());
+    let region = PlanarRegion::default_for(sc.ura(), sc.band());
+    let mut loc = PlanarLocalizer::new(sc.ura(), &q, ApParams::default()).unwrap();
+    let mut g = c.benchmark_group("planar");
+    g.sample_size(10);
+    let mut t = 0u64;
+    g.bench_function(BenchmarkId::new("ps-focus_k2", "ura_c"), |b| {
+        b.iter(|| {
+            t += 1;
+            let obs = synthesize_planar(&sc, &q, &mut trial_rng(1, t));
+            loc.localize(sc.ura(), &q, &obs, 2, &region).unwrap().0
+        })
     });
     g.finish();
 }

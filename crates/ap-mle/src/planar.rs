@@ -400,7 +400,7 @@ impl PlanarCoarseSearch {
         }
         let ny = ura.per_row();
         let p = if params.fft_len == 0 {
-            ny.next_power_of_two()
+            UY_OVERSAMPLING * ny.next_power_of_two()
         } else {
             params.fft_len.max(ny.next_power_of_two())
         };
@@ -464,9 +464,10 @@ impl PlanarCoarseSearch {
         let cmin_phi = region.elevation_min_rad.cos().min(region.elevation_max_rad.cos());
         let cmax = (1.0 - (smin * cmin_phi).powi(2)) / (2.0 * region.range_min_m);
         // Rings at c_q = (q + 1/2)Δc: every c in [0, c_max] (the far field c = 0 included) is
-        // within Δc/2 of one.
-        let rings = (cmax / self.dc - 0.5).max(0.0).ceil() as usize + 1;
-        let dc = self.dc;
+        // within Δc/2 of one; Δc at most c_max (a small array's Δc exceeds it, and its one ring
+        // would fall outside the region).
+        let dc = self.dc.min(cmax);
+        let rings = (cmax / dc - 0.5).max(0.0).ceil() as usize + 1;
         let to_sph = |q: usize, gy: usize, gzi: usize| -> Option<Spherical> {
             let (uy, uzv, c) = (ug(gy), uz(gzi), (q as f64 + 0.5) * dc);
             if c <= 0.0 || uy * uy + uzv * uzv >= 1.0 {
@@ -876,6 +877,23 @@ pub fn refine_planar(
 /// the user's. One exact evaluation costs about one Newton gradient.
 pub const RERANKED_PEAKS: usize = 128;
 
+/// The planar coarse stage samples `u_y` with an FFT of `UY_OVERSAMPLING` times the smallest
+/// power of two `≥ N_y` (spacing a quarter of the null-to-peak beamwidth `λ/(N_yΔ_y)`, at most
+/// ≈ 0.2 dB of main-lobe loss): the coarse points are ranked by their exact likelihood
+/// ([`RERANKED_PEAKS`]), and with the linear stage's spacing of one beamwidth a user's lobe lost
+/// up to 4 dB there and fell behind spurious near-range peaks.
+pub const UY_OVERSAMPLING: usize = 4;
+
+/// How many distinct first-user positions the planar Algorithm 1 starts from when `K ≥ 2`. With
+/// the phase-only focus of URA-C a chain is half a row (32 mm), and the chain-domain steering
+/// vectors of directions `λ/32 mm ≈ 0.031` apart in `u_y` are nearly parallel: the first user's
+/// single-user likelihood is nearly tied between such lobes (at 30 dB the wrong lobe was 1e-4
+/// higher in relative terms), and only the joint `J(η)` of all users tells them apart.
+pub const FIRST_USER_STARTS: usize = 3;
+
+/// Estimates, steps, sweeps and convergence of one run of Algorithm 1.
+type ApRun = (Vec<Spherical>, Vec<PlanarApStep>, usize, bool);
+
 /// One step of the planar Algorithm 1 (as [`crate::ApStep`], with 3-D estimates).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlanarApStep {
@@ -938,6 +956,23 @@ impl PlanarLocalizer {
         proj: &Projector,
         region: &PlanarRegion,
     ) -> Spherical {
+        self.search_ranked(ura, comb, obs, proj, region, 1)
+            .first()
+            .copied()
+            .unwrap_or_else(|| region.clamp(Spherical::new(1.0, 0.0, 0.0)))
+    }
+
+    /// The coarse-to-fine search for one user: up to `keep` distinct local maxima (more than
+    /// 1 mm apart), each refined to convergence, best first.
+    fn search_ranked(
+        &mut self,
+        ura: &Ura,
+        comb: &Combiner,
+        obs: &Observation,
+        proj: &Projector,
+        region: &PlanarRegion,
+        keep: usize,
+    ) -> Vec<Spherical> {
         let count = self.params.search.candidates_for(comb, proj.rank());
         // Re-rank the coarse peaks by the exact likelihood (one evaluation each) and keep the
         // best `count` for the Newton screening (docs/decisions.md, "Planar coarse stage").
@@ -948,21 +983,105 @@ impl PlanarLocalizer {
             .map(|c| (self.ev.value(ura, comb, obs, c, proj), c))
             .collect();
         cands.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let cands = cands.into_iter().take(count).map(|(_, c)| c);
         let screen = SearchParams { max_newton: SCREEN_NEWTON, ..self.params.search.clone() };
-        let mut best: Option<(f64, Spherical)> = None;
-        for c in cands {
-            let r = refine_planar(&mut self.ev, ura, comb, obs, proj, region, c, &screen);
-            if best.is_none_or(|(v, _)| r.value > v) {
-                best = Some((r.value, r.position));
+        let mut screened: Vec<(f64, Spherical)> = cands
+            .into_iter()
+            .take(count)
+            .map(|(_, c)| {
+                let r = refine_planar(&mut self.ev, ura, comb, obs, proj, region, c, &screen);
+                (r.value, r.position)
+            })
+            .collect();
+        screened.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let mut out: Vec<(f64, Spherical)> = Vec::new();
+        for (_, c) in screened {
+            if out.len() == keep {
+                break;
+            }
+            let r = refine_planar(&mut self.ev, ura, comb, obs, proj, region, c, &self.params.search);
+            let far = |o: &(f64, Spherical)| o.1.to_cartesian().distance_m(r.position.to_cartesian()) > 1e-3;
+            if out.iter().all(far) {
+                out.push((r.value, r.position));
             }
         }
-        match best {
-            Some((_, s)) => {
-                refine_planar(&mut self.ev, ura, comb, obs, proj, region, s, &self.params.search).position
-            }
-            None => region.clamp(Spherical::new(1.0, 0.0, 0.0)),
+        out.sort_by(|a, b| b.0.total_cmp(&a.0));
+        out.into_iter().map(|(_, s)| s).collect()
+    }
+
+    /// Algorithm 1 with the first user at `start` (found by the search when `None`).
+    fn run_from(
+        &mut self,
+        ura: &Ura,
+        comb: &Combiner,
+        obs: &Observation,
+        k_users: usize,
+        region: &PlanarRegion,
+        start: Option<Spherical>,
+    ) -> Result<ApRun, MleError> {
+        let mut est: Vec<Spherical> = Vec::with_capacity(k_users);
+        let mut steps = Vec::new();
+        for k in 0..k_users {
+            let s = match (k, start) {
+                (0, Some(s)) => s,
+                _ => {
+                    let proj = planar_projector(ura, comb, &est)?;
+                    self.search_one(ura, comb, obs, &proj, region)
+                }
+            };
+            est.push(s);
+            steps.push(PlanarApStep {
+                sweep: 0,
+                user: k,
+                estimates: est.clone(),
+                log_likelihood: planar_concentrated_log_likelihood(ura, comb, obs, &est)?,
+            });
         }
+        let mut converged = k_users == 1;
+        let mut sweeps = 0;
+        if k_users > 1 {
+            while sweeps < self.params.max_sweeps {
+                sweeps += 1;
+                let mut moved: f64 = 0.0;
+                for k in 0..k_users {
+                    let others: Vec<Spherical> =
+                        est.iter().enumerate().filter(|(j, _)| *j != k).map(|(_, p)| *p).collect();
+                    let proj = planar_projector(ura, comb, &others)?;
+                    let mut r = refine_planar(
+                        &mut self.ev,
+                        ura,
+                        comb,
+                        obs,
+                        &proj,
+                        region,
+                        est[k],
+                        &self.params.search,
+                    );
+                    if sweeps == 1 {
+                        // The first sweep maximises over user k globally (docs/decisions.md,
+                        // "Planar AP sweeps"): the search of the initialisation, now with every
+                        // other user projected out, against the local refinement.
+                        let g = self.search_one(ura, comb, obs, &proj, region);
+                        let v = self.ev.value(ura, comb, obs, g, &proj);
+                        if v > r.value {
+                            r = PlanarRefined { position: g, value: v, iterations: 0 };
+                        }
+                    }
+                    moved = moved.max(r.position.to_cartesian().distance_m(est[k].to_cartesian()));
+                    est[k] = r.position;
+                    steps.push(PlanarApStep {
+                        sweep: sweeps,
+                        user: k,
+                        estimates: est.clone(),
+                        log_likelihood: planar_concentrated_log_likelihood(ura, comb, obs, &est)?,
+                    });
+                }
+                if moved <= self.params.tol_m {
+                    converged = true;
+                    break;
+                }
+            }
+        }
+        Ok((est, steps, sweeps, converged))
     }
 
     /// Localises `k_users` users from `obs` within `region` (Algorithm 1, docs/model.md §6).
@@ -990,54 +1109,26 @@ impl PlanarLocalizer {
             });
         }
         region.validate()?;
-        let mut est: Vec<Spherical> = Vec::with_capacity(k_users);
-        let mut steps = Vec::new();
-        for k in 0..k_users {
-            let proj = planar_projector(ura, comb, &est)?;
-            let s = self.search_one(ura, comb, obs, &proj, region);
-            est.push(s);
-            steps.push(PlanarApStep {
-                sweep: 0,
-                user: k,
-                estimates: est.clone(),
-                log_likelihood: planar_concentrated_log_likelihood(ura, comb, obs, &est)?,
-            });
-        }
-        let mut converged = k_users == 1;
-        let mut sweeps = 0;
-        if k_users > 1 {
-            while sweeps < self.params.max_sweeps {
-                sweeps += 1;
-                let mut moved: f64 = 0.0;
-                for k in 0..k_users {
-                    let others: Vec<Spherical> =
-                        est.iter().enumerate().filter(|(j, _)| *j != k).map(|(_, p)| *p).collect();
-                    let proj = planar_projector(ura, comb, &others)?;
-                    let r = refine_planar(
-                        &mut self.ev,
-                        ura,
-                        comb,
-                        obs,
-                        &proj,
-                        region,
-                        est[k],
-                        &self.params.search,
-                    );
-                    moved = moved.max(r.position.to_cartesian().distance_m(est[k].to_cartesian()));
-                    est[k] = r.position;
-                    steps.push(PlanarApStep {
-                        sweep: sweeps,
-                        user: k,
-                        estimates: est.clone(),
-                        log_likelihood: planar_concentrated_log_likelihood(ura, comb, obs, &est)?,
-                    });
-                }
-                if moved <= self.params.tol_m {
-                    converged = true;
-                    break;
-                }
+        // Several starts for the first user when K ≥ 2 (docs/decisions.md, "Planar AP starts"):
+        // Algorithm 1 from each, the largest final J(η) wins.
+        let starts = if k_users > 1 {
+            let identity = Projector::identity(nd);
+            self.search_ranked(ura, comb, obs, &identity, region, FIRST_USER_STARTS)
+        } else {
+            Vec::new()
+        };
+        let mut best: Option<ApRun> = None;
+        for start in starts.into_iter().map(Some).chain(std::iter::once(None)) {
+            if start.is_none() && best.is_some() {
+                break;
+            }
+            let run = self.run_from(ura, comb, obs, k_users, region, start)?;
+            let j = |r: &ApRun| r.1.last().map_or(f64::NEG_INFINITY, |s| s.log_likelihood);
+            if best.as_ref().is_none_or(|b| j(&run) > j(b)) {
+                best = Some(run);
             }
         }
+        let (est, steps, sweeps, converged) = best.expect("at least one run");
         let log_likelihood = steps.last().map_or(0.0, |s| s.log_likelihood);
         Ok((
             est,

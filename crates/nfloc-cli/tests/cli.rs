@@ -579,3 +579,51 @@ fn explicit_one_row_config_is_byte_identical_to_the_linear_one() {
     };
     assert_eq!(strip(&nfloc(&l)), strip(&nfloc(&[&l[..], &["--config", e]].concat())));
 }
+
+/// `nfloc locate` on the planar URA-C (docs/model.md §10): 3-D RMSE against the 3-D bounds, the
+/// per-coordinate RMSEs beside the Conditional standard deviations with the elevation's, the
+/// same numbers on one thread, and the text table with the linear columns.
+#[test]
+fn locate_on_a_planar_config_reports_3d_errors_and_the_elevation() {
+    let cfg = example_config("ura-c.toml");
+    let cfg = cfg.as_str();
+    let args =
+        ["locate", "--config", cfg, "--analog", "ps-focus", "--snr-db", "30", "--trials", "2", "--json"];
+    let out = nfloc(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows = json_lines(&out);
+    assert_eq!(rows.len(), 1);
+    let r = &rows[0];
+    for k in [
+        "rmse_m",
+        "peb_conditional_m",
+        "peb_known_pilot_m",
+        "peb_conditional_per_user_m",
+        "rmse_range_m",
+        "rmse_azimuth_rad",
+        "rmse_elevation_rad",
+        "std_range_m",
+        "std_azimuth_rad",
+        "std_elevation_rad",
+        "bias_xyz_m",
+    ] {
+        assert!(r.get(k).is_some(), "missing {k}");
+    }
+    assert_eq!(r["std_elevation_rad"].as_array().unwrap().len(), 2);
+    assert_eq!(r["bias_xyz_m"][0].as_array().unwrap().len(), 3);
+    let eff = r["rmse_m"].as_f64().unwrap() / r["peb_conditional_m"].as_f64().unwrap();
+    assert!((eff - r["efficiency"].as_f64().unwrap()).abs() < 1e-12);
+    // The 3-D Conditional PEB at 30 dB (`nfloc crb --config ura-c.toml --analog ps-focus
+    // --snr-db 30`): 5.137e-3 m user-averaged.
+    assert!((r["peb_conditional_m"].as_f64().unwrap() - 5.137e-3).abs() < 1e-6);
+    let mut one = args.to_vec();
+    one.extend(["--threads", "1"]);
+    let again = json_lines(&nfloc(&one));
+    assert_eq!(again[0]["rmse_m"], r["rmse_m"]);
+    assert_eq!(again[0]["rmse_elevation_rad"], r["rmse_elevation_rad"]);
+    let text = nfloc(&args[..args.len() - 1]);
+    assert!(text.status.success());
+    let t = String::from_utf8_lossy(&text.stdout);
+    assert!(t.starts_with(" SNR[dB]  trials      RMSE[m]"), "{t}");
+    assert_eq!(t.lines().count(), 2);
+}

@@ -1,0 +1,124 @@
+//! The planar Algorithm 1 (docs/model.md §6, §10): the analytic gradient against central
+//! differences, `rows = 1` against the linear code to the bit, thread-count independence, and
+//! the efficiency against the Conditional PEB on a small planar array.
+
+use ap_mle::montecarlo::{McParams, run};
+use ap_mle::planar::{PlanarLikelihood, planar_projector, synthesize_planar};
+use ap_mle::planar_montecarlo::{PlanarMcParams, run_planar};
+use hybrid_array::planar::ps_focus_planar;
+use hybrid_array::{AnalogConfig, Combiner, Partition, presets};
+use nf_channel::{Band, PlanarScenario, Polar, Scenario, Snr, Spherical, Ura, trial_rng};
+
+/// A 16 × 4 URA at 0.5 mm with 8 chains of 2 TTDs (a chain is half a row), 4 subcarriers.
+fn small(users: Vec<Spherical>, snr_db: f64) -> (PlanarScenario, Partition) {
+    let ura = Ura::new(16, 4, 5e-4, 5e-4).unwrap();
+    let band = Band::new(300e9, 30e9, 4).unwrap();
+    let sc = PlanarScenario::new(ura, band, users, 64, Snr::from_db(snr_db).unwrap()).unwrap();
+    (sc, Partition::new(64, 8, 2).unwrap())
+}
+
+/// `∂f/∂d, ∂f/∂θ, ∂f/∂φ` of the per-user likelihood (another user projected out) against central
+/// differences of its value. Steps `h = 1e-6 d` and `1e-6` rad: the truncation error
+/// `h² f'''/6` is ~1e-12 of the gradient and the rounding `ε f/h` ~1e-10 of it (f and its
+/// derivatives are of the same order per unit step here), so 1e-6 relative per component (the
+/// points are off every peak, no component is near zero) is a bound that a wrong sign, factor
+/// or missing column fails by orders of magnitude.
+#[test]
+fn planar_gradient_matches_central_differences() {
+    let users = vec![Spherical::new(0.6, 0.4, 0.15), Spherical::new(0.8, -0.3, -0.2)];
+    let (sc, part) = small(users.clone(), 10.0);
+    let analog = ps_focus_planar(sc.ura(), sc.band(), part, 5e-9, users[0]).unwrap();
+    let q = Combiner::new(&analog, sc.band());
+    let obs = synthesize_planar(&sc, &q, &mut trial_rng(3, 0));
+    let proj = planar_projector(sc.ura(), &q, &users[1..]).unwrap();
+    let mut ev = PlanarLikelihood::new();
+    for at in [Spherical::new(0.61, 0.41, 0.14), Spherical::new(0.9, 0.2, -0.3)] {
+        let (f, g) = ev.value_grad(sc.ura(), &q, &obs, at, &proj);
+        assert!((f - ev.value(sc.ura(), &q, &obs, at, &proj)).abs() <= 1e-12 * f.abs());
+        let h = [1e-6 * at.range_m, 1e-6, 1e-6];
+        let shift = |i: usize, s: f64| {
+            let mut x = [at.range_m, at.azimuth_rad, at.elevation_rad];
+            x[i] += s * h[i];
+            Spherical::new(x[0], x[1], x[2])
+        };
+        for i in 0..3 {
+            let fd = (ev.value(sc.ura(), &q, &obs, shift(i, 1.0), &proj)
+                - ev.value(sc.ura(), &q, &obs, shift(i, -1.0), &proj))
+                / (2.0 * h[i]);
+            assert!(
+                (fd - g[i]).abs() <= 1e-6 * g[i].abs(),
+                "component {i} at {at:?}: analytic {} vs FD {fd}",
+                g[i]
+            );
+        }
+    }
+}
+
+/// With `rows = 1` the planar Monte Carlo is the linear one, to the bit (estimates, errors, RMSE,
+/// bounds), whatever the 3-D machinery.
+#[test]
+fn rows_one_is_the_linear_code_to_the_bit() {
+    let sc = Scenario::new(
+        nf_channel::Ula::new(64, 5e-4).unwrap(),
+        Band::new(300e9, 30e9, 4).unwrap(),
+        vec![Polar::new(1.5, 0.5), Polar::new(2.0, -0.4)],
+        32,
+        Snr::from_db(10.0).unwrap(),
+    )
+    .unwrap();
+    let part = Partition::new(64, 8, 2).unwrap();
+    let analog = presets::ps_focus(sc.ula(), sc.band(), part, 5e-9, sc.users()[0]).unwrap();
+    let lin = McParams { trials: 3, seed: 7, threads: Some(1), ..Default::default() };
+    let a = run(&sc, &analog, &lin).unwrap();
+    let b =
+        run_planar(&PlanarScenario::from_linear(&sc), &analog, &PlanarMcParams::from_linear(&lin)).unwrap();
+    assert_eq!(a.rmse_m.to_bits(), b.rmse_m.to_bits());
+    assert_eq!(a.rmse_per_user_m, b.rmse_per_user_m);
+    assert_eq!(a.peb_conditional_m.to_bits(), b.peb_conditional_m.to_bits());
+    assert_eq!(a.peb_known_pilot_m.to_bits(), b.peb_known_pilot_m.to_bits());
+    assert_eq!(a.efficiency_per_user, b.efficiency_per_user);
+    assert_eq!(b.conditional.std_elevation_rad, None);
+    for (x, y) in a.outcomes.iter().zip(&b.outcomes) {
+        assert_eq!(x.estimates, y.estimates.iter().map(|s| s.azimuthal()).collect::<Vec<_>>());
+        assert!(y.estimates.iter().all(|s| s.elevation_rad == 0.0));
+        for (e, f) in x.errors_xy_m.iter().zip(&y.errors_xyz_m) {
+            assert_eq!([e[0], e[1], 0.0], *f);
+        }
+    }
+}
+
+/// Same seed, same numbers on 1 and 2 threads (the trials are collected in order).
+#[test]
+fn planar_monte_carlo_does_not_depend_on_the_thread_count() {
+    let (sc, part) = small(vec![Spherical::new(0.7, 0.3, 0.1)], 20.0);
+    let analog = AnalogConfig::unit(part, 5e-9).unwrap();
+    let p = |threads| PlanarMcParams { trials: 5, seed: 11, threads: Some(threads), ..Default::default() };
+    let (a, b) = (run_planar(&sc, &analog, &p(1)).unwrap(), run_planar(&sc, &analog, &p(2)).unwrap());
+    assert_eq!(a.rmse_m.to_bits(), b.rmse_m.to_bits());
+    for (x, y) in a.outcomes.iter().zip(&b.outcomes) {
+        assert_eq!((x.trial, &x.estimates, &x.errors_xyz_m), (y.trial, &y.estimates, &y.errors_xyz_m));
+    }
+}
+
+/// The efficiency `RMSE / PEB_cond` of the planar Algorithm 1 for one user at 40 dB (PEB 5.5 mm;
+/// at 20 dB, 5.5 cm, the estimator is below its threshold, efficiency 7), 40 trials,
+/// through a unit combiner: the ML estimator is efficient at high SNR, so the ratio is 1 up to
+/// the sampling error of a 40-trial RMSE of a 3-D error (relative standard deviation
+/// `≈ 1/sqrt(2·3·40) ≈ 6.5 %`): 1.10 + 2σ = 1.23 fails for any real loss of efficiency (a
+/// refinement stopping a tenth of a beamwidth early, a wrong lobe in one trial in 40).
+#[test]
+fn planar_algorithm1_is_efficient_on_a_small_array() {
+    let (sc, part) = small(vec![Spherical::new(0.7, 0.3, 0.1)], 40.0);
+    let analog = AnalogConfig::unit(part, 5e-9).unwrap();
+    let p = PlanarMcParams { trials: 40, seed: 5, ..Default::default() };
+    let s = run_planar(&sc, &analog, &p).unwrap();
+    assert!(s.conditional.std_elevation_rad.is_some());
+    assert!(
+        s.efficiency <= 1.23 && s.efficiency >= 0.77,
+        "efficiency {:.3} (RMSE {:.3e} m, PEB {:.3e} m)",
+        s.efficiency,
+        s.rmse_m,
+        s.peb_conditional_m
+    );
+    assert_eq!(s.outlier_fraction, 0.0);
+}
