@@ -130,49 +130,11 @@ pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(PositionedDesign, A
         }
     };
     let robust = req.objective.is_robust();
-    match (robust, req.prior_sigma_m, req.perturb_sigma_m) {
-        (true, None, _) => {
-            return Err(NflocError::InvalidArgument {
-                name: "--prior-sigma",
-                message: format!(
-                    "the objective {} designs for a prior: give its --prior-sigma S (metres)",
-                    req.objective
-                ),
-            });
-        }
-        (true, _, Some(_)) => {
-            return Err(NflocError::InvalidArgument {
-                name: "--perturb-sigma",
-                message: format!(
-                    "the objective {} designs for a prior around the assumed positions; --perturb-sigma (one perturbed draw) is for the point objectives",
-                    req.objective
-                ),
-            });
-        }
-        (false, Some(_), _) => {
-            return Err(NflocError::InvalidArgument {
-                name: "--prior-sigma",
-                message: format!(
-                    "the objective {} designs for one position; use a robust-… objective to design for a prior, or --perturb-sigma S for one perturbed draw (the prior(σ) scheme)",
-                    req.objective
-                ),
-            });
-        }
-        _ => {}
-    }
+    check_prior_args(req)?;
     if let Some(sigma) = req.perturb_sigma_m {
         at = perturb_positions(sc.ula(), &at, sigma, &mut trial_rng(req.seed, beamfocus::PRIOR_STREAM))?;
     }
-    let t_design = req.t_max_s.unwrap_or(setup.max_delay_s);
-    if !(t_design.is_finite() && (0.0..=setup.max_delay_s).contains(&t_design)) {
-        return Err(NflocError::InvalidArgument {
-            name: "--t-max",
-            message: format!(
-                "{t_design:e} s is outside [0, {:e}] s (the configured t_max)",
-                setup.max_delay_s
-            ),
-        });
-    }
+    let t_design = design_t_max(req, setup.max_delay_s)?;
     let q = &req.quantisation;
     let robust_sigma = req.prior_sigma_m.filter(|_| robust);
     let (d, grid) = if let Some(sigma) = robust_sigma {
@@ -322,36 +284,7 @@ pub fn design_planar(
         }
     };
     let robust = req.objective.is_robust();
-    match (robust, req.prior_sigma_m, req.perturb_sigma_m) {
-        (true, None, _) => {
-            return Err(NflocError::InvalidArgument {
-                name: "--prior-sigma",
-                message: format!(
-                    "the objective {} designs for a prior: give its --prior-sigma S (metres)",
-                    req.objective
-                ),
-            });
-        }
-        (true, _, Some(_)) => {
-            return Err(NflocError::InvalidArgument {
-                name: "--perturb-sigma",
-                message: format!(
-                    "the objective {} designs for a prior around the assumed positions; --perturb-sigma (one perturbed draw) is for the point objectives",
-                    req.objective
-                ),
-            });
-        }
-        (false, Some(_), _) => {
-            return Err(NflocError::InvalidArgument {
-                name: "--prior-sigma",
-                message: format!(
-                    "the objective {} designs for one position; use a robust-… objective to design for a prior",
-                    req.objective
-                ),
-            });
-        }
-        _ => {}
-    }
+    check_prior_args(req)?;
     if let Some(sigma) = req.perturb_sigma_m {
         at = perturb_positions_planar(
             sc.ura(),
@@ -360,16 +293,7 @@ pub fn design_planar(
             &mut trial_rng(req.seed, beamfocus::PRIOR_STREAM),
         )?;
     }
-    let t_design = req.t_max_s.unwrap_or(setup.max_delay_s);
-    if !(t_design.is_finite() && (0.0..=setup.max_delay_s).contains(&t_design)) {
-        return Err(NflocError::InvalidArgument {
-            name: "--t-max",
-            message: format!(
-                "{t_design:e} s is outside [0, {:e}] s (the configured t_max)",
-                setup.max_delay_s
-            ),
-        });
-    }
+    let t_design = design_t_max(req, setup.max_delay_s)?;
     let q = &req.quantisation;
     let robust_sigma = req.prior_sigma_m.filter(|_| robust);
     let (d, grid) = if let Some(sigma) = robust_sigma {
@@ -531,4 +455,54 @@ pub fn write_atomic(path: &Path, text: &str) -> Result<(), NflocError> {
     let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
     std::fs::write(&tmp, text).map_err(err)?;
     std::fs::rename(&tmp, path).map_err(err)
+}
+
+/// The prior arguments of a design request, linear or planar: a robust objective needs
+/// `--prior-sigma` and refuses `--perturb-sigma`; a point objective refuses `--prior-sigma`
+/// (docs/design.md). Each refusal is a usage error naming its key.
+fn check_prior_args(req: &DesignRequest) -> Result<(), NflocError> {
+    match (req.objective.is_robust(), req.prior_sigma_m, req.perturb_sigma_m) {
+        (true, None, _) => {
+            return Err(NflocError::InvalidArgument {
+                name: "--prior-sigma",
+                message: format!(
+                    "the objective {} designs for a prior: give its --prior-sigma S (metres)",
+                    req.objective
+                ),
+            });
+        }
+        (true, _, Some(_)) => {
+            return Err(NflocError::InvalidArgument {
+                name: "--perturb-sigma",
+                message: format!(
+                    "the objective {} designs for a prior around the assumed positions; --perturb-sigma (one perturbed draw) is for the point objectives",
+                    req.objective
+                ),
+            });
+        }
+        (false, Some(_), _) => {
+            return Err(NflocError::InvalidArgument {
+                name: "--prior-sigma",
+                message: format!(
+                    "the objective {} designs for one position; use a robust-… objective to design for a prior, or --perturb-sigma S for one perturbed draw (the prior(σ) scheme)",
+                    req.objective
+                ),
+            });
+        }
+        _ => {}
+    }
+    Ok(())
+}
+
+/// The delay range the design uses: `--t-max`, or the configured `t_max`; outside
+/// `[0, t_max]` (or non-finite) it is a usage error naming `--t-max`.
+fn design_t_max(req: &DesignRequest, max_delay_s: f64) -> Result<f64, NflocError> {
+    let t_design = req.t_max_s.unwrap_or(max_delay_s);
+    if !(t_design.is_finite() && (0.0..=max_delay_s).contains(&t_design)) {
+        return Err(NflocError::InvalidArgument {
+            name: "--t-max",
+            message: format!("{t_design:e} s is outside [0, {max_delay_s:e}] s (the configured t_max)"),
+        });
+    }
+    Ok(t_design)
 }
