@@ -162,7 +162,9 @@ fn reproduce_runs_every_figure_and_lists_them() {
         assert!(std::fs::read_to_string(d.join(format!("{n}.svg"))).unwrap().contains("<svg"), "{n}.svg");
         for (what, text) in [("index.html", &index), ("README.md", &readme)] {
             assert!(
-                text.contains(&format!("{n}.png")) && text.contains(&format!("{n}.csv")),
+                text.contains(&format!("{n}.png"))
+                    && text.contains(&format!("{n}.csv"))
+                    && text.contains(&format!("{n}.npz")),
                 "{what} lacks {n}"
             );
         }

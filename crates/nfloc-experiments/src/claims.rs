@@ -840,13 +840,17 @@ pub fn report_pages(dir: &Path, rep: &ClaimsReport) -> (String, String) {
         let _ = write!(m, "## {n}\n\n");
         let _ = writeln!(h, "<h2 id=\"{n}\">{n}</h2>");
         if here {
+            // The npz (the same table for numpy) is linked where it was written.
+            let npz = dir.join(format!("{n}.npz")).is_file();
+            let npz_md = if npz { format!(" ([{n}.npz]({n}.npz))") } else { String::new() };
+            let npz_html = if npz { format!(" (<a href=\"{n}.npz\">{n}.npz</a>)") } else { String::new() };
             let _ = write!(
                 m,
-                "![{n}]({n}.png)\n\nData: [{n}.csv]({n}.csv), run record: [{n}.json]({n}.json)\n\n"
+                "![{n}]({n}.png)\n\nData: [{n}.csv]({n}.csv){npz_md}, run record: [{n}.json]({n}.json)\n\n"
             );
             let _ = writeln!(
                 h,
-                "<img src=\"{n}.png\" alt=\"{n}\" width=\"1000\">\n<p>Data: <a href=\"{n}.csv\">{n}.csv</a>, run record: <a href=\"{n}.json\">{n}.json</a></p>"
+                "<img src=\"{n}.png\" alt=\"{n}\" width=\"1000\">\n<p>Data: <a href=\"{n}.csv\">{n}.csv</a>{npz_html}, run record: <a href=\"{n}.json\">{n}.json</a></p>"
             );
             if let Some(t) = run_time(dir, n) {
                 let _ = write!(m, "{}\n\n", md(&t));

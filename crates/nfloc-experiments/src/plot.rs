@@ -864,9 +864,14 @@ fn legend_items(panels: &[Panel], slot: &dyn Fn(&str) -> usize, factorised: bool
             marker: Some((marker(k), s.kind == Kind::Rmse)),
         });
     }
+    // The key to the marker styles names only the kinds that are drawn (a bounds-only figure
+    // such as `near-far` has no RMSE).
+    let drawn = |rmse: bool| panels.iter().flat_map(|p| &p.series).any(|s| (s.kind == Kind::Rmse) == rmse);
     items.push(LegendItem::header(""));
-    items.push(LegendItem::header("solid, filled: RMSE"));
-    if panels.iter().flat_map(|p| &p.series).any(|s| s.kind != Kind::Rmse) {
+    if drawn(true) {
+        items.push(LegendItem::header("solid, filled: RMSE"));
+    }
+    if drawn(false) {
         items.push(LegendItem::header("hollow markers: bounds"));
     }
     items
@@ -1480,6 +1485,29 @@ mod tests {
 
     fn inside_rect(p: (f64, f64), x: (f64, f64), y: (f64, f64)) -> bool {
         p.0 >= x.0 && p.0 <= x.1 && p.1 >= y.0 && p.1 <= y.1
+    }
+
+    #[test]
+    fn the_marker_key_names_only_the_kinds_drawn() {
+        let series = |kind: Kind| Series {
+            name: format!("{kind:?}"),
+            scheme: "a".into(),
+            kind,
+            pts: vec![(1.0, 1.0)],
+        };
+        let key = |kinds: &[Kind]| -> Vec<String> {
+            let panel = Panel { caption: None, series: kinds.iter().map(|&k| series(k)).collect() };
+            legend_items(&[panel], &|_| 0, false)
+                .into_iter()
+                .filter(|i| i.line.is_none())
+                .map(|i| i.text)
+                .collect()
+        };
+        let (rmse, bound) = ("solid, filled: RMSE".to_string(), "hollow markers: bounds".to_string());
+        // A bounds-only figure (near-far) has no RMSE line in its key, an RMSE-only one no bounds line.
+        assert_eq!(key(&[Kind::Bound(BoundKind::Conditional)]), vec![String::new(), bound.clone()]);
+        assert_eq!(key(&[Kind::Rmse]), vec![String::new(), rmse.clone()]);
+        assert_eq!(key(&[Kind::Rmse, Kind::Bound(BoundKind::KnownPilot)]), vec![String::new(), rmse, bound]);
     }
 
     #[test]
