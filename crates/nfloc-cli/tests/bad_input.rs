@@ -283,6 +283,19 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         2,
         "array.rows = 4",
     );
+    let short_tmax = write(&dir, "short-tmax.toml", "[hybrid]\nmax_delay_s = 5e-11\n");
+    add(
+        "figure quantisation with t_max below its largest TTD step (100 ps)",
+        args(&["figure", "quantisation", "--quick", "--config", &short_tmax, "--out", &d("short-tmax-figs")]),
+        2,
+        "hybrid.max_delay_s = 5.00e-11 s is below",
+    );
+    add(
+        "reproduce with t_max below the quantisation figure's largest TTD step (refused before any figure)",
+        args(&["reproduce", "--quick", "--config", &short_tmax, "--out", &d("short-tmax-run")]),
+        2,
+        "hybrid.max_delay_s = 5.00e-11 s is below",
+    );
     add(
         "crb --focus-user beyond K on a planar array",
         args(&["crb", "--config", &planar, "--analog", "ps-focus", "--focus-user", "1"]),

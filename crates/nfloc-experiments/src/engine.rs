@@ -490,6 +490,8 @@ pub fn run_figure_until(
     let abort_after = test_abort_after()?;
     let (spec, plan, units) = spec_for(fig, config, opts);
     config.setup()?;
+    // What the figure itself needs of the base, before any unit runs (a usage error).
+    experiment.check_config(config)?;
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let path = parts_path(dir, fig);
     let mut done = BTreeMap::new();
@@ -928,6 +930,10 @@ pub fn reproduce(
     dir: &Path,
     mut on_done: impl FnMut(&FigureReport),
 ) -> Result<Vec<FigureReport>, ExperimentError> {
+    // Every figure's own needs of the base first: a usage error before hours of other figures.
+    for f in Figure::ALL {
+        f.experiment().check_config(config)?;
+    }
     let mut reps = Vec::new();
     for f in Figure::ALL {
         let r = run_figure(f, config, opts, dir)?;

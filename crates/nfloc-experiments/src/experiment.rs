@@ -336,6 +336,13 @@ pub trait Experiment: Sync {
         0
     }
 
+    /// What this figure needs of the base configuration beyond [`Config::setup`], checked by
+    /// the engine before any unit runs (default: nothing). An `Err` is a usage error naming the
+    /// key to change.
+    fn check_config(&self, _config: &Config) -> Result<(), NflocError> {
+        Ok(())
+    }
+
     /// Runs one unit.
     fn run_unit(&self, cx: &UnitContext, unit: &Unit) -> Result<Vec<Row>, NflocError>;
 

@@ -203,6 +203,22 @@ impl Experiment for Quantisation {
         out
     }
 
+    /// The TTD steps swept are the figure's, not the configuration's `ttd_step_s`: a base whose
+    /// `t_max` is below the largest of them is refused naming the key that has to change.
+    fn check_config(&self, config: &Config) -> Result<(), NflocError> {
+        let largest_s = STEPS_PS[STEPS_PS.len() - 1] * 1e-12;
+        if config.hybrid.max_delay_s < largest_s {
+            return Err(NflocError::InvalidConfig(format!(
+                "hybrid.max_delay_s = {} s is below the quantisation figure's largest TTD step \
+                 ({} ps): the figure needs hybrid.max_delay_s ≥ {} s",
+                nfloc::limits::format_sig(config.hybrid.max_delay_s),
+                STEPS_PS[STEPS_PS.len() - 1],
+                nfloc::limits::format_sig(largest_s)
+            )));
+        }
+        Ok(())
+    }
+
     fn run_unit(&self, cx: &UnitContext, unit: &Unit) -> Result<Vec<Row>, NflocError> {
         let id = QuantScheme::ALL[unit.scheme];
         let setup = setup_for(cx.base)?;
