@@ -378,6 +378,13 @@ pub fn format_estimate(bytes: u64) -> String {
 
 /// A positive number with 3 significant digits: `34.0`, `8.00`, `512`, `3.20e16`.
 pub fn format_sig(v: f64) -> String {
+    format_sig_n(v, 3)
+}
+
+/// A number with `digits` (≥ 1) significant digits: fixed-point for magnitudes in
+/// `[1e-3, 1e5)` (`1.013`, `27.43`, `5558` with 4 digits), scientific beyond (`7.929e10`).
+pub fn format_sig_n(v: f64, digits: usize) -> String {
+    let digits = digits.max(1);
     if !v.is_finite() {
         return format!("{v}");
     }
@@ -385,10 +392,11 @@ pub fn format_sig(v: f64) -> String {
     if a == 0.0 {
         "0".to_string()
     } else if !(1e-3..1e5).contains(&a) {
-        format!("{v:.2e}")
+        let mantissa = digits - 1;
+        format!("{v:.mantissa$e}")
     } else {
-        // Three significant digits: as many decimals as the magnitude leaves.
-        let decimals = (2 - a.log10().floor() as i32).max(0) as usize;
+        // As many decimals as the magnitude leaves.
+        let decimals = (digits as i32 - 1 - a.log10().floor() as i32).max(0) as usize;
         format!("{v:.decimals$}")
     }
 }
@@ -473,5 +481,18 @@ mod tests {
         assert_eq!(format_sig(12345.0), "12345");
         assert_eq!(format_sig(0.0), "0");
         assert_eq!(format_duration(7200.0), "about 2.00 h of one core");
+    }
+
+    #[test]
+    fn four_significant_digits_for_the_locate_table() {
+        // The efficiency and ms/trial columns of `nfloc locate`.
+        assert_eq!(format_sig_n(1.0134, 4), "1.013");
+        assert_eq!(format_sig_n(27.426, 4), "27.43");
+        assert_eq!(format_sig_n(5558.3, 4), "5558");
+        assert_eq!(format_sig_n(0.52301, 4), "0.5230");
+        assert_eq!(format_sig_n(79288029842.052, 4), "7.929e10");
+        assert_eq!(format_sig_n(0.0, 4), "0");
+        assert_eq!(format_sig_n(f64::INFINITY, 4), "inf");
+        assert_eq!(format_sig_n(3.2e16, 3), format_sig(3.2e16));
     }
 }

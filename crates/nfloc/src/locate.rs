@@ -6,6 +6,7 @@ use hybrid_array::{AnalogConfig, Combiner};
 use nf_channel::{Polar, Snr, trial_rng};
 use serde_json::json;
 
+use crate::limits::format_sig_n;
 use crate::{NflocError, Setup};
 
 /// One SNR point of `nfloc locate`.
@@ -159,15 +160,15 @@ pub fn locate_header() -> String {
 pub fn locate_line(r: &LocateRow) -> String {
     let s = &r.summary;
     format!(
-        "{:>8.2} {:>7} {:>12.3e} {:>12.3e} {:>12.3e} {:>8.3} {:>9.4} {:>10.2}",
+        "{:>8.2} {:>7} {:>12.3e} {:>12.3e} {:>12.3e} {:>8} {:>9.4} {:>10}",
         r.snr_db,
         s.trials,
         s.rmse_m,
         s.peb_conditional_m,
         s.peb_known_pilot_m,
-        s.efficiency,
+        format_sig_n(s.efficiency, 4),
         s.outlier_fraction,
-        s.seconds_per_trial * 1e3
+        format_sig_n(s.seconds_per_trial * 1e3, 4)
     )
 }
 
@@ -355,17 +356,21 @@ pub fn pilot_locate_header() -> String {
 pub fn pilot_locate_line(r: &PilotLocateRow) -> String {
     let s = &r.summary;
     let mut line = format!(
-        "{:>8.2} {:>7} {:>12.3e} {:>12.3e} {:>8.3}",
+        "{:>8.2} {:>7} {:>12.3e} {:>12.3e} {:>8}",
         r.snr_db,
         s.trials,
         s.rmse_m,
         r.own().user_mean_m,
-        r.efficiency()
+        format_sig_n(r.efficiency(), 4)
     );
     for b in &r.bounds {
         line.push_str(&format!(" {:>15.3e}", b.user_mean_m));
     }
-    line.push_str(&format!(" {:>9.4} {:>10.2}", s.period_miss_fraction, s.seconds_per_trial * 1e3));
+    line.push_str(&format!(
+        " {:>9.4} {:>10}",
+        s.period_miss_fraction,
+        format_sig_n(s.seconds_per_trial * 1e3, 4)
+    ));
     line
 }
 
@@ -416,15 +421,15 @@ impl PlanarLocateRow {
 pub fn planar_locate_line(r: &PlanarLocateRow) -> String {
     let s = &r.summary;
     format!(
-        "{:>8.2} {:>7} {:>12.3e} {:>12.3e} {:>12.3e} {:>8.3} {:>9.4} {:>10.2}",
+        "{:>8.2} {:>7} {:>12.3e} {:>12.3e} {:>12.3e} {:>8} {:>9.4} {:>10}",
         r.snr_db,
         s.trials,
         s.rmse_m,
         s.peb_conditional_m,
         s.peb_known_pilot_m,
-        s.efficiency,
+        format_sig_n(s.efficiency, 4),
         s.outlier_fraction,
-        s.seconds_per_trial * 1e3
+        format_sig_n(s.seconds_per_trial * 1e3, 4)
     )
 }
 
