@@ -167,7 +167,7 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
     let p = write(&dir, "k-ge-nd.toml", "[hybrid]\nrf_chains = 2\nttds_per_chain = 16\n");
     add("K >= N_d for localisation", args(&["locate", "--config", &p, "--trials", "1"]), 2, "RF chains");
 
-    // --- planar configurations where only the bounds are 3-D so far (docs/model.md §10) ---
+    // --- planar configurations where a computation is not 3-D yet (docs/model.md §10) ---
     let planar = write(
         &dir,
         "planar.toml",

@@ -198,7 +198,9 @@ impl Scenario {
     /// builds anything), then validates and builds the scenario.
     fn new(config: Config) -> PyResult<Self> {
         check_limits(&config, Workload::Bounds { rows: 1 })?;
-        let setup = config.setup().py()?;
+        let setup = config
+            .setup_for("the Python package (3-D so far in the CLI only: `nfloc crb`, `locate` and `design`)")
+            .py()?;
         Ok(Self { config, setup })
     }
 }

@@ -65,6 +65,14 @@ def test_bad_dict():
         nfloc.Scenario.from_dict([1, 2])
 
 
+def test_a_planar_array_is_refused_naming_array_rows():
+    # Planar arrays are 3-D in the CLI only so far: the package says so, naming the key.
+    planar = {"array": {"elements": 32, "rows": 4}, "hybrid": {"rf_chains": 8, "ttds_per_chain": 4}}
+    with pytest.raises(ValueError) as e:
+        nfloc.Scenario.from_dict(planar)
+    assert "array.rows = 4" in str(e.value) and "Python package" in str(e.value), str(e.value)
+
+
 def test_size_limit_before_anything_is_built(cli_error, tmp_path, monkeypatch):
     p = tmp_path / "huge.toml"
     p.write_text("[band]\nsubcarriers = 100000000\n")

@@ -209,10 +209,12 @@ impl Config {
     }
 
     /// Validates every value and builds the linear scenario (docs/model.md §1–§9). A planar
-    /// configuration (`array.rows ≥ 2`) is refused with [`NflocError::PlanarUnsupported`]:
-    /// only the bounds take it ([`Config::planar_setup`]).
+    /// configuration (`array.rows ≥ 2`) is refused with [`NflocError::PlanarUnsupported`]: the
+    /// computations that take it build [`Config::planar_setup`] instead.
     pub fn setup(&self) -> Result<Setup, NflocError> {
-        self.setup_for("this computation (only the bounds of `nfloc crb` are 3-D so far)")
+        self.setup_for(
+            "this computation (3-D so far: `nfloc crb`, `locate` and `design`, and the `planar` and `near-far` figures)",
+        )
     }
 
     /// [`Config::setup`] with `what` (the command or computation that needs a linear array) in the
