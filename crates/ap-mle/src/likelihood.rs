@@ -146,6 +146,12 @@ pub struct UserLikelihood {
     many_ad: Vec<c64>,
     many_at: Vec<c64>,
     many_ra: Vec<c64>,
+    /// [`UserLikelihood::value_grad_hess`]: per element `[∂²e/∂d², ∂²e/∂d∂θ, ∂²e/∂θ²]` of the
+    /// excess distance `e_n = d_n − d`, the block `[s̄, ∂_d s̄, ∂_θ s̄]` of one subcarrier and its
+    /// product with `R_m`.
+    second: Vec<[f64; 3]>,
+    block: Vec<c64>,
+    rblock: Vec<c64>,
 }
 
 impl UserLikelihood {
@@ -311,6 +317,128 @@ impl UserLikelihood {
     }
 }
 
+/// Whether [`UserLikelihood::value_grad_hess`] applies to `comb`: `N_d >` [`SMALL_MATVEC`] (the
+/// dense path) and one element per chain, so that `Q_m` is diagonal and the second derivatives
+/// of `Q_m b` are element-wise weights of `Q_m b` itself (docs/decisions.md entry 68).
+pub(crate) fn has_analytic_hessian(comb: &Combiner) -> bool {
+    let part = comb.partition();
+    part.rf_chains() > SMALL_MATVEC && part.elements_per_chain() == 1
+}
+
+impl UserLikelihood {
+    /// The value `f = Σ_m f_m`, `f_m = q_m / n_m`, `q_m = s̄ᴴ R_m s̄`, `n_m = s̄ᴴ s̄`, its gradient
+    /// `[∂f/∂d, ∂f/∂θ]` and its exact Hessian in `(d, θ)` (docs/model.md §6), from one product
+    /// `R_m [s̄, ∂_d s̄, ∂_θ s̄]` per subcarrier:
+    ///
+    /// `f_i = (q_i − f n_i)/n`, `f_ij = (q_ij − f_i n_j − f_j n_i − f n_ij)/n` per subcarrier, with
+    /// `q_i = 2Re(∂_i s̄ᴴ R s̄)`, `n_i = 2Re(∂_i s̄ᴴ s̄)`,
+    /// `q_ij = 2Re(∂_ij s̄ᴴ R s̄ + ∂_i s̄ᴴ R ∂_j s̄)`, `n_ij = 2Re(∂_ij s̄ᴴ s̄ + ∂_i s̄ᴴ ∂_j s̄)`.
+    ///
+    /// `s̄ = P⊥ Q_m b`, `b_n = exp(−jk_m e_n)`, `e_n = d_n − d` (the common phase and amplitude
+    /// drop out of `f`), so `∂_i b = −jk e_i b` and `∂_ij b = (−jk e_ij − k² e_i e_j) b` with
+    /// `e_d = ∂d_n/∂d − 1`, `e_θ = ∂d_n/∂θ`, `e_dd = (1 − (∂d_n/∂d)²)/d_n`,
+    /// `e_dθ = −r_n² cos θ (r_n − d sin θ)/d_n³`, `e_θθ = (r_n d sin θ − e_θ²)/d_n`. With
+    /// `Q_m` diagonal (see [`has_analytic_hessian`]) `∂_ij (Q_m b) = (−jk e_ij − k² e_i e_j) ∘ Q_m b`,
+    /// and `∂_ij s̄ᴴ R s̄ = (∂_ij Q_m b)ᴴ P⊥ R s̄`, `∂_ij s̄ᴴ s̄ = (∂_ij Q_m b)ᴴ s̄`.
+    ///
+    /// # Panics
+    /// If [`has_analytic_hessian`] is false for `comb`.
+    #[track_caller]
+    pub(crate) fn value_grad_hess(
+        &mut self,
+        ula: &Ula,
+        comb: &Combiner,
+        obs: &Observation,
+        user: Polar,
+        proj: &Projector,
+    ) -> (f64, [f64; 2], [[f64; 2]; 2]) {
+        assert!(has_analytic_hessian(comb), "the analytic Hessian needs a diagonal Q_m with N_d > 16");
+        self.geom.update(ula, user);
+        comb.combine_user(&self.geom, RangeColumn::Curvature, &mut self.steer, &mut self.scratch);
+        let nd = comb.partition().rf_chains();
+        let (d, (sn, cs)) = (user.range_m, user.angle_rad.sin_cos());
+        self.second.clear();
+        self.second.extend((0..nd).map(|n| {
+            let (r, dn) = (ula.position_m(n), self.geom.dist_m[n]);
+            let (ed, et) = (self.geom.ddist_drange_curvature[n], self.geom.ddist_dangle_m[n]);
+            [-ed * (2.0 + ed) / dn, -r * r * cs * (r - d * sn) / (dn * dn * dn), (r * d * sn - et * et) / dn]
+        }));
+        self.block.resize(3 * nd, c64::new(0.0, 0.0));
+        self.rblock.resize(3 * nd, c64::new(0.0, 0.0));
+        self.ra.resize(nd, c64::new(0.0, 0.0));
+        let (mut f, mut g, mut h) = (0.0, [0.0; 2], [[0.0; 2]; 2]);
+        for (m, &freq) in comb.frequencies_hz().iter().enumerate() {
+            let k = wavenumber(freq);
+            let kc = c64::new(0.0, -k);
+            let (a, rest) = self.block.split_at_mut(nd);
+            let (ad, at) = rest.split_at_mut(nd);
+            a.copy_from_slice(self.steer.phasor(m));
+            for (x, z) in ad.iter_mut().zip(self.steer.range_weighted(m)) {
+                *x = z * kc;
+            }
+            for (x, z) in at.iter_mut().zip(self.steer.angle_weighted(m)) {
+                *x = z * kc;
+            }
+            proj.apply(m, a);
+            proj.apply(m, ad);
+            proj.apply(m, at);
+            let n: f64 = a.iter().map(|z| z.norm_sqr()).sum();
+            if !(n > 0.0) {
+                continue;
+            }
+            faer::linalg::matmul::matmul(
+                faer::MatMut::from_column_major_slice_mut(&mut self.rblock, nd, 3),
+                faer::Accum::Replace,
+                obs.covariance(m).as_ref(),
+                faer::MatRef::from_column_major_slice(&self.block, nd, 3),
+                c64::new(1.0, 0.0),
+                faer::Par::Seq,
+            );
+            let (blk, rblk) = (&self.block, &self.rblock);
+            let col = |j: usize| &blk[j * nd..(j + 1) * nd];
+            let rcol = |j: usize| &rblk[j * nd..(j + 1) * nd];
+            let fm = dot(col(0), rcol(0)).re / n;
+            let qi = [2.0 * dot(col(1), rcol(0)).re, 2.0 * dot(col(2), rcol(0)).re];
+            let ni = [2.0 * dot(col(1), col(0)).re, 2.0 * dot(col(2), col(0)).re];
+            let fi = [(qi[0] - fm * ni[0]) / n, (qi[1] - fm * ni[1]) / n];
+            // P⊥ R s̄ for the second-derivative terms (P⊥ s̄ = s̄ already).
+            self.ra.copy_from_slice(rcol(0));
+            proj.apply(m, &mut self.ra);
+            // Σ_n conj(ψ_n q0_n) x_n for the three weights ψ = −jk e_ij − k² e_i e_j.
+            let q0 = self.steer.phasor(m);
+            let (mut sr, mut sa) = ([c64::new(0.0, 0.0); 3], [c64::new(0.0, 0.0); 3]);
+            let k2 = k * k;
+            for n_el in 0..nd {
+                let (g1, g2) = (self.geom.ddist_drange_curvature[n_el], self.geom.ddist_dangle_m[n_el]);
+                let e2 = self.second[n_el];
+                let psi = [
+                    c64::new(-k2 * g1 * g1, -k * e2[0]),
+                    c64::new(-k2 * g1 * g2, -k * e2[1]),
+                    c64::new(-k2 * g2 * g2, -k * e2[2]),
+                ];
+                let (u, x, y) = (q0[n_el], self.ra[n_el], col(0)[n_el]);
+                for ((p, r), s) in psi.iter().zip(&mut sr).zip(&mut sa) {
+                    let w = (p * u).conj();
+                    *r += w * x;
+                    *s += w * y;
+                }
+            }
+            // (i, j) = (d, d), (d, θ), (θ, θ): second-derivative index 0, 1, 2.
+            for (t, (i, j)) in [(0usize, 0usize), (0, 1), (1, 1)].into_iter().enumerate() {
+                let qij = 2.0 * (sr[t].re + dot(col(1 + i), rcol(1 + j)).re);
+                let nij = 2.0 * (sa[t].re + dot(col(1 + i), col(1 + j)).re);
+                let fij = (qij - fi[i] * ni[j] - fi[j] * ni[i] - fm * nij) / n;
+                h[i][j] += fij;
+            }
+            f += fm;
+            g[0] += fi[0];
+            g[1] += fi[1];
+        }
+        h[1][0] = h[0][1];
+        (f, g, h)
+    }
+}
+
 /// `J(η) = Σ_m tr(P[S_m(η)] R_m)` for all users at once (docs/model.md §6).
 pub fn concentrated_log_likelihood(
     ula: &Ula,
@@ -363,6 +491,76 @@ mod tests {
         .unwrap();
         let comb = Combiner::new(analog, sc.band());
         (sc, comb)
+    }
+
+    /// [`UserLikelihood::value_grad_hess`] on a fully digital array (`N_d = 64`), with and without
+    /// a user projected out, near the users and away from them:
+    /// - value and gradient equal [`UserLikelihood::value_grad`]'s to 1e-12 (relative, and of
+    ///   `|∇|` per entry): the same formulas, a 3-column product instead of a GEMV;
+    /// - the Hessian equals central differences of the analytic gradient, steps `h_d = 1e-5 d`,
+    ///   `h_θ = 1e-4 λ/D`, and half those, Richardson-extrapolated, to
+    ///   `1e-6 max(√|H_ii H_jj|, |H_ij|)` per entry `(i, j)` (a scale independent of units). The
+    ///   extrapolated truncation error is `O(h⁴)` relative to the scale on which `f` varies (from
+    ///   a fraction of a beamwidth near the projected-out user's null to `d` in range), < 1e-8; the
+    ///   rounding ≈ 1e-16 |∇| / h ≈ 1e-11 of the scale. Plain differences at `h` missed by
+    ///   2.3e-6 relative next to the null (the tolerance is not met by truncation alone).
+    #[test]
+    fn analytic_hessian_matches_central_differences() {
+        let digital = AnalogConfig::fully_digital(64).unwrap();
+        let (sc, comb) = scene(64, &digital);
+        assert!(has_analytic_hessian(&comb));
+        let obs = crate::synthesize(&sc, &comb, &mut trial_rng(2, 0));
+        let nd = comb.partition().rf_chains();
+        let beam = nf_channel::SPEED_OF_LIGHT_M_PER_S / comb.frequencies_hz()[2] / sc.ula().aperture_m();
+        // Near user 0, away from both, and near (not at: there s̄ = 0) the user projected out.
+        let pts = [
+            Polar::new(1.19, 0.351),
+            Polar::new(1.21, 0.349),
+            Polar::new(0.9, -0.1),
+            Polar::new(1.62, -0.302),
+        ];
+        for proj in
+            [Projector::identity(nd), Projector::complement_of(sc.ula(), &comb, &sc.users()[1..]).unwrap()]
+        {
+            for &p in &pts {
+                let mut ev = UserLikelihood::new();
+                let (f, g, h) = ev.value_grad_hess(sc.ula(), &comb, &obs, p, &proj);
+                let (f1, g1) = UserLikelihood::new().value_grad(sc.ula(), &comb, &obs, p, &proj);
+                assert!((f - f1).abs() <= 1e-12 * f1.abs(), "value {f} vs {f1}");
+                let scale = g1[0].hypot(g1[1]);
+                for i in 0..2 {
+                    assert!((g[i] - g1[i]).abs() <= 1e-12 * scale, "gradient {g:?} vs {g1:?}");
+                }
+                let mut grad =
+                    |d: f64, t: f64| ev.value_grad(sc.ula(), &comb, &obs, Polar::new(d, t), &proj).1;
+                // Row i of the difference Hessian: the gradient differenced along coordinate i.
+                let mut diff = |hd: f64, ht: f64| {
+                    let (gdp, gdm) = (grad(p.range_m + hd, p.angle_rad), grad(p.range_m - hd, p.angle_rad));
+                    let (gtp, gtm) = (grad(p.range_m, p.angle_rad + ht), grad(p.range_m, p.angle_rad - ht));
+                    [
+                        [(gdp[0] - gdm[0]) / (2.0 * hd), (gdp[1] - gdm[1]) / (2.0 * hd)],
+                        [(gtp[0] - gtm[0]) / (2.0 * ht), (gtp[1] - gtm[1]) / (2.0 * ht)],
+                    ]
+                };
+                let (hd, ht) = (1e-5 * p.range_m, 1e-4 * beam);
+                let (coarse, fine) = (diff(hd, ht), diff(0.5 * hd, 0.5 * ht));
+                for i in 0..2 {
+                    for j in 0..2 {
+                        // Richardson: (4 D(h/2) − D(h))/3 cancels the O(h²) term.
+                        let fd = (4.0 * fine[i][j] - coarse[i][j]) / 3.0;
+                        // An indefinite H (near the projected-out user) can have |H_ij| > √|H_ii H_jj|.
+                        let tol = 1e-6 * (h[i][i] * h[j][j]).abs().sqrt().max(h[i][j].abs());
+                        assert!(
+                            (h[i][j] - fd).abs() <= tol,
+                            "{p:?}, rank {}: H[{i}][{j}] = {:e} vs differences {:e} (tol {tol:e})",
+                            proj.rank(),
+                            h[i][j],
+                            fd
+                        );
+                    }
+                }
+            }
+        }
     }
 
     /// The batched evaluation against one [`UserLikelihood::value_grad`] per point, with and

@@ -14,8 +14,9 @@
 //! Table I): it is a heuristic that only proposes candidates; the refinement uses the exact model.
 //!
 //! **Refinement.** Damped Newton in `(d, θ)` on the exact per-user likelihood with its analytic
-//! gradient and a central-difference Hessian of the gradient, steps limited to a quarter
-//! beamwidth in angle and a quarter of the range, backtracking until the likelihood increases.
+//! gradient and a central-difference Hessian of the gradient (for a fully digital array the exact
+//! analytic Hessian, docs/decisions.md entry 68), steps limited to a quarter beamwidth in angle
+//! and a quarter of the range, backtracking until the likelihood increases.
 
 use std::sync::Arc;
 
@@ -524,8 +525,10 @@ pub struct Refined {
 /// coordinates `(w, θ)` with `w = 1/d`: range rings are about uniform in `1/d` (docs/model.md §6), so the
 /// likelihood is far closer to quadratic in `w` than in `d` and Newton takes few steps from a
 /// coarse ring. The Hessian is a central difference of the analytic gradient
-/// (`∂f/∂w = −d² ∂f/∂d`) at every iterate; a step is limited to a quarter beamwidth in angle and a
-/// factor 2 in range, and halved until the likelihood does not decrease.
+/// (`∂f/∂w = −d² ∂f/∂d`) at every iterate (for a diagonal `Q_m` with `N_d > 16`, the fully
+/// digital array, the exact Hessian instead: docs/decisions.md entry 68); a step is limited to a
+/// quarter beamwidth in angle and a factor 2 in range, and halved until the likelihood does not
+/// decrease.
 #[allow(clippy::too_many_arguments)]
 pub fn refine(
     ev: &mut UserLikelihood,
@@ -537,6 +540,9 @@ pub fn refine(
     start: Polar,
     params: &SearchParams,
 ) -> Refined {
+    if crate::likelihood::has_analytic_hessian(comb) {
+        return refine_analytic(ev, ula, comb, obs, proj, region, start, params);
+    }
     let lam = SPEED_OF_LIGHT_M_PER_S / comb.frequencies_hz()[comb.subcarriers() / 2];
     let beam = lam / ula.aperture_m().max(ula.spacing_m());
     let mut x = region.clamp(start);
@@ -592,6 +598,82 @@ pub fn refine(
                 x = cand;
                 f = fc;
                 g = gc;
+                accepted = true;
+                if moved_t < params.angle_tol_rad && moved_d < params.range_tol_rel * x.range_m {
+                    return Refined { position: x, value: f, iterations: it };
+                }
+                break;
+            }
+            sw *= 0.5;
+            st *= 0.5;
+        }
+        if !accepted {
+            break;
+        }
+    }
+    Refined { position: x, value: f, iterations: it }
+}
+
+/// [`refine`] for the fully digital (dense, diagonal `Q_m`) path: the same damped Newton
+/// iteration, step limits and stopping rule, with the exact Hessian of
+/// [`UserLikelihood::value_grad_hess`] instead of central differences, so that each iterate costs
+/// one product `R_m [s̄, ∂_d s̄, ∂_θ s̄]` per subcarrier (docs/decisions.md entry 68). In
+/// `w = 1/d`: `∂f/∂w = −d² f_d`, `∂²f/∂w² = 2d³ f_d + d⁴ f_dd`, `∂²f/∂w∂θ = −d² f_dθ`.
+#[allow(clippy::too_many_arguments)]
+fn refine_analytic(
+    ev: &mut UserLikelihood,
+    ula: &Ula,
+    comb: &Combiner,
+    obs: &Observation,
+    proj: &Projector,
+    region: &SearchRegion,
+    start: Polar,
+    params: &SearchParams,
+) -> Refined {
+    let lam = SPEED_OF_LIGHT_M_PER_S / comb.frequencies_hz()[comb.subcarriers() / 2];
+    let beam = lam / ula.aperture_m().max(ula.spacing_m());
+    let mut x = region.clamp(start);
+    // (f, ∇f, H) in (w, θ).
+    let eval = |ev: &mut UserLikelihood, p: Polar| -> (f64, [f64; 2], [f64; 3]) {
+        let (f, g, h) = ev.value_grad_hess(ula, comb, obs, p, proj);
+        let d = p.range_m;
+        let d2 = d * d;
+        (f, [-d2 * g[0], g[1]], [2.0 * d2 * d * g[0] + d2 * d2 * h[0][0], -d2 * h[0][1], h[1][1]])
+    };
+    let (mut f, mut g, mut h) = eval(ev, x);
+    let mut it = 0;
+    while it < params.max_newton {
+        it += 1;
+        let w = 1.0 / x.range_m;
+        let at = |w: f64, t: f64| region.clamp(Polar::new(1.0 / w, t));
+        let [hww, hwt, htt] = h;
+        let det = hww * htt - hwt * hwt;
+        // Maximisation: Newton needs H negative definite.
+        let (mut sw, mut st) = if hww < 0.0 && htt < 0.0 && det > 0.0 {
+            (-(htt * g[0] - hwt * g[1]) / det, -(-hwt * g[0] + hww * g[1]) / det)
+        } else {
+            // Gradient ascent scaled by the diagonal curvature magnitudes.
+            (g[0] / hww.abs().max(1e-300), g[1] / htt.abs().max(1e-300))
+        };
+        let (max_t, max_w) = (0.25 * beam / x.angle_rad.cos().max(0.05), 0.5 * w);
+        let s = (sw.abs() / max_w).max(st.abs() / max_t).max(1.0);
+        sw /= s;
+        st /= s;
+        let mut accepted = false;
+        for _ in 0..30 {
+            if (sw / w).abs() < params.range_tol_rel && st.abs() < params.angle_tol_rad {
+                // Below the tolerances: converged (backtracking further would compare rounding).
+                return Refined { position: x, value: f, iterations: it };
+            }
+            let cand = at(w + sw, x.angle_rad + st);
+            let (fc, gc, hc) = eval(ev, cand);
+            if fc >= f {
+                let moved_t = (cand.angle_rad - x.angle_rad).abs();
+                let moved_d = (cand.range_m - x.range_m).abs();
+                x = cand;
+                f = fc;
+                g = gc;
+                h = hc;
                 accepted = true;
                 if moved_t < params.angle_tol_rad && moved_d < params.range_tol_rel * x.range_m {
                     return Refined { position: x, value: f, iterations: it };

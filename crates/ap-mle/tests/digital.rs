@@ -1,6 +1,7 @@
-//! The large-`N_d` path of Algorithm 1 (a fully digital array, `N_d > 16`): batched Hessian
-//! probes and Hermitian sample covariances (docs/decisions.md entry 63) against the estimates
-//! the estimator gave before them.
+//! The large-`N_d` path of Algorithm 1 (a fully digital array, `N_d > 16`): Hermitian sample
+//! covariances (docs/decisions.md entry 63) and the refinement's exact analytic Hessian (entry
+//! 68; it replaced the batched difference probes of entry 63) against the estimates the
+//! estimator gave before either.
 
 use ap_mle::{ApParams, Localizer, SearchRegion, synthesize};
 use hybrid_array::{AnalogConfig, Combiner};
@@ -32,11 +33,15 @@ const BEFORE: [[(u64, u64); 2]; 6] = [
     [(0x3ff36723ace5f849, 0x3fd66506b6b2b95c), (0x3ff9f676bdd9a900, 0xbfd3356905c3ed15)],
 ];
 
-/// The estimates equal those of the code before the change to within the refinement's own
-/// tolerances: the objective is the same up to rounding (~1e-15 relative), so the converged points
-/// can differ only by the slack that the stopping rule leaves, steps below `angle_tol_rad = 1e-9`
-/// rad and `range_tol_rel = 1e-8` of the range. We allow ten of each: 1e-8 rad and 1e-7 relative.
-/// A different winning candidate (a different local maximum) would be off by centimetres.
+/// The estimates equal those of the code before the changes to within the refinement's own
+/// tolerances: the objective is the same up to rounding (~1e-15 relative) and Newton converges to
+/// the same maximum whatever Hessian it steps with, so the converged points can differ only by
+/// the slack that the stopping rule leaves each run: it stops when a step (taken or not) is below
+/// `angle_tol_rad = 1e-9` rad and `range_tol_rel = 1e-8` of the range, so two runs differ by less
+/// than twice that, 2e-9 rad and 2e-8 relative (the bound was ten tolerances, 1e-8 rad and 1e-7,
+/// before the analytic Hessian). Measured: 2.34e-9 relative and 3.14e-11 rad with the analytic
+/// Hessian (1.83e-8 and 1.95e-10 with the difference probes). A different winning candidate (a
+/// different local maximum) would be off by centimetres.
 #[test]
 fn digital_estimates_equal_those_before_the_batched_path() {
     let (sc, comb) = digital();
@@ -59,7 +64,7 @@ fn digital_estimates_equal_those_before_the_batched_path() {
             let (d0, th0) = (f64::from_bits(d), f64::from_bits(th));
             let (dd, dt) = ((p.range_m - d0).abs() / d0, (p.angle_rad - th0).abs());
             worst = (worst.0.max(dd), worst.1.max(dt));
-            assert!(dd <= 1e-7 && dt <= 1e-8, "trial {t}: {p:?} vs before ({d0}, {th0})");
+            assert!(dd <= 2e-8 && dt <= 2e-9, "trial {t}: {p:?} vs before ({d0}, {th0})");
         }
     }
     eprintln!("largest change: range {:.3e} relative, angle {:.3e} rad", worst.0, worst.1);
