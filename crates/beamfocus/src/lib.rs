@@ -36,6 +36,7 @@ mod alternating;
 mod context;
 mod design;
 mod error;
+mod kernel;
 mod objective;
 mod robust;
 mod schemes;

@@ -36,7 +36,8 @@ use nf_channel::{Band, Cartesian, Cartesian3, PlanarScenario, Polar, Spherical, 
 use rayon::prelude::*;
 
 use crate::context::{Point, Undefined, Workspace, invert2, invert3, ttd_phasor, unpack3};
-use crate::design::max_envelope;
+use crate::design::{EnvelopeGrid, max_envelope_on};
+use crate::kernel::PsKernel;
 use crate::{
     Design, DesignContext, DesignError, DesignInfo, DesignOptions, Objective, ObjectiveGradient,
     PlanarPositionedDesign, PositionedDesign, Setup, TtdUpdate, split_focus, split_focus_planar,
@@ -724,12 +725,6 @@ impl RobustContext {
         });
     }
 
-    /// Forward map of every sample for new phases (delays unchanged).
-    fn forward(&self, ps: &[c64], wss: &mut [Workspace]) {
-        let base = self.base();
-        self.samples.par_iter().zip(wss.par_iter_mut()).for_each(|(c, ws)| c.forward(base, ps, ws));
-    }
-
     /// The loss from every sample's `y`; with `grad`, also every sample's `g = ∂ℓ/∂ȳ`.
     fn eval(&self, wss: &mut [Workspace], grad: bool) -> Result<f64, Undefined> {
         let bound = self.bound();
@@ -970,18 +965,52 @@ impl RobustContext {
     }
 }
 
-/// The robust objective as a function of the phase shifters, delays fixed (for manifold-opt).
+/// The robust objective as a function of the phase shifters, delays fixed (for manifold-opt):
+/// each sample's forward map and adjoint through its [`PsKernel`] (bit for bit those of
+/// [`DesignContext::forward`] and [`DesignContext::backward_ps`]).
 struct RobustProblem<'a> {
     ctx: &'a RobustContext,
+    kernels: Vec<PsKernel>,
     wss: Vec<Workspace>,
+}
+
+impl<'a> RobustProblem<'a> {
+    fn new(ctx: &'a RobustContext, wss: &[Workspace]) -> Self {
+        let base = ctx.base();
+        let kernels =
+            ctx.samples.par_iter().zip(wss).map(|(c, ws)| PsKernel::new(c, base, &ws.tau)).collect();
+        Self { ctx, kernels, wss: wss.to_vec() }
+    }
+
+    /// `Σ_s egrad_s`, summed in sample order (as [`RobustContext::backward_ps`]).
+    fn backward_ps(&mut self) -> Vec<c64> {
+        let n = self.ctx.partition().elements();
+        let per: Vec<Vec<c64>> = self
+            .kernels
+            .par_iter_mut()
+            .zip(&self.wss)
+            .map(|(k, ws)| {
+                let mut e = vec![ZERO; n];
+                k.backward(&ws.g, &mut e);
+                e
+            })
+            .collect();
+        let mut out = vec![ZERO; n];
+        for e in &per {
+            for (o, v) in out.iter_mut().zip(e) {
+                *o += v;
+            }
+        }
+        out
+    }
 }
 
 impl Problem<c64> for RobustProblem<'_> {
     fn cost_and_egrad(&mut self, x: &[c64], egrad: &mut [c64]) -> f64 {
-        self.ctx.forward(x, &mut self.wss);
+        self.kernels.par_iter_mut().zip(self.wss.par_iter_mut()).for_each(|(k, ws)| k.forward(x, &mut ws.y));
         match self.ctx.eval(&mut self.wss, true) {
             Ok(l) => {
-                egrad.copy_from_slice(&self.ctx.backward_ps(&mut self.wss));
+                egrad.copy_from_slice(&self.backward_ps());
                 l
             }
             Err(_) => {
@@ -1029,7 +1058,7 @@ impl<'a> RobustState<'a> {
                 .and_then(|s| s.grad_norm_rel(1e-9))
                 .and_then(|s| s.rel_cost_change(1e-12))?,
         );
-        let mut prob = RobustProblem { ctx: self.ctx, wss: self.wss.clone() };
+        let mut prob = RobustProblem::new(self.ctx, &self.wss);
         let sol = solver.solve(&ComplexCircle::new(self.point.ps.len()), &mut prob, &self.point.ps)?;
         if sol.cost < self.loss {
             self.point.ps = sol.point;
@@ -1058,6 +1087,7 @@ impl<'a> RobustState<'a> {
         let freqs = c0.frequencies().to_vec();
         let t_max = ctx.max_delay_s();
         let nc = cols.len();
+        let envelope = EnvelopeGrid::new(&freqs, t_max.min(1.0 / (freqs[1] - freqs[0])));
         let mut accepted = 0;
         for q in 0..gg {
             let i = q / part.ttds_per_chain();
@@ -1108,7 +1138,7 @@ impl<'a> RobustState<'a> {
                 })
                 .collect();
             let (t_new, psi) = if update == TtdUpdate::DelayAndPhase {
-                let (t, p) = max_envelope(&freqs, &beta, t_max.min(1.0 / (freqs[1] - freqs[0])));
+                let (t, p) = max_envelope_on(&envelope, &freqs, &beta);
                 (t, PI - p.arg())
             } else {
                 (crate::design::min_real_part(&freqs, &beta, t_max), 0.0)

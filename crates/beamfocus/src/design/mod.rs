@@ -39,7 +39,7 @@ pub use grid::{
     GRID_REL_TOL, GridDesign, GridInfo, GridMethod, GridOptions, PositionedGridDesign, design_at_on_grid,
     design_at_planar_on_grid, design_on_grid,
 };
-pub(crate) use search::{max_envelope, min_real_part};
+pub(crate) use search::{EnvelopeGrid, max_envelope_on, min_real_part};
 
 const ZERO: c64 = c64 { re: 0.0, im: 0.0 };
 
@@ -259,6 +259,8 @@ struct State<'a> {
     point: Point,
     ws: Workspace,
     loss: f64,
+    /// The TTD step's envelope grid (the same for every delay update of a design).
+    envelope: std::cell::OnceCell<search::EnvelopeGrid>,
 }
 
 impl<'a> State<'a> {
@@ -270,7 +272,7 @@ impl<'a> State<'a> {
         let loss = ctx.loss(objective, &mut ws).map_err(|Undefined(reason)| {
             DesignError::UndefinedAtStart { objective: objective.name(), reason }
         })?;
-        Ok(Self { ctx, objective, point, ws, loss })
+        Ok(Self { ctx, objective, point, ws, loss, envelope: std::cell::OnceCell::new() })
     }
 
     fn refresh(&mut self) -> Result<f64, Undefined> {

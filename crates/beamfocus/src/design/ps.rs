@@ -6,6 +6,7 @@ use manifold_opt::{ComplexCircle, Problem, QuadraticForm, Solver};
 
 use super::{DesignOptions, State, ZERO};
 use crate::context::{ANGLE, ELEV, RANGE, STEER, Workspace};
+use crate::kernel::PsKernel;
 use crate::{DesignContext, DesignError, Objective};
 
 impl State<'_> {
@@ -17,8 +18,8 @@ impl State<'_> {
             let mut prob = FullProblem {
                 ctx: self.ctx,
                 objective: self.objective,
+                kernel: PsKernel::new(self.ctx, self.objective, &self.ws.tau),
                 ws: self.ws.clone(),
-                egrad_ps: vec![ZERO; self.point.ps.len()],
             };
             let sol = self.cg(options.ps_iterations).solve(
                 &ComplexCircle::new(self.point.ps.len()),
@@ -124,21 +125,22 @@ impl State<'_> {
     }
 }
 
-/// The full objective as a function of the phase shifters, delays fixed (for manifold-opt).
+/// The full objective as a function of the phase shifters, delays fixed (for manifold-opt): the
+/// forward map and its adjoint through [`PsKernel`] (bit for bit those of
+/// [`DesignContext::forward`] and [`DesignContext::backward_ps`]).
 struct FullProblem<'a> {
     ctx: &'a DesignContext,
     objective: Objective,
+    kernel: PsKernel,
     ws: Workspace,
-    egrad_ps: Vec<c64>,
 }
 
 impl Problem<c64> for FullProblem<'_> {
     fn cost_and_egrad(&mut self, x: &[c64], egrad: &mut [c64]) -> f64 {
-        self.ctx.forward(self.objective, x, &mut self.ws);
+        self.kernel.forward(x, &mut self.ws.y);
         match self.ctx.loss_and_grad(self.objective, &mut self.ws) {
             Ok(l) => {
-                self.ctx.backward_ps(self.objective, &mut self.ws, &mut self.egrad_ps);
-                egrad.copy_from_slice(&self.egrad_ps);
+                self.kernel.backward(&self.ws.g, egrad);
                 l
             }
             Err(_) => {

@@ -8,7 +8,7 @@ use std::f64::consts::PI;
 
 use faer::c64;
 
-use super::search::{max_envelope, min_real_part};
+use super::search::{EnvelopeGrid, max_envelope_on, min_real_part};
 use super::{State, TtdUpdate, ZERO, renormalise};
 use crate::DesignError;
 use crate::context::ttd_phasor;
@@ -45,7 +45,9 @@ impl State<'_> {
         let Some((saved, beta)) = self.remove_ttd(q, cols) else { return false };
         let t_max = ctx.max_delay_s();
         let (t_new, psi) = if update == TtdUpdate::DelayAndPhase {
-            let (t, p) = max_envelope(freqs, &beta, t_max.min(1.0 / (freqs[1] - freqs[0])));
+            let t_hi = t_max.min(1.0 / (freqs[1] - freqs[0]));
+            let grid = self.envelope.get_or_init(|| EnvelopeGrid::new(freqs, t_hi));
+            let (t, p) = max_envelope_on(grid, freqs, &beta);
             (t, PI - p.arg())
         } else {
             (min_real_part(freqs, &beta, t_max), 0.0)
