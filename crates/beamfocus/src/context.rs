@@ -127,6 +127,8 @@ pub(crate) struct Workspace {
     beta: Vec<c64>,
     /// Scratch: per-element gradient weights.
     gt: Vec<c64>,
+    /// Scratch of the projections (`crate::kernel::project_out_all`).
+    proj: Vec<[f64; crate::kernel::PROJ_LANES]>,
 }
 
 impl DesignContext {
@@ -817,7 +819,7 @@ impl DesignContext {
             // columns at once (crate::kernel::project_out_all, the same operations).
             let zs = &mut ws.z[m * pk * nd..(m + 1) * pk * nd];
             let coefs = &mut ws.beta[m * pk * kk..(m + 1) * pk * kk];
-            crate::kernel::project_out_all(u, nd, zs, coefficients.then_some(&mut *coefs));
+            crate::kernel::project_out_all(u, nd, zs, coefficients.then_some(&mut *coefs), &mut ws.proj);
             if !coefficients {
                 continue;
             }

@@ -220,35 +220,35 @@ impl PsKernel {
 }
 
 /// Columns projected at once by [`project_out_all`] (the vector lanes).
-const PROJ_LANES: usize = 8;
+pub(crate) const PROJ_LANES: usize = 8;
 
 /// `x ← P⊥ x` for each of the columns `zs` (length `n` each, column-major) against the
 /// orthonormal `basis`, with the coefficients `coef[j·k + i] = Σ_passes ⟨u_i, x_j⟩` when asked:
 /// `hybrid_array::project_out` applied to every column in turn (two passes of classical
 /// Gram–Schmidt, docs/model.md §7), computed for up to eight columns side by side with the same
 /// operations in the same order for each (bit for bit the same values, tested below), compiled
-/// for `nf_channel::simd::arch()` as [`PsKernel::forward`].
-pub(crate) fn project_out_all(basis: &[c64], n: usize, zs: &mut [c64], mut coef: Option<&mut [c64]>) {
+/// for `nf_channel::simd::arch()` as [`PsKernel::forward`]. `scratch` is working space (any
+/// contents; grown to `2(n + k)` rows).
+pub(crate) fn project_out_all(
+    basis: &[c64],
+    n: usize,
+    zs: &mut [c64],
+    coef: Option<&mut [c64]>,
+    scratch: &mut Vec<[f64; PROJ_LANES]>,
+) {
     let k = basis.len() / n;
-    if n > PROJ_ROWS || k > PROJ_BASIS {
-        // Beyond the stack buffers: the reference itself, column by column.
-        for (j, z) in zs.chunks_exact_mut(n).enumerate() {
-            hybrid_array::project_out(basis, n, z, coef.as_deref_mut().map(|c| &mut c[j * k..(j + 1) * k]));
-        }
-        return;
+    if scratch.len() < 2 * (n + k) {
+        scratch.resize(2 * (n + k), [0.0; PROJ_LANES]);
     }
-    nf_channel::simd::arch().dispatch(ProjectAll { basis, n, zs, coef });
+    nf_channel::simd::arch().dispatch(ProjectAll { basis, n, zs, coef, scratch });
 }
-
-/// The largest column length and basis size [`project_out_all`] handles in its stack buffers.
-const PROJ_ROWS: usize = 64;
-const PROJ_BASIS: usize = 16;
 
 struct ProjectAll<'a> {
     basis: &'a [c64],
     n: usize,
     zs: &'a mut [c64],
     coef: Option<&'a mut [c64]>,
+    scratch: &'a mut [[f64; PROJ_LANES]],
 }
 
 impl pulp::WithSimd for ProjectAll<'_> {
@@ -256,12 +256,13 @@ impl pulp::WithSimd for ProjectAll<'_> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        let ProjectAll { basis, n, zs, mut coef } = self;
+        let ProjectAll { basis, n, zs, mut coef, scratch } = self;
         let k = basis.len() / n;
         let cols = zs.len() / n;
-        let mut zr_buf = [[0.0f64; PROJ_LANES]; PROJ_ROWS];
-        let mut zi_buf = [[0.0f64; PROJ_LANES]; PROJ_ROWS];
-        let (zr, zi) = (&mut zr_buf[..n], &mut zi_buf[..n]);
+        let (zr, rest) = scratch.split_at_mut(n);
+        let (zi, rest) = rest.split_at_mut(n);
+        let (cr, rest) = rest.split_at_mut(k);
+        let ci = &mut rest[..k];
         for lo in (0..cols).step_by(PROJ_LANES) {
             let w = PROJ_LANES.min(cols - lo);
             for (row, (r, i)) in zr.iter_mut().zip(zi.iter_mut()).enumerate() {
@@ -272,8 +273,8 @@ impl pulp::WithSimd for ProjectAll<'_> {
                     (r[j], i[j]) = (v.re, v.im);
                 }
             }
-            let mut cr = [[0.0f64; PROJ_LANES]; PROJ_BASIS];
-            let mut ci = [[0.0f64; PROJ_LANES]; PROJ_BASIS];
+            cr.fill([0.0; PROJ_LANES]);
+            ci.fill([0.0; PROJ_LANES]);
             for _ in 0..2 {
                 for b in 0..k {
                     let ub = &basis[b * n..(b + 1) * n];
@@ -407,10 +408,11 @@ mod tests {
                     );
                 }
                 let mut got_c = vec![c64::new(f64::NAN, 0.0); cols * k];
-                project_out_all(&u, n, &mut got, Some(&mut got_c));
+                let mut scratch = Vec::new();
+                project_out_all(&u, n, &mut got, Some(&mut got_c), &mut scratch);
                 assert!(got == want && got_c == want_c, "k {k} cols {cols}");
                 let mut plain = z.clone();
-                project_out_all(&u, n, &mut plain, None);
+                project_out_all(&u, n, &mut plain, None, &mut scratch);
                 assert!(plain == want);
             }
         }
