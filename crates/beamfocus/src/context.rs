@@ -28,7 +28,7 @@ use std::f64::consts::TAU;
 
 use faer::c64;
 use fim_crb::{Bound, MAX_CONDITION};
-use hybrid_array::{AnalogConfig, OrthoError, Partition, orthonormalize};
+use hybrid_array::{AnalogConfig, OrthoError, Partition, orthonormalize, project_out};
 use nf_channel::steering::{common_phase, path_gain, wavenumber};
 use nf_channel::{Band, PlanarGeometry, Polar, Spherical, Ula, Ura, UserGeometry};
 
@@ -127,8 +127,6 @@ pub(crate) struct Workspace {
     beta: Vec<c64>,
     /// Scratch: per-element gradient weights.
     gt: Vec<c64>,
-    /// Scratch of the projections (`crate::kernel::project_out_all`).
-    proj: Vec<[f64; crate::kernel::PROJ_LANES]>,
 }
 
 impl DesignContext {
@@ -815,16 +813,15 @@ impl DesignContext {
                     Undefined(format!("users' combined steering vectors are dependent on subcarrier {m}"))
                 }
             })?;
-            // z ← P⊥ y (twice), β = R⁻¹ (Uᴴ y): `hybrid_array::project_out` on every column, all
-            // columns at once (crate::kernel::project_out_all, the same operations).
-            let zs = &mut ws.z[m * pk * nd..(m + 1) * pk * nd];
-            let coefs = &mut ws.beta[m * pk * kk..(m + 1) * pk * kk];
-            crate::kernel::project_out_all(u, nd, zs, coefficients.then_some(&mut *coefs), &mut ws.proj);
-            if !coefficients {
-                continue;
-            }
+            // z ← P⊥ y (twice), β = R⁻¹ (Uᴴ y).
             for j in 0..pk {
+                let z = &mut ws.z[(m * pk + j) * nd..(m * pk + j + 1) * nd];
+                if !coefficients {
+                    project_out(u, nd, z, None);
+                    continue;
+                }
                 let coef = &mut ws.beta[(m * pk + j) * kk..(m * pk + j + 1) * kk];
+                project_out(u, nd, z, Some(&mut *coef));
                 for k in (0..kk).rev() {
                     let s: c64 = ((k + 1)..kk).map(|q| r[k * kk + q] * coef[q]).sum();
                     coef[k] = (coef[k] - s) / r[k * kk + k];
