@@ -42,14 +42,27 @@ pub struct CombinedSteering {
     rf_chains: usize,
     subcarriers: usize,
     data: Vec<c64>,
+    /// The derivative columns of `data` are known to be zero (a steering-only call wrote them
+    /// and no call since wrote derivatives): the next steering-only call need not zero them.
+    derivatives_zero: bool,
 }
 
 impl CombinedSteering {
-    fn reset(&mut self, rf_chains: usize, subcarriers: usize) {
+    /// Sizes the blocks for `rf_chains × subcarriers`. Only the derivative columns are zeroed,
+    /// and only when the kernel will not write them (`derivs = false`): the kernel overwrites
+    /// every other entry.
+    fn reset(&mut self, rf_chains: usize, subcarriers: usize, derivs: bool) {
+        let len = 3 * rf_chains * subcarriers;
+        let same = (self.rf_chains, self.subcarriers, self.data.len()) == (rf_chains, subcarriers, len);
         self.rf_chains = rf_chains;
         self.subcarriers = subcarriers;
-        self.data.clear();
-        self.data.resize(3 * rf_chains * subcarriers, c64::new(0.0, 0.0));
+        self.data.resize(len, c64::new(0.0, 0.0));
+        if !derivs && !(same && self.derivatives_zero) {
+            for block in self.data.chunks_exact_mut(3 * rf_chains) {
+                block[rf_chains..].fill(c64::new(0.0, 0.0));
+            }
+        }
+        self.derivatives_zero = !derivs;
     }
 
     /// Number of RF chains `N_d`.
@@ -118,7 +131,9 @@ struct Planes<'a> {
 /// Every accumulator adds the rows in row order, lane by lane, with the same operations as a
 /// pass per column and subcarrier (the step is one fused multiply-add after a product, the
 /// weighted terms a product then an add), so neither the fusion nor the vector width changes a
-/// bit; the `2·C·MS·V` independent accumulators only hide the latency of the additions.
+/// bit; the `2·C·MS·V` independent accumulators only hide the latency of the additions. A row's
+/// `v`, `μ` and weights are loaded once into registers and `v` is stored once after its last
+/// step (the operations are those of stepping in memory, so the bits are too).
 #[inline(always)]
 fn block_sums<S: pulp::Simd, const V: usize, const C: usize, const MS: usize>(
     simd: S,
@@ -132,40 +147,42 @@ fn block_sums<S: pulp::Simd, const V: usize, const C: usize, const MS: usize>(
     let w = V * S::F64_LANES;
     let zero = simd.splat_f64s(0.0);
     let (mut ar, mut ai) = ([[[zero; V]; C]; MS], [[[zero; V]; C]; MS]);
-    #[inline(always)]
-    fn vectors<S: pulp::Simd, const V: usize>(x: &[f64], lo: usize, w: usize) -> &[S::f64s] {
-        let v = S::as_simd_f64s(&x[lo..lo + w]).0;
-        &v[..V]
-    }
-    for lo in (c..pl.vr.len()).step_by(nd) {
-        let r = &mut S::as_mut_simd_f64s(&mut pl.vr[lo..lo + w]).0[..V];
-        let i = &mut S::as_mut_simd_f64s(&mut pl.vi[lo..lo + w]).0[..V];
-        let (a, b) = if MS > 1 || step0 {
-            (vectors::<S, V>(pl.mr, lo, w), vectors::<S, V>(pl.mi, lo, w))
-        } else {
-            (&[][..], &[][..])
-        };
-        let (u1, u2) = if C == 3 {
-            (vectors::<S, V>(pl.w1, lo, w), vectors::<S, V>(pl.w2, lo, w))
-        } else {
-            (&[][..], &[][..])
-        };
+    let steps = MS > 1 || step0;
+    // Without derivative columns the weight planes are empty: any plane of length N stands in
+    // for them (never read), so that the rows below zip over every plane.
+    let (w1, w2) = if C == 3 { (pl.w1, pl.w2) } else { (pl.mr, pl.mr) };
+    let rows = pl
+        .vr
+        .chunks_exact_mut(nd)
+        .zip(pl.vi.chunks_exact_mut(nd))
+        .zip(pl.mr.chunks_exact(nd).zip(pl.mi.chunks_exact(nd)))
+        .zip(w1.chunks_exact(nd).zip(w2.chunks_exact(nd)));
+    for (((vr, vi), (mr, mi)), (w1, w2)) in rows {
+        let (vr, vi) = (&mut vr[c..c + w], &mut vi[c..c + w]);
+        let (mut x, mut y) = (load::<S, V>(vr), load::<S, V>(vi));
+        let (a, b) = if steps { (load::<S, V>(&mr[c..c + w]), load::<S, V>(&mi[c..c + w])) } else { (x, y) };
+        let (u1, u2) =
+            if C == 3 { (load::<S, V>(&w1[c..c + w]), load::<S, V>(&w2[c..c + w])) } else { (x, y) };
         for s in 0..MS {
             for k in 0..V {
                 if s > 0 || step0 {
-                    let (x, y) = (r[k], i[k]);
-                    r[k] = simd.negate_mul_add_f64s(y, b[k], simd.mul_f64s(x, a[k]));
-                    i[k] = simd.mul_add_f64s(x, b[k], simd.mul_f64s(y, a[k]));
+                    let (p, q) = (x[k], y[k]);
+                    x[k] = simd.negate_mul_add_f64s(q, b[k], simd.mul_f64s(p, a[k]));
+                    y[k] = simd.mul_add_f64s(p, b[k], simd.mul_f64s(q, a[k]));
                 }
-                ar[s][0][k] = simd.add_f64s(ar[s][0][k], r[k]);
-                ai[s][0][k] = simd.add_f64s(ai[s][0][k], i[k]);
+                ar[s][0][k] = simd.add_f64s(ar[s][0][k], x[k]);
+                ai[s][0][k] = simd.add_f64s(ai[s][0][k], y[k]);
                 if C == 3 {
-                    ar[s][1][k] = simd.add_f64s(ar[s][1][k], simd.mul_f64s(r[k], u1[k]));
-                    ai[s][1][k] = simd.add_f64s(ai[s][1][k], simd.mul_f64s(i[k], u1[k]));
-                    ar[s][C - 1][k] = simd.add_f64s(ar[s][C - 1][k], simd.mul_f64s(r[k], u2[k]));
-                    ai[s][C - 1][k] = simd.add_f64s(ai[s][C - 1][k], simd.mul_f64s(i[k], u2[k]));
+                    ar[s][1][k] = simd.add_f64s(ar[s][1][k], simd.mul_f64s(x[k], u1[k]));
+                    ai[s][1][k] = simd.add_f64s(ai[s][1][k], simd.mul_f64s(y[k], u1[k]));
+                    ar[s][C - 1][k] = simd.add_f64s(ar[s][C - 1][k], simd.mul_f64s(x[k], u2[k]));
+                    ai[s][C - 1][k] = simd.add_f64s(ai[s][C - 1][k], simd.mul_f64s(y[k], u2[k]));
                 }
             }
+        }
+        if steps {
+            S::as_mut_simd_f64s(vr).0.copy_from_slice(&x);
+            S::as_mut_simd_f64s(vi).0.copy_from_slice(&y);
         }
     }
     for s in 0..MS {
@@ -175,6 +192,15 @@ fn block_sums<S: pulp::Simd, const V: usize, const C: usize, const MS: usize>(
             S::as_mut_simd_f64s(&mut si[o..o + w]).0.copy_from_slice(&ai[s][col]);
         }
     }
+}
+
+/// The `V` SIMD vectors of `x` (whose length is `V` vectors).
+#[inline(always)]
+fn load<S: pulp::Simd, const V: usize>(x: &[f64]) -> [S::f64s; V] {
+    let v = S::as_simd_f64s(x).0;
+    let mut out = [v[0]; V];
+    out.copy_from_slice(&v[..V]);
+    out
 }
 
 /// The chain sums of `MS` consecutive subcarriers with `C` columns (see [`block_sums`]) of
@@ -268,9 +294,9 @@ impl Combiner {
         assert_eq!(geom.excess_m.len(), n, "geometry and partition disagree on N");
         let nd = p.rf_chains();
         let mm = self.subcarriers();
-        out.reset(nd, mm);
         let e = &geom.excess_m;
         let derivs = range != RangeColumn::None;
+        out.reset(nd, mm, derivs);
         assert!(!derivs || geom.has_derivatives(), "derivative columns need UserGeometry::update");
         let wrng: &[f64] = match range {
             RangeColumn::Full => &geom.ddist_drange,
@@ -325,16 +351,24 @@ impl pulp::WithSimd for Kernel<'_> {
     fn with_simd<S: pulp::Simd>(self, simd: S) -> Returned {
         let Kernel { comb, e, wrng, wt, derivs, mut scratch, out } = self;
         let CombineScratch { vr, vi, mr, mi, excess, w1, w2, sums } = &mut scratch;
-        let lanes = comb.lane_elements();
-        for (x, &n) in excess.iter_mut().zip(lanes) {
-            *x = e[n];
-        }
-        if derivs {
-            for ((a, b), &n) in w1.iter_mut().zip(w2.iter_mut()).zip(lanes) {
-                (*a, *b) = (wrng[n], wt[n]);
+        // Into the combiner's lane order (lane `j N_d + i` holds element
+        // `i N_t N_s + j`): a transpose of the `N_d × N_t N_s` chain-major arrays.
+        let nd = comb.partition().rf_chains();
+        let per_chain = comb.partition().elements_per_chain();
+        for (i, chain) in e.chunks_exact(per_chain).enumerate() {
+            for (x, &v) in excess[i..].iter_mut().step_by(nd).zip(chain) {
+                *x = v;
             }
         }
-        let nd = comb.partition().rf_chains();
+        if derivs {
+            let chains = wrng.chunks_exact(per_chain).zip(wt.chunks_exact(per_chain));
+            for (i, (cr, ct)) in chains.enumerate() {
+                let lanes = w1[i..].iter_mut().step_by(nd).zip(w2[i..].iter_mut().step_by(nd));
+                for ((a, b), (&r, &t)) in lanes.zip(cr.iter().zip(ct)) {
+                    (*a, *b) = (r, t);
+                }
+            }
+        }
         let mm = comb.subcarriers();
         let k = |m: usize| std::f64::consts::TAU * comb.frequencies_hz()[m] / SPEED_OF_LIGHT_M_PER_S;
         let (q0r, q0i) = comb.element_weights(0);

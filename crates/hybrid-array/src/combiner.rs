@@ -32,8 +32,10 @@ pub struct Combiner {
     ps: Vec<c64>,
     /// `ttd[m * N_d N_t + g] = exp(+j2π f_m t_g)`.
     ttd: Vec<c64>,
-    /// The kernel's element order ("lane order", see [`Combiner::lane_elements`]): position
-    /// `t = j N_d + i` holds element `n = i N_t N_s + j`, the `j`-th element of chain `i`.
+    /// The kernel's element order ("lane order"): position `t = j N_d + i` holds element
+    /// `n = i N_t N_s + j`, the `j`-th element of chain `i`, so that the `N_d` chain sums over a
+    /// chain's elements become sums of `N_t N_s` contiguous rows of length `N_d` (vertical,
+    /// vectorisable additions).
     lanes: Vec<usize>,
     /// In lane order, `exp(+j2π (B/M) t_{g(n)})`: the TTD phasor's step from one subcarrier to
     /// the next, split into real and imaginary parts.
@@ -204,13 +206,6 @@ impl Combiner {
         Mat::from_fn(p.rf_chains(), p.elements(), |i, n| {
             if p.chain_of(n) == i { t[n / p.elements_per_ttd()] * self.ps[n] } else { c64::new(0.0, 0.0) }
         })
-    }
-
-    /// The elements in the combined-steering kernel's order: position `t = j N_d + i` holds
-    /// `n = i N_t N_s + j`, so that the `N_d` chain sums over a chain's elements become sums of
-    /// `N_t N_s` contiguous rows of length `N_d` (vertical, vectorisable additions).
-    pub(crate) fn lane_elements(&self) -> &[usize] {
-        &self.lanes
     }
 
     /// In lane order, `exp(+j2π (B/M) t_{g(n)})` as (re, im) planes.

@@ -88,3 +88,105 @@ fn combined_steering_is_bit_identical_across_instruction_sets() {
     }
     assert!(compared >= partitions.len() * 5 * 2 * 3);
 }
+
+/// The kernel's arithmetic spelled out element by element in element order, with no SIMD,
+/// fusion or lane reordering: per element the exact seed `w_n (cos φ − j sin φ)`, `φ = k_m e_n`,
+/// with `w_n = Q_m[i(n), n]` (re-seeded every [`RESYNC_EVERY`] subcarriers), the recurrence
+/// `v ← v μ_n` (`μ_n = exp(−jΔk e_n) · exp(+j2πΔf t_{g(n)})`, real part `fma(−Im v, Im μ, Re v Re μ)`,
+/// imaginary part `fma(Re v, Im μ, Im v Re μ)`), and each chain sum over the chain's elements in
+/// element order (weighted terms a product, then an add). Outputs as in [`outputs`].
+fn reference(a: &AnalogConfig, band: &Band, geom: &UserGeometry, range: RangeColumn) -> Vec<u64> {
+    use nf_channel::SPEED_OF_LIGHT_M_PER_S as C;
+    use nf_channel::phasor::sin_cos_simd;
+    use std::f64::consts::TAU;
+    let p = a.partition();
+    let (n, nd, per_chain, ns) = (p.elements(), p.rf_chains(), p.elements_per_chain(), p.elements_per_ttd());
+    let e = &geom.excess_m;
+    let (w1, w2): (&[f64], &[f64]) = match range {
+        RangeColumn::Full => (&geom.ddist_drange, &geom.ddist_dangle_m),
+        RangeColumn::Curvature => (&geom.ddist_drange_curvature, &geom.ddist_dangle_m),
+        RangeColumn::None => (&[], &[]),
+    };
+    let rotate = |k: f64, e: f64, w: c64| {
+        let (s, c) = sin_cos_simd(pulp::Scalar::new(), k * e);
+        c64::new(w.re * c + w.im * s, w.im * c - w.re * s)
+    };
+    let freqs = band.frequencies_hz();
+    let dk = TAU * band.spacing_hz() / C;
+    let mu: Vec<c64> = (0..n)
+        .map(|i| rotate(dk, e[i], c64::from_polar(1.0, TAU * band.spacing_hz() * a.delays_s()[i / ns])))
+        .collect();
+    let mut v = vec![c64::new(0.0, 0.0); n];
+    let mut bits = Vec::new();
+    for (m, &f) in freqs.iter().enumerate() {
+        for i in 0..n {
+            v[i] = if m % RESYNC_EVERY == 0 {
+                let w = a.phase_shifters()[i] * c64::from_polar(1.0, TAU * f * a.delays_s()[i / ns]);
+                rotate(TAU * f / C, e[i], w)
+            } else {
+                let (x, y, b) = (v[i].re, v[i].im, mu[i]);
+                c64::new((-y).mul_add(b.im, x * b.re), x.mul_add(b.im, y * b.re))
+            };
+        }
+        for col in 0..3 {
+            for chain in 0..nd {
+                let (mut re, mut im) = (0.0f64, 0.0f64);
+                if col == 0 || range != RangeColumn::None {
+                    for j in chain * per_chain..(chain + 1) * per_chain {
+                        let w = [1.0, *w1.get(j).unwrap_or(&0.0), *w2.get(j).unwrap_or(&0.0)][col];
+                        (re, im) = if col == 0 {
+                            (re + v[j].re, im + v[j].im)
+                        } else {
+                            (re + v[j].re * w, im + v[j].im * w)
+                        };
+                    }
+                }
+                bits.extend([re.to_bits(), im.to_bits()]);
+            }
+        }
+    }
+    bits
+}
+
+/// [`Combiner::combine_user`] is the element-order reference loop of [`reference`] bit for bit,
+/// on every instruction set, for the partitions of the test above (blocks of 1, 2 and 4 vectors,
+/// scalar tails), subcarrier counts across the re-seed period and every range column; a call
+/// with derivatives between two steering-only calls leaves no stale derivative column.
+#[test]
+fn combined_steering_is_the_element_order_reference_loop() {
+    let mut compared = 0usize;
+    for (i, &(n, nd, nt)) in
+        [(5, 1, 1), (15, 3, 5), (64, 8, 8), (27, 9, 3), (256, 8, 16), (33, 33, 1)].iter().enumerate()
+    {
+        let p = Partition::new(n, nd, nt).unwrap();
+        let a = AnalogConfig::random(p, 5e-9, &mut trial_rng(78, i as u64)).unwrap();
+        let ula = Ula::new(n, 5e-4).unwrap();
+        for &mm in &[1, 12, 17, 35] {
+            let band = Band::new(300e9, 30e9, mm).unwrap();
+            let comb = Combiner::new(&a, &band);
+            let (mut out, mut scratch) = (CombinedSteering::default(), CombineScratch::default());
+            for &user in &[Polar::new(0.7, -0.4), Polar::new(6.0, 0.3)] {
+                let geom = UserGeometry::new(&ula, user);
+                for range in [RangeColumn::None, RangeColumn::Full, RangeColumn::None, RangeColumn::Curvature]
+                {
+                    let want = reference(&a, &band, &geom, range);
+                    for isa in std::iter::once(Isa::Scalar).chain(Isa::vector_choices()) {
+                        let got = with_isa(isa, || {
+                            comb.combine_user(&geom, range, &mut out, &mut scratch);
+                            outputs(&out)
+                        })
+                        .expect("available");
+                        let first = got.iter().zip(&want).position(|(a, b)| a != b);
+                        assert!(
+                            got.len() == want.len() && first.is_none(),
+                            "N = {n}, N_d = {nd}, M = {mm}, {range:?}, {}: differs at output {first:?}",
+                            isa.name()
+                        );
+                        compared += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert!(compared >= 6 * 4 * 2 * 4);
+}
