@@ -23,6 +23,7 @@ use faer::c64;
 use hybrid_array::Combiner;
 use nf_channel::steering::wavenumber;
 use nf_channel::{Polar, SPEED_OF_LIGHT_M_PER_S, Ula};
+use rayon::prelude::*;
 use rustfft::{Fft, FftPlanner};
 
 use crate::likelihood::{Projector, UserLikelihood};
@@ -242,8 +243,6 @@ pub struct CoarseSearch {
     p: usize,
     subcarriers: Vec<usize>,
     dc: f64,
-    scratch: Vec<c64>,
-    buf: Vec<c64>,
 }
 
 impl std::fmt::Debug for CoarseSearch {
@@ -275,17 +274,7 @@ impl CoarseSearch {
         let fc = comb.frequencies_hz()[mm / 2];
         let d = ula.aperture_m().max(ula.spacing_m());
         let dc = params.ring_phase_rad / (wavenumber(fc) * d * d);
-        let scratch = vec![c64::new(0.0, 0.0); fft.get_inplace_scratch_len()];
-        Ok(Self {
-            valid: None,
-            shift: None,
-            fft,
-            p,
-            subcarriers,
-            dc,
-            scratch,
-            buf: vec![c64::new(0.0, 0.0); p],
-        })
+        Ok(Self { valid: None, shift: None, fft, p, subcarriers, dc })
     }
 
     /// The coarse map's `count` largest local maxima within `region`, best first.
@@ -311,11 +300,6 @@ impl CoarseSearch {
         let n = ula.elements();
         let delta = ula.spacing_m();
         let mut map = vec![0.0; rings * g_count];
-        let mut chains = vec![c64::new(0.0, 0.0); nd * p];
-        let mut z = vec![c64::new(0.0, 0.0); n];
-        let mut step = vec![c64::new(0.0, 0.0); n];
-        let mut stat = vec![0.0; p];
-        let mut a = vec![c64::new(0.0, 0.0); nd];
         // Shift of chain i by its first element: e^{+j2π lo_i p / P}. It depends only on the
         // partition and P: computed once and kept across calls.
         let shift_key = (nd, per_chain);
@@ -344,9 +328,23 @@ impl CoarseSearch {
             Some((k, mask)) if k == key => mask,
             _ => (0..rings * g_count).map(|qg| to_polar(qg / g_count, qg % g_count).is_some()).collect(),
         };
-        let mut interp = vec![(0usize, 0.0f64); g_count];
-        let mut need = vec![false; p];
-        for &m in &self.subcarriers {
+        // The subcarriers' contributions are independent (each runs its own ring recurrence): they
+        // are computed in parallel, each into its own map, and added to `map` in subcarrier order,
+        // the order of a sequential loop, so the sum has the same bits whatever the thread count.
+        // (A cell outside the region may hold a different stale statistic: such cells are never
+        // read.)
+        let (fft, dc) = (&*self.fft, self.dc);
+        let contribution = |m: usize| -> Vec<f64> {
+            let mut map = vec![0.0; rings * g_count];
+            let mut chains = vec![c64::new(0.0, 0.0); nd * p];
+            let mut z = vec![c64::new(0.0, 0.0); n];
+            let mut step = vec![c64::new(0.0, 0.0); n];
+            let mut stat = vec![0.0; p];
+            let mut a = vec![c64::new(0.0, 0.0); nd];
+            let mut buf = vec![c64::new(0.0, 0.0); p];
+            let mut scratch = vec![c64::new(0.0, 0.0); fft.get_inplace_scratch_len()];
+            let mut interp = vec![(0usize, 0.0f64); g_count];
+            let mut need = vec![false; p];
             let f = comb.frequencies_hz()[m];
             let k = wavenumber(f);
             let t = comb.ttd_phasors(m);
@@ -355,7 +353,7 @@ impl CoarseSearch {
             for i in 0..n {
                 let r = ula.position_m(i);
                 z[i] = t[i / part.elements_per_ttd()] * ps[i];
-                let (s, c) = (k * r * r * self.dc).sin_cos();
+                let (s, c) = (k * r * r * dc).sin_cos();
                 step[i] = c64::new(c, -s);
             }
             let lam_over = SPEED_OF_LIGHT_M_PER_S / f / delta; // u period of this subcarrier
@@ -383,8 +381,8 @@ impl CoarseSearch {
                     Mode::Exact(rp) => {
                         for i in 0..nd {
                             let lo = i * per_chain;
-                            padded_fft(&*self.fft, &mut self.buf, &mut self.scratch, &z[lo..lo + per_chain]);
-                            for (pp, v) in self.buf.iter().enumerate() {
+                            padded_fft(fft, &mut buf, &mut scratch, &z[lo..lo + per_chain]);
+                            for (pp, v) in buf.iter().enumerate() {
                                 chains[pp * nd + i] = v * shift[i * p + pp];
                             }
                         }
@@ -404,13 +402,8 @@ impl CoarseSearch {
                         if per_chain > 1 {
                             for i in 0..nd {
                                 let lo = i * per_chain;
-                                padded_fft(
-                                    &*self.fft,
-                                    &mut self.buf,
-                                    &mut self.scratch,
-                                    &z[lo..lo + per_chain],
-                                );
-                                for (pp, v) in self.buf.iter().enumerate() {
+                                padded_fft(fft, &mut buf, &mut scratch, &z[lo..lo + per_chain]);
+                                for (pp, v) in buf.iter().enumerate() {
                                     norm2[pp] += v.norm_sqr();
                                 }
                             }
@@ -419,13 +412,13 @@ impl CoarseSearch {
                         // vᴴā = Σ_n conj((Qᴴv)_n) b_n, one FFT over the whole array each.
                         let mut num = vec![0.0; p];
                         for (w, lam) in sub.weights.iter().zip(&sub.lambdas) {
-                            self.buf.fill(c64::new(0.0, 0.0));
+                            buf.fill(c64::new(0.0, 0.0));
                             for i in 0..n {
-                                self.buf[i] =
+                                buf[i] =
                                     w[i].conj() * z[i] * ps[i].conj() * t[i / part.elements_per_ttd()].conj();
                             }
-                            self.fft.process_with_scratch(&mut self.buf, &mut self.scratch);
-                            for (pp, v) in self.buf.iter().enumerate() {
+                            fft.process_with_scratch(&mut buf, &mut scratch);
+                            for (pp, v) in buf.iter().enumerate() {
                                 let c2 = v.norm_sqr();
                                 match lam {
                                     Some(l) => num[pp] += (l - sub.floor) * c2,
@@ -446,6 +439,13 @@ impl CoarseSearch {
                 for (zi, si) in z.iter_mut().zip(&step) {
                     *zi *= si;
                 }
+            }
+            map
+        };
+        let parts: Vec<Vec<f64>> = self.subcarriers.par_iter().map(|&m| contribution(m)).collect();
+        for part in parts {
+            for (cell, c) in map.iter_mut().zip(part) {
+                *cell += c;
             }
         }
         // Local maxima of the map (valid cells not below any valid one of their 8 neighbours;
