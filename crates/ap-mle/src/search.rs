@@ -613,6 +613,43 @@ mod tests {
     use super::*;
     use nf_channel::simd::{Isa, with_isa};
 
+    /// The coarse candidates (subcarriers on rayon, summed in subcarrier order) are the same
+    /// bits on one thread and on four, for the first user and with one user projected out; the
+    /// lists are non-empty (so the comparison compares something).
+    #[test]
+    fn coarse_candidates_do_not_depend_on_the_thread_count() {
+        use hybrid_array::{AnalogConfig, Partition};
+        use nf_channel::{Band, Scenario, Snr, trial_rng};
+        let sc = Scenario::new(
+            Ula::new(64, 5e-4).unwrap(),
+            Band::new(300e9, 30e9, 6).unwrap(),
+            vec![Polar::new(1.2, 0.35), Polar::new(1.6, -0.3)],
+            32,
+            Snr::from_db(0.0).unwrap(),
+        )
+        .unwrap();
+        let a = AnalogConfig::random(Partition::new(64, 8, 4).unwrap(), 5e-9, &mut trial_rng(3, 0)).unwrap();
+        let comb = Combiner::new(&a, sc.band());
+        let obs = crate::synthesize(&sc, &comb, &mut trial_rng(2, 0));
+        let region = SearchRegion::default_for(sc.ula(), sc.band());
+        let params = SearchParams { coarse_subcarriers: 0, ..SearchParams::default() };
+        for proj in
+            [Projector::identity(8), Projector::complement_of(sc.ula(), &comb, &sc.users()[..1]).unwrap()]
+        {
+            let run = |threads: usize| {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                pool.install(|| {
+                    let mut cs = CoarseSearch::new(sc.ula(), &comb, &params).unwrap();
+                    let c = cs.candidates(sc.ula(), &comb, &obs, &proj, &region, 16);
+                    c.iter().map(|p| (p.range_m.to_bits(), p.angle_rad.to_bits())).collect::<Vec<_>>()
+                })
+            };
+            let one = run(1);
+            assert!(!one.is_empty());
+            assert_eq!(run(4), one, "rank {}", proj.rank());
+        }
+    }
+
     /// The coarse statistics themselves (not only the candidates they rank): [`CoarseForms`]
     /// dispatched on every width this CPU has gives exactly the bits of pulp's scalar fallback,
     /// for chain counts of one, two and four vectors of 4 and 8 lanes and the scalar loop.
