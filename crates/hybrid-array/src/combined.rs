@@ -49,15 +49,16 @@ pub struct CombinedSteering {
 
 impl CombinedSteering {
     /// Sizes the blocks for `rf_chains × subcarriers`. Only the derivative columns are zeroed,
-    /// and only when the kernel will not write them (`derivs = false`): the kernel overwrites
-    /// every other entry.
+    /// and only when the kernel will not write them (`derivs = false`) and they are not known to
+    /// be zero already (same shape, last call steering-only): the kernel overwrites every other
+    /// entry.
     fn reset(&mut self, rf_chains: usize, subcarriers: usize, derivs: bool) {
         let len = 3 * rf_chains * subcarriers;
         let same = (self.rf_chains, self.subcarriers, self.data.len()) == (rf_chains, subcarriers, len);
         self.rf_chains = rf_chains;
         self.subcarriers = subcarriers;
         self.data.resize(len, c64::new(0.0, 0.0));
-        if !derivs && !(same && self.derivatives_zero) {
+        if !derivs && (!same || !self.derivatives_zero) {
             for block in self.data.chunks_exact_mut(3 * rf_chains) {
                 block[rf_chains..].fill(c64::new(0.0, 0.0));
             }
