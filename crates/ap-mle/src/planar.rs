@@ -46,6 +46,10 @@ use crate::{ApParams, MleError, Observation, SearchParams};
 // ---------------------------------------------------------------------------------------------
 // Region
 
+/// The smallest far range of [`PlanarRegion::default_for`], metres: 40 times its near range
+/// (0.5 m), 2.5 times the range of Table I's users (8 m), a room at sub-THz.
+pub const PLANAR_MIN_RANGE_MAX_M: f64 = 20.0;
+
 /// Where the planar Algorithm 1 looks for users: a box in `(d, θ, φ)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanarRegion {
@@ -64,16 +68,24 @@ pub struct PlanarRegion {
 }
 
 impl PlanarRegion {
-    /// The default, as [`crate::SearchRegion::default_for`] with the diagonal aperture: ranges
-    /// `[0.5 m, max(d_F, 2 m)]` (`d_F = 2D²/λ_c`, docs/model.md §10), azimuth and elevation
+    /// The default: ranges `[0.5 m, max(d_F, PLANAR_MIN_RANGE_MAX_M)]` on a planar array
+    /// (`d_F = 2D²/λ_c` with the diagonal aperture, docs/model.md §10), azimuth and elevation
     /// within 1 mrad of ±π/2.
+    ///
+    /// Not the linear default's `max(d_F, 2 m)`: a planar array of a linear array's element
+    /// count has a far smaller `d_F` (2.0 m for 64 × 4 at Table I, against 32.5 m for 256 × 1)
+    /// while its range information does not end there (the Conditional PEB of Table I's user 0
+    /// at 8 m is 0.28 m at 20 dB on 64 × 4); a region ending at `d_F` put every such user
+    /// outside it and every range estimate on its edge (docs/decisions.md, "Planar default
+    /// region").
+    ///
+    /// With `rows = 1` it is the linear default's box, to the bit.
     pub fn default_for(ura: &Ura, band: &Band) -> Self {
         let edge = FRAC_PI_2 - 1e-3;
+        let far = if ura.is_planar() { PLANAR_MIN_RANGE_MAX_M } else { crate::region::MIN_DEFAULT_RANGE_MAX_M };
         Self {
             range_min_m: 0.5,
-            range_max_m: ura
-                .fraunhofer_distance_m(band.carrier_hz())
-                .max(crate::region::MIN_DEFAULT_RANGE_MAX_M),
+            range_max_m: ura.fraunhofer_distance_m(band.carrier_hz()).max(far),
             azimuth_min_rad: -edge,
             azimuth_max_rad: edge,
             elevation_min_rad: -edge,

@@ -122,3 +122,66 @@ fn planar_algorithm1_is_efficient_on_a_small_array() {
     );
     assert_eq!(s.outlier_fraction, 0.0);
 }
+
+/// The `planar` figure's 64 × 4 array (docs/model.md §10): Table I's band, `L`, spacing and
+/// partition (8 chains of 16 TTDs, a chain is half a row), users at 8 m (π/3, φ = 0) and
+/// (π/4, φ = 0.2 rad), ps-focus on user 0.
+fn figure_64x4(snr_db: f64, subcarriers: usize) -> (PlanarScenario, AnalogConfig, Combiner) {
+    use std::f64::consts::{FRAC_PI_3, FRAC_PI_4};
+    let ura = Ura::new(64, 4, 5e-4, 5e-4).unwrap();
+    let band = Band::new(300e9, 30e9, subcarriers).unwrap();
+    let users = vec![Spherical::new(8.0, FRAC_PI_3, 0.0), Spherical::new(8.0, FRAC_PI_4, 0.2)];
+    let sc = PlanarScenario::new(ura, band, users, 256, Snr::from_db(snr_db).unwrap()).unwrap();
+    let part = Partition::new(256, 8, 16).unwrap();
+    let a = ps_focus_planar(sc.ura(), sc.band(), part, 5e-9, sc.users()[0]).unwrap();
+    let q = Combiner::new(&a, sc.band());
+    (sc, a, q)
+}
+
+/// Diagnostic (issue 14 item 1, run by hand with `--ignored --nocapture`): the likelihood of
+/// user 0 along range at its true angles (user 1 projected out at its truth), the default
+/// region, and where Algorithm 1 puts the users.
+#[test]
+#[ignore]
+fn diagnose_the_planar_figure_64x4() {
+    use ap_mle::planar::{PlanarLocalizer, PlanarRegion};
+    let (sc, _, q) = figure_64x4(20.0, 12);
+    let obs = synthesize_planar(&sc, &q, &mut trial_rng(1, 0));
+    let region = PlanarRegion::default_for(sc.ura(), sc.band());
+    println!("d_F = {:.3} m, region {region:?}", sc.ura().fraunhofer_distance_m(300e9));
+    let proj = planar_projector(sc.ura(), &q, &sc.users()[1..]).unwrap();
+    let mut ev = PlanarLikelihood::new();
+    let u = sc.users()[0];
+    for d in [0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 7.5, 8.0, 8.5, 9.0, 10.0, 12.0, 16.0, 30.0, 100.0] {
+        let f = ev.value(sc.ura(), &q, &obs, Spherical::new(d, u.azimuth_rad, u.elevation_rad), &proj);
+        println!("user 0 at d = {d:6.2} m: f = {f:.6e}");
+    }
+    let mut loc = PlanarLocalizer::new(sc.ura(), &q, ap_mle::ApParams::default()).unwrap();
+    let (est, info) = loc.localize(sc.ura(), &q, &obs, 2, &region).unwrap();
+    println!("estimates {est:?}, J = {:.6e}, {:.2} s", info.log_likelihood, info.seconds);
+    let old = PlanarRegion { range_max_m: 2.0, ..region };
+    let (est, info) = loc.localize(sc.ura(), &q, &obs, 2, &old).unwrap();
+    println!("old region (to 2 m): estimates {est:?}, J = {:.6e}, {:.2} s", info.log_likelihood, info.seconds);
+}
+
+/// The `planar` figure's 64 × 4 row at 20 dB (issue 14 item 1): Table I's users at 8 m are
+/// four times beyond the array's `d_F` = 2.0 m, yet their Conditional PEBs are 0.28 m and
+/// 0.5 m; the default region used to end at `d_F`, and every range estimate sat on its edge
+/// (RMSE ≈ 6 m, 20 times the bound). 6 trials: an efficient estimator's per-user RMSE/PEB has a
+/// sampling spread of about `1/sqrt(2·3·6) ≈ 17 %`, so 2 (1 + 6σ) fails only a real
+/// failure, and the edge fails it tenfold.
+#[test]
+fn planar_users_beyond_the_fraunhofer_distance_are_found() {
+    let (sc, analog, _) = figure_64x4(20.0, 12);
+    let p = PlanarMcParams { trials: 6, seed: 3, ..Default::default() };
+    let s = run_planar(&sc, &analog, &p).unwrap();
+    assert!(p.region_for(&sc).contains(sc.users()[1]));
+    for (k, e) in s.efficiency_per_user.iter().enumerate() {
+        assert!(
+            *e <= 2.0,
+            "user {k}: RMSE {:.3} m vs Conditional PEB {:.3} m",
+            s.rmse_per_user_m[k],
+            s.conditional.per_user_m[k]
+        );
+    }
+}
