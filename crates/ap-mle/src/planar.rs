@@ -18,7 +18,7 @@
 //!   interpolated linearly in `u_y` onto a common grid and summed over the coarse subcarriers.
 //!   No dense `N × N` matrix is ever formed.
 //! - **Refinement** ([`refine_planar`]): damped Newton in `(1/d, θ, φ)` on the exact model with
-//!   the analytic gradient and a central-difference Hessian of it.
+//!   the analytic gradient and the exact analytic Hessian ([`PlanarLikelihood::value_grad_hess`]).
 //! - **Algorithm 1** ([`PlanarLocalizer`]).
 //!
 //! With `rows = 1` use the linear [`crate::Localizer`]: the Monte Carlo of
@@ -82,7 +82,8 @@ impl PlanarRegion {
     /// With `rows = 1` it is the linear default's box, to the bit.
     pub fn default_for(ura: &Ura, band: &Band) -> Self {
         let edge = FRAC_PI_2 - 1e-3;
-        let far = if ura.is_planar() { PLANAR_MIN_RANGE_MAX_M } else { crate::region::MIN_DEFAULT_RANGE_MAX_M };
+        let far =
+            if ura.is_planar() { PLANAR_MIN_RANGE_MAX_M } else { crate::region::MIN_DEFAULT_RANGE_MAX_M };
         Self {
             range_min_m: 0.5,
             range_max_m: ura.fraunhofer_distance_m(band.carrier_hz()).max(far),
@@ -244,7 +245,18 @@ pub struct PlanarLikelihood {
     at: Vec<c64>,
     ap: Vec<c64>,
     ra: Vec<c64>,
+    /// Per element: `∂δ_n/∂x_i` (3) and `∂²δ_n/∂x_i∂x_j` (6, upper triangle row-major),
+    /// `δ_n = d_{k,n} − d`, `x = (d, θ, φ)`.
+    d1: Vec<[f64; 3]>,
+    d2: Vec<[f64; 6]>,
+    /// The six second-derivative columns `P⊥Q_m ∂²b/∂x_i∂x_j` and `R_m` times the three first.
+    a2: Vec<Vec<c64>>,
+    r1: Vec<Vec<c64>>,
 }
+
+/// The upper-triangle index pairs of a symmetric `3 × 3` matrix, in the order of
+/// [`PlanarLikelihood`]'s second-derivative columns.
+const PAIRS: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
 
 impl PlanarLikelihood {
     /// An evaluator with empty buffers.
@@ -335,6 +347,133 @@ impl PlanarLikelihood {
             g[2] += d1(&self.ap);
         }
         (total, g)
+    }
+}
+
+impl PlanarLikelihood {
+    /// The value, its gradient and its exact Hessian in `x = (d, θ, φ)` (per metre, per radian):
+    /// with `a = P⊥Q_m b`, `a_i = P⊥Q_m ∂_i b`, `a_ij = P⊥Q_m ∂_i∂_j b`, `q = aᴴR_ma`, `n = aᴴa`,
+    /// `f_m = q/n`,
+    /// `∂_i∂_j f_m = (∂_i∂_j q − ∂_j f_m ∂_i n − f_m ∂_i∂_j n − ∂_i f_m ∂_j n)/n`,
+    /// `∂_i∂_j q = 2Re(a_ijᴴR_ma + a_iᴴR_ma_j)`, `∂_i∂_j n = 2Re(a_ijᴴa + a_iᴴa_j)`
+    /// (docs/model.md §6, §10). The steering `b_n = exp(−jk_mδ_n)`, `δ_n = d_{k,n} − d`, has
+    /// `∂_i∂_j b_n = (−jk_m ∂_i∂_jδ_n − k_m² ∂_iδ_n ∂_jδ_n) b_n`, and the second derivatives of
+    /// the distance follow from `d_{k,n}² = d² + ρ_n² − 2d u_n`,
+    /// `u_n = y_n cos φ sin θ + z_n sin φ`: `∂_i∂_j d_{k,n} = (h_ij − ∂_i d_{k,n} ∂_j d_{k,n})/d_{k,n}`
+    /// with `h = ½∂²(d_{k,n}²)`: `h_dd = 1`, `h_dθ = −∂_θu`, `h_dφ = −∂_φu`, `h_θθ = −d ∂²_θu`,
+    /// `h_θφ = −d ∂_θ∂_φu`, `h_φφ = d u` (and `∂²_dδ = −c(2 + c)/d_{k,n}` with the curvature
+    /// term `c = ∂d_{k,n}/∂d − 1`, free of cancellation). Value and gradient are those of
+    /// [`PlanarLikelihood::value_grad`].
+    pub fn value_grad_hess(
+        &mut self,
+        ura: &Ura,
+        comb: &Combiner,
+        obs: &Observation,
+        user: Spherical,
+        proj: &Projector,
+    ) -> (f64, [f64; 3], [[f64; 3]; 3]) {
+        self.geom.update(ura, user);
+        comb.combine_planar_user(
+            &self.geom,
+            RangeColumn::Curvature,
+            true,
+            &mut self.steer,
+            &mut self.scratch,
+        );
+        let n_el = ura.elements();
+        let (d, (st, ct), (sp, cp)) =
+            (user.range_m, user.azimuth_rad.sin_cos(), user.elevation_rad.sin_cos());
+        self.d1.clear();
+        self.d2.clear();
+        {
+            let (dist, curv) = (self.geom.dist_m(), self.geom.ddist_drange_curvature());
+            let (dth, dph) = (self.geom.ddist_dazimuth_m(), self.geom.ddist_delevation_m());
+            for n in 0..n_el {
+                let (y, z) = ura.position_m(n);
+                let (dn, c) = (dist[n], curv[n]);
+                let (g_d, g_t, g_p) = (1.0 + c, dth[n], dph[n]);
+                let u = y * cp * st + z * sp;
+                let (u_t, u_p) = (y * cp * ct, -y * sp * st + z * cp);
+                let (u_tt, u_tp) = (-y * cp * st, -y * sp * ct);
+                self.d1.push([c, g_t, g_p]);
+                self.d2.push([
+                    -c * (2.0 + c) / dn,
+                    (-u_t - g_d * g_t) / dn,
+                    (-u_p - g_d * g_p) / dn,
+                    (-d * u_tt - g_t * g_t) / dn,
+                    (-d * u_tp - g_t * g_p) / dn,
+                    (d * u - g_p * g_p) / dn,
+                ]);
+            }
+        }
+        let part = comb.partition();
+        let (nd, per_chain, ept) = (part.rf_chains(), part.elements_per_chain(), part.elements_per_ttd());
+        self.a2.resize(6, Vec::new());
+        self.r1.resize(3, Vec::new());
+        let ps = comb.phase_shifters();
+        let excess = self.geom.excess_m();
+        let (mut total, mut g, mut h) = (0.0, [0.0; 3], [[0.0; 3]; 3]);
+        for (m, &f) in comb.frequencies_hz().iter().enumerate() {
+            let kw = wavenumber(f);
+            let k = c64::new(0.0, -kw);
+            let t = comb.ttd_phasors(m);
+            for v in self.a2.iter_mut() {
+                v.clear();
+                v.resize(nd, c64::new(0.0, 0.0));
+            }
+            for n in 0..n_el {
+                let (s, c) = (kw * excess[n]).sin_cos();
+                let qb = t[n / ept] * ps[n] * c64::new(c, -s);
+                let (e1, e2) = (&self.d1[n], &self.d2[n]);
+                let i = n / per_chain;
+                for (col, &(p, q)) in PAIRS.iter().enumerate() {
+                    let w = c64::new(-kw * kw * e1[p] * e1[q], -kw * e2[col]);
+                    self.a2[col][i] += w * qb;
+                }
+            }
+            let fill = |v: &mut Vec<c64>, src: &[c64], scale: c64| {
+                v.clear();
+                v.extend(src.iter().map(|z| z * scale));
+                proj.apply(m, v);
+            };
+            fill(&mut self.a, self.steer.phasor(m), c64::new(1.0, 0.0));
+            fill(&mut self.ad, self.steer.range_weighted(m), k);
+            fill(&mut self.at, self.steer.azimuth_weighted(m), k);
+            fill(&mut self.ap, self.steer.elevation_weighted(m).expect("asked for"), k);
+            for v in self.a2.iter_mut() {
+                proj.apply(m, v);
+            }
+            let n: f64 = self.a.iter().map(|z| z.norm_sqr()).sum();
+            if !(n > 0.0) {
+                continue;
+            }
+            let r = obs.covariance(m);
+            self.ra.resize(nd, c64::new(0.0, 0.0));
+            matvec(r, &self.a, &mut self.ra);
+            let firsts = [&self.ad, &self.at, &self.ap];
+            for (ri, x) in self.r1.iter_mut().zip(firsts) {
+                ri.resize(nd, c64::new(0.0, 0.0));
+                matvec(r, x, ri);
+            }
+            let fm = dot(&self.a, &self.ra).re / n;
+            total += fm;
+            let qi: [f64; 3] = std::array::from_fn(|i| 2.0 * dot(firsts[i], &self.ra).re);
+            let ni: [f64; 3] = std::array::from_fn(|i| 2.0 * dot(firsts[i], &self.a).re);
+            let fi: [f64; 3] = std::array::from_fn(|i| (qi[i] - fm * ni[i]) / n);
+            for (col, &(i, j)) in PAIRS.iter().enumerate() {
+                let qij = 2.0 * (dot(&self.a2[col], &self.ra).re + dot(firsts[i], &self.r1[j]).re);
+                let nij = 2.0 * (dot(&self.a2[col], &self.a).re + dot(firsts[i], firsts[j]).re);
+                let v = (qij - fi[j] * ni[i] - fm * nij - fi[i] * ni[j]) / n;
+                h[i][j] += v;
+                if i != j {
+                    h[j][i] += v;
+                }
+            }
+            for i in 0..3 {
+                g[i] += fi[i];
+            }
+        }
+        (total, g, h)
     }
 }
 
@@ -789,8 +928,9 @@ fn newton_step(h: [[f64; 3]; 3], g: [f64; 3]) -> Option<[f64; 3]> {
 
 /// Damped Newton on the exact planar per-user likelihood from `start`, kept inside `region`, in
 /// `x = (w, θ, φ)` with `w = 1/d` (as [`crate::search::refine`]: the likelihood is nearly
-/// quadratic in `1/d`). Gradient analytic (`∂f/∂w = −d² ∂f/∂d`), Hessian the symmetrised central
-/// difference of it; steps limited to a quarter beamwidth in each angle (`λ/(D_y cos θ cos φ)`
+/// quadratic in `1/d`). Gradient and Hessian analytic ([`PlanarLikelihood::value_grad_hess`],
+/// `∂f/∂w = −d² ∂f/∂d`, `∂²f/∂w² = d⁴∂²f/∂d² + 2d³∂f/∂d`); trial points are judged by the
+/// value alone; steps limited to a quarter beamwidth in each angle (`λ/(D_y cos θ cos φ)`
 /// and `λ/(D_z cos φ)`) and half of `w`, halved until the likelihood does not decrease;
 /// gradient ascent scaled by the diagonal curvature where the Hessian is not negative definite.
 #[allow(clippy::too_many_arguments)]
@@ -808,34 +948,29 @@ pub fn refine_planar(
     let dy = ((ura.per_row() - 1) as f64 * ura.spacing_y_m()).max(ura.spacing_y_m());
     let dz = ((ura.rows() - 1) as f64 * ura.spacing_z_m()).max(ura.spacing_z_m());
     let (beam_t, beam_p) = (lam / dy, lam / dz);
-    let grad_x = |ev: &mut PlanarLikelihood, s: Spherical| -> (f64, [f64; 3]) {
-        let (f, g) = ev.value_grad(ura, comb, obs, s, proj);
-        (f, [-s.range_m * s.range_m * g[0], g[1], g[2]])
+    // Value, gradient and Hessian in x = (w, θ, φ), w = 1/d: ∂/∂w = −d²∂/∂d,
+    // ∂²/∂w² = d⁴∂²/∂d² + 2d³∂/∂d, ∂²/∂w∂θ = −d²∂²/∂d∂θ.
+    let hess_x = |ev: &mut PlanarLikelihood, s: Spherical| -> ([f64; 3], [[f64; 3]; 3]) {
+        let (_, g, h) = ev.value_grad_hess(ura, comb, obs, s, proj);
+        let d = s.range_m;
+        let sc = [-d * d, 1.0, 1.0];
+        let mut hx = [[0.0; 3]; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                hx[i][j] = sc[i] * sc[j] * h[i][j];
+            }
+        }
+        hx[0][0] += 2.0 * d * d * d * g[0];
+        ([sc[0] * g[0], g[1], g[2]], hx)
     };
     let at = |x: [f64; 3]| region.clamp(Spherical::new(1.0 / x[0], x[1], x[2]));
     let mut s = region.clamp(start);
-    let (mut f, mut g) = grad_x(ev, s);
+    let mut f = ev.value(ura, comb, obs, s, proj);
     let mut it = 0;
     while it < params.max_newton {
         it += 1;
         let x = [1.0 / s.range_m, s.azimuth_rad, s.elevation_rad];
-        let hstep = [1e-4 * x[0], 1e-3 * beam_t, 1e-3 * beam_p];
-        let mut cols = [[0.0; 3]; 3];
-        for (j, col) in cols.iter_mut().enumerate() {
-            let (mut xp, mut xm) = (x, x);
-            xp[j] += hstep[j];
-            xm[j] -= hstep[j];
-            let (gp, gm) = (grad_x(ev, at(xp)).1, grad_x(ev, at(xm)).1);
-            for i in 0..3 {
-                col[i] = (gp[i] - gm[i]) / (2.0 * hstep[j]);
-            }
-        }
-        let mut h = [[0.0; 3]; 3];
-        for i in 0..3 {
-            for j in 0..3 {
-                h[i][j] = 0.5 * (cols[j][i] + cols[i][j]);
-            }
-        }
+        let (g, h) = hess_x(ev, s);
         let mut st = newton_step(h, g).unwrap_or_else(|| [0, 1, 2].map(|i| g[i] / h[i][i].abs().max(1e-300)));
         let cphi = s.elevation_rad.cos().max(0.05);
         let max = [0.5 * x[0], 0.25 * beam_t / (s.azimuth_rad.cos() * cphi).max(0.05), 0.25 * beam_p / cphi];
@@ -850,7 +985,7 @@ pub fn refine_planar(
                 return PlanarRefined { position: s, value: f, iterations: it };
             }
             let cand = at([x[0] + st[0], x[1] + st[1], x[2] + st[2]]);
-            let (fc, gc) = grad_x(ev, cand);
+            let fc = ev.value(ura, comb, obs, cand, proj);
             if fc >= f {
                 let moved = [
                     (cand.range_m - s.range_m).abs() / s.range_m,
@@ -859,7 +994,6 @@ pub fn refine_planar(
                 ];
                 s = cand;
                 f = fc;
-                g = gc;
                 accepted = true;
                 if moved[0] < params.range_tol_rel
                     && moved[1] < params.angle_tol_rad
@@ -1020,8 +1154,10 @@ impl PlanarLocalizer {
         out.into_iter().map(|(_, s)| s).collect()
     }
 
-    /// Algorithm 1 with the first user at `start` (found by the search when `None`).
-    fn run_from(
+    /// The initialisation of Algorithm 1 with the first user at `start` (found by the search
+    /// when `None`): the users one at a time, each by the search with the earlier ones
+    /// projected out.
+    fn initialise(
         &mut self,
         ura: &Ura,
         comb: &Combiner,
@@ -1029,7 +1165,7 @@ impl PlanarLocalizer {
         k_users: usize,
         region: &PlanarRegion,
         start: Option<Spherical>,
-    ) -> Result<ApRun, MleError> {
+    ) -> Result<(Vec<Spherical>, Vec<PlanarApStep>), MleError> {
         let mut est: Vec<Spherical> = Vec::with_capacity(k_users);
         let mut steps = Vec::new();
         for k in 0..k_users {
@@ -1048,6 +1184,19 @@ impl PlanarLocalizer {
                 log_likelihood: planar_concentrated_log_likelihood(ura, comb, obs, &est)?,
             });
         }
+        Ok((est, steps))
+    }
+
+    /// The sweeps of Algorithm 1 from the initial estimates `est`, appending to `steps`.
+    fn sweep(
+        &mut self,
+        ura: &Ura,
+        comb: &Combiner,
+        obs: &Observation,
+        region: &PlanarRegion,
+        (mut est, mut steps): (Vec<Spherical>, Vec<PlanarApStep>),
+    ) -> Result<ApRun, MleError> {
+        let k_users = est.len();
         let mut converged = k_users == 1;
         let mut sweeps = 0;
         if k_users > 1 {
@@ -1129,18 +1278,22 @@ impl PlanarLocalizer {
         } else {
             Vec::new()
         };
-        let mut best: Option<ApRun> = None;
+        // Each start is initialised; the sweeps run from the initialisation with the largest
+        // J(η) only (docs/decisions.md, "Planar Algorithm 1, faster").
+        type Init = (Vec<Spherical>, Vec<PlanarApStep>);
+        let mut best: Option<Init> = None;
         for start in starts.into_iter().map(Some).chain(std::iter::once(None)) {
             if start.is_none() && best.is_some() {
                 break;
             }
-            let run = self.run_from(ura, comb, obs, k_users, region, start)?;
-            let j = |r: &ApRun| r.1.last().map_or(f64::NEG_INFINITY, |s| s.log_likelihood);
-            if best.as_ref().is_none_or(|b| j(&run) > j(b)) {
-                best = Some(run);
+            let init = self.initialise(ura, comb, obs, k_users, region, start)?;
+            let j = |r: &Init| r.1.last().map_or(f64::NEG_INFINITY, |s| s.log_likelihood);
+            if best.as_ref().is_none_or(|b| j(&init) > j(b)) {
+                best = Some(init);
             }
         }
-        let (est, steps, sweeps, converged) = best.expect("at least one run");
+        let (est, steps, sweeps, converged) =
+            self.sweep(ura, comb, obs, region, best.expect("at least one initialisation"))?;
         let log_likelihood = steps.last().map_or(0.0, |s| s.log_likelihood);
         Ok((
             est,

@@ -152,7 +152,8 @@ fn diagnose_the_planar_figure_64x4() {
     let proj = planar_projector(sc.ura(), &q, &sc.users()[1..]).unwrap();
     let mut ev = PlanarLikelihood::new();
     let u = sc.users()[0];
-    for d in [0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 7.5, 8.0, 8.5, 9.0, 10.0, 12.0, 16.0, 30.0, 100.0] {
+    for d in [0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 7.5, 8.0, 8.5, 9.0, 10.0, 12.0, 16.0, 30.0, 100.0]
+    {
         let f = ev.value(sc.ura(), &q, &obs, Spherical::new(d, u.azimuth_rad, u.elevation_rad), &proj);
         println!("user 0 at d = {d:6.2} m: f = {f:.6e}");
     }
@@ -161,7 +162,10 @@ fn diagnose_the_planar_figure_64x4() {
     println!("estimates {est:?}, J = {:.6e}, {:.2} s", info.log_likelihood, info.seconds);
     let old = PlanarRegion { range_max_m: 2.0, ..region };
     let (est, info) = loc.localize(sc.ura(), &q, &obs, 2, &old).unwrap();
-    println!("old region (to 2 m): estimates {est:?}, J = {:.6e}, {:.2} s", info.log_likelihood, info.seconds);
+    println!(
+        "old region (to 2 m): estimates {est:?}, J = {:.6e}, {:.2} s",
+        info.log_likelihood, info.seconds
+    );
 }
 
 /// The `planar` figure's 64 × 4 row at 20 dB (issue 14 item 1): Table I's users at 8 m are
@@ -183,5 +187,55 @@ fn planar_users_beyond_the_fraunhofer_distance_are_found() {
             s.rmse_per_user_m[k],
             s.conditional.per_user_m[k]
         );
+    }
+}
+
+/// The analytic Hessian of the per-user likelihood (another user projected out) against central
+/// differences of the analytic gradient, and its value and gradient against `value_grad`.
+/// Steps `h = 1e-5 d` and `1e-5` rad: truncation `h² ∂³f/6` ~1e-10 of a row and rounding
+/// `ε ∂f/h` ~1e-11 of it, so 1e-6 of the largest entry of each row bounds the error with room
+/// while a wrong term (the `∂²b` part, a sign, a swapped pair) fails by orders of magnitude.
+/// Value and gradient are the same formulas as `value_grad`'s: 1e-10.
+#[test]
+fn planar_hessian_matches_central_differences_of_the_gradient() {
+    let users = vec![Spherical::new(0.6, 0.4, 0.15), Spherical::new(0.8, -0.3, -0.2)];
+    let (sc, part) = small(users.clone(), 10.0);
+    let analog = ps_focus_planar(sc.ura(), sc.band(), part, 5e-9, users[0]).unwrap();
+    let q = Combiner::new(&analog, sc.band());
+    let obs = synthesize_planar(&sc, &q, &mut trial_rng(3, 0));
+    let proj = planar_projector(sc.ura(), &q, &users[1..]).unwrap();
+    let mut ev = PlanarLikelihood::new();
+    for at in
+        [Spherical::new(0.61, 0.41, 0.14), Spherical::new(0.9, 0.2, -0.3), Spherical::new(3.0, -0.7, 0.5)]
+    {
+        let (f, g, h) = ev.value_grad_hess(sc.ura(), &q, &obs, at, &proj);
+        let (f0, g0) = ev.value_grad(sc.ura(), &q, &obs, at, &proj);
+        assert!((f - f0).abs() <= 1e-10 * f0.abs(), "value {f} vs {f0}");
+        let gmax = g0.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        for i in 0..3 {
+            assert!((g[i] - g0[i]).abs() <= 1e-10 * gmax, "gradient {i}: {} vs {}", g[i], g0[i]);
+        }
+        let hs = [1e-5 * at.range_m, 1e-5, 1e-5];
+        let shift = |j: usize, s: f64| {
+            let mut x = [at.range_m, at.azimuth_rad, at.elevation_rad];
+            x[j] += s * hs[j];
+            Spherical::new(x[0], x[1], x[2])
+        };
+        for j in 0..3 {
+            let (gp, gm) = (
+                ev.value_grad(sc.ura(), &q, &obs, shift(j, 1.0), &proj).1,
+                ev.value_grad(sc.ura(), &q, &obs, shift(j, -1.0), &proj).1,
+            );
+            for i in 0..3 {
+                let fd = (gp[i] - gm[i]) / (2.0 * hs[j]);
+                let scale = h[i].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                assert!(
+                    (fd - h[i][j]).abs() <= 1e-6 * scale,
+                    "H[{i}][{j}] at {at:?}: analytic {} vs FD {fd}",
+                    h[i][j]
+                );
+                assert_eq!(h[i][j], h[j][i]);
+            }
+        }
     }
 }
