@@ -252,6 +252,9 @@ pub struct PlanarLikelihood {
     /// The six second-derivative columns `P⊥Q_m ∂²b/∂x_i∂x_j` and `R_m` times the three first.
     a2: Vec<Vec<c64>>,
     r1: Vec<Vec<c64>>,
+    /// `b_{m,n}` of the current subcarrier and its per-subcarrier step.
+    b: Vec<c64>,
+    bstep: Vec<c64>,
 }
 
 /// The upper-triangle index pairs of a symmetric `3 × 3` matrix, in the order of
@@ -412,8 +415,25 @@ impl PlanarLikelihood {
         self.r1.resize(3, Vec::new());
         let ps = comb.phase_shifters();
         let excess = self.geom.excess_m();
+        let freqs = comb.frequencies_hz();
+        // b_{m,n} by the recurrence b_{m+1,n} = b_{m,n} e^{−jΔk δ_n} when the subcarriers are
+        // evenly spaced (two sin/cos per element instead of M; the drift over M steps is a few
+        // ulps, far below what a Newton step needs), else directly.
+        let dk = if freqs.len() > 1 { wavenumber(freqs[1]) - wavenumber(freqs[0]) } else { 0.0 };
+        let even = freqs.windows(2).all(|w| {
+            ((wavenumber(w[1]) - wavenumber(w[0])) - dk).abs() <= 1e-9 * dk.abs().max(f64::MIN_POSITIVE)
+        });
+        let k0 = wavenumber(freqs[0]);
+        self.b.clear();
+        self.bstep.clear();
+        for &e in excess {
+            let (s0, c0) = (k0 * e).sin_cos();
+            self.b.push(c64::new(c0, -s0));
+            let (s1, c1) = (dk * e).sin_cos();
+            self.bstep.push(c64::new(c1, -s1));
+        }
         let (mut total, mut g, mut h) = (0.0, [0.0; 3], [[0.0; 3]; 3]);
-        for (m, &f) in comb.frequencies_hz().iter().enumerate() {
+        for (m, &f) in freqs.iter().enumerate() {
             let kw = wavenumber(f);
             let k = c64::new(0.0, -kw);
             let t = comb.ttd_phasors(m);
@@ -421,9 +441,20 @@ impl PlanarLikelihood {
                 v.clear();
                 v.resize(nd, c64::new(0.0, 0.0));
             }
+            if m > 0 {
+                if even {
+                    for (b, st) in self.b.iter_mut().zip(&self.bstep) {
+                        *b *= st;
+                    }
+                } else {
+                    for (b, &e) in self.b.iter_mut().zip(excess) {
+                        let (s, c) = (kw * e).sin_cos();
+                        *b = c64::new(c, -s);
+                    }
+                }
+            }
             for n in 0..n_el {
-                let (s, c) = (kw * excess[n]).sin_cos();
-                let qb = t[n / ept] * ps[n] * c64::new(c, -s);
+                let qb = t[n / ept] * ps[n] * self.b[n];
                 let (e1, e2) = (&self.d1[n], &self.d2[n]);
                 let i = n / per_chain;
                 for (col, &(p, q)) in PAIRS.iter().enumerate() {
@@ -523,6 +554,10 @@ pub struct PlanarCoarseSearch {
     segments: Vec<Segment>,
     scratch: Vec<c64>,
     buf: Vec<c64>,
+    /// The unprojected `(āᴴR_mā, āᴴā)` of every needed cell, `[coarse subcarrier][ring][cell]`,
+    /// of the observation of the current [`PlanarLocalizer::localize`] call, and its ring count.
+    cache: Vec<[f64; 2]>,
+    cache_rings: Option<usize>,
 }
 
 impl std::fmt::Debug for PlanarCoarseSearch {
@@ -584,7 +619,18 @@ impl PlanarCoarseSearch {
             }
         }
         let scratch = vec![c64::new(0.0, 0.0); fft.get_inplace_scratch_len()];
-        Ok(Self { fft, p, gz, subcarriers, dc, segments, scratch, buf: vec![c64::new(0.0, 0.0); p] })
+        Ok(Self {
+            fft,
+            p,
+            gz,
+            subcarriers,
+            dc,
+            segments,
+            scratch,
+            buf: vec![c64::new(0.0, 0.0); p],
+            cache: Vec::new(),
+            cache_rings: None,
+        })
     }
 
     /// Number of `u_z` samples of the common grid.
@@ -602,6 +648,32 @@ impl PlanarCoarseSearch {
         proj: &Projector,
         region: &PlanarRegion,
         count: usize,
+    ) -> Vec<Spherical> {
+        self.cache_rings = None;
+        self.candidates_impl(ura, comb, obs, proj, region, count, false)
+    }
+
+    /// Forgets the cached unprojected forms (a new observation follows).
+    fn forget(&mut self) {
+        self.cache_rings = None;
+    }
+
+    /// [`Self::candidates`]; with `cached`, a search with no user projected out stores the
+    /// unprojected forms `(āᴴR_mā, āᴴā)` of every cell, and later searches with users projected
+    /// out (same observation and region, the caller's promise) take them from there:
+    /// with the projector's orthonormal basis `U` (`P⊥ = I − UUᴴ`), `α = Uᴴā`, `β = (R_mU)ᴴā`,
+    /// `āᴴP⊥R_mP⊥ā = āᴴR_mā − 2Re(αᴴβ) + αᴴ(UᴴR_mU)α` and `|P⊥ā|² = |ā|² − |α|²`
+    /// (2 r N_d products per cell instead of the `N_d²` form and the projection).
+    #[allow(clippy::too_many_arguments)]
+    fn candidates_impl(
+        &mut self,
+        ura: &Ura,
+        comb: &Combiner,
+        obs: &Observation,
+        proj: &Projector,
+        region: &PlanarRegion,
+        count: usize,
+        cached: bool,
     ) -> Vec<Spherical> {
         let (p, gz) = (self.p, self.gz);
         let ug = |g: usize| -1.0 + 2.0 * g as f64 / p as f64;
@@ -655,7 +727,14 @@ impl PlanarCoarseSearch {
                 })
             })
             .collect();
-        for m in self.subcarriers.clone() {
+        let store = cached && proj.rank() == 0;
+        let reuse = cached && proj.rank() > 0 && self.cache_rings == Some(rings);
+        if store {
+            self.cache.clear();
+            self.cache.resize(self.subcarriers.len() * rings * cells, [0.0; 2]);
+        }
+        let mut qn = vec![[0.0f64; 2]; cells];
+        for (mi, m) in self.subcarriers.clone().into_iter().enumerate() {
             let f = comb.frequencies_hz()[m];
             let k = wavenumber(f);
             let t = comb.ttd_phasors(m);
@@ -682,6 +761,21 @@ impl PlanarCoarseSearch {
             let exact = nd <= EXACT_FORM_MAX_CHAINS;
             let form = exact.then(|| obs.packed(m).cloned().unwrap_or_else(|| PackedHermitian::new(r_m)));
             let sub = (!exact).then(|| Subspace::new(r_m, proj, m, comb));
+            // For `reuse`: U, R_m U and UᴴR_mU of this subcarrier.
+            let rank = proj.rank();
+            let mut ru = vec![c64::new(0.0, 0.0); if reuse { rank * nd } else { 0 }];
+            let mut gram = vec![c64::new(0.0, 0.0); if reuse { rank * rank } else { 0 }];
+            let mut al = vec![c64::new(0.0, 0.0); rank];
+            if reuse {
+                for j in 0..rank {
+                    matvec(r_m, proj.basis_vector(m, j), &mut ru[j * nd..(j + 1) * nd]);
+                }
+                for j in 0..rank {
+                    for l in 0..rank {
+                        gram[j * rank + l] = dot(proj.basis_vector(m, j), &ru[l * nd..(l + 1) * nd]);
+                    }
+                }
+            }
             for q in 0..rings {
                 need.fill(false);
                 for (g, &(i0, _)) in interp.iter().enumerate() {
@@ -702,19 +796,54 @@ impl PlanarCoarseSearch {
                             seg_fft[si * p + pp] = self.buf[pp] * shift[si * p + pp];
                         }
                     }
-                    nf_channel::simd::arch().dispatch(PlanarForms {
-                        rp,
-                        segments: &self.segments,
-                        seg_fft: &seg_fft,
-                        rowphase: &rowphase,
-                        need: &need,
-                        proj,
-                        m,
-                        p,
-                        gz,
-                        a: &mut a,
-                        stat: &mut stat,
-                    });
+                    let slot = (mi * rings + q) * cells;
+                    if reuse {
+                        let base = &self.cache[slot..slot + cells];
+                        for pp in 0..p {
+                            for g in 0..gz {
+                                let idx = pp * gz + g;
+                                if !need[idx] {
+                                    continue;
+                                }
+                                a.fill(c64::new(0.0, 0.0));
+                                for (si, s) in self.segments.iter().enumerate() {
+                                    a[s.chain] += seg_fft[si * p + pp] * rowphase[s.row * gz + g];
+                                }
+                                let (mut qv, mut nv) = (base[idx][0], base[idx][1]);
+                                for j in 0..rank {
+                                    al[j] = dot(proj.basis_vector(m, j), &a);
+                                    let beta = dot(&ru[j * nd..(j + 1) * nd], &a);
+                                    qv -= 2.0 * (al[j].conj() * beta).re;
+                                    nv -= al[j].norm_sqr();
+                                }
+                                for j in 0..rank {
+                                    for l in 0..rank {
+                                        qv += (al[j].conj() * gram[j * rank + l] * al[l]).re;
+                                    }
+                                }
+                                // Below 1e-12 of |ā|² the projected vector is rounding.
+                                stat[idx] = if nv > 1e-12 * base[idx][1] { qv / nv } else { 0.0 };
+                            }
+                        }
+                    } else {
+                        nf_channel::simd::arch().dispatch(PlanarForms {
+                            rp,
+                            segments: &self.segments,
+                            seg_fft: &seg_fft,
+                            rowphase: &rowphase,
+                            need: &need,
+                            proj,
+                            m,
+                            p,
+                            gz,
+                            a: &mut a,
+                            stat: &mut stat,
+                            qn: &mut qn,
+                        });
+                        if store {
+                            self.cache[slot..slot + cells].copy_from_slice(&qn);
+                        }
+                    }
                 } else if let Some(sub) = &sub {
                     self.subspace_stat(sub, ura, &z, &ring, &rowphase, &shift, &mut seg_fft, &mut stat);
                 }
@@ -730,6 +859,9 @@ impl PlanarCoarseSearch {
                     *ri *= si;
                 }
             }
+        }
+        if store && nd <= EXACT_FORM_MAX_CHAINS {
+            self.cache_rings = Some(rings);
         }
         // Local maxima over the 26 neighbours (u_y wraps around, u_z and the rings do not).
         let mut peaks: Vec<(f64, usize)> = Vec::new();
@@ -855,6 +987,8 @@ struct PlanarForms<'a> {
     gz: usize,
     a: &'a mut [c64],
     stat: &'a mut [f64],
+    /// `(āᴴR_mā, āᴴā)` of every needed cell, after the projection.
+    qn: &'a mut [[f64; 2]],
 }
 
 impl pulp::WithSimd for PlanarForms<'_> {
@@ -862,7 +996,7 @@ impl pulp::WithSimd for PlanarForms<'_> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, simd: S) {
-        let PlanarForms { rp, segments, seg_fft, rowphase, need, proj, m, p, gz, a, stat } = self;
+        let PlanarForms { rp, segments, seg_fft, rowphase, need, proj, m, p, gz, a, stat, qn } = self;
         for pp in 0..p {
             for g in 0..gz {
                 let idx = pp * gz + g;
@@ -875,6 +1009,7 @@ impl pulp::WithSimd for PlanarForms<'_> {
                 }
                 proj.apply_once(m, a);
                 let (q, n) = rp.form_and_norm(simd, a);
+                qn[idx] = [q, n];
                 stat[idx] = if n > 0.0 { q / n } else { 0.0 };
             }
         }
@@ -1124,7 +1259,7 @@ impl PlanarLocalizer {
         // best `count` for the Newton screening (docs/decisions.md, "Planar coarse stage").
         let mut cands: Vec<(f64, Spherical)> = self
             .coarse
-            .candidates(ura, comb, obs, proj, region, count.max(RERANKED_PEAKS))
+            .candidates_impl(ura, comb, obs, proj, region, count.max(RERANKED_PEAKS), true)
             .into_iter()
             .map(|c| (self.ev.value(ura, comb, obs, c, proj), c))
             .collect();
@@ -1270,6 +1405,7 @@ impl PlanarLocalizer {
             });
         }
         region.validate()?;
+        self.coarse.forget();
         // Several starts for the first user when K ≥ 2 (docs/decisions.md, "Planar Algorithm 1"):
         // Algorithm 1 from each, the largest final J(η) wins.
         let starts = if k_users > 1 {
@@ -1299,5 +1435,36 @@ impl PlanarLocalizer {
             est,
             PlanarApInfo { steps, sweeps, converged, log_likelihood, seconds: t0.elapsed().as_secs_f64() },
         ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hybrid_array::{AnalogConfig, Partition};
+    use nf_channel::{Snr, trial_rng};
+
+    /// A search with a user projected out gives the same coarse maxima (the same grid points,
+    /// in the same order) from the cached unprojected forms as from the projected forms: the two
+    /// differ by rounding only (`āᴴP⊥RP⊥ā` expanded), far below the gaps between maxima.
+    #[test]
+    fn cached_projected_coarse_map_equals_the_direct_one() {
+        let ura = Ura::new(16, 4, 5e-4, 5e-4).unwrap();
+        let band = Band::new(300e9, 30e9, 4).unwrap();
+        let users = vec![Spherical::new(0.6, 0.4, 0.15), Spherical::new(0.8, -0.3, -0.2)];
+        let sc = PlanarScenario::new(ura, band, users.clone(), 64, Snr::from_db(20.0).unwrap()).unwrap();
+        let part = Partition::new(64, 8, 2).unwrap();
+        let q = Combiner::new(&AnalogConfig::unit(part, 5e-9).unwrap(), sc.band());
+        let obs = synthesize_planar(&sc, &q, &mut trial_rng(9, 0));
+        let region = PlanarRegion::default_for(sc.ura(), sc.band());
+        let mut cs = PlanarCoarseSearch::new(sc.ura(), &q, &SearchParams::default()).unwrap();
+        let proj = planar_projector(sc.ura(), &q, &users[..1]).unwrap();
+        let direct = cs.candidates(sc.ura(), &q, &obs, &proj, &region, 20);
+        let first = cs.candidates_impl(sc.ura(), &q, &obs, &Projector::identity(8), &region, 20, true);
+        assert!(cs.cache_rings.is_some());
+        let cached = cs.candidates_impl(sc.ura(), &q, &obs, &proj, &region, 20, true);
+        assert!(direct.len() >= 5, "{} maxima", direct.len());
+        assert_eq!(direct, cached);
+        assert_ne!(first, cached, "the projection must change the map");
     }
 }
