@@ -239,3 +239,30 @@ fn planar_hessian_matches_central_differences_of_the_gradient() {
         }
     }
 }
+
+/// Diagnostic (run by hand with `--ignored --nocapture`): URA-A with ps-focus at 25 dB, two
+/// trials, the default region and the old one (ending at `d_F` = 2.1 m).
+#[test]
+#[ignore]
+fn diagnose_ura_a() {
+    use ap_mle::planar::{PlanarLocalizer, PlanarRegion};
+    let sc = PlanarScenario::ura_a().with_snr(Snr::from_db(25.0).unwrap());
+    let part = Partition::new(1024, 16, 8).unwrap();
+    let a = ps_focus_planar(sc.ura(), sc.band(), part, 5e-9, sc.users()[0]).unwrap();
+    let q = Combiner::new(&a, sc.band());
+    let region = PlanarRegion::default_for(sc.ura(), sc.band());
+    let old = PlanarRegion { range_max_m: sc.ura().fraunhofer_distance_m(300e9), ..region };
+    let mut loc = PlanarLocalizer::new(sc.ura(), &q, ap_mle::ApParams::default()).unwrap();
+    for t in 0..2 {
+        let obs = synthesize_planar(&sc, &q, &mut trial_rng(1, t));
+        for r in [region, old] {
+            let (est, info) = loc.localize(sc.ura(), &q, &obs, 2, &r).unwrap();
+            let truth =
+                ap_mle::planar::planar_concentrated_log_likelihood(sc.ura(), &q, &obs, sc.users()).unwrap();
+            println!(
+                "trial {t}, range_max {:.2} m: {est:?}, J = {:.8e} (truth {:.8e})",
+                r.range_max_m, info.log_likelihood, truth
+            );
+        }
+    }
+}
