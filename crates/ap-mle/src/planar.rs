@@ -18,7 +18,7 @@
 //!   interpolated linearly in `u_y` onto a common grid and summed over the coarse subcarriers.
 //!   No dense `N × N` matrix is ever formed.
 //! - **Refinement** ([`refine_planar`]): damped Newton in `(1/d, θ, φ)` on the exact model with
-//!   the analytic gradient and a central-difference Hessian of it.
+//!   the analytic gradient and the exact analytic Hessian ([`PlanarLikelihood::value_grad_hess`]).
 //! - **Algorithm 1** ([`PlanarLocalizer`]).
 //!
 //! With `rows = 1` use the linear [`crate::Localizer`]: the Monte Carlo of
@@ -46,6 +46,10 @@ use crate::{ApParams, MleError, Observation, SearchParams};
 // ---------------------------------------------------------------------------------------------
 // Region
 
+/// The smallest far range of [`PlanarRegion::default_for`], metres: 40 times its near range
+/// (0.5 m), 2.5 times the range of Table I's users (8 m), a room at sub-THz.
+pub const PLANAR_MIN_RANGE_MAX_M: f64 = 20.0;
+
 /// Where the planar Algorithm 1 looks for users: a box in `(d, θ, φ)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanarRegion {
@@ -64,16 +68,25 @@ pub struct PlanarRegion {
 }
 
 impl PlanarRegion {
-    /// The default, as [`crate::SearchRegion::default_for`] with the diagonal aperture: ranges
-    /// `[0.5 m, max(d_F, 2 m)]` (`d_F = 2D²/λ_c`, docs/model.md §10), azimuth and elevation
+    /// The default: ranges `[0.5 m, max(d_F, PLANAR_MIN_RANGE_MAX_M)]` on a planar array
+    /// (`d_F = 2D²/λ_c` with the diagonal aperture, docs/model.md §10), azimuth and elevation
     /// within 1 mrad of ±π/2.
+    ///
+    /// Not the linear default's `max(d_F, 2 m)`: a planar array of a linear array's element
+    /// count has a far smaller `d_F` (2.0 m for 64 × 4 at Table I, against 32.5 m for 256 × 1)
+    /// while its range information does not end there (the Conditional PEB of Table I's user 0
+    /// at 8 m is 0.28 m at 20 dB on 64 × 4); a region ending at `d_F` put every such user
+    /// outside it and every range estimate on its edge (docs/decisions.md, "Planar default
+    /// region").
+    ///
+    /// With `rows = 1` it is the linear default's box, to the bit.
     pub fn default_for(ura: &Ura, band: &Band) -> Self {
         let edge = FRAC_PI_2 - 1e-3;
+        let far =
+            if ura.is_planar() { PLANAR_MIN_RANGE_MAX_M } else { crate::region::MIN_DEFAULT_RANGE_MAX_M };
         Self {
             range_min_m: 0.5,
-            range_max_m: ura
-                .fraunhofer_distance_m(band.carrier_hz())
-                .max(crate::region::MIN_DEFAULT_RANGE_MAX_M),
+            range_max_m: ura.fraunhofer_distance_m(band.carrier_hz()).max(far),
             azimuth_min_rad: -edge,
             azimuth_max_rad: edge,
             elevation_min_rad: -edge,
@@ -232,7 +245,21 @@ pub struct PlanarLikelihood {
     at: Vec<c64>,
     ap: Vec<c64>,
     ra: Vec<c64>,
+    /// Per element: `∂δ_n/∂x_i` (3) and `∂²δ_n/∂x_i∂x_j` (6, upper triangle row-major),
+    /// `δ_n = d_{k,n} − d`, `x = (d, θ, φ)`.
+    d1: Vec<[f64; 3]>,
+    d2: Vec<[f64; 6]>,
+    /// The six second-derivative columns `P⊥Q_m ∂²b/∂x_i∂x_j` and `R_m` times the three first.
+    a2: Vec<Vec<c64>>,
+    r1: Vec<Vec<c64>>,
+    /// `b_{m,n}` of the current subcarrier and its per-subcarrier step.
+    b: Vec<c64>,
+    bstep: Vec<c64>,
 }
+
+/// The upper-triangle index pairs of a symmetric `3 × 3` matrix, in the order of
+/// [`PlanarLikelihood`]'s second-derivative columns.
+const PAIRS: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
 
 impl PlanarLikelihood {
     /// An evaluator with empty buffers.
@@ -326,6 +353,161 @@ impl PlanarLikelihood {
     }
 }
 
+impl PlanarLikelihood {
+    /// The value, its gradient and its exact Hessian in `x = (d, θ, φ)` (per metre, per radian):
+    /// with `a = P⊥Q_m b`, `a_i = P⊥Q_m ∂_i b`, `a_ij = P⊥Q_m ∂_i∂_j b`, `q = aᴴR_ma`, `n = aᴴa`,
+    /// `f_m = q/n`,
+    /// `∂_i∂_j f_m = (∂_i∂_j q − ∂_j f_m ∂_i n − f_m ∂_i∂_j n − ∂_i f_m ∂_j n)/n`,
+    /// `∂_i∂_j q = 2Re(a_ijᴴR_ma + a_iᴴR_ma_j)`, `∂_i∂_j n = 2Re(a_ijᴴa + a_iᴴa_j)`
+    /// (docs/model.md §6, §10). The steering `b_n = exp(−jk_mδ_n)`, `δ_n = d_{k,n} − d`, has
+    /// `∂_i∂_j b_n = (−jk_m ∂_i∂_jδ_n − k_m² ∂_iδ_n ∂_jδ_n) b_n`, and the second derivatives of
+    /// the distance follow from `d_{k,n}² = d² + ρ_n² − 2d u_n`,
+    /// `u_n = y_n cos φ sin θ + z_n sin φ`: `∂_i∂_j d_{k,n} = (h_ij − ∂_i d_{k,n} ∂_j d_{k,n})/d_{k,n}`
+    /// with `h = ½∂²(d_{k,n}²)`: `h_dd = 1`, `h_dθ = −∂_θu`, `h_dφ = −∂_φu`, `h_θθ = −d ∂²_θu`,
+    /// `h_θφ = −d ∂_θ∂_φu`, `h_φφ = d u` (and `∂²_dδ = −c(2 + c)/d_{k,n}` with the curvature
+    /// term `c = ∂d_{k,n}/∂d − 1`, free of cancellation). Value and gradient are those of
+    /// [`PlanarLikelihood::value_grad`].
+    pub fn value_grad_hess(
+        &mut self,
+        ura: &Ura,
+        comb: &Combiner,
+        obs: &Observation,
+        user: Spherical,
+        proj: &Projector,
+    ) -> (f64, [f64; 3], [[f64; 3]; 3]) {
+        self.geom.update(ura, user);
+        comb.combine_planar_user(
+            &self.geom,
+            RangeColumn::Curvature,
+            true,
+            &mut self.steer,
+            &mut self.scratch,
+        );
+        let n_el = ura.elements();
+        let (d, (st, ct), (sp, cp)) =
+            (user.range_m, user.azimuth_rad.sin_cos(), user.elevation_rad.sin_cos());
+        self.d1.clear();
+        self.d2.clear();
+        {
+            let (dist, curv) = (self.geom.dist_m(), self.geom.ddist_drange_curvature());
+            let (dth, dph) = (self.geom.ddist_dazimuth_m(), self.geom.ddist_delevation_m());
+            for n in 0..n_el {
+                let (y, z) = ura.position_m(n);
+                let (dn, c) = (dist[n], curv[n]);
+                let (g_d, g_t, g_p) = (1.0 + c, dth[n], dph[n]);
+                let u = y * cp * st + z * sp;
+                let (u_t, u_p) = (y * cp * ct, -y * sp * st + z * cp);
+                let (u_tt, u_tp) = (-y * cp * st, -y * sp * ct);
+                self.d1.push([c, g_t, g_p]);
+                self.d2.push([
+                    -c * (2.0 + c) / dn,
+                    (-u_t - g_d * g_t) / dn,
+                    (-u_p - g_d * g_p) / dn,
+                    (-d * u_tt - g_t * g_t) / dn,
+                    (-d * u_tp - g_t * g_p) / dn,
+                    (d * u - g_p * g_p) / dn,
+                ]);
+            }
+        }
+        let part = comb.partition();
+        let (nd, per_chain, ept) = (part.rf_chains(), part.elements_per_chain(), part.elements_per_ttd());
+        self.a2.resize(6, Vec::new());
+        self.r1.resize(3, Vec::new());
+        let ps = comb.phase_shifters();
+        let excess = self.geom.excess_m();
+        let freqs = comb.frequencies_hz();
+        // b_{m,n} by the recurrence b_{m+1,n} = b_{m,n} e^{−jΔk δ_n} when the subcarriers are
+        // evenly spaced (two sin/cos per element instead of M; the drift over M steps is a few
+        // ulps, far below what a Newton step needs), else directly.
+        let dk = if freqs.len() > 1 { wavenumber(freqs[1]) - wavenumber(freqs[0]) } else { 0.0 };
+        let even = freqs.windows(2).all(|w| {
+            ((wavenumber(w[1]) - wavenumber(w[0])) - dk).abs() <= 1e-9 * dk.abs().max(f64::MIN_POSITIVE)
+        });
+        let k0 = wavenumber(freqs[0]);
+        self.b.clear();
+        self.bstep.clear();
+        for &e in excess {
+            let (s0, c0) = (k0 * e).sin_cos();
+            self.b.push(c64::new(c0, -s0));
+            let (s1, c1) = (dk * e).sin_cos();
+            self.bstep.push(c64::new(c1, -s1));
+        }
+        let (mut total, mut g, mut h) = (0.0, [0.0; 3], [[0.0; 3]; 3]);
+        for (m, &f) in freqs.iter().enumerate() {
+            let kw = wavenumber(f);
+            let k = c64::new(0.0, -kw);
+            let t = comb.ttd_phasors(m);
+            for v in self.a2.iter_mut() {
+                v.clear();
+                v.resize(nd, c64::new(0.0, 0.0));
+            }
+            if m > 0 {
+                if even {
+                    for (b, st) in self.b.iter_mut().zip(&self.bstep) {
+                        *b *= st;
+                    }
+                } else {
+                    for (b, &e) in self.b.iter_mut().zip(excess) {
+                        let (s, c) = (kw * e).sin_cos();
+                        *b = c64::new(c, -s);
+                    }
+                }
+            }
+            for n in 0..n_el {
+                let qb = t[n / ept] * ps[n] * self.b[n];
+                let (e1, e2) = (&self.d1[n], &self.d2[n]);
+                let i = n / per_chain;
+                for (col, &(p, q)) in PAIRS.iter().enumerate() {
+                    let w = c64::new(-kw * kw * e1[p] * e1[q], -kw * e2[col]);
+                    self.a2[col][i] += w * qb;
+                }
+            }
+            let fill = |v: &mut Vec<c64>, src: &[c64], scale: c64| {
+                v.clear();
+                v.extend(src.iter().map(|z| z * scale));
+                proj.apply(m, v);
+            };
+            fill(&mut self.a, self.steer.phasor(m), c64::new(1.0, 0.0));
+            fill(&mut self.ad, self.steer.range_weighted(m), k);
+            fill(&mut self.at, self.steer.azimuth_weighted(m), k);
+            fill(&mut self.ap, self.steer.elevation_weighted(m).expect("asked for"), k);
+            for v in self.a2.iter_mut() {
+                proj.apply(m, v);
+            }
+            let n: f64 = self.a.iter().map(|z| z.norm_sqr()).sum();
+            if !(n > 0.0) {
+                continue;
+            }
+            let r = obs.covariance(m);
+            self.ra.resize(nd, c64::new(0.0, 0.0));
+            matvec(r, &self.a, &mut self.ra);
+            let firsts = [&self.ad, &self.at, &self.ap];
+            for (ri, x) in self.r1.iter_mut().zip(firsts) {
+                ri.resize(nd, c64::new(0.0, 0.0));
+                matvec(r, x, ri);
+            }
+            let fm = dot(&self.a, &self.ra).re / n;
+            total += fm;
+            let qi: [f64; 3] = std::array::from_fn(|i| 2.0 * dot(firsts[i], &self.ra).re);
+            let ni: [f64; 3] = std::array::from_fn(|i| 2.0 * dot(firsts[i], &self.a).re);
+            let fi: [f64; 3] = std::array::from_fn(|i| (qi[i] - fm * ni[i]) / n);
+            for (col, &(i, j)) in PAIRS.iter().enumerate() {
+                let qij = 2.0 * (dot(&self.a2[col], &self.ra).re + dot(firsts[i], &self.r1[j]).re);
+                let nij = 2.0 * (dot(&self.a2[col], &self.a).re + dot(firsts[i], firsts[j]).re);
+                let v = (qij - fi[j] * ni[i] - fm * nij - fi[i] * ni[j]) / n;
+                h[i][j] += v;
+                if i != j {
+                    h[j][i] += v;
+                }
+            }
+            for i in 0..3 {
+                g[i] += fi[i];
+            }
+        }
+        (total, g, h)
+    }
+}
+
 /// `J(η) = Σ_m tr(P[S_m(η)] R_m)` for 3-D users on a planar array (docs/model.md §6, §10).
 pub fn planar_concentrated_log_likelihood(
     ura: &Ura,
@@ -372,6 +554,10 @@ pub struct PlanarCoarseSearch {
     segments: Vec<Segment>,
     scratch: Vec<c64>,
     buf: Vec<c64>,
+    /// The unprojected `(āᴴR_mā, āᴴā)` of every needed cell, `[coarse subcarrier][ring][cell]`,
+    /// of the observation of the current [`PlanarLocalizer::localize`] call, and its ring count.
+    cache: Vec<[f64; 2]>,
+    cache_rings: Option<usize>,
 }
 
 impl std::fmt::Debug for PlanarCoarseSearch {
@@ -433,7 +619,18 @@ impl PlanarCoarseSearch {
             }
         }
         let scratch = vec![c64::new(0.0, 0.0); fft.get_inplace_scratch_len()];
-        Ok(Self { fft, p, gz, subcarriers, dc, segments, scratch, buf: vec![c64::new(0.0, 0.0); p] })
+        Ok(Self {
+            fft,
+            p,
+            gz,
+            subcarriers,
+            dc,
+            segments,
+            scratch,
+            buf: vec![c64::new(0.0, 0.0); p],
+            cache: Vec::new(),
+            cache_rings: None,
+        })
     }
 
     /// Number of `u_z` samples of the common grid.
@@ -451,6 +648,32 @@ impl PlanarCoarseSearch {
         proj: &Projector,
         region: &PlanarRegion,
         count: usize,
+    ) -> Vec<Spherical> {
+        self.cache_rings = None;
+        self.candidates_impl(ura, comb, obs, proj, region, count, false)
+    }
+
+    /// Forgets the cached unprojected forms (a new observation follows).
+    fn forget(&mut self) {
+        self.cache_rings = None;
+    }
+
+    /// [`Self::candidates`]; with `cached`, a search with no user projected out stores the
+    /// unprojected forms `(āᴴR_mā, āᴴā)` of every cell, and later searches with users projected
+    /// out (same observation and region, the caller's promise) take them from there:
+    /// with the projector's orthonormal basis `U` (`P⊥ = I − UUᴴ`), `α = Uᴴā`, `β = (R_mU)ᴴā`,
+    /// `āᴴP⊥R_mP⊥ā = āᴴR_mā − 2Re(αᴴβ) + αᴴ(UᴴR_mU)α` and `|P⊥ā|² = |ā|² − |α|²`
+    /// (2 r N_d products per cell instead of the `N_d²` form and the projection).
+    #[allow(clippy::too_many_arguments)]
+    fn candidates_impl(
+        &mut self,
+        ura: &Ura,
+        comb: &Combiner,
+        obs: &Observation,
+        proj: &Projector,
+        region: &PlanarRegion,
+        count: usize,
+        cached: bool,
     ) -> Vec<Spherical> {
         let (p, gz) = (self.p, self.gz);
         let ug = |g: usize| -1.0 + 2.0 * g as f64 / p as f64;
@@ -504,7 +727,14 @@ impl PlanarCoarseSearch {
                 })
             })
             .collect();
-        for m in self.subcarriers.clone() {
+        let store = cached && proj.rank() == 0;
+        let reuse = cached && proj.rank() > 0 && self.cache_rings == Some(rings);
+        if store {
+            self.cache.clear();
+            self.cache.resize(self.subcarriers.len() * rings * cells, [0.0; 2]);
+        }
+        let mut qn = vec![[0.0f64; 2]; cells];
+        for (mi, m) in self.subcarriers.clone().into_iter().enumerate() {
             let f = comb.frequencies_hz()[m];
             let k = wavenumber(f);
             let t = comb.ttd_phasors(m);
@@ -531,6 +761,21 @@ impl PlanarCoarseSearch {
             let exact = nd <= EXACT_FORM_MAX_CHAINS;
             let form = exact.then(|| obs.packed(m).cloned().unwrap_or_else(|| PackedHermitian::new(r_m)));
             let sub = (!exact).then(|| Subspace::new(r_m, proj, m, comb));
+            // For `reuse`: U, R_m U and UᴴR_mU of this subcarrier.
+            let rank = proj.rank();
+            let mut ru = vec![c64::new(0.0, 0.0); if reuse { rank * nd } else { 0 }];
+            let mut gram = vec![c64::new(0.0, 0.0); if reuse { rank * rank } else { 0 }];
+            let mut al = vec![c64::new(0.0, 0.0); rank];
+            if reuse {
+                for j in 0..rank {
+                    matvec(r_m, proj.basis_vector(m, j), &mut ru[j * nd..(j + 1) * nd]);
+                }
+                for j in 0..rank {
+                    for l in 0..rank {
+                        gram[j * rank + l] = dot(proj.basis_vector(m, j), &ru[l * nd..(l + 1) * nd]);
+                    }
+                }
+            }
             for q in 0..rings {
                 need.fill(false);
                 for (g, &(i0, _)) in interp.iter().enumerate() {
@@ -551,19 +796,54 @@ impl PlanarCoarseSearch {
                             seg_fft[si * p + pp] = self.buf[pp] * shift[si * p + pp];
                         }
                     }
-                    nf_channel::simd::arch().dispatch(PlanarForms {
-                        rp,
-                        segments: &self.segments,
-                        seg_fft: &seg_fft,
-                        rowphase: &rowphase,
-                        need: &need,
-                        proj,
-                        m,
-                        p,
-                        gz,
-                        a: &mut a,
-                        stat: &mut stat,
-                    });
+                    let slot = (mi * rings + q) * cells;
+                    if reuse {
+                        let base = &self.cache[slot..slot + cells];
+                        for pp in 0..p {
+                            for g in 0..gz {
+                                let idx = pp * gz + g;
+                                if !need[idx] {
+                                    continue;
+                                }
+                                a.fill(c64::new(0.0, 0.0));
+                                for (si, s) in self.segments.iter().enumerate() {
+                                    a[s.chain] += seg_fft[si * p + pp] * rowphase[s.row * gz + g];
+                                }
+                                let (mut qv, mut nv) = (base[idx][0], base[idx][1]);
+                                for j in 0..rank {
+                                    al[j] = dot(proj.basis_vector(m, j), &a);
+                                    let beta = dot(&ru[j * nd..(j + 1) * nd], &a);
+                                    qv -= 2.0 * (al[j].conj() * beta).re;
+                                    nv -= al[j].norm_sqr();
+                                }
+                                for j in 0..rank {
+                                    for l in 0..rank {
+                                        qv += (al[j].conj() * gram[j * rank + l] * al[l]).re;
+                                    }
+                                }
+                                // Below 1e-12 of |ā|² the projected vector is rounding.
+                                stat[idx] = if nv > 1e-12 * base[idx][1] { qv / nv } else { 0.0 };
+                            }
+                        }
+                    } else {
+                        nf_channel::simd::arch().dispatch(PlanarForms {
+                            rp,
+                            segments: &self.segments,
+                            seg_fft: &seg_fft,
+                            rowphase: &rowphase,
+                            need: &need,
+                            proj,
+                            m,
+                            p,
+                            gz,
+                            a: &mut a,
+                            stat: &mut stat,
+                            qn: &mut qn,
+                        });
+                        if store {
+                            self.cache[slot..slot + cells].copy_from_slice(&qn);
+                        }
+                    }
                 } else if let Some(sub) = &sub {
                     self.subspace_stat(sub, ura, &z, &ring, &rowphase, &shift, &mut seg_fft, &mut stat);
                 }
@@ -579,6 +859,9 @@ impl PlanarCoarseSearch {
                     *ri *= si;
                 }
             }
+        }
+        if store && nd <= EXACT_FORM_MAX_CHAINS {
+            self.cache_rings = Some(rings);
         }
         // Local maxima over the 26 neighbours (u_y wraps around, u_z and the rings do not).
         let mut peaks: Vec<(f64, usize)> = Vec::new();
@@ -704,6 +987,8 @@ struct PlanarForms<'a> {
     gz: usize,
     a: &'a mut [c64],
     stat: &'a mut [f64],
+    /// `(āᴴR_mā, āᴴā)` of every needed cell, after the projection.
+    qn: &'a mut [[f64; 2]],
 }
 
 impl pulp::WithSimd for PlanarForms<'_> {
@@ -711,7 +996,7 @@ impl pulp::WithSimd for PlanarForms<'_> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, simd: S) {
-        let PlanarForms { rp, segments, seg_fft, rowphase, need, proj, m, p, gz, a, stat } = self;
+        let PlanarForms { rp, segments, seg_fft, rowphase, need, proj, m, p, gz, a, stat, qn } = self;
         for pp in 0..p {
             for g in 0..gz {
                 let idx = pp * gz + g;
@@ -724,6 +1009,7 @@ impl pulp::WithSimd for PlanarForms<'_> {
                 }
                 proj.apply_once(m, a);
                 let (q, n) = rp.form_and_norm(simd, a);
+                qn[idx] = [q, n];
                 stat[idx] = if n > 0.0 { q / n } else { 0.0 };
             }
         }
@@ -777,8 +1063,9 @@ fn newton_step(h: [[f64; 3]; 3], g: [f64; 3]) -> Option<[f64; 3]> {
 
 /// Damped Newton on the exact planar per-user likelihood from `start`, kept inside `region`, in
 /// `x = (w, θ, φ)` with `w = 1/d` (as [`crate::search::refine`]: the likelihood is nearly
-/// quadratic in `1/d`). Gradient analytic (`∂f/∂w = −d² ∂f/∂d`), Hessian the symmetrised central
-/// difference of it; steps limited to a quarter beamwidth in each angle (`λ/(D_y cos θ cos φ)`
+/// quadratic in `1/d`). Gradient and Hessian analytic ([`PlanarLikelihood::value_grad_hess`],
+/// `∂f/∂w = −d² ∂f/∂d`, `∂²f/∂w² = d⁴∂²f/∂d² + 2d³∂f/∂d`); trial points are judged by the
+/// value alone; steps limited to a quarter beamwidth in each angle (`λ/(D_y cos θ cos φ)`
 /// and `λ/(D_z cos φ)`) and half of `w`, halved until the likelihood does not decrease;
 /// gradient ascent scaled by the diagonal curvature where the Hessian is not negative definite.
 #[allow(clippy::too_many_arguments)]
@@ -796,34 +1083,29 @@ pub fn refine_planar(
     let dy = ((ura.per_row() - 1) as f64 * ura.spacing_y_m()).max(ura.spacing_y_m());
     let dz = ((ura.rows() - 1) as f64 * ura.spacing_z_m()).max(ura.spacing_z_m());
     let (beam_t, beam_p) = (lam / dy, lam / dz);
-    let grad_x = |ev: &mut PlanarLikelihood, s: Spherical| -> (f64, [f64; 3]) {
-        let (f, g) = ev.value_grad(ura, comb, obs, s, proj);
-        (f, [-s.range_m * s.range_m * g[0], g[1], g[2]])
+    // Value, gradient and Hessian in x = (w, θ, φ), w = 1/d: ∂/∂w = −d²∂/∂d,
+    // ∂²/∂w² = d⁴∂²/∂d² + 2d³∂/∂d, ∂²/∂w∂θ = −d²∂²/∂d∂θ.
+    let hess_x = |ev: &mut PlanarLikelihood, s: Spherical| -> ([f64; 3], [[f64; 3]; 3]) {
+        let (_, g, h) = ev.value_grad_hess(ura, comb, obs, s, proj);
+        let d = s.range_m;
+        let sc = [-d * d, 1.0, 1.0];
+        let mut hx = [[0.0; 3]; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                hx[i][j] = sc[i] * sc[j] * h[i][j];
+            }
+        }
+        hx[0][0] += 2.0 * d * d * d * g[0];
+        ([sc[0] * g[0], g[1], g[2]], hx)
     };
     let at = |x: [f64; 3]| region.clamp(Spherical::new(1.0 / x[0], x[1], x[2]));
     let mut s = region.clamp(start);
-    let (mut f, mut g) = grad_x(ev, s);
+    let mut f = ev.value(ura, comb, obs, s, proj);
     let mut it = 0;
     while it < params.max_newton {
         it += 1;
         let x = [1.0 / s.range_m, s.azimuth_rad, s.elevation_rad];
-        let hstep = [1e-4 * x[0], 1e-3 * beam_t, 1e-3 * beam_p];
-        let mut cols = [[0.0; 3]; 3];
-        for (j, col) in cols.iter_mut().enumerate() {
-            let (mut xp, mut xm) = (x, x);
-            xp[j] += hstep[j];
-            xm[j] -= hstep[j];
-            let (gp, gm) = (grad_x(ev, at(xp)).1, grad_x(ev, at(xm)).1);
-            for i in 0..3 {
-                col[i] = (gp[i] - gm[i]) / (2.0 * hstep[j]);
-            }
-        }
-        let mut h = [[0.0; 3]; 3];
-        for i in 0..3 {
-            for j in 0..3 {
-                h[i][j] = 0.5 * (cols[j][i] + cols[i][j]);
-            }
-        }
+        let (g, h) = hess_x(ev, s);
         let mut st = newton_step(h, g).unwrap_or_else(|| [0, 1, 2].map(|i| g[i] / h[i][i].abs().max(1e-300)));
         let cphi = s.elevation_rad.cos().max(0.05);
         let max = [0.5 * x[0], 0.25 * beam_t / (s.azimuth_rad.cos() * cphi).max(0.05), 0.25 * beam_p / cphi];
@@ -838,7 +1120,7 @@ pub fn refine_planar(
                 return PlanarRefined { position: s, value: f, iterations: it };
             }
             let cand = at([x[0] + st[0], x[1] + st[1], x[2] + st[2]]);
-            let (fc, gc) = grad_x(ev, cand);
+            let fc = ev.value(ura, comb, obs, cand, proj);
             if fc >= f {
                 let moved = [
                     (cand.range_m - s.range_m).abs() / s.range_m,
@@ -847,7 +1129,6 @@ pub fn refine_planar(
                 ];
                 s = cand;
                 f = fc;
-                g = gc;
                 accepted = true;
                 if moved[0] < params.range_tol_rel
                     && moved[1] < params.angle_tol_rad
@@ -978,7 +1259,7 @@ impl PlanarLocalizer {
         // best `count` for the Newton screening (docs/decisions.md, "Planar coarse stage").
         let mut cands: Vec<(f64, Spherical)> = self
             .coarse
-            .candidates(ura, comb, obs, proj, region, count.max(RERANKED_PEAKS))
+            .candidates_impl(ura, comb, obs, proj, region, count.max(RERANKED_PEAKS), true)
             .into_iter()
             .map(|c| (self.ev.value(ura, comb, obs, c, proj), c))
             .collect();
@@ -1008,8 +1289,10 @@ impl PlanarLocalizer {
         out.into_iter().map(|(_, s)| s).collect()
     }
 
-    /// Algorithm 1 with the first user at `start` (found by the search when `None`).
-    fn run_from(
+    /// The initialisation of Algorithm 1 with the first user at `start` (found by the search
+    /// when `None`): the users one at a time, each by the search with the earlier ones
+    /// projected out.
+    fn initialise(
         &mut self,
         ura: &Ura,
         comb: &Combiner,
@@ -1017,7 +1300,7 @@ impl PlanarLocalizer {
         k_users: usize,
         region: &PlanarRegion,
         start: Option<Spherical>,
-    ) -> Result<ApRun, MleError> {
+    ) -> Result<(Vec<Spherical>, Vec<PlanarApStep>), MleError> {
         let mut est: Vec<Spherical> = Vec::with_capacity(k_users);
         let mut steps = Vec::new();
         for k in 0..k_users {
@@ -1036,6 +1319,19 @@ impl PlanarLocalizer {
                 log_likelihood: planar_concentrated_log_likelihood(ura, comb, obs, &est)?,
             });
         }
+        Ok((est, steps))
+    }
+
+    /// The sweeps of Algorithm 1 from the initial estimates `est`, appending to `steps`.
+    fn sweep(
+        &mut self,
+        ura: &Ura,
+        comb: &Combiner,
+        obs: &Observation,
+        region: &PlanarRegion,
+        (mut est, mut steps): (Vec<Spherical>, Vec<PlanarApStep>),
+    ) -> Result<ApRun, MleError> {
+        let k_users = est.len();
         let mut converged = k_users == 1;
         let mut sweeps = 0;
         if k_users > 1 {
@@ -1109,6 +1405,7 @@ impl PlanarLocalizer {
             });
         }
         region.validate()?;
+        self.coarse.forget();
         // Several starts for the first user when K ≥ 2 (docs/decisions.md, "Planar Algorithm 1"):
         // Algorithm 1 from each, the largest final J(η) wins.
         let starts = if k_users > 1 {
@@ -1117,22 +1414,57 @@ impl PlanarLocalizer {
         } else {
             Vec::new()
         };
-        let mut best: Option<ApRun> = None;
+        // Each start is initialised; the sweeps run from the initialisation with the largest
+        // J(η) only (docs/decisions.md, "Planar Algorithm 1, faster").
+        type Init = (Vec<Spherical>, Vec<PlanarApStep>);
+        let mut best: Option<Init> = None;
         for start in starts.into_iter().map(Some).chain(std::iter::once(None)) {
             if start.is_none() && best.is_some() {
                 break;
             }
-            let run = self.run_from(ura, comb, obs, k_users, region, start)?;
-            let j = |r: &ApRun| r.1.last().map_or(f64::NEG_INFINITY, |s| s.log_likelihood);
-            if best.as_ref().is_none_or(|b| j(&run) > j(b)) {
-                best = Some(run);
+            let init = self.initialise(ura, comb, obs, k_users, region, start)?;
+            let j = |r: &Init| r.1.last().map_or(f64::NEG_INFINITY, |s| s.log_likelihood);
+            if best.as_ref().is_none_or(|b| j(&init) > j(b)) {
+                best = Some(init);
             }
         }
-        let (est, steps, sweeps, converged) = best.expect("at least one run");
+        let (est, steps, sweeps, converged) =
+            self.sweep(ura, comb, obs, region, best.expect("at least one initialisation"))?;
         let log_likelihood = steps.last().map_or(0.0, |s| s.log_likelihood);
         Ok((
             est,
             PlanarApInfo { steps, sweeps, converged, log_likelihood, seconds: t0.elapsed().as_secs_f64() },
         ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hybrid_array::{AnalogConfig, Partition};
+    use nf_channel::{Snr, trial_rng};
+
+    /// A search with a user projected out gives the same coarse maxima (the same grid points,
+    /// in the same order) from the cached unprojected forms as from the projected forms: the two
+    /// differ by rounding only (`āᴴP⊥RP⊥ā` expanded), far below the gaps between maxima.
+    #[test]
+    fn cached_projected_coarse_map_equals_the_direct_one() {
+        let ura = Ura::new(16, 4, 5e-4, 5e-4).unwrap();
+        let band = Band::new(300e9, 30e9, 4).unwrap();
+        let users = vec![Spherical::new(0.6, 0.4, 0.15), Spherical::new(0.8, -0.3, -0.2)];
+        let sc = PlanarScenario::new(ura, band, users.clone(), 64, Snr::from_db(20.0).unwrap()).unwrap();
+        let part = Partition::new(64, 8, 2).unwrap();
+        let q = Combiner::new(&AnalogConfig::unit(part, 5e-9).unwrap(), sc.band());
+        let obs = synthesize_planar(&sc, &q, &mut trial_rng(9, 0));
+        let region = PlanarRegion::default_for(sc.ura(), sc.band());
+        let mut cs = PlanarCoarseSearch::new(sc.ura(), &q, &SearchParams::default()).unwrap();
+        let proj = planar_projector(sc.ura(), &q, &users[..1]).unwrap();
+        let direct = cs.candidates(sc.ura(), &q, &obs, &proj, &region, 20);
+        let first = cs.candidates_impl(sc.ura(), &q, &obs, &Projector::identity(8), &region, 20, true);
+        assert!(cs.cache_rings.is_some());
+        let cached = cs.candidates_impl(sc.ura(), &q, &obs, &proj, &region, 20, true);
+        assert!(direct.len() >= 5, "{} maxima", direct.len());
+        assert_eq!(direct, cached);
+        assert_ne!(first, cached, "the projection must change the map");
     }
 }

@@ -122,3 +122,147 @@ fn planar_algorithm1_is_efficient_on_a_small_array() {
     );
     assert_eq!(s.outlier_fraction, 0.0);
 }
+
+/// The `planar` figure's 64 × 4 array (docs/model.md §10): Table I's band, `L`, spacing and
+/// partition (8 chains of 16 TTDs, a chain is half a row), users at 8 m (π/3, φ = 0) and
+/// (π/4, φ = 0.2 rad), ps-focus on user 0.
+fn figure_64x4(snr_db: f64, subcarriers: usize) -> (PlanarScenario, AnalogConfig, Combiner) {
+    use std::f64::consts::{FRAC_PI_3, FRAC_PI_4};
+    let ura = Ura::new(64, 4, 5e-4, 5e-4).unwrap();
+    let band = Band::new(300e9, 30e9, subcarriers).unwrap();
+    let users = vec![Spherical::new(8.0, FRAC_PI_3, 0.0), Spherical::new(8.0, FRAC_PI_4, 0.2)];
+    let sc = PlanarScenario::new(ura, band, users, 256, Snr::from_db(snr_db).unwrap()).unwrap();
+    let part = Partition::new(256, 8, 16).unwrap();
+    let a = ps_focus_planar(sc.ura(), sc.band(), part, 5e-9, sc.users()[0]).unwrap();
+    let q = Combiner::new(&a, sc.band());
+    (sc, a, q)
+}
+
+/// Diagnostic (issue 14 item 1, run by hand with `--ignored --nocapture`): the likelihood of
+/// user 0 along range at its true angles (user 1 projected out at its truth), the default
+/// region, and where Algorithm 1 puts the users.
+#[test]
+#[ignore]
+fn diagnose_the_planar_figure_64x4() {
+    use ap_mle::planar::{PlanarLocalizer, PlanarRegion};
+    let (sc, _, q) = figure_64x4(20.0, 12);
+    let obs = synthesize_planar(&sc, &q, &mut trial_rng(1, 0));
+    let region = PlanarRegion::default_for(sc.ura(), sc.band());
+    println!("d_F = {:.3} m, region {region:?}", sc.ura().fraunhofer_distance_m(300e9));
+    let proj = planar_projector(sc.ura(), &q, &sc.users()[1..]).unwrap();
+    let mut ev = PlanarLikelihood::new();
+    let u = sc.users()[0];
+    for d in [0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 7.5, 8.0, 8.5, 9.0, 10.0, 12.0, 16.0, 30.0, 100.0]
+    {
+        let f = ev.value(sc.ura(), &q, &obs, Spherical::new(d, u.azimuth_rad, u.elevation_rad), &proj);
+        println!("user 0 at d = {d:6.2} m: f = {f:.6e}");
+    }
+    let mut loc = PlanarLocalizer::new(sc.ura(), &q, ap_mle::ApParams::default()).unwrap();
+    let (est, info) = loc.localize(sc.ura(), &q, &obs, 2, &region).unwrap();
+    println!("estimates {est:?}, J = {:.6e}, {:.2} s", info.log_likelihood, info.seconds);
+    let old = PlanarRegion { range_max_m: 2.0, ..region };
+    let (est, info) = loc.localize(sc.ura(), &q, &obs, 2, &old).unwrap();
+    println!(
+        "old region (to 2 m): estimates {est:?}, J = {:.6e}, {:.2} s",
+        info.log_likelihood, info.seconds
+    );
+}
+
+/// The `planar` figure's 64 × 4 row at 20 dB (issue 14 item 1): Table I's users at 8 m are
+/// four times beyond the array's `d_F` = 2.0 m, yet their Conditional PEBs are 0.28 m and
+/// 0.5 m; the default region used to end at `d_F`, and every range estimate sat on its edge
+/// (RMSE ≈ 6 m, 20 times the bound). 6 trials: an efficient estimator's per-user RMSE/PEB has a
+/// sampling spread of about `1/sqrt(2·3·6) ≈ 17 %`, so 2 (1 + 6σ) fails only a real
+/// failure, and the edge fails it tenfold.
+#[test]
+fn planar_users_beyond_the_fraunhofer_distance_are_found() {
+    let (sc, analog, _) = figure_64x4(20.0, 12);
+    let p = PlanarMcParams { trials: 6, seed: 3, ..Default::default() };
+    let s = run_planar(&sc, &analog, &p).unwrap();
+    assert!(p.region_for(&sc).contains(sc.users()[1]));
+    for (k, e) in s.efficiency_per_user.iter().enumerate() {
+        assert!(
+            *e <= 2.0,
+            "user {k}: RMSE {:.3} m vs Conditional PEB {:.3} m",
+            s.rmse_per_user_m[k],
+            s.conditional.per_user_m[k]
+        );
+    }
+}
+
+/// The analytic Hessian of the per-user likelihood (another user projected out) against central
+/// differences of the analytic gradient, and its value and gradient against `value_grad`.
+/// Steps `h = 1e-5 d` and `1e-5` rad: truncation `h² ∂³f/6` ~1e-10 of a row and rounding
+/// `ε ∂f/h` ~1e-11 of it, so 1e-6 of the largest entry of each row bounds the error with room
+/// while a wrong term (the `∂²b` part, a sign, a swapped pair) fails by orders of magnitude.
+/// Value and gradient are the same formulas as `value_grad`'s: 1e-10.
+#[test]
+fn planar_hessian_matches_central_differences_of_the_gradient() {
+    let users = vec![Spherical::new(0.6, 0.4, 0.15), Spherical::new(0.8, -0.3, -0.2)];
+    let (sc, part) = small(users.clone(), 10.0);
+    let analog = ps_focus_planar(sc.ura(), sc.band(), part, 5e-9, users[0]).unwrap();
+    let q = Combiner::new(&analog, sc.band());
+    let obs = synthesize_planar(&sc, &q, &mut trial_rng(3, 0));
+    let proj = planar_projector(sc.ura(), &q, &users[1..]).unwrap();
+    let mut ev = PlanarLikelihood::new();
+    for at in
+        [Spherical::new(0.61, 0.41, 0.14), Spherical::new(0.9, 0.2, -0.3), Spherical::new(3.0, -0.7, 0.5)]
+    {
+        let (f, g, h) = ev.value_grad_hess(sc.ura(), &q, &obs, at, &proj);
+        let (f0, g0) = ev.value_grad(sc.ura(), &q, &obs, at, &proj);
+        assert!((f - f0).abs() <= 1e-10 * f0.abs(), "value {f} vs {f0}");
+        let gmax = g0.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        for i in 0..3 {
+            assert!((g[i] - g0[i]).abs() <= 1e-10 * gmax, "gradient {i}: {} vs {}", g[i], g0[i]);
+        }
+        let hs = [1e-5 * at.range_m, 1e-5, 1e-5];
+        let shift = |j: usize, s: f64| {
+            let mut x = [at.range_m, at.azimuth_rad, at.elevation_rad];
+            x[j] += s * hs[j];
+            Spherical::new(x[0], x[1], x[2])
+        };
+        for j in 0..3 {
+            let (gp, gm) = (
+                ev.value_grad(sc.ura(), &q, &obs, shift(j, 1.0), &proj).1,
+                ev.value_grad(sc.ura(), &q, &obs, shift(j, -1.0), &proj).1,
+            );
+            for i in 0..3 {
+                let fd = (gp[i] - gm[i]) / (2.0 * hs[j]);
+                let scale = h[i].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                assert!(
+                    (fd - h[i][j]).abs() <= 1e-6 * scale,
+                    "H[{i}][{j}] at {at:?}: analytic {} vs FD {fd}",
+                    h[i][j]
+                );
+                assert_eq!(h[i][j], h[j][i]);
+            }
+        }
+    }
+}
+
+/// Diagnostic (run by hand with `--ignored --nocapture`): URA-A with ps-focus at 25 dB, two
+/// trials, the default region and the old one (ending at `d_F` = 2.1 m).
+#[test]
+#[ignore]
+fn diagnose_ura_a() {
+    use ap_mle::planar::{PlanarLocalizer, PlanarRegion};
+    let sc = PlanarScenario::ura_a().with_snr(Snr::from_db(25.0).unwrap());
+    let part = Partition::new(1024, 16, 8).unwrap();
+    let a = ps_focus_planar(sc.ura(), sc.band(), part, 5e-9, sc.users()[0]).unwrap();
+    let q = Combiner::new(&a, sc.band());
+    let region = PlanarRegion::default_for(sc.ura(), sc.band());
+    let old = PlanarRegion { range_max_m: sc.ura().fraunhofer_distance_m(300e9), ..region };
+    let mut loc = PlanarLocalizer::new(sc.ura(), &q, ap_mle::ApParams::default()).unwrap();
+    for t in 0..2 {
+        let obs = synthesize_planar(&sc, &q, &mut trial_rng(1, t));
+        for r in [region, old] {
+            let (est, info) = loc.localize(sc.ura(), &q, &obs, 2, &r).unwrap();
+            let truth =
+                ap_mle::planar::planar_concentrated_log_likelihood(sc.ura(), &q, &obs, sc.users()).unwrap();
+            println!(
+                "trial {t}, range_max {:.2} m: {est:?}, J = {:.8e} (truth {:.8e})",
+                r.range_max_m, info.log_likelihood, truth
+            );
+        }
+    }
+}
