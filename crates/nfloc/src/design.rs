@@ -100,6 +100,25 @@ pub struct DesignRequest {
     pub method: GridMethod,
 }
 
+/// The `--at` positions of a design: one per user, converted by `convert` and each checked by
+/// `validate` (the user index and the position); every refusal is a usage error naming `--at`.
+fn assumed_positions<C, P, E: std::fmt::Display>(
+    given: &[C],
+    users: usize,
+    convert: impl Fn(&C) -> P,
+    validate: impl Fn(usize, &P) -> Result<(), E>,
+) -> Result<Vec<P>, NflocError> {
+    let at_err = |message: String| NflocError::InvalidArgument { name: "--at", message };
+    if given.len() != users {
+        return Err(at_err(format!("{} positions given, the scenario has {users} users", given.len())));
+    }
+    let out: Vec<P> = given.iter().map(convert).collect();
+    for (k, u) in out.iter().enumerate() {
+        validate(k, u).map_err(|e| at_err(e.to_string()))?;
+    }
+    Ok(out)
+}
+
 /// Designs for `setup`; returns the design and the analog file with its metadata: objective,
 /// scheme, positions used, the value per round, design time, and both PEBs (total and
 /// user-mean) at the **true** positions and the configured SNR.
@@ -109,18 +128,7 @@ pub fn design(setup: &Setup, req: &DesignRequest) -> Result<(PositionedDesign, A
     let mut at: Vec<Polar> = match &req.at {
         DesignPositions::True => users.to_vec(),
         DesignPositions::At(p) => {
-            if p.len() != users.len() {
-                return Err(NflocError::InvalidArgument {
-                    name: "--at",
-                    message: format!("{} positions given, the scenario has {} users", p.len(), users.len()),
-                });
-            }
-            let polar: Vec<Polar> = p.iter().map(|c| c.to_polar()).collect();
-            for (k, u) in polar.iter().enumerate() {
-                u.validate(k, sc.ula())
-                    .map_err(|e| NflocError::InvalidArgument { name: "--at", message: e.to_string() })?;
-            }
-            polar
+            assumed_positions(p, users.len(), |c| c.to_polar(), |k, u| u.validate(k, sc.ula()))?
         }
         DesignPositions::At3(_) => {
             return Err(NflocError::InvalidArgument {
@@ -263,18 +271,7 @@ pub fn design_planar(
     let mut at: Vec<Spherical> = match &req.at {
         DesignPositions::True => users.to_vec(),
         DesignPositions::At3(p) => {
-            if p.len() != users.len() {
-                return Err(NflocError::InvalidArgument {
-                    name: "--at",
-                    message: format!("{} positions given, the scenario has {} users", p.len(), users.len()),
-                });
-            }
-            let sph: Vec<Spherical> = p.iter().map(|c| c.to_spherical()).collect();
-            for (k, u) in sph.iter().enumerate() {
-                u.validate(k, sc.ura())
-                    .map_err(|e| NflocError::InvalidArgument { name: "--at", message: e.to_string() })?;
-            }
-            sph
+            assumed_positions(p, users.len(), |c| c.to_spherical(), |k, u| u.validate(k, sc.ura()))?
         }
         DesignPositions::At(_) => {
             return Err(NflocError::InvalidArgument {
