@@ -19,16 +19,16 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use faer::{Mat, c64};
-use nfloc::analog::{AnalogFile, AnalogPreset, preset_on_grid};
+use nfloc::analog::{AnalogFile, AnalogPreset, planar_preset_on_grid, preset_on_grid};
 use nfloc::ap_mle::ApInfo;
 use nfloc::ap_mle::montecarlo::{McParams, match_users};
-use nfloc::crb::{BoundSeries, CrbRow};
+use nfloc::crb::{BoundSeries, CrbRow, planar_crb_rows};
 use nfloc::design::{DesignPositions, DesignRequest, check_max_rounds, parse_objective, parse_ttd_update};
 use nfloc::hybrid_array::{AnalogConfig, Combiner};
 use nfloc::limits::{Limits, Workload};
 use nfloc::locate::LocateRow;
-use nfloc::nf_channel::{Cartesian, Polar, Snr};
-use nfloc::{Config, NflocError, Setup};
+use nfloc::nf_channel::{Cartesian, Cartesian3, Polar, Snr, Spherical};
+use nfloc::{Config, NflocError, PlanarSetup, Setup};
 use nfloc_experiments::npz::{Column, read_columns, text_width};
 use nfloc_experiments::{ExperimentError, Figure, FigureOptions, run_figure_until};
 use numpy::ndarray::{Array2, Array3};
@@ -185,24 +185,77 @@ fn mat_to_py<'py>(py: Python<'py>, m: &Mat<f64>) -> Bound<'py, PyArray2<f64>> {
 // ---------------------------------------------------------------------------------------------
 // Scenario
 
+/// What a scenario builds: a linear array with users in its plane (docs/model.md §1–§5), or a
+/// planar array with users at `(d, θ, φ)` (`array.rows ≥ 2`, docs/model.md §10).
+enum Shape {
+    Linear(Setup),
+    Planar(Box<PlanarSetup>),
+}
+
 /// A validated scenario: the configuration (TOML keys, Table I defaults) and what it builds
-/// (array, band, users, snapshots, SNR, the TTD + PS partition and `t_max`; docs/model.md §1–§5).
+/// (array, band, users, snapshots, SNR, the TTD + PS partition and `t_max`; docs/model.md §1–§5,
+/// and §10 for a planar array, `array.rows ≥ 2`).
 #[pyclass(module = "nfloc._nfloc", frozen)]
 struct Scenario {
     config: Config,
-    setup: Setup,
+    shape: Shape,
 }
 
 impl Scenario {
     /// Checks the size limits of the smallest command (one bound, as `nfloc crb` does before it
-    /// builds anything), then validates and builds the scenario.
+    /// builds anything), then validates and builds the scenario: planar when `array.rows ≥ 2`, as
+    /// the CLI decides.
     fn new(config: Config) -> PyResult<Self> {
         check_limits(&config, Workload::Bounds { rows: 1 })?;
-        let setup = config
-            .setup_for("the Python package (3-D so far in the CLI only: `nfloc crb`, `locate` and `design`)")
-            .py()?;
-        Ok(Self { config, setup })
+        let shape = if config.is_planar() {
+            Shape::Planar(Box::new(config.planar_setup().py()?))
+        } else {
+            Shape::Linear(config.setup().py()?)
+        };
+        Ok(Self { config, shape })
     }
+
+    /// The linear setup, or the usage error naming `array.rows` for a function that `what`
+    /// names (one that is linear only so far).
+    fn linear(&self, what: &'static str) -> PyResult<&Setup> {
+        match &self.shape {
+            Shape::Linear(s) => Ok(s),
+            Shape::Planar(_) => {
+                Err(py_err(NflocError::PlanarUnsupported { rows: self.config.array.rows, what }))
+            }
+        }
+    }
+
+    /// The users' Cartesian positions `(x, y, z)` (m): `z = 0` on a linear array, whose users lie
+    /// in its plane (docs/model.md §1, §10).
+    fn users_xyz_rows(&self) -> Vec<[f64; 3]> {
+        match &self.shape {
+            Shape::Linear(s) => s.scenario.users().iter().map(|u| xy_to_xyz(u.to_cartesian())).collect(),
+            Shape::Planar(s) => s.scenario.users().iter().map(|u| xyz(u.to_cartesian())).collect(),
+        }
+    }
+}
+
+/// `(x, y, z)` of a 3-D position, metres.
+fn xyz(c: Cartesian3) -> [f64; 3] {
+    [c.x_m, c.y_m, c.z_m]
+}
+
+/// `(x, y, 0)` of a position in the plane of a linear array, metres.
+fn xy_to_xyz(c: Cartesian) -> [f64; 3] {
+    [c.x_m, c.y_m, 0.0]
+}
+
+/// `(d, θ, φ)` of a 3-D position: metres, radians, radians.
+fn spherical_row(s: &Spherical) -> [f64; 3] {
+    [s.range_m, s.azimuth_rad, s.elevation_rad]
+}
+
+/// Rows of three as an `n × 3` float64 array.
+fn triples_to_array<'py>(py: Python<'py>, rows: impl Iterator<Item = [f64; 3]>) -> Bound<'py, PyArray2<f64>> {
+    let flat: Vec<f64> = rows.flatten().collect();
+    let n = flat.len() / 3;
+    Array2::from_shape_vec((n, 3), flat).expect("rows of 3").into_pyarray(py)
 }
 
 #[pymethods]
@@ -243,28 +296,58 @@ impl Scenario {
         self.config.to_toml().py()
     }
 
-    /// Users' polar positions, `K × 2`: range (m), angle from broadside (rad).
+    /// Users' polar positions: `K × 2`, range (m) and angle from broadside (rad), on a linear
+    /// array; `K × 3`, range (m), azimuth θ and elevation φ (rad), on a planar one
+    /// (docs/model.md §10).
     #[getter]
     fn users_polar<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        pairs_to_array(py, polar_rows(self.setup.scenario.users()))
+        match &self.shape {
+            Shape::Linear(s) => pairs_to_array(py, polar_rows(s.scenario.users())),
+            Shape::Planar(s) => triples_to_array(py, s.scenario.users().iter().map(spherical_row)),
+        }
     }
 
-    /// Users' Cartesian positions, `K × 2`: x, y (m).
+    /// Users' Cartesian positions in the plane of a linear array, `K × 2`: x, y (m). A planar
+    /// array's users are 3-D: `users_xyz`.
     #[getter]
-    fn users_xy<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        pairs_to_array(py, xy_rows(self.setup.scenario.users()))
+    fn users_xy<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let s = self.linear("Scenario.users_xy (3-D positions: Scenario.users_xyz)")?;
+        Ok(pairs_to_array(py, xy_rows(s.scenario.users())))
+    }
+
+    /// Users' Cartesian positions, `K × 3`: x, y, z (m); `z = 0` on a linear array.
+    #[getter]
+    fn users_xyz<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        triples_to_array(py, self.users_xyz_rows().into_iter())
     }
 
     /// Subcarrier frequencies `f_m`, Hz.
     #[getter]
     fn frequencies_hz<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_vec(py, self.setup.scenario.frequencies_hz().to_vec())
+        let f = match &self.shape {
+            Shape::Linear(s) => s.scenario.frequencies_hz(),
+            Shape::Planar(s) => s.scenario.band().frequencies_hz(),
+        };
+        PyArray1::from_vec(py, f)
     }
 
-    /// `N`, elements.
+    /// `array.elements`: `N` on a linear array, the elements per row `N_y` on a planar one (which
+    /// has `N = N_y N_z`, `N_z = rows`).
     #[getter]
     fn elements(&self) -> usize {
         self.config.array.elements
+    }
+
+    /// `array.rows`, `N_z`: 1 for a linear array.
+    #[getter]
+    fn rows(&self) -> usize {
+        self.config.array.rows
+    }
+
+    /// Whether the array is planar (`rows ≥ 2`, three parameters per user, docs/model.md §10).
+    #[getter]
+    fn is_planar(&self) -> bool {
+        matches!(self.shape, Shape::Planar(_))
     }
 
     /// `N_d`, RF chains.
@@ -293,9 +376,13 @@ impl Scenario {
 
     fn __repr__(&self) -> String {
         let c = &self.config;
+        let n = if self.is_planar() {
+            format!("{}x{}", c.array.elements, c.array.rows)
+        } else {
+            c.array.elements.to_string()
+        };
         format!(
-            "Scenario(N={}, N_d={}, N_t={}, M={}, L={}, K={}, f_c={} GHz, B={} GHz, SNR={} dB)",
-            c.array.elements,
+            "Scenario(N={n}, N_d={}, N_t={}, M={}, L={}, K={}, f_c={} GHz, B={} GHz, SNR={} dB)",
             c.hybrid.rf_chains,
             c.hybrid.ttds_per_chain,
             c.band.subcarriers,
@@ -321,25 +408,34 @@ struct Analog {
 }
 
 impl Analog {
-    /// The validated configuration for `setup` (every mismatch in one message, as the CLI's).
-    fn resolve(&self, setup: &Setup) -> PyResult<AnalogConfig> {
-        self.file
-            .to_config(setup)
-            .map_err(|message| py_err(NflocError::AnalogFile { path: self.source.clone(), message }))
+    /// The validated configuration for `scenario` (every mismatch in one message, as the CLI's):
+    /// `N` phases on a linear array, `N_y N_z` on a planar one.
+    fn resolve(&self, scenario: &Scenario) -> PyResult<AnalogConfig> {
+        match &scenario.shape {
+            Shape::Linear(setup) => self.file.to_config(setup),
+            Shape::Planar(setup) => self.file.to_planar_config(setup),
+        }
+        .map_err(|message| py_err(NflocError::AnalogFile { path: self.source.clone(), message }))
     }
 }
 
 #[pymethods]
 impl Analog {
     /// A named preset as the CLI's `--analog`: `unit`, `random` (from `seed`, default 1),
-    /// `fully-digital`, `ps-focus`, `ttd-focus` (on user `focus_user`, 0-based); rounded onto the
-    /// scenario's quantisation grid as the CLI does (docs/model.md §12).
+    /// `fully-digital`, `ps-focus`, `ttd-focus` (on user `focus_user`, 0-based; on a planar array
+    /// the presets of docs/model.md §10); rounded onto the scenario's quantisation grid as the CLI
+    /// does (docs/model.md §12).
     #[staticmethod]
     #[pyo3(signature = (name, scenario, focus_user = 0, seed = None))]
     fn preset(name: &str, scenario: &Scenario, focus_user: usize, seed: Option<u64>) -> PyResult<Self> {
         let which = AnalogPreset::from_name(name).py()?;
         let quant = scenario.config.quantisation().py()?;
-        let a = preset_on_grid(&scenario.setup, which, focus_user, seed.unwrap_or(1), &quant).py()?;
+        let seed = seed.unwrap_or(1);
+        let a = match &scenario.shape {
+            Shape::Linear(setup) => preset_on_grid(setup, which, focus_user, seed, &quant),
+            Shape::Planar(setup) => planar_preset_on_grid(setup, which, focus_user, seed, &quant),
+        }
+        .py()?;
         Ok(Self { file: AnalogFile::from_config(&a), source: format!("<preset {name}>") })
     }
 
@@ -435,18 +531,23 @@ struct CrbResult {
     /// `(1/K) Σ_k PEB_k`, m.
     #[pyo3(get)]
     peb_user_mean_m: f64,
-    /// Polar FIM `F`, `2K × 2K`, order `[d_0..d_{K−1}, θ_0..θ_{K−1}]` (1/m², 1/(m·rad), 1/rad²).
+    /// Polar FIM `F`, `2K × 2K`, order `[d_0..d_{K−1}, θ_0..θ_{K−1}]` (1/m², 1/(m·rad), 1/rad²);
+    /// on a planar array `3K × 3K`, order `[d.., θ.., φ..]` (docs/model.md §10).
     #[pyo3(get)]
     fim: Py<PyArray2<f64>>,
-    /// `F⁻¹`, `2K × 2K` (m², m·rad, rad²).
+    /// `F⁻¹`, the FIM's shape (m², m·rad, rad²).
     #[pyo3(get)]
     crb_polar: Py<PyArray2<f64>>,
     /// `sqrt([F⁻¹]_{d_k d_k})`, m (`K`).
     #[pyo3(get)]
     std_range_m: Py<PyArray1<f64>>,
-    /// `sqrt([F⁻¹]_{θ_k θ_k})`, rad (`K`).
+    /// `sqrt([F⁻¹]_{θ_k θ_k})`, rad (`K`): the azimuth's on a planar array.
     #[pyo3(get)]
     std_angle_rad: Py<PyArray1<f64>>,
+    /// `sqrt([F⁻¹]_{φ_k φ_k})`, rad (`K`) on a planar array; `None` on a linear one (as the CLI's
+    /// `std_elevation_rad`, absent there).
+    #[pyo3(get)]
+    std_elevation_rad: Option<Py<PyArray1<f64>>>,
     row: Value,
 }
 
@@ -487,9 +588,12 @@ fn crb(
 ) -> PyResult<CrbResult> {
     let series = BoundSeries::from_name(bound).py()?;
     check_limits(&scenario.config, Workload::Bounds { rows: 1 })?;
-    let setup = &scenario.setup;
-    let a = analog.resolve(setup)?;
+    let a = analog.resolve(scenario)?;
     let (x, snr) = snr_of(scenario, snr_db)?;
+    let setup = match &scenario.shape {
+        Shape::Linear(setup) => setup,
+        Shape::Planar(setup) => return crb_planar(py, setup, &a, series, x, snr),
+    };
     let (fim, peb, crb) = py
         .detach(|| -> Result<_, NflocError> {
             let comb = Combiner::new(&a, setup.scenario.band());
@@ -511,6 +615,42 @@ fn crb(
         crb_polar: mat_to_py(py, &crb).unbind(),
         std_range_m: PyArray1::from_vec(py, p.std_range_m.clone()).unbind(),
         std_angle_rad: PyArray1::from_vec(py, p.std_angle_rad.clone()).unbind(),
+        std_elevation_rad: None,
+        row: row.to_json(),
+    })
+}
+
+/// [`crb`] on a planar array (docs/model.md §10): the rows of `nfloc crb` on a planar config
+/// (which refuse the pilot bounds naming `--bound`), with the `3K × 3K` FIM and its inverse.
+fn crb_planar(
+    py: Python<'_>,
+    setup: &PlanarSetup,
+    a: &AnalogConfig,
+    series: BoundSeries,
+    snr_db: f64,
+    snr: Snr,
+) -> PyResult<CrbResult> {
+    let (row, fim, crb) = py
+        .detach(|| -> Result<_, NflocError> {
+            let row = planar_crb_rows(setup, a, &[series], &[snr_db])?.remove(0);
+            let comb = Combiner::new(a, setup.scenario.band());
+            let fim = series.planar_fisher(setup, &comb, snr)?;
+            let crb = fim.crb_polar()?;
+            Ok((row, fim, crb))
+        })
+        .py()?;
+    let p = &row.peb;
+    Ok(CrbResult {
+        snr_db,
+        bound: series.name().to_string(),
+        peb_m: p.total_m,
+        peb_per_user_m: PyArray1::from_vec(py, p.per_user_m.clone()).unbind(),
+        peb_user_mean_m: p.user_mean_m,
+        fim: mat_to_py(py, fim.polar()).unbind(),
+        crb_polar: mat_to_py(py, &crb).unbind(),
+        std_range_m: PyArray1::from_vec(py, p.std_range_m.clone()).unbind(),
+        std_angle_rad: PyArray1::from_vec(py, p.std_azimuth_rad.clone()).unbind(),
+        std_elevation_rad: p.std_elevation_rad.clone().map(|e| PyArray1::from_vec(py, e).unbind()),
         row: row.to_json(),
     })
 }
@@ -534,8 +674,8 @@ fn peb_map<'py>(
     let (x, y) = (vec_f64(x_m, "--x-m")?, vec_f64(y_m, "--y-m")?);
     let points = x.len().saturating_mul(y.len());
     check_limits(&scenario.config, Workload::Map { points })?;
-    let setup = &scenario.setup;
-    let a = analog.resolve(setup)?;
+    let setup = scenario.linear("nfloc.peb_map (the planar map on a plane of points is nfloc::crb::planar_peb_map in the Rust library)")?;
+    let a = analog.resolve(scenario)?;
     let (snr, _) = snr_of(scenario, snr_db)?;
     let map = py.detach(|| nfloc::crb::peb_map(setup, &a, &x, &y, series, Some(snr))).py()?;
     Ok(Array2::from_shape_vec((y.len(), x.len()), map).expect("len(y) rows of len(x)").into_pyarray(py))
@@ -557,8 +697,8 @@ fn synthesize<'py>(
     trial: u64,
 ) -> PyResult<Bound<'py, PyArray3<Complex64>>> {
     check_limits(&scenario.config, Workload::Locate { snrs: 1, trials: 1, threads: Some(1) })?;
-    let setup = &scenario.setup;
-    let a = analog.resolve(setup)?;
+    let setup = scenario.linear("nfloc.synthesize (on planar arrays nfloc.locate runs the trials)")?;
+    let a = analog.resolve(scenario)?;
     let obs = py.detach(|| nfloc::locate::synthesize_trial(setup, &a, snr_db, seed, trial)).py()?;
     let r = obs.covariances();
     let nd = obs.rf_chains();
@@ -613,8 +753,8 @@ fn estimate(
     covariances: &Bound<'_, PyAny>,
 ) -> PyResult<EstimateResult> {
     check_limits(&scenario.config, Workload::Locate { snrs: 1, trials: 1, threads: Some(1) })?;
-    let setup = &scenario.setup;
-    let a = analog.resolve(setup)?;
+    let setup = scenario.linear("nfloc.estimate (on planar arrays nfloc.locate runs the trials)")?;
+    let a = analog.resolve(scenario)?;
     let arr = as_array(covariances, "complex128")
         .map_err(|e| usage("covariances", format!("not an array of complex numbers ({e})")))?;
     let arr = arr
@@ -683,24 +823,34 @@ struct LocateResult {
     /// `RMSE_k / PEB_k` (Conditional), `K`.
     #[pyo3(get)]
     efficiency_per_user: Py<PyArray1<f64>>,
-    /// Mean Cartesian error per user, `K × 2` (m).
+    /// Mean Cartesian error per user, `K × 2` (m); `None` on a planar array (`bias_xyz_m`).
     #[pyo3(get)]
-    bias_xy_m: Py<PyArray2<f64>>,
+    bias_xy_m: Option<Py<PyArray2<f64>>>,
+    /// Mean Cartesian error per user, `K × 3` (m; `z` is 0 on a linear array).
+    #[pyo3(get)]
+    bias_xyz_m: Py<PyArray2<f64>>,
     /// Fraction of (trial, user) pairs beyond 10 × that user's Conditional PEB.
     #[pyo3(get)]
     outlier_fraction: f64,
     /// Median wall time of one trial, s (not reproducible).
     #[pyo3(get)]
     seconds_per_trial: f64,
-    /// Per-trial estimates matched to the users, `trials × K × 2` polar: range (m), angle (rad).
+    /// Per-trial estimates matched to the users, polar: `trials × K × 2`, range (m) and angle
+    /// (rad), on a linear array; `trials × K × 3`, range, azimuth and elevation, on a planar one.
     #[pyo3(get)]
     estimates: Py<PyArray3<f64>>,
-    /// The same, Cartesian, `trials × K × 2` (m).
+    /// The same, Cartesian, `trials × K × 2` (m); `None` on a planar array (`estimates_xyz_m`).
     #[pyo3(get)]
-    estimates_xy_m: Py<PyArray3<f64>>,
-    /// Per-trial errors `p̂_k − p_k`, `trials × K × 2` (m).
+    estimates_xy_m: Option<Py<PyArray3<f64>>>,
+    /// Per-trial errors `p̂_k − p_k`, `trials × K × 2` (m); `None` on a planar array.
     #[pyo3(get)]
-    errors_xy_m: Py<PyArray3<f64>>,
+    errors_xy_m: Option<Py<PyArray3<f64>>>,
+    /// The estimates, Cartesian, `trials × K × 3` (m; `z` is 0 on a linear array).
+    #[pyo3(get)]
+    estimates_xyz_m: Py<PyArray3<f64>>,
+    /// Per-trial errors `p̂_k − p_k`, `trials × K × 3` (m).
+    #[pyo3(get)]
+    errors_xyz_m: Py<PyArray3<f64>>,
     row: Value,
 }
 
@@ -746,23 +896,46 @@ fn locate(
 ) -> PyResult<LocateResult> {
     nfloc::locate::check_run_args(trials, threads).py()?;
     check_limits(&scenario.config, Workload::Locate { snrs: 1, trials, threads })?;
-    let setup = &scenario.setup;
-    let a = analog.resolve(setup)?;
+    let a = analog.resolve(scenario)?;
     Snr::from_db(snr_db).py()?;
-    nfloc::locate::check_users(setup, &a).py()?;
+    match &scenario.shape {
+        Shape::Linear(setup) => nfloc::locate::check_users(setup, &a),
+        Shape::Planar(setup) => nfloc::locate::check_planar_users(setup, &a),
+    }
+    .py()?;
     let params = McParams { trials, seed, threads, ..Default::default() };
     let mut interrupt: Option<PyErr> = None;
     let chunk = chunk_for(threads);
-    let result = py.detach(|| {
-        nfloc::locate::locate_row_interruptible(setup, &a, snr_db, &params, chunk, &mut |_| {
-            Python::attach(|py| match py.check_signals() {
-                Ok(()) => true,
-                Err(e) => {
-                    interrupt = Some(e);
-                    false
-                }
-            })
+    let mut keep_going = |_: usize| {
+        Python::attach(|py| match py.check_signals() {
+            Ok(()) => true,
+            Err(e) => {
+                interrupt = Some(e);
+                false
+            }
         })
+    };
+    let setup = match &scenario.shape {
+        Shape::Linear(setup) => setup,
+        Shape::Planar(setup) => {
+            let result = py.detach(|| {
+                nfloc::locate::planar_locate_row_interruptible(
+                    setup,
+                    &a,
+                    snr_db,
+                    &params,
+                    chunk,
+                    &mut keep_going,
+                )
+            });
+            if let Some(e) = interrupt {
+                return Err(e);
+            }
+            return Ok(planar_locate_result(py, result.py()?));
+        }
+    };
+    let result = py.detach(|| {
+        nfloc::locate::locate_row_interruptible(setup, &a, snr_db, &params, chunk, &mut keep_going)
     });
     if let Some(e) = interrupt {
         return Err(e);
@@ -773,12 +946,17 @@ fn locate(
     let cube = |f: &dyn Fn(&nfloc::ap_mle::montecarlo::TrialOutcome, usize) -> [f64; 2]| {
         Array3::from_shape_fn((s.outcomes.len(), k, 2), |(t, u, c)| f(&s.outcomes[t], u)[c]).into_pyarray(py)
     };
+    let cube3 = |f: &dyn Fn(&nfloc::ap_mle::montecarlo::TrialOutcome, usize) -> [f64; 3]| {
+        Array3::from_shape_fn((s.outcomes.len(), k, 3), |(t, u, c)| f(&s.outcomes[t], u)[c]).into_pyarray(py)
+    };
     let est = cube(&|o, u| [o.estimates[u].range_m, o.estimates[u].angle_rad]);
     let est_xy = cube(&|o, u| {
         let c = o.estimates[u].to_cartesian();
         [c.x_m, c.y_m]
     });
     let err = cube(&|o, u| o.errors_xy_m[u]);
+    let est_xyz = cube3(&|o, u| xy_to_xyz(o.estimates[u].to_cartesian()));
+    let err_xyz = cube3(&|o, u| [o.errors_xy_m[u][0], o.errors_xy_m[u][1], 0.0]);
     Ok(LocateResult {
         snr_db,
         trials: s.trials,
@@ -788,41 +966,85 @@ fn locate(
         peb_known_pilot_m: s.peb_known_pilot_m,
         efficiency: s.efficiency,
         efficiency_per_user: PyArray1::from_vec(py, s.efficiency_per_user.clone()).unbind(),
-        bias_xy_m: pairs_to_array(py, s.bias_xy_m.iter().copied()).unbind(),
+        bias_xy_m: Some(pairs_to_array(py, s.bias_xy_m.iter().copied()).unbind()),
+        bias_xyz_m: triples_to_array(py, s.bias_xy_m.iter().map(|b| [b[0], b[1], 0.0])).unbind(),
         outlier_fraction: s.outlier_fraction,
         seconds_per_trial: s.seconds_per_trial,
         estimates: est.unbind(),
-        estimates_xy_m: est_xy.unbind(),
-        errors_xy_m: err.unbind(),
+        estimates_xy_m: Some(est_xy.unbind()),
+        errors_xy_m: Some(err.unbind()),
+        estimates_xyz_m: est_xyz.unbind(),
+        errors_xyz_m: err_xyz.unbind(),
         row: row.to_json(),
     })
+}
+
+/// The [`LocateResult`] of a planar run (docs/model.md §10): 3-D RMSEs and bounds, estimates in
+/// `(d, θ, φ)` and `(x, y, z)`.
+fn planar_locate_result(py: Python<'_>, row: nfloc::locate::PlanarLocateRow) -> LocateResult {
+    let s = &row.summary;
+    let k = s.rmse_per_user_m.len();
+    let cube = |f: &dyn Fn(&nfloc::ap_mle::planar_montecarlo::PlanarTrialOutcome, usize) -> [f64; 3]| {
+        Array3::from_shape_fn((s.outcomes.len(), k, 3), |(t, u, c)| f(&s.outcomes[t], u)[c]).into_pyarray(py)
+    };
+    let est = cube(&|o, u| spherical_row(&o.estimates[u]));
+    let est_xyz = cube(&|o, u| xyz(o.estimates[u].to_cartesian()));
+    let err = cube(&|o, u| o.errors_xyz_m[u]);
+    LocateResult {
+        snr_db: row.snr_db,
+        trials: s.trials,
+        rmse_m: s.rmse_m,
+        rmse_per_user_m: PyArray1::from_vec(py, s.rmse_per_user_m.clone()).unbind(),
+        peb_conditional_m: s.peb_conditional_m,
+        peb_known_pilot_m: s.peb_known_pilot_m,
+        efficiency: s.efficiency,
+        efficiency_per_user: PyArray1::from_vec(py, s.efficiency_per_user.clone()).unbind(),
+        bias_xy_m: None,
+        bias_xyz_m: triples_to_array(py, s.bias_xyz_m.iter().copied()).unbind(),
+        outlier_fraction: s.outlier_fraction,
+        seconds_per_trial: s.seconds_per_trial,
+        estimates: est.unbind(),
+        estimates_xy_m: None,
+        errors_xy_m: None,
+        estimates_xyz_m: est_xyz.unbind(),
+        errors_xyz_m: err.unbind(),
+        row: row.to_json(),
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
 // Design
 
 /// Where a design assumes the users: `None` or `"true"` (the scenario's positions), a string
-/// `"X,Y;X,Y"` (m), or an array-like `K × 2` of Cartesian positions (m).
-fn design_positions(at: Option<&Bound<'_, PyAny>>) -> PyResult<DesignPositions> {
+/// `"X,Y;X,Y"` (m; `"X,Y,Z;X,Y,Z"` on a planar array), or an array-like `K × 2` of Cartesian
+/// positions (m; `K × 3` on a planar array).
+fn design_positions(at: Option<&Bound<'_, PyAny>>, planar: bool) -> PyResult<DesignPositions> {
     let Some(at) = at else { return Ok(DesignPositions::True) };
     if let Ok(s) = at.extract::<String>() {
-        return DesignPositions::parse(&s).py();
+        return DesignPositions::parse_for(&s, planar).py();
     }
+    let (cols, what, form) = if planar {
+        (3, "x, y, z", "three finite numbers X,Y,Z")
+    } else {
+        (2, "x, y", "two finite numbers X,Y")
+    };
+    let shape = format!("must be a K x {cols} array of {what} (m)");
     let a = as_array(at, "float64").map_err(|e| usage("--at", format!("not an array of numbers ({e})")))?;
-    let a = a.cast::<PyArray2<f64>>().map_err(|_| usage("--at", "must be a K x 2 array of x, y (m)"))?;
+    let a = a.cast::<PyArray2<f64>>().map_err(|_| usage("--at", shape.clone()))?;
     let v = a.readonly();
     let v = v.as_array();
-    if v.ncols() != 2 {
-        return Err(usage("--at", format!("must be a K x 2 array of x, y (m), got {} columns", v.ncols())));
+    if v.ncols() != cols {
+        return Err(usage("--at", format!("{shape}, got {} columns", v.ncols())));
     }
-    let mut pts = Vec::with_capacity(v.nrows());
-    for r in v.rows() {
-        if !(r[0].is_finite() && r[1].is_finite()) {
-            return Err(usage("--at", format!("[{}, {}] is not two finite numbers X,Y", r[0], r[1])));
-        }
-        pts.push(Cartesian::new(r[0], r[1]));
+    let rows: Vec<Vec<f64>> = v.rows().into_iter().map(|r| r.to_vec()).collect();
+    if let Some(r) = rows.iter().find(|r| !r.iter().all(|x| x.is_finite())) {
+        return Err(usage("--at", format!("{r:?} is not {form}")));
     }
-    Ok(DesignPositions::At(pts))
+    Ok(if planar {
+        DesignPositions::At3(rows.iter().map(|r| Cartesian3::new(r[0], r[1], r[2])).collect())
+    } else {
+        DesignPositions::At(rows.iter().map(|r| Cartesian::new(r[0], r[1])).collect())
+    })
 }
 
 /// Designs the phase shifters and delays for localisation (paper §IV, docs/model.md §8), as
@@ -855,7 +1077,7 @@ fn design(
     check_max_rounds(max_rounds).py()?;
     let req = DesignRequest {
         objective,
-        at: design_positions(at)?,
+        at: design_positions(at, scenario.is_planar())?,
         t_max_s: t_max,
         prior_sigma_m: prior_sigma,
         prior_samples,
@@ -873,8 +1095,12 @@ fn design(
             nfloc::beamfocus::GridMethod::CoordinateAscent
         },
     };
-    let setup = &scenario.setup;
-    let (_, file) = py.detach(|| nfloc::design::design(setup, &req)).py()?;
+    let file = py
+        .detach(|| match &scenario.shape {
+            Shape::Linear(setup) => nfloc::design::design(setup, &req).map(|d| d.1),
+            Shape::Planar(setup) => nfloc::design::design_planar(setup, &req).map(|d| d.1),
+        })
+        .py()?;
     Ok(Analog { file, source: format!("<design {}>", objective.name()) })
 }
 

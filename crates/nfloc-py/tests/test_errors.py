@@ -65,12 +65,48 @@ def test_bad_dict():
         nfloc.Scenario.from_dict([1, 2])
 
 
-def test_a_planar_array_is_refused_naming_array_rows():
-    # Planar arrays are 3-D in the CLI only so far: the package says so, naming the key.
+def test_planar_only_where_3_d_is_missing_naming_array_rows():
+    # A planar scenario builds; the calls that are linear only so far say so, naming the key.
     planar = {"array": {"elements": 32, "rows": 4}, "hybrid": {"rf_chains": 8, "ttds_per_chain": 4}}
-    with pytest.raises(ValueError) as e:
-        nfloc.Scenario.from_dict(planar)
-    assert "array.rows = 4" in str(e.value) and "Python package" in str(e.value), str(e.value)
+    sc = nfloc.Scenario.from_dict(planar)
+    a = nfloc.Analog.preset("unit", sc)
+    cov = np.zeros((12, 8, 8), complex)
+    for call, name in [
+        (lambda: nfloc.peb_map(sc, a, [1.0], [0.0]), "nfloc.peb_map"),
+        (lambda: nfloc.synthesize(sc, a, 0.0, 1, 0), "nfloc.synthesize"),
+        (lambda: nfloc.estimate(sc, a, cov), "nfloc.estimate"),
+    ]:
+        with pytest.raises(ValueError) as e:
+            call()
+        assert str(e.value).startswith(f"array.rows = 4: {name} ") and "planar" in str(e.value), str(e.value)
+
+
+def test_planar_bad_input_is_the_cli_message(cli_error, tmp_path):
+    p = tmp_path / "planar.toml"
+    p.write_text("[array]\nelements = 32\nrows = 4\n[hybrid]\nrf_chains = 8\nttds_per_chain = 4\n")
+    sc = nfloc.Scenario.from_toml(p)
+    a = nfloc.Analog.preset("unit", sc)
+    # A pilot bound has no 3-D form yet: a usage error naming --bound.
+    same(cli_error, ValueError, 2, lambda: nfloc.crb(sc, a, "pilot-gain"), "crb", "--config", p, "--bound", "pilot-gain")
+    # --at needs X,Y,Z triples on a planar array.
+    same(
+        cli_error, ValueError, 2, lambda: nfloc.design(sc, "trace-known", at="1,0;2,0.5"),
+        "design", "--config", p, "--objective", "trace-known", "--at", "1,0;2,0.5", "--out", tmp_path / "x.json",
+    )
+    with pytest.raises(ValueError, match="K x 3"):
+        nfloc.design(sc, "trace-known", at=np.array([[1.0, 0.0], [2.0, 0.5]]))
+    with pytest.raises(ValueError, match="three finite numbers"):
+        nfloc.design(sc, "trace-known", at=np.array([[1.0, 0.0, np.nan], [2.0, 0.5, 0.0]]))
+    # The config keys of docs/model.md §10, as the CLI names them.
+    for bad, key in [
+        ({"array": {"rows": 0}}, "array.rows"),
+        ({"array": {"rows": 4, "row_spacing_m": 0.0}}, "array.row_spacing_m"),
+        ({"users": [{"range_m": 4.0, "angle_rad": 0.0, "elevation_rad": 0.1}]}, "elevation_rad"),
+        ({"array": {"rows": 4}, "users": [{"range_m": 4.0, "angle_rad": 0.0, "elevation_rad": 1.6}]}, "elevation_rad"),
+    ]:
+        with pytest.raises(ValueError) as e:
+            nfloc.Scenario.from_dict(bad)
+        assert key in str(e.value), (bad, str(e.value))
 
 
 def test_size_limit_before_anything_is_built(cli_error, tmp_path, monkeypatch):

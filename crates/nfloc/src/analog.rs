@@ -229,6 +229,11 @@ impl AnalogFile {
         self.to_config_for(setup.scenario.ula().elements(), setup.partition, setup.max_delay_s)
     }
 
+    /// [`AnalogFile::to_config`] for a planar `setup`: `N_y N_z` phases (docs/model.md §10).
+    pub fn to_planar_config(&self, setup: &PlanarSetup) -> Result<AnalogConfig, String> {
+        self.to_config_for(setup.scenario.ura().elements(), setup.partition, setup.max_delay_s)
+    }
+
     /// [`AnalogFile::to_config`] for an array of `n` elements with `partition` and `t_max`.
     fn to_config_for(
         &self,

@@ -433,6 +433,25 @@ pub fn planar_locate_line(r: &PlanarLocateRow) -> String {
     )
 }
 
+/// One SNR point of [`planar_locate_rows`], run in chunks of `chunk` trials with
+/// `keep_going(done)` called between chunks on the calling thread
+/// ([`ap_mle::planar_montecarlo::run_planar_interruptible`]), as [`locate_row_interruptible`];
+/// the numbers are those of [`planar_locate_rows`] bit for bit. A `false` from `keep_going`
+/// ends the run with `MleError::Interrupted`.
+pub fn planar_locate_row_interruptible(
+    setup: &crate::PlanarSetup,
+    analog: &AnalogConfig,
+    snr_db: f64,
+    params: &McParams,
+    chunk: usize,
+    keep_going: &mut dyn FnMut(usize) -> bool,
+) -> Result<PlanarLocateRow, NflocError> {
+    let p = ap_mle::planar_montecarlo::PlanarMcParams::from_linear(params);
+    let sc = setup.scenario.with_snr(Snr::from_db(snr_db)?);
+    let summary = ap_mle::planar_montecarlo::run_planar_interruptible(&sc, analog, &p, chunk, keep_going)?;
+    Ok(PlanarLocateRow { snr_db, summary })
+}
+
 /// [`check_users`] for a planar setup: `K ≤ N_d − 1` (docs/model.md §6).
 pub fn check_planar_users(setup: &crate::PlanarSetup, analog: &AnalogConfig) -> Result<(), NflocError> {
     let (k, nd) = (setup.scenario.users().len(), analog.partition().rf_chains());
@@ -453,12 +472,17 @@ pub fn planar_locate_rows(
     params: &McParams,
     mut on_row: impl FnMut(&PlanarLocateRow),
 ) -> Result<Vec<PlanarLocateRow>, NflocError> {
-    let p = ap_mle::planar_montecarlo::PlanarMcParams::from_linear(params);
     let mut rows = Vec::new();
     for &snr_db in snrs_db {
-        let sc = setup.scenario.with_snr(Snr::from_db(snr_db)?);
-        let summary = ap_mle::planar_montecarlo::run_planar(&sc, analog, &p)?;
-        let row = PlanarLocateRow { snr_db, summary };
+        // One chunk of every trial: `run_planar`, to the bit.
+        let row = planar_locate_row_interruptible(
+            setup,
+            analog,
+            snr_db,
+            params,
+            params.trials.max(1),
+            &mut |_| true,
+        )?;
         on_row(&row);
         rows.push(row);
     }

@@ -34,16 +34,26 @@ class Scenario:
         """The whole configuration as TOML (what ``nfloc crb --print-config`` prints)."""
     @property
     def users_polar(self) -> npt.NDArray[np.float64]:
-        """K x 2: range (m), angle from broadside (rad)."""
+        """K x 2: range (m), angle from broadside (rad); on a planar array K x 3: range (m),
+        azimuth theta and elevation phi (rad)."""
     @property
     def users_xy(self) -> npt.NDArray[np.float64]:
-        """K x 2: x, y (m)."""
+        """K x 2: x, y (m). ValueError on a planar array (use users_xyz)."""
+    @property
+    def users_xyz(self) -> npt.NDArray[np.float64]:
+        """K x 3: x, y, z (m); z = 0 on a linear array."""
     @property
     def frequencies_hz(self) -> npt.NDArray[np.float64]:
         """The M subcarrier frequencies, Hz."""
     @property
     def elements(self) -> int:
-        """N."""
+        """array.elements: N, or N_y (elements per row) on a planar array."""
+    @property
+    def rows(self) -> int:
+        """array.rows, N_z: 1 for a linear array."""
+    @property
+    def is_planar(self) -> bool:
+        """rows >= 2: users at (d, theta, phi), three parameters per user."""
     @property
     def rf_chains(self) -> int:
         """N_d."""
@@ -99,11 +109,15 @@ class CrbResult:
     peb_user_mean_m: float
     """(1/K) sum_k PEB_k, m: the bound on the RMSE of locate."""
     fim: npt.NDArray[np.float64]
-    """Polar FIM, 2K x 2K, order [d_0..d_{K-1}, theta_0..theta_{K-1}]."""
+    """Polar FIM, 2K x 2K, order [d_0..d_{K-1}, theta_0..theta_{K-1}]; 3K x 3K,
+    [d.., theta.., phi..], on a planar array."""
     crb_polar: npt.NDArray[np.float64]
     """Inverse of fim (m², m·rad, rad²)."""
     std_range_m: npt.NDArray[np.float64]
     std_angle_rad: npt.NDArray[np.float64]
+    """The azimuth's on a planar array."""
+    std_elevation_rad: Optional[npt.NDArray[np.float64]]
+    """K values (rad) on a planar array; None on a linear one."""
     def to_dict(self) -> dict[str, Any]:
         """The CLI's ``nfloc crb --json`` object."""
 
@@ -137,14 +151,22 @@ class LocateResult:
     efficiency: float
     """rmse_m / peb_conditional_m."""
     efficiency_per_user: npt.NDArray[np.float64]
-    bias_xy_m: npt.NDArray[np.float64]
+    bias_xy_m: Optional[npt.NDArray[np.float64]]
+    """K x 2 (m); None on a planar array."""
+    bias_xyz_m: npt.NDArray[np.float64]
+    """K x 3 (m); z = 0 on a linear array."""
     outlier_fraction: float
     seconds_per_trial: float
     """Median wall time of one trial, s (not reproducible)."""
     estimates: npt.NDArray[np.float64]
-    """trials x K x 2 (range m, angle rad), matched to the users."""
-    estimates_xy_m: npt.NDArray[np.float64]
-    errors_xy_m: npt.NDArray[np.float64]
+    """trials x K x 2 (range m, angle rad), matched to the users; trials x K x 3 (range,
+    azimuth, elevation) on a planar array."""
+    estimates_xy_m: Optional[npt.NDArray[np.float64]]
+    """trials x K x 2 (m); None on a planar array."""
+    errors_xy_m: Optional[npt.NDArray[np.float64]]
+    estimates_xyz_m: npt.NDArray[np.float64]
+    """trials x K x 3 (m); z = 0 on a linear array."""
+    errors_xyz_m: npt.NDArray[np.float64]
     def to_dict(self) -> dict[str, Any]:
         """The CLI's ``nfloc locate --json`` object."""
 
@@ -160,13 +182,16 @@ def peb_map(
     bound: str = "known-pilot",
     snr_db: Optional[float] = None,
 ) -> npt.NDArray[np.float64]:
-    """Single-user PEB (m) on the grid, len(y_m) x len(x_m); inf where no bound exists."""
+    """Single-user PEB (m) on the grid, len(y_m) x len(x_m); inf where no bound exists.
+    Linear arrays only (ValueError naming array.rows on a planar one)."""
 
 def synthesize(scenario: Scenario, analog: Analog, snr_db: float, seed: int, trial: int) -> npt.NDArray[np.complex128]:
-    """Sample covariances M x N_d x N_d of locate's trial ``trial`` with ``seed``."""
+    """Sample covariances M x N_d x N_d of locate's trial ``trial`` with ``seed``. Linear
+    arrays only."""
 
 def estimate(scenario: Scenario, analog: Analog, covariances: npt.ArrayLike) -> EstimateResult:
-    """Algorithm 1 for the scenario's K users on M x N_d x N_d covariances."""
+    """Algorithm 1 for the scenario's K users on M x N_d x N_d covariances. Linear arrays
+    only."""
 
 def locate(
     scenario: Scenario,
