@@ -24,6 +24,7 @@ use nfloc::ap_mle::ApInfo;
 use nfloc::ap_mle::montecarlo::{McParams, match_users};
 use nfloc::crb::{BoundSeries, CrbRow, planar_crb_rows};
 use nfloc::design::{DesignPositions, DesignRequest, check_max_rounds, parse_objective, parse_ttd_update};
+use nfloc::fim_crb::PlanarPositionErrorBound;
 use nfloc::hybrid_array::{AnalogConfig, Combiner};
 use nfloc::limits::{Limits, Workload};
 use nfloc::locate::LocateRow;
@@ -604,20 +605,34 @@ fn crb(
         })
         .py()?;
     let row = CrbRow { snr_db: x, bound: series, peb };
-    let p = &row.peb;
-    Ok(CrbResult {
-        snr_db: x,
+    let json = row.to_json();
+    Ok(crb_result(py, x, series, row.peb.into(), fim.polar(), &crb, json))
+}
+
+/// The [`CrbResult`] of one bound: the PEBs `p` (without an elevation on a linear array), the
+/// polar FIM and its inverse, and the CLI's JSON object.
+fn crb_result(
+    py: Python<'_>,
+    snr_db: f64,
+    series: BoundSeries,
+    p: PlanarPositionErrorBound,
+    fim: &Mat<f64>,
+    crb: &Mat<f64>,
+    row: Value,
+) -> CrbResult {
+    CrbResult {
+        snr_db,
         bound: series.name().to_string(),
         peb_m: p.total_m,
-        peb_per_user_m: PyArray1::from_vec(py, p.per_user_m.clone()).unbind(),
+        peb_per_user_m: PyArray1::from_vec(py, p.per_user_m).unbind(),
         peb_user_mean_m: p.user_mean_m,
-        fim: mat_to_py(py, fim.polar()).unbind(),
-        crb_polar: mat_to_py(py, &crb).unbind(),
-        std_range_m: PyArray1::from_vec(py, p.std_range_m.clone()).unbind(),
-        std_angle_rad: PyArray1::from_vec(py, p.std_angle_rad.clone()).unbind(),
-        std_elevation_rad: None,
-        row: row.to_json(),
-    })
+        fim: mat_to_py(py, fim).unbind(),
+        crb_polar: mat_to_py(py, crb).unbind(),
+        std_range_m: PyArray1::from_vec(py, p.std_range_m).unbind(),
+        std_angle_rad: PyArray1::from_vec(py, p.std_azimuth_rad).unbind(),
+        std_elevation_rad: p.std_elevation_rad.map(|e| PyArray1::from_vec(py, e).unbind()),
+        row,
+    }
 }
 
 /// [`crb`] on a planar array (docs/model.md §10): the rows of `nfloc crb` on a planar config
@@ -639,20 +654,8 @@ fn crb_planar(
             Ok((row, fim, crb))
         })
         .py()?;
-    let p = &row.peb;
-    Ok(CrbResult {
-        snr_db,
-        bound: series.name().to_string(),
-        peb_m: p.total_m,
-        peb_per_user_m: PyArray1::from_vec(py, p.per_user_m.clone()).unbind(),
-        peb_user_mean_m: p.user_mean_m,
-        fim: mat_to_py(py, fim.polar()).unbind(),
-        crb_polar: mat_to_py(py, &crb).unbind(),
-        std_range_m: PyArray1::from_vec(py, p.std_range_m.clone()).unbind(),
-        std_angle_rad: PyArray1::from_vec(py, p.std_azimuth_rad.clone()).unbind(),
-        std_elevation_rad: p.std_elevation_rad.clone().map(|e| PyArray1::from_vec(py, e).unbind()),
-        row: row.to_json(),
-    })
+    let json = row.to_json();
+    Ok(crb_result(py, snr_db, series, row.peb, fim.polar(), &crb, json))
 }
 
 /// The single-user PEB map (m) at the points `(x_m[i], y_m[j])` (metres; x from the array's
