@@ -235,13 +235,23 @@ struct MapArgs {
     /// One bound.
     #[arg(long, default_value = "known-pilot", value_parser = named::<BoundSeries>())]
     bound: BoundSeries,
-    /// The grid's x coordinates, metres (distance from the array's line).
+    /// The grid's x coordinates, metres (distance from the array's line); on a planar array's
+    /// `--plane yz`, the plane's one distance.
     #[arg(long, num_args = 1.., allow_negative_numbers = true, value_name = "X", required = true)]
     x_m: Vec<f64>,
     /// The grid's y coordinates, metres (along the array).
     #[arg(long, num_args = 1.., allow_negative_numbers = true, value_name = "Y", required = true)]
     y_m: Vec<f64>,
-    /// One JSON object per SNR: `x_m`, `y_m`, `peb_m` (one row per y; null where no bound exists).
+    /// Planar arrays (`array.rows >= 2`) only: the grid's z coordinates with `--plane yz`, or the
+    /// one height of `--plane xy` (default 0 m), metres.
+    #[arg(long, num_args = 1.., allow_negative_numbers = true, value_name = "Z")]
+    z_m: Vec<f64>,
+    /// Planar arrays only: `xy` (default; x × y at the height --z-m) or `yz` (y × z at the
+    /// distance --x-m in front of the array).
+    #[arg(long, value_name = "PLANE")]
+    plane: Option<String>,
+    /// One JSON object per SNR: `x_m`, `y_m`, `peb_m` (one row per y; null where no bound exists);
+    /// on a planar array also `plane` and `z_m`, rows per v of the plane (y for xy, z for yz).
     #[arg(long)]
     json: bool,
 }
@@ -302,11 +312,13 @@ fn run_map(args: &MapArgs) -> Result<String, NflocError> {
     let config = load_config(&s.config)?;
     let bound = args.bound;
     let snrs = if s.snr_db.is_empty() { vec![config.signal.snr_db] } else { s.snr_db.clone() };
+    if config.is_planar() {
+        return run_map_planar(args, &config, &snrs);
+    }
+    nfloc::crb::check_linear_map_args(args.plane.as_deref(), &args.z_m)?;
     let points = args.x_m.len().saturating_mul(args.y_m.len()).saturating_mul(snrs.len());
     config.check_limits(&Workload::Map { points }, &Limits::from_env()?)?;
-    let setup = config.setup_for(
-        "nfloc map (the x-y map of a linear array; the planar map is nfloc::crb::planar_peb_map in the library)",
-    )?;
+    let setup = config.setup()?;
     let quant = config.quantisation()?;
     let analog = match &s.analog_file {
         Some(path) => AnalogFile::load_on_grid(path, &setup, &quant)?,
@@ -333,6 +345,55 @@ fn run_map(args: &MapArgs) -> Result<String, NflocError> {
                     let v = if v.is_finite() { format!("{v:.3e}") } else { "none".into() };
                     out += &format!("{snr_db:>8.2} {x:>12.3e} {y:>12.3e} {v:>12}\n");
                 }
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// `nfloc map` on a planar configuration (`array.rows >= 2`, docs/model.md §10): the single-user
+/// 3-D PEB on the x–y plane at a height or the y–z plane at a distance.
+fn run_map_planar(args: &MapArgs, config: &Config, snrs: &[f64]) -> Result<String, NflocError> {
+    let s = &args.scenario;
+    let (plane, u, v) = nfloc::crb::planar_map_grid(args.plane.as_deref(), &args.x_m, &args.y_m, &args.z_m)?;
+    let points = u.len().saturating_mul(v.len()).saturating_mul(snrs.len());
+    config.check_limits(&Workload::Map { points }, &Limits::from_env()?)?;
+    let setup = config.planar_setup()?;
+    let quant = config.quantisation()?;
+    let analog = match &s.analog_file {
+        Some(path) => AnalogFile::load_planar_on_grid(path, &setup, &quant)?,
+        None => planar_preset_on_grid(&setup, s.analog, s.focus_user, s.seed, &quant)?,
+    };
+    let points = plane.points(u, v);
+    let mut out = String::new();
+    for &snr_db in snrs {
+        let map = nfloc::crb::planar_peb_map(&setup, &analog, plane, u, v, args.bound, Some(snr_db))?;
+        if args.json {
+            let rows: Vec<&[f64]> = map.chunks(u.len()).collect();
+            let mut line = serde_json::json!({ "snr_db": snr_db, "bound": args.bound.name() });
+            match plane {
+                nfloc::fim_crb::MapPlane::Xy { z_m } => {
+                    line["plane"] = "xy".into();
+                    line["x_m"] = u.into();
+                    line["y_m"] = v.into();
+                    line["z_m"] = z_m.into();
+                }
+                nfloc::fim_crb::MapPlane::Yz { x_m } => {
+                    line["plane"] = "yz".into();
+                    line["x_m"] = x_m.into();
+                    line["y_m"] = u.into();
+                    line["z_m"] = v.into();
+                }
+            }
+            line["peb_m"] = serde_json::json!(rows);
+            out += &(line.to_string() + "\n");
+        } else {
+            out +=
+                &format!("{:>8} {:>12} {:>12} {:>12} {:>12}\n", "SNR[dB]", "x[m]", "y[m]", "z[m]", "PEB[m]");
+            for (p, &val) in points.iter().zip(&map) {
+                let val = if val.is_finite() { format!("{val:.3e}") } else { "none".into() };
+                out +=
+                    &format!("{snr_db:>8.2} {:>12.3e} {:>12.3e} {:>12.3e} {val:>12}\n", p.x_m, p.y_m, p.z_m);
             }
         }
     }

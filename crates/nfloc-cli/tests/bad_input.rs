@@ -266,10 +266,47 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         "need a planar array",
     );
     add(
-        "map on a planar array",
-        args(&["map", "--config", &planar, "--x-m", "1", "--y-m", "0"]),
+        "map --plane yz with several --x-m on a planar array",
+        args(&["map", "--config", &planar, "--plane", "yz", "--x-m", "1", "2", "--y-m", "0", "--z-m", "0"]),
         2,
-        "array.rows = 4",
+        "--x-m",
+    );
+    add(
+        "map --plane yz without --z-m on a planar array",
+        args(&["map", "--config", &planar, "--plane", "yz", "--x-m", "1", "--y-m", "0"]),
+        2,
+        "--z-m",
+    );
+    add(
+        "map --plane xy with several heights on a planar array",
+        args(&["map", "--config", &planar, "--x-m", "1", "--y-m", "0", "--z-m", "0", "0.1"]),
+        2,
+        "--z-m",
+    );
+    add(
+        "map with an unknown --plane",
+        args(&["map", "--config", &planar, "--plane", "xz", "--x-m", "1", "--y-m", "0"]),
+        2,
+        "--plane",
+    );
+    add(
+        "map --z-m NaN on a planar array",
+        args(&["map", "--config", &planar, "--plane", "yz", "--x-m", "1", "--y-m", "0", "--z-m", "NaN"]),
+        2,
+        "--z-m",
+    );
+    add(
+        "map --plane on a linear array",
+        args(&["map", "--plane", "yz", "--x-m", "1", "--y-m", "0", "--z-m", "0"]),
+        2,
+        "--plane",
+    );
+    add("map --z-m on a linear array", args(&["map", "--x-m", "1", "--y-m", "0", "--z-m", "0"]), 2, "--z-m");
+    add(
+        "map --bound pilot-gain on a planar array",
+        args(&["map", "--config", &planar, "--x-m", "1", "--y-m", "0", "--bound", "pilot-gain"]),
+        2,
+        "--bound",
     );
     add(
         "crb --bound pilot-gain on a planar array",

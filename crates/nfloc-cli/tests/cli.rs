@@ -845,3 +845,41 @@ fn locate_on_a_planar_config_reports_3d_errors_and_the_elevation() {
     assert!(t.starts_with(" SNR[dB]  trials      RMSE[m]"), "{t}");
     assert_eq!(t.lines().count(), 2);
 }
+
+#[test]
+fn map_on_a_planar_config_maps_a_plane() {
+    let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/configs/ura-c.toml");
+    let xy = nfloc(&[
+        "map", "--config", cfg, "--x-m", "2", "4", "--y-m", "0.5", "1", "3", "--z-m", "0.2", "--json",
+    ]);
+    assert!(xy.status.success(), "{}", String::from_utf8_lossy(&xy.stderr));
+    let yz = nfloc(&[
+        "map", "--config", cfg, "--plane", "yz", "--x-m", "4", "--y-m", "0.5", "3", "--z-m", "-0.1", "0.2",
+        "--json",
+    ]);
+    assert!(yz.status.success(), "{}", String::from_utf8_lossy(&yz.stderr));
+    let (xy, yz) = (&json_lines(&xy)[0], &json_lines(&yz)[0]);
+    assert_eq!((xy["plane"].as_str(), yz["plane"].as_str()), (Some("xy"), Some("yz")));
+    assert_eq!((xy["z_m"].as_f64(), yz["x_m"].as_f64()), (Some(0.2), Some(4.0)));
+    // One row per v: y on the x–y plane, z on the y–z plane.
+    let rows = |v: &serde_json::Value| -> Vec<Vec<f64>> {
+        v["peb_m"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r.as_array().unwrap().iter().map(|c| c.as_f64().unwrap()).collect())
+            .collect()
+    };
+    let (a, b) = (rows(xy), rows(yz));
+    assert_eq!((a.len(), a[0].len(), b.len(), b[0].len()), (3, 2, 2, 2));
+    // The point (4, 0.5, 0.2) lies on both planes: the same bits.
+    assert_eq!(a[0][1], b[1][0]);
+    // (4, 3, 0.2) too.
+    assert_eq!(a[2][1], b[1][1]);
+    assert!(a.iter().flatten().chain(b.iter().flatten()).all(|p| p.is_finite() && *p > 0.0));
+    // The text form: a header and one line per point, with z.
+    let text = nfloc(&["map", "--config", cfg, "--x-m", "2", "4", "--y-m", "0.5", "--z-m", "0.2"]);
+    let text = String::from_utf8(text.stdout).unwrap();
+    assert_eq!(text.lines().count(), 3, "{text}");
+    assert!(text.lines().next().unwrap().contains("z[m]"), "{text}");
+}

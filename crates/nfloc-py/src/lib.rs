@@ -658,12 +658,26 @@ fn crb_planar(
     Ok(crb_result(py, snr_db, series, row.peb, fim.polar(), &crb, json))
 }
 
+/// Coordinates: a number (one value) or a 1-D array-like of numbers; `name` names it in messages.
+fn coords(obj: &Bound<'_, PyAny>, name: &'static str) -> PyResult<Vec<f64>> {
+    if obj.is_instance_of::<PyFloat>() || obj.is_instance_of::<PyInt>() {
+        return Ok(vec![obj.extract()?]);
+    }
+    vec_f64(obj, name)
+}
+
 /// The single-user PEB map (m) at the points `(x_m[i], y_m[j])` (metres; x from the array's
 /// line, y along it): a `len(y_m) × len(x_m)` float64 array, `+inf` where no bound exists
 /// (behind the array, on an element, singular FIM). Noise is referred to each point
 /// (`σ_m² = α_m(p)²/SNR`, docs/model.md §7), at `snr_db` (default: the scenario's).
+///
+/// On a planar array (docs/model.md §10) the 3-D bound on a plane, as `nfloc map` on a planar
+/// config: `plane="xy"` (the default) maps `x_m × y_m` at the height `z_m` (a number, default
+/// 0 m), `len(y_m) × len(x_m)`; `plane="yz"` maps `y_m × z_m` at the distance `x_m` (a number),
+/// `len(z_m) × len(y_m)`. `plane` and `z_m` are for planar arrays only.
 #[pyfunction]
-#[pyo3(signature = (scenario, analog, x_m, y_m, bound = "known-pilot", snr_db = None))]
+#[pyo3(signature = (scenario, analog, x_m, y_m, bound = "known-pilot", snr_db = None, z_m = None, plane = None))]
+#[allow(clippy::too_many_arguments)]
 fn peb_map<'py>(
     py: Python<'py>,
     scenario: &Scenario,
@@ -672,16 +686,39 @@ fn peb_map<'py>(
     y_m: &Bound<'py, PyAny>,
     bound: &str,
     snr_db: Option<f64>,
+    z_m: Option<&Bound<'py, PyAny>>,
+    plane: Option<&str>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let series = BoundSeries::from_name(bound).py()?;
-    let (x, y) = (vec_f64(x_m, "--x-m")?, vec_f64(y_m, "--y-m")?);
-    let points = x.len().saturating_mul(y.len());
-    check_limits(&scenario.config, Workload::Map { points })?;
-    let setup = scenario.linear("nfloc.peb_map (the planar map on a plane of points is nfloc::crb::planar_peb_map in the Rust library)")?;
+    let (x, y) = (coords(x_m, "--x-m")?, coords(y_m, "--y-m")?);
+    let z = z_m.map(|z| coords(z, "--z-m")).transpose()?.unwrap_or_default();
+    // The grid first, then the size limit, then the rest: the CLI's order.
+    enum Job<'a> {
+        Linear(&'a Setup),
+        Planar(&'a PlanarSetup, nfloc::fim_crb::MapPlane, &'a [f64], &'a [f64]),
+    }
+    let (job, nu, nv) = match &scenario.shape {
+        Shape::Linear(setup) => {
+            nfloc::crb::check_linear_map_args(plane, &z).py()?;
+            (Job::Linear(setup), x.len(), y.len())
+        }
+        Shape::Planar(setup) => {
+            let (plane, u, v) = nfloc::crb::planar_map_grid(plane, &x, &y, &z).py()?;
+            (Job::Planar(setup, plane, u, v), u.len(), v.len())
+        }
+    };
+    check_limits(&scenario.config, Workload::Map { points: nu.saturating_mul(nv) })?;
     let a = analog.resolve(scenario)?;
     let (snr, _) = snr_of(scenario, snr_db)?;
-    let map = py.detach(|| nfloc::crb::peb_map(setup, &a, &x, &y, series, Some(snr))).py()?;
-    Ok(Array2::from_shape_vec((y.len(), x.len()), map).expect("len(y) rows of len(x)").into_pyarray(py))
+    let map = py
+        .detach(|| match job {
+            Job::Linear(setup) => nfloc::crb::peb_map(setup, &a, &x, &y, series, Some(snr)),
+            Job::Planar(setup, plane, u, v) => {
+                nfloc::crb::planar_peb_map(setup, &a, plane, u, v, series, Some(snr))
+            }
+        })
+        .py()?;
+    Ok(Array2::from_shape_vec((nv, nu), map).expect("len(v) rows of len(u)").into_pyarray(py))
 }
 
 // ---------------------------------------------------------------------------------------------

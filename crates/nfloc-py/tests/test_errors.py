@@ -72,7 +72,6 @@ def test_planar_only_where_3_d_is_missing_naming_array_rows():
     a = nfloc.Analog.preset("unit", sc)
     cov = np.zeros((12, 8, 8), complex)
     for call, name in [
-        (lambda: nfloc.peb_map(sc, a, [1.0], [0.0]), "nfloc.peb_map"),
         (lambda: nfloc.synthesize(sc, a, 0.0, 1, 0), "nfloc.synthesize"),
         (lambda: nfloc.estimate(sc, a, cov), "nfloc.estimate"),
     ]:
@@ -92,6 +91,24 @@ def test_planar_bad_input_is_the_cli_message(cli_error, tmp_path):
     same(
         cli_error, ValueError, 2, lambda: nfloc.design(sc, "trace-known", at="1,0;2,0.5"),
         "design", "--config", p, "--objective", "trace-known", "--at", "1,0;2,0.5", "--out", tmp_path / "x.json",
+    )
+    # A planar map's plane and grids, and the planar options on a linear array.
+    same(
+        cli_error, ValueError, 2, lambda: nfloc.peb_map(sc, a, [1.0, 2.0], [0.0], z_m=[0.0, 0.1]),
+        "map", "--config", p, "--x-m", "1", "2", "--y-m", "0", "--z-m", "0", "0.1",
+    )
+    same(
+        cli_error, ValueError, 2, lambda: nfloc.peb_map(sc, a, 1.0, [0.0], plane="yz"),
+        "map", "--config", p, "--plane", "yz", "--x-m", "1", "--y-m", "0",
+    )
+    same(
+        cli_error, ValueError, 2, lambda: nfloc.peb_map(sc, a, [1.0], [0.0], plane="xz"),
+        "map", "--config", p, "--plane", "xz", "--x-m", "1", "--y-m", "0",
+    )
+    lin = nfloc.Scenario.table_i()
+    same(
+        cli_error, ValueError, 2, lambda: nfloc.peb_map(lin, nfloc.Analog.preset("unit", lin), [1.0], [0.0], z_m=0.0),
+        "map", "--x-m", "1", "--y-m", "0", "--z-m", "0",
     )
     with pytest.raises(ValueError, match="K x 3"):
         nfloc.design(sc, "trace-known", at=np.array([[1.0, 0.0], [2.0, 0.5]]))

@@ -213,3 +213,51 @@ def test_planar_design_at_positions_equals_cli(cli_json, small_planar, tmp_path)
         rec.pop("design_seconds")
         assert rec == meta
         assert (d.delays_s == 0).all()
+
+
+@pytest.mark.parametrize("bound", ["known-pilot", "conditional"])
+def test_planar_peb_map_equals_cli(cli_json, ura_c, bound):
+    a = nfloc.Analog.preset("ps-focus", ura_c)
+    x, y = np.array([1.0, 2.5, 4.0]), np.array([-1.0, 0.5, 2.0, 3.5])
+    m = nfloc.peb_map(ura_c, a, x, y, bound=bound, z_m=0.3)
+    assert m.shape == (4, 3)
+    (line,) = cli_json(
+        "map", "--config", URA_C, "--analog", "ps-focus", "--bound", bound,
+        "--x-m", *map(repr, x.tolist()), "--y-m", *map(repr, y.tolist()), "--z-m", "0.3",
+    )
+    assert line["plane"] == "xy" and line["z_m"] == 0.3 and line["x_m"] == list(x) and line["y_m"] == list(y)
+    np.testing.assert_array_equal(m, np.array(line["peb_m"]))
+    # The y-z plane at x = 4 m: len(z) rows of len(y).
+    yy, zz = np.array([0.0, 2.0, 3.0]), np.array([-0.4, 0.0, 0.4])
+    m = nfloc.peb_map(ura_c, a, 4.0, yy, bound=bound, z_m=zz, plane="yz")
+    assert m.shape == (3, 3) and np.isfinite(m).all()
+    (line,) = cli_json(
+        "map", "--config", URA_C, "--analog", "ps-focus", "--bound", bound, "--plane", "yz",
+        "--x-m", "4", "--y-m", *map(repr, yy.tolist()), "--z-m", *map(repr, zz.tolist()),
+    )
+    assert line["plane"] == "yz" and line["x_m"] == 4.0 and line["z_m"] == list(zz)
+    np.testing.assert_array_equal(m, np.array(line["peb_m"]))
+
+
+def test_planar_peb_map_cells_equal_single_user_bounds(cli_json, tmp_path):
+    """Independent check of the planar map's K = 1 path: each cell against the general 3K FIM of
+    a one-user planar scenario through the CLI's crb (different arithmetic: the map's own
+    single-user assembly and closed-form Cartesian transform against the general FIM's
+    equilibrated inverse; both are exact to ~1e-12 here, 1e-9 leaves room for the conditioning)."""
+    cfg = tomllib.loads(URA_C.read_text())
+    sc = nfloc.Scenario.from_dict(cfg)
+    a = nfloc.Analog.preset("unit", sc)
+    pts = [(2.0, 0.5, 0.2), (3.0, -1.0, -0.3)]
+    for plane in ["xy", "yz"]:
+        for (x, y, z) in pts:
+            if plane == "xy":
+                m = nfloc.peb_map(sc, a, [x], [y], bound="conditional", snr_db=5.0, z_m=z)
+            else:
+                m = nfloc.peb_map(sc, a, x, [y], bound="conditional", snr_db=5.0, z_m=[z], plane="yz")
+            d = float(np.sqrt(x * x + y * y + z * z))
+            th, ph = float(np.arctan2(y, x)), float(np.arctan2(z, np.hypot(x, y)))
+            one = dict(cfg, users=[{"range_m": d, "angle_rad": th, "elevation_rad": ph}])
+            path = tmp_path / f"one_{plane}_{x}.toml"
+            path.write_text(nfloc.Scenario.from_dict(one).to_toml())
+            (line,) = cli_json("crb", "--config", path, "--analog", "unit", "--bound", "conditional", "--snr-db", "5")
+            assert m[0, 0] == pytest.approx(line["peb_m"], rel=1e-9, abs=0)

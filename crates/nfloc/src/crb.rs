@@ -352,6 +352,64 @@ pub fn planar_crb_table(rows: &[PlanarCrbRow]) -> String {
     )
 }
 
+/// The plane and the two grids `(u, v)` of a planar array's map from the coordinates the CLI's
+/// `nfloc map` takes (`--plane`, `--x-m`, `--y-m`, `--z-m`; the Python package takes the same):
+/// `xy` (the default) maps `x` × `y` at the height `z` (one value, default 0 m); `yz` maps `y` × `z`
+/// at the distance `x` (one value) in front of the array (docs/model.md §10). A list where one value
+/// is expected, a missing grid or an unknown plane is a usage error naming its option.
+pub fn planar_map_grid<'a>(
+    plane: Option<&str>,
+    x_m: &'a [f64],
+    y_m: &'a [f64],
+    z_m: &'a [f64],
+) -> Result<(MapPlane, &'a [f64], &'a [f64]), NflocError> {
+    let one = |name: &'static str, vals: &[f64], what: &str| match vals {
+        [v] => Ok(*v),
+        _ => Err(NflocError::InvalidArgument {
+            name,
+            message: format!("the {what} takes one value, got {}", vals.len()),
+        }),
+    };
+    match plane.unwrap_or("xy") {
+        "xy" => {
+            let z = if z_m.is_empty() { 0.0 } else { one("--z-m", z_m, "xy plane's height")? };
+            Ok((MapPlane::Xy { z_m: z }, x_m, y_m))
+        }
+        "yz" => {
+            let x = one("--x-m", x_m, "yz plane's distance in front of the array")?;
+            if z_m.is_empty() {
+                return Err(NflocError::InvalidArgument {
+                    name: "--z-m",
+                    message: "the yz plane needs the grid's z coordinates".into(),
+                });
+            }
+            Ok((MapPlane::Yz { x_m: x }, y_m, z_m))
+        }
+        other => Err(NflocError::InvalidArgument {
+            name: "--plane",
+            message: format!("unknown plane {other:?}; expected xy or yz"),
+        }),
+    }
+}
+
+/// The usage error of a planar map's options (`--plane`, `--z-m`) given for a linear array, whose
+/// map is the x–y plane of its users (docs/model.md §7).
+pub fn check_linear_map_args(plane: Option<&str>, z_m: &[f64]) -> Result<(), NflocError> {
+    let name = if plane.is_some() {
+        "--plane"
+    } else if !z_m.is_empty() {
+        "--z-m"
+    } else {
+        return Ok(());
+    };
+    Err(NflocError::InvalidArgument {
+        name,
+        message:
+            "only for a planar array (array.rows >= 2); a linear array's map is the x-y plane of its users"
+                .into(),
+    })
+}
+
 /// The single-user PEB map of a planar array on a plane of points (docs/model.md §10; the `K = 1`
 /// case of both bounds with three parameters, noise referred to each point: `σ_m² = α_m(p)²/SNR`):
 /// at the points `(u[i], v[j])` of `plane` ([`MapPlane::points`]), metres, row-major with one row
