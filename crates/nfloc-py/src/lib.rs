@@ -737,9 +737,13 @@ fn synthesize<'py>(
     trial: u64,
 ) -> PyResult<Bound<'py, PyArray3<Complex64>>> {
     check_limits(&scenario.config, Workload::Locate { snrs: 1, trials: 1, threads: Some(1) })?;
-    let setup = scenario.linear("nfloc.synthesize (on planar arrays nfloc.locate runs the trials)")?;
     let a = analog.resolve(scenario)?;
-    let obs = py.detach(|| nfloc::locate::synthesize_trial(setup, &a, snr_db, seed, trial)).py()?;
+    let obs = py
+        .detach(|| match &scenario.shape {
+            Shape::Linear(setup) => nfloc::locate::synthesize_trial(setup, &a, snr_db, seed, trial),
+            Shape::Planar(setup) => nfloc::locate::planar_synthesize_trial(setup, &a, snr_db, seed, trial),
+        })
+        .py()?;
     let r = obs.covariances();
     let nd = obs.rf_chains();
     let arr = Array3::from_shape_fn((r.len(), nd, nd), |(m, i, j)| r[m][(i, j)]);
@@ -749,17 +753,22 @@ fn synthesize<'py>(
 /// Algorithm 1's result on one observation (docs/model.md §6).
 #[pyclass(module = "nfloc._nfloc", frozen, get_all)]
 struct EstimateResult {
-    /// Estimates in the order Algorithm 1 found them, `K × 2`: range (m), angle (rad).
+    /// Estimates in the order Algorithm 1 found them, `K × 2`: range (m), angle (rad); `K × 3`
+    /// on a planar array: range, azimuth, elevation.
     polar: Py<PyArray2<f64>>,
-    /// The same, Cartesian, `K × 2`: x, y (m).
-    xy_m: Py<PyArray2<f64>>,
-    /// Estimates matched to the scenario's users (row `k` goes with user `k`), `K × 2` polar:
+    /// The same, Cartesian, `K × 2`: x, y (m); `None` on a planar array.
+    xy_m: Option<Py<PyArray2<f64>>>,
+    /// Estimates matched to the scenario's users (row `k` goes with user `k`), polar as `polar`:
     /// what `locate` reports per trial.
     matched_polar: Py<PyArray2<f64>>,
-    /// The matched estimates, Cartesian, `K × 2` (m).
-    matched_xy_m: Py<PyArray2<f64>>,
+    /// The matched estimates, Cartesian, `K × 2` (m); `None` on a planar array.
+    matched_xy_m: Option<Py<PyArray2<f64>>>,
+    /// The estimates, Cartesian, `K × 3` (m; `z = 0` on a linear array).
+    xyz_m: Py<PyArray2<f64>>,
+    /// The matched estimates, Cartesian, `K × 3` (m).
+    matched_xyz_m: Py<PyArray2<f64>>,
     /// Algorithm 1's steps: dicts with `sweep`, `user`, `estimates_polar` (users found so far,
-    /// `× 2`) and `log_likelihood` (concentrated).
+    /// `× 2`, or `× 3` on a planar array) and `log_likelihood` (concentrated).
     steps: Py<PyList>,
     /// AP sweeps run after the initialisation.
     sweeps: usize,
@@ -793,7 +802,6 @@ fn estimate(
     covariances: &Bound<'_, PyAny>,
 ) -> PyResult<EstimateResult> {
     check_limits(&scenario.config, Workload::Locate { snrs: 1, trials: 1, threads: Some(1) })?;
-    let setup = scenario.linear("nfloc.estimate (on planar arrays nfloc.locate runs the trials)")?;
     let a = analog.resolve(scenario)?;
     let arr = as_array(covariances, "complex128")
         .map_err(|e| usage("covariances", format!("not an array of complex numbers ({e})")))?;
@@ -811,10 +819,45 @@ fn estimate(
     let view = view.as_array();
     let covs: Vec<Mat<c64>> =
         (0..shape[0]).map(|m| Mat::from_fn(shape[1], shape[2], |i, j| view[[m, i, j]])).collect();
-    let obs = nfloc::ap_mle::Observation::from_covariances(covs, setup.scenario.snapshots());
+    let snapshots = match &scenario.shape {
+        Shape::Linear(s) => s.scenario.snapshots(),
+        Shape::Planar(s) => s.scenario.snapshots(),
+    };
+    let obs = nfloc::ap_mle::Observation::from_covariances(covs, snapshots);
+    let steps = PyList::empty(py);
+    let setup = match &scenario.shape {
+        Shape::Linear(setup) => setup,
+        Shape::Planar(setup) => {
+            let (est, info) = py.detach(|| nfloc::locate::planar_estimate(setup, &a, &obs)).py()?;
+            let matched = nfloc::ap_mle::planar_montecarlo::match_users_planar(setup.scenario.users(), &est);
+            for s in &info.steps {
+                let d = PyDict::new(py);
+                d.set_item("sweep", s.sweep)?;
+                d.set_item("user", s.user)?;
+                d.set_item("estimates_polar", triples_to_array(py, s.estimates.iter().map(spherical_row)))?;
+                d.set_item("log_likelihood", s.log_likelihood)?;
+                steps.append(d)?;
+            }
+            let sph = |v: &[Spherical]| triples_to_array(py, v.iter().map(spherical_row)).unbind();
+            let car =
+                |v: &[Spherical]| triples_to_array(py, v.iter().map(|u| xyz(u.to_cartesian()))).unbind();
+            return Ok(EstimateResult {
+                polar: sph(&est),
+                xy_m: None,
+                matched_polar: sph(&matched),
+                matched_xy_m: None,
+                xyz_m: car(&est),
+                matched_xyz_m: car(&matched),
+                steps: steps.unbind(),
+                sweeps: info.sweeps,
+                converged: info.converged,
+                log_likelihood: info.log_likelihood,
+                seconds: info.seconds,
+            });
+        }
+    };
     let (est, info): (Vec<Polar>, ApInfo) = py.detach(|| nfloc::locate::estimate(setup, &a, &obs)).py()?;
     let matched = match_users(setup.scenario.users(), &est);
-    let steps = PyList::empty(py);
     for s in &info.steps {
         let d = PyDict::new(py);
         d.set_item("sweep", s.sweep)?;
@@ -823,11 +866,14 @@ fn estimate(
         d.set_item("log_likelihood", s.log_likelihood)?;
         steps.append(d)?;
     }
+    let car = |v: &[Polar]| triples_to_array(py, v.iter().map(|u| xy_to_xyz(u.to_cartesian()))).unbind();
     Ok(EstimateResult {
         polar: pairs_to_array(py, polar_rows(&est)).unbind(),
-        xy_m: pairs_to_array(py, xy_rows(&est)).unbind(),
+        xy_m: Some(pairs_to_array(py, xy_rows(&est)).unbind()),
         matched_polar: pairs_to_array(py, polar_rows(&matched)).unbind(),
-        matched_xy_m: pairs_to_array(py, xy_rows(&matched)).unbind(),
+        matched_xy_m: Some(pairs_to_array(py, xy_rows(&matched)).unbind()),
+        xyz_m: car(&est),
+        matched_xyz_m: car(&matched),
         steps: steps.unbind(),
         sweeps: info.sweeps,
         converged: info.converged,

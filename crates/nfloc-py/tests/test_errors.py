@@ -65,21 +65,6 @@ def test_bad_dict():
         nfloc.Scenario.from_dict([1, 2])
 
 
-def test_planar_only_where_3_d_is_missing_naming_array_rows():
-    # A planar scenario builds; the calls that are linear only so far say so, naming the key.
-    planar = {"array": {"elements": 32, "rows": 4}, "hybrid": {"rf_chains": 8, "ttds_per_chain": 4}}
-    sc = nfloc.Scenario.from_dict(planar)
-    a = nfloc.Analog.preset("unit", sc)
-    cov = np.zeros((12, 8, 8), complex)
-    for call, name in [
-        (lambda: nfloc.synthesize(sc, a, 0.0, 1, 0), "nfloc.synthesize"),
-        (lambda: nfloc.estimate(sc, a, cov), "nfloc.estimate"),
-    ]:
-        with pytest.raises(ValueError) as e:
-            call()
-        assert str(e.value).startswith(f"array.rows = 4: {name} ") and "planar" in str(e.value), str(e.value)
-
-
 def test_planar_bad_input_is_the_cli_message(cli_error, tmp_path):
     p = tmp_path / "planar.toml"
     p.write_text("[array]\nelements = 32\nrows = 4\n[hybrid]\nrf_chains = 8\nttds_per_chain = 4\n")

@@ -261,3 +261,25 @@ def test_planar_peb_map_cells_equal_single_user_bounds(cli_json, tmp_path):
             path.write_text(nfloc.Scenario.from_dict(one).to_toml())
             (line,) = cli_json("crb", "--config", path, "--analog", "unit", "--bound", "conditional", "--snr-db", "5")
             assert m[0, 0] == pytest.approx(line["peb_m"], rel=1e-9, abs=0)
+
+
+def test_planar_synthesize_then_estimate_equals_locate_trial_by_trial(small_planar):
+    sc, _ = small_planar
+    a = nfloc.Analog.preset("random", sc, seed=3)
+    trials, seed, snr = 6, 7, 20.0
+    r = nfloc.locate(sc, a, snr, trials, seed=seed)
+    for t in range(trials):
+        cov = nfloc.synthesize(sc, a, snr, seed, t)
+        assert cov.shape == (4, 8, 8) and cov.dtype == np.complex128
+        np.testing.assert_allclose(cov, np.conj(np.transpose(cov, (0, 2, 1))), rtol=0, atol=1e-12 * abs(cov).max())
+        e = nfloc.estimate(sc, a, cov)
+        np.testing.assert_array_equal(e.matched_polar, r.estimates[t])
+        np.testing.assert_array_equal(e.matched_xyz_m, r.estimates_xyz_m[t])
+        assert e.polar.shape == (2, 3) and e.xy_m is None and e.matched_xy_m is None
+        assert sorted(map(tuple, e.polar)) == sorted(map(tuple, e.matched_polar))
+        assert e.steps and e.steps[-1]["log_likelihood"] == e.log_likelihood
+        assert e.steps[0]["estimates_polar"].shape == (1, 3)
+    assert not np.array_equal(nfloc.synthesize(sc, a, snr, seed, 0), nfloc.synthesize(sc, a, snr, seed, 1))
+    # A covariance of the wrong shape is a usage error naming what is wrong.
+    with pytest.raises(ValueError, match="covariances"):
+        nfloc.estimate(sc, a, np.zeros((4, 6, 6), complex))

@@ -122,26 +122,7 @@ pub fn estimate(
 ) -> Result<(Vec<Polar>, ApInfo), NflocError> {
     let sc = &setup.scenario;
     let comb = Combiner::new(analog, sc.band());
-    let nd = comb.partition().rf_chains();
-    if obs.subcarriers() != comb.subcarriers()
-        || obs.covariances().iter().any(|r| r.nrows() != nd || r.ncols() != nd)
-    {
-        return Err(MleError::Mismatch {
-            what: "covariances (subcarriers x chains) vs the scenario and analog setting",
-            expected: comb.subcarriers() * nd,
-            got: obs.subcarriers() * obs.rf_chains(),
-        }
-        .into());
-    }
-    let finite = obs.covariances().iter().all(|r| {
-        (0..r.nrows()).all(|i| (0..r.ncols()).all(|j| r[(i, j)].re.is_finite() && r[(i, j)].im.is_finite()))
-    });
-    if !finite {
-        return Err(NflocError::InvalidArgument {
-            name: "covariances",
-            message: "every entry must be finite".into(),
-        });
-    }
+    check_observation(&comb, obs)?;
     check_users(setup, analog)?;
     let region = SearchRegion::default_for(sc.ula(), sc.band());
     let mut loc = Localizer::new(sc.ula(), &comb, ApParams::default())?;
@@ -377,6 +358,32 @@ pub fn pilot_locate_line(r: &PilotLocateRow) -> String {
 // ---------------------------------------------------------------------------------------------
 // Planar arrays (docs/model.md §10)
 
+/// The checks of an observation given from outside ([`estimate`], [`planar_estimate`]): the
+/// combiner's `M` subcarriers of `N_d × N_d` covariances, every entry finite.
+fn check_observation(comb: &Combiner, obs: &Observation) -> Result<(), NflocError> {
+    let nd = comb.partition().rf_chains();
+    if obs.subcarriers() != comb.subcarriers()
+        || obs.covariances().iter().any(|r| r.nrows() != nd || r.ncols() != nd)
+    {
+        return Err(MleError::Mismatch {
+            what: "covariances (subcarriers x chains) vs the scenario and analog setting",
+            expected: comb.subcarriers() * nd,
+            got: obs.subcarriers() * obs.rf_chains(),
+        }
+        .into());
+    }
+    let finite = obs.covariances().iter().all(|r| {
+        (0..r.nrows()).all(|i| (0..r.ncols()).all(|j| r[(i, j)].re.is_finite() && r[(i, j)].im.is_finite()))
+    });
+    if !finite {
+        return Err(NflocError::InvalidArgument {
+            name: "covariances",
+            message: "every entry must be finite".into(),
+        });
+    }
+    Ok(())
+}
+
 /// One SNR point of `nfloc locate` on a planar array: the 3-D Monte Carlo statistics of
 /// Algorithm 1 with three parameters per user, against both bounds.
 #[derive(Debug, Clone)]
@@ -487,4 +494,52 @@ pub fn planar_locate_rows(
         rows.push(row);
     }
     Ok(rows)
+}
+
+/// [`synthesize_trial`] on a planar setup with `rows ≥ 2` (docs/model.md §10): the observation of
+/// trial `trial` of a planar `locate` run with `seed` at `snr_db`, drawn from
+/// `trial_rng(seed, trial)` exactly as the planar Monte Carlo draws it, so that
+/// [`planar_estimate`] on it gives that trial's estimates. A one-row setup is linear: use
+/// [`synthesize_trial`] on [`crate::Config::setup`].
+pub fn planar_synthesize_trial(
+    setup: &crate::PlanarSetup,
+    analog: &AnalogConfig,
+    snr_db: f64,
+    seed: u64,
+    trial: u64,
+) -> Result<Observation, NflocError> {
+    check_rows(setup)?;
+    let sc = setup.scenario.with_snr(Snr::from_db(snr_db)?);
+    let comb = Combiner::new(analog, sc.band());
+    Ok(ap_mle::synthesize_planar(&sc, &comb, &mut trial_rng(seed, trial)))
+}
+
+/// [`estimate`] on a planar setup with `rows ≥ 2`: the planar Algorithm 1 (docs/model.md §6, §10)
+/// with the Monte Carlo's settings (default parameters, a fresh [`ap_mle::PlanarLocalizer`], the
+/// default 3-D region), the estimates in the order it found them and its record.
+pub fn planar_estimate(
+    setup: &crate::PlanarSetup,
+    analog: &AnalogConfig,
+    obs: &Observation,
+) -> Result<(Vec<nf_channel::Spherical>, ap_mle::planar::PlanarApInfo), NflocError> {
+    check_rows(setup)?;
+    let sc = &setup.scenario;
+    let comb = Combiner::new(analog, sc.band());
+    check_observation(&comb, obs)?;
+    check_planar_users(setup, analog)?;
+    let region = ap_mle::PlanarRegion::default_for(sc.ura(), sc.band());
+    let mut loc = ap_mle::PlanarLocalizer::new(sc.ura(), &comb, ApParams::default())?;
+    Ok(loc.localize(sc.ura(), &comb, obs, sc.users().len(), &region)?)
+}
+
+/// The planar observation functions need `rows ≥ 2`; a one-row setup runs the linear code.
+fn check_rows(setup: &crate::PlanarSetup) -> Result<(), NflocError> {
+    let rows = setup.scenario.ura().rows();
+    if rows < 2 {
+        return Err(NflocError::InvalidArgument {
+            name: "array.rows",
+            message: format!("is {rows}: the planar observation needs rows >= 2 (a one-row array is linear)"),
+        });
+    }
+    Ok(())
 }

@@ -125,13 +125,19 @@ class EstimateResult:
     """Algorithm 1 on one observation."""
 
     polar: npt.NDArray[np.float64]
-    """K x 2 (range m, angle rad) in the order Algorithm 1 found the users."""
-    xy_m: npt.NDArray[np.float64]
+    """K x 2 (range m, angle rad) in the order Algorithm 1 found the users; K x 3 (range,
+    azimuth, elevation) on a planar array."""
+    xy_m: Optional[npt.NDArray[np.float64]]
+    """K x 2 (m); None on a planar array."""
     matched_polar: npt.NDArray[np.float64]
-    """K x 2, row k matched to the scenario's user k (what locate reports)."""
-    matched_xy_m: npt.NDArray[np.float64]
+    """As polar, row k matched to the scenario's user k (what locate reports)."""
+    matched_xy_m: Optional[npt.NDArray[np.float64]]
+    xyz_m: npt.NDArray[np.float64]
+    """K x 3 (m); z = 0 on a linear array."""
+    matched_xyz_m: npt.NDArray[np.float64]
     steps: list[dict[str, Any]]
-    """Each step: sweep, user, estimates_polar (users so far x 2), log_likelihood."""
+    """Each step: sweep, user, estimates_polar (users so far x 2, x 3 on a planar array),
+    log_likelihood."""
     sweeps: int
     converged: bool
     log_likelihood: float
@@ -177,21 +183,24 @@ def crb(scenario: Scenario, analog: Analog, bound: str = "conditional", snr_db: 
 def peb_map(
     scenario: Scenario,
     analog: Analog,
-    x_m: _Floats,
+    x_m: Union[float, _Floats],
     y_m: _Floats,
     bound: str = "known-pilot",
     snr_db: Optional[float] = None,
+    z_m: Union[None, float, _Floats] = None,
+    plane: Optional[str] = None,
 ) -> npt.NDArray[np.float64]:
     """Single-user PEB (m) on the grid, len(y_m) x len(x_m); inf where no bound exists.
-    Linear arrays only (ValueError naming array.rows on a planar one)."""
+    On a planar array, as ``nfloc map``: plane="xy" (default) maps x_m x y_m at the height z_m
+    (a number, default 0); plane="yz" maps y_m x z_m at the distance x_m (a number),
+    len(z_m) x len(y_m). plane and z_m are for planar arrays only."""
 
 def synthesize(scenario: Scenario, analog: Analog, snr_db: float, seed: int, trial: int) -> npt.NDArray[np.complex128]:
-    """Sample covariances M x N_d x N_d of locate's trial ``trial`` with ``seed``. Linear
-    arrays only."""
+    """Sample covariances M x N_d x N_d of locate's trial ``trial`` with ``seed``."""
 
 def estimate(scenario: Scenario, analog: Analog, covariances: npt.ArrayLike) -> EstimateResult:
-    """Algorithm 1 for the scenario's K users on M x N_d x N_d covariances. Linear arrays
-    only."""
+    """Algorithm 1 for the scenario's K users on M x N_d x N_d covariances (in 3-D on a
+    planar array)."""
 
 def locate(
     scenario: Scenario,
