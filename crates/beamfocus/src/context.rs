@@ -51,7 +51,10 @@ const ZERO: c64 = c64 { re: 0.0, im: 0.0 };
 /// What `DesignContext::evaluate` computes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Want {
+    /// The loss alone (no least-squares coefficients).
     Value,
+    /// The loss, keeping what its gradient needs (`β`, `ψ`) for [`DesignContext::gradient_of_kept`].
+    ValueKeep,
     ValueAndGradient,
 }
 
@@ -127,6 +130,8 @@ pub(crate) struct Workspace {
     beta: Vec<c64>,
     /// Scratch: per-element gradient weights.
     gt: Vec<c64>,
+    /// `ψ_k = ∂ℓ/∂F_k` of the last evaluation that kept it (packed as the FIMs).
+    psi: Vec<[f64; 6]>,
 }
 
 impl DesignContext {
@@ -583,14 +588,118 @@ impl DesignContext {
         self.evaluate(objective, ws, Want::ValueAndGradient)
     }
 
-    fn evaluate(&self, objective: Objective, ws: &mut Workspace, want: Want) -> Result<f64, Undefined> {
-        let grad = want == Want::ValueAndGradient;
+    /// The loss from `ws.y`, as [`Self::loss_and_grad`] computes it (the same operations, so the
+    /// same bits), keeping in `ws` what the gradient needs, so that [`Self::gradient_of_kept`]
+    /// later completes it without repeating the forward part: a line-search trial point pays for
+    /// its gradient only if it is accepted.
+    pub(crate) fn loss_keep(&self, objective: Objective, ws: &mut Workspace) -> Result<f64, Undefined> {
+        self.evaluate(objective, ws, Want::ValueKeep)
+    }
+
+    /// `ws.g = ∂ℓ/∂ȳ` after a successful [`Self::loss_keep`] on the same `ws` (and `y`): together
+    /// bit for bit [`Self::loss_and_grad`].
+    pub(crate) fn gradient_of_kept(&self, objective: Objective, ws: &mut Workspace) {
+        self.gradient_of_kept_rows(objective, ws, 0..self.partition.rf_chains());
+    }
+
+    /// The loss from `ws.y` and the rows `i ∈ rows` (RF chains) of its gradient `ws.g`, bit for
+    /// bit those of [`Self::loss_and_grad`] (every entry of `G` is computed from its own row of
+    /// `z`, `β` and `ψ`); the other rows of `ws.g` are left as they were. The TTD step of chain `i`
+    /// reads only row `i` (docs/design.md "Design speed").
+    pub(crate) fn loss_and_grad_rows(
+        &self,
+        objective: Objective,
+        ws: &mut Workspace,
+        rows: std::ops::Range<usize>,
+    ) -> Result<f64, Undefined> {
+        let loss = self.loss_keep(objective, ws)?;
+        self.gradient_of_kept_rows(objective, ws, rows);
+        Ok(loss)
+    }
+
+    /// [`Self::gradient_of_kept`] on the rows `rows` only.
+    fn gradient_of_kept_rows(&self, objective: Objective, ws: &mut Workspace, rows: std::ops::Range<usize>) {
+        let (mm, kk, nd, cc) =
+            (self.subcarriers(), self.users.len(), self.partition.rf_chains(), self.cols());
+        if objective == Objective::Paper {
+            let elev = self.planar.is_some();
+            self.prepare_g(ws, &[RANGE, ANGLE, ELEV], &[], rows.clone());
+            for m in 0..mm {
+                for k in 0..kk {
+                    let (cd, ct) = ((m * cc + RANGE * kk + k) * nd, (m * cc + ANGLE * kk + k) * nd);
+                    let ce = (m * cc + ELEV * kk + k) * nd;
+                    for i in rows.clone() {
+                        let mut u = ws.y[cd + i] + ws.y[ct + i];
+                        if elev {
+                            u += ws.y[ce + i];
+                        }
+                        ws.g[cd + i] = -2.0 * u;
+                        ws.g[ct + i] = -2.0 * u;
+                        if elev {
+                            ws.g[ce + i] = -2.0 * u;
+                        }
+                    }
+                }
+            }
+            return;
+        }
+        let psi = std::mem::take(&mut ws.psi);
+        self.gradient_from_psi_rows(objective.bound(), &psi, ws, rows);
+        ws.psi = psi;
+    }
+
+    /// Sizes `ws.g` (all zero if it was not of the right size) and zeroes, in `rows`, every
+    /// column whose kind is not in `assigned` (what is not overwritten below is then exactly what
+    /// a full clear would leave); the kinds in `accumulated` are zeroed too (they are summed
+    /// into). The clear of all of `g` was a twentieth of a robust design's instructions.
+    fn prepare_g(
+        &self,
+        ws: &mut Workspace,
+        assigned: &[usize],
+        accumulated: &[usize],
+        rows: std::ops::Range<usize>,
+    ) {
         let (mm, cc, nd, kk) =
             (self.subcarriers(), self.cols(), self.partition.rf_chains(), self.users.len());
-        if grad {
+        if ws.g.len() != mm * cc * nd {
             ws.g.clear();
             ws.g.resize(mm * cc * nd, ZERO);
+            return;
         }
+        for m in 0..mm {
+            for kind in (0..self.kind_count()).filter(|k| !assigned.contains(k) || accumulated.contains(k)) {
+                for k in 0..kk {
+                    let c = (m * cc + kind * kk + k) * nd;
+                    ws.g[c + rows.start..c + rows.end].fill(ZERO);
+                }
+            }
+        }
+    }
+
+    /// `ws.g = ∂ℓ/∂ȳ` on `rows` from packed `ψ_k` ([`Self::fim_backward`]), after the projection
+    /// of the same `ws`.
+    fn gradient_from_psi_rows(
+        &self,
+        bound: Bound,
+        psi: &[[f64; 6]],
+        ws: &mut Workspace,
+        rows: std::ops::Range<usize>,
+    ) {
+        let cond = bound == Bound::Conditional;
+        let range = if cond { CURV } else { RANGE };
+        let accumulated: &[usize] = if cond { &[STEER] } else { &[] };
+        self.prepare_g(ws, &[range, ANGLE, ELEV], accumulated, rows.clone());
+        self.fim_backward(bound, psi, ws, rows);
+    }
+
+    fn evaluate(&self, objective: Objective, ws: &mut Workspace, want: Want) -> Result<f64, Undefined> {
+        if want == Want::ValueAndGradient {
+            let loss = self.evaluate(objective, ws, Want::ValueKeep)?;
+            self.gradient_of_kept(objective, ws);
+            return Ok(loss);
+        }
+        let (mm, cc, nd, kk) =
+            (self.subcarriers(), self.cols(), self.partition.rf_chains(), self.users.len());
         if objective == Objective::Paper {
             let elev = self.planar.is_some();
             let mut v = 0.0;
@@ -604,13 +713,6 @@ impl DesignContext {
                             u += ws.y[ce + i];
                         }
                         v += u.norm_sqr();
-                        if grad {
-                            ws.g[cd + i] = -2.0 * u;
-                            ws.g[ct + i] = -2.0 * u;
-                            if elev {
-                                ws.g[ce + i] = -2.0 * u;
-                            }
-                        }
                     }
                 }
             }
@@ -618,11 +720,14 @@ impl DesignContext {
         }
         let bound = objective.bound();
         // A value alone needs no least-squares coefficients (only the gradient reads them).
-        self.project(bound, ws, grad)?;
+        let keep = want == Want::ValueKeep;
+        self.project(bound, ws, keep)?;
         let fim = self.accumulate_fims(ws);
         let three = self.planar.is_some();
-        // ψ_k = ∂ℓ/∂F_k (symmetric, packed as the FIMs).
-        let mut psi = vec![[0.0f64; 6]; kk];
+        // ψ_k = ∂ℓ/∂F_k (symmetric, packed as the FIMs), kept in `ws` for the gradient.
+        let mut psi = std::mem::take(&mut ws.psi);
+        psi.clear();
+        psi.resize(kk, [0.0f64; 6]);
         let loss = match objective {
             Objective::TraceKnown | Objective::TraceConditional => {
                 let mut v = 0.0;
@@ -691,9 +796,7 @@ impl DesignContext {
             }
             _ => unreachable!("the paper's objective is handled above; check() refuses the robust ones"),
         };
-        if grad {
-            self.fim_backward(bound, &psi, ws);
-        }
+        ws.psi = psi;
         Ok(loss)
     }
 
@@ -740,38 +843,57 @@ impl DesignContext {
     /// [`Self::gradient_from_psi`]; the robust objectives combine them over samples
     /// (docs/model.md §8 ("Designs for uncertain positions")). Linear arrays only (the robust
     /// objectives are 2-D).
-    pub(crate) fn user_fims(&self, bound: Bound, ws: &mut Workspace) -> Result<Vec<[f64; 3]>, Undefined> {
+    ///
+    /// Without `coefficients` the least-squares coefficients `β` are not formed (a value alone
+    /// does not need them; the FIMs are the same bits) and no gradient may follow.
+    pub(crate) fn user_fims(
+        &self,
+        bound: Bound,
+        ws: &mut Workspace,
+        coefficients: bool,
+    ) -> Result<Vec<[f64; 3]>, Undefined> {
         debug_assert!(self.planar.is_none(), "user_fims is for linear arrays");
-        self.project(bound, ws, true)?;
+        self.project(bound, ws, coefficients)?;
         Ok(self.accumulate_fims(ws).iter().map(|f| [f[0], f[1], f[2]]).collect())
     }
 
     /// The per-user polar FIMs of a planar context, packed `[F_dd, F_dθ, F_θθ, F_dφ, F_θφ, F_φφ]`
     /// (docs/model.md §10), leaving the projection in `ws` for [`Self::gradient_from_psi3`]: the
     /// 3-D counterpart of [`Self::user_fims`] for the robust objectives on planar arrays.
-    pub(crate) fn user_fims3(&self, bound: Bound, ws: &mut Workspace) -> Result<Vec<[f64; 6]>, Undefined> {
+    pub(crate) fn user_fims3(
+        &self,
+        bound: Bound,
+        ws: &mut Workspace,
+        coefficients: bool,
+    ) -> Result<Vec<[f64; 6]>, Undefined> {
         debug_assert!(self.planar.is_some(), "user_fims3 is for planar arrays");
-        self.project(bound, ws, true)?;
+        self.project(bound, ws, coefficients)?;
         Ok(self.accumulate_fims(ws))
     }
 
     /// `ws.g = ∂ℓ/∂ȳ` from packed 3×3 `ψ_k = ∂ℓ/∂F_k` (`dℓ = Σ tr(ψ_k dF_k)`), after
     /// [`Self::user_fims3`] on the same `ws`.
-    pub(crate) fn gradient_from_psi3(&self, bound: Bound, psi: &[[f64; 6]], ws: &mut Workspace) {
-        let (mm, cc, nd) = (self.subcarriers(), self.cols(), self.partition.rf_chains());
-        ws.g.clear();
-        ws.g.resize(mm * cc * nd, ZERO);
-        self.fim_backward(bound, psi, ws);
+    pub(crate) fn gradient_from_psi3(
+        &self,
+        bound: Bound,
+        psi: &[[f64; 6]],
+        ws: &mut Workspace,
+        rows: std::ops::Range<usize>,
+    ) {
+        self.gradient_from_psi_rows(bound, psi, ws, rows);
     }
 
     /// `ws.g = ∂ℓ/∂ȳ` from `ψ_k = ∂ℓ/∂F_k` (symmetric, `[ψ00, ψ01, ψ11]`, `dℓ = Σ tr(ψ_k dF_k)`),
     /// after [`Self::user_fims`] on the same `ws`.
-    pub(crate) fn gradient_from_psi(&self, bound: Bound, psi: &[[f64; 3]], ws: &mut Workspace) {
-        let (mm, cc, nd) = (self.subcarriers(), self.cols(), self.partition.rf_chains());
-        ws.g.clear();
-        ws.g.resize(mm * cc * nd, ZERO);
+    pub(crate) fn gradient_from_psi(
+        &self,
+        bound: Bound,
+        psi: &[[f64; 3]],
+        ws: &mut Workspace,
+        rows: std::ops::Range<usize>,
+    ) {
         let psi: Vec<[f64; 6]> = psi.iter().map(|p| pad2(*p)).collect();
-        self.fim_backward(bound, &psi, ws);
+        self.gradient_from_psi_rows(bound, &psi, ws, rows);
     }
 
     /// `z` (and for the Conditional bound `U`, `R` and, with `coefficients`, `β`) from `y`; `z` is
@@ -833,7 +955,8 @@ impl DesignContext {
 
     /// `G` from `ψ = ∂ℓ/∂F` (module docs): `G_z = 2 c_m Σ ψ z`; Conditional steering columns
     /// `G_{A,k} = −Σ_j G_{z_j} conj(β_{j,k})`.
-    fn fim_backward(&self, bound: Bound, psi: &[[f64; 6]], ws: &mut Workspace) {
+    /// Only the rows `i ∈ rows` of `G` are written (each from its own row of `z` and `β`).
+    fn fim_backward(&self, bound: Bound, psi: &[[f64; 6]], ws: &mut Workspace, rows: std::ops::Range<usize>) {
         let cond = bound == Bound::Conditional;
         let (mm, cc, nd, kk) =
             (self.subcarriers(), self.cols(), self.partition.rf_chains(), self.users.len());
@@ -847,7 +970,7 @@ impl DesignContext {
                 let gd = (m * cc + range * kk + k) * nd;
                 let gt = (m * cc + ANGLE * kk + k) * nd;
                 if pk == 2 * kk {
-                    for i in 0..nd {
+                    for i in rows.clone() {
                         let (a, b) = (ws.z[zd + i], ws.z[zt + i]);
                         ws.g[gd + i] = w2 * (a * p[0] + b * p[1]);
                         ws.g[gt + i] = w2 * (a * p[1] + b * p[2]);
@@ -856,7 +979,7 @@ impl DesignContext {
                     // Packed ψ: [ψdd, ψdθ, ψθθ, ψdφ, ψθφ, ψφφ].
                     let ze = (m * pk + 2 * kk + k) * nd;
                     let ge = (m * cc + ELEV * kk + k) * nd;
-                    for i in 0..nd {
+                    for i in rows.clone() {
                         let (a, b, e) = (ws.z[zd + i], ws.z[zt + i], ws.z[ze + i]);
                         ws.g[gd + i] = w2 * (a * p[0] + b * p[1] + e * p[3]);
                         ws.g[gt + i] = w2 * (a * p[1] + b * p[2] + e * p[4]);
@@ -871,7 +994,7 @@ impl DesignContext {
                         let c = Self::z_kind(range, j / kk) * kk + j % kk;
                         let gz = (m * cc + c) * nd;
                         let b = ws.beta[(m * pk + j) * kk + k].conj();
-                        for i in 0..nd {
+                        for i in rows.clone() {
                             let v = ws.g[gz + i] * b;
                             ws.g[ga + i] -= v;
                         }

@@ -31,7 +31,9 @@ use faer::c64;
 use fim_crb::Bound;
 use hybrid_array::planar::ttd_focus_planar;
 use hybrid_array::{AnalogConfig, Partition, presets};
-use manifold_opt::{Armijo, BetaRule, ComplexCircle, ConjugateGradient, Problem, Solver, StoppingCriteria};
+use manifold_opt::{
+    Armijo, BetaRule, ComplexCircle, ConjugateGradient, Problem, Solver, StoppingCriteria, TrialCost,
+};
 use nf_channel::{Band, Cartesian, Cartesian3, PlanarScenario, Polar, Spherical, Ula, Ura};
 use rayon::prelude::*;
 
@@ -727,9 +729,35 @@ impl RobustContext {
 
     /// The loss from every sample's `y`; with `grad`, also every sample's `g = ∂ℓ/∂ȳ`.
     fn eval(&self, wss: &mut [Workspace], grad: bool) -> Result<f64, Undefined> {
+        let (loss, psi) = self.eval_keep(wss, grad)?;
+        if let Some(psi) = psi {
+            self.apply_psi(&psi, wss, 0..self.partition().rf_chains());
+        }
+        Ok(loss)
+    }
+
+    /// The loss and the rows `rows` of every sample's `g` (bit for bit those of
+    /// `eval(wss, true)`; the other rows are left as they were): the TTD step of a chain reads
+    /// only its row.
+    fn eval_rows(&self, wss: &mut [Workspace], rows: std::ops::Range<usize>) -> Result<f64, Undefined> {
+        let (loss, psi) = self.eval_keep(wss, true)?;
+        if let Some(psi) = psi {
+            self.apply_psi(&psi, wss, rows);
+        }
+        Ok(loss)
+    }
+
+    /// The loss from every sample's `y` and, with `want_psi`, every sample's polar
+    /// `Ψ_s = ∂ℓ/∂F_s`; the projections stay in `wss`, so that [`Self::apply_psi`] completes the
+    /// gradient later (together bit for bit `eval(wss, true)`).
+    fn eval_keep(
+        &self,
+        wss: &mut [Workspace],
+        want_psi: bool,
+    ) -> Result<(f64, Option<SamplePsi>), Undefined> {
         let bound = self.bound();
         if let Some(jac3) = &self.jac3 {
-            return self.eval_planar(jac3, wss, grad);
+            return self.eval_planar(jac3, wss, want_psi);
         }
         // Per sample (in parallel; collected in sample order, and the first undefined sample in
         // that order is the error reported, as a sequential loop would).
@@ -740,7 +768,7 @@ impl RobustContext {
             .enumerate()
             .map(|(s, (c, ws))| {
                 let f = c
-                    .user_fims(bound, ws)
+                    .user_fims(bound, ws, want_psi)
                     .map_err(|Undefined(r)| Undefined(format!("prior sample {s}: {r}")))?;
                 Ok(f.iter().zip(&self.jac[s]).map(|(f, j)| congruence_t(f, j)).collect::<Vec<_>>())
             })
@@ -748,14 +776,33 @@ impl RobustContext {
             .into_iter()
             .collect::<Result<Vec<_>, _>>()?;
         let (loss, psi_e) = self.combine(&cart)?;
-        if grad {
-            self.samples.par_iter().zip(wss.par_iter_mut()).enumerate().for_each(|(s, (c, ws))| {
-                let psi: Vec<[f64; 3]> =
-                    psi_e[s].iter().zip(&self.jac[s]).map(|(p, j)| congruence(p, j)).collect();
-                c.gradient_from_psi(bound, &psi, ws);
-            });
+        if !want_psi {
+            return Ok((loss, None));
         }
-        Ok(loss)
+        let psi = psi_e
+            .iter()
+            .zip(&self.jac)
+            .map(|(pe, js)| pe.iter().zip(js).map(|(p, j)| congruence(p, j)).collect())
+            .collect();
+        Ok((loss, Some(SamplePsi::Linear(psi))))
+    }
+
+    /// The rows `rows` of every sample's `g = ∂ℓ/∂ȳ` from its `Ψ_s` (after [`Self::eval_keep`]
+    /// on the same `wss`).
+    fn apply_psi(&self, psi: &SamplePsi, wss: &mut [Workspace], rows: std::ops::Range<usize>) {
+        let bound = self.bound();
+        match psi {
+            SamplePsi::Linear(psi) => {
+                self.samples.par_iter().zip(wss.par_iter_mut()).zip(psi).for_each(|((c, ws), p)| {
+                    c.gradient_from_psi(bound, p, ws, rows.clone());
+                });
+            }
+            SamplePsi::Planar(psi) => {
+                self.samples.par_iter().zip(wss.par_iter_mut()).zip(psi).for_each(|((c, ws), p)| {
+                    c.gradient_from_psi3(bound, p, ws, rows.clone());
+                });
+            }
+        }
     }
 
     /// [`Self::eval`] on a planar array. The expected-FIM objective combines the Cartesian FIMs
@@ -771,7 +818,7 @@ impl RobustContext {
         jac3: &[Vec<[[f64; 3]; 3]>],
         wss: &mut [Workspace],
         grad: bool,
-    ) -> Result<f64, Undefined> {
+    ) -> Result<(f64, Option<SamplePsi>), Undefined> {
         let bound = self.bound();
         let polar = self
             .samples
@@ -779,7 +826,7 @@ impl RobustContext {
             .zip(wss.par_iter_mut())
             .enumerate()
             .map(|(s, (c, ws))| {
-                c.user_fims3(bound, ws).map_err(|Undefined(r)| Undefined(format!("prior sample {s}: {r}")))
+                c.user_fims3(bound, ws, grad).map_err(|Undefined(r)| Undefined(format!("prior sample {s}: {r}")))
             })
             .collect::<Vec<Result<Vec<[f64; 6]>, Undefined>>>()
             .into_iter()
@@ -792,7 +839,7 @@ impl RobustContext {
                 .collect();
             let (loss, psi_e) = self.combine(&cart)?;
             if !grad {
-                return Ok(loss);
+                return Ok((loss, None));
             }
             let psi = psi_e
                 .iter()
@@ -838,7 +885,7 @@ impl RobustContext {
                 return Err(Undefined(format!("the robust objective is not finite ({loss:e} m)")));
             }
             if !grad {
-                return Ok(loss);
+                return Ok((loss, None));
             }
             let psi = cw
                 .iter()
@@ -861,10 +908,7 @@ impl RobustContext {
                 .collect();
             (loss, psi)
         };
-        self.samples.par_iter().zip(wss.par_iter_mut()).zip(&psi).for_each(|((c, ws), p)| {
-            c.gradient_from_psi3(bound, p, ws);
-        });
-        Ok(loss)
+        Ok((loss, Some(SamplePsi::Planar(psi))))
     }
 
     /// The robust loss from the Cartesian FIMs `E_{s,k}` (2×2 or 3×3, packed) and `Ψ^E = ∂ℓ/∂E`
@@ -965,13 +1009,24 @@ impl RobustContext {
     }
 }
 
+/// Every sample's polar `Ψ_s = ∂ℓ/∂F_s` per user (packed as the FIMs).
+enum SamplePsi {
+    Linear(Vec<Vec<[f64; 3]>>),
+    Planar(Vec<Vec<[f64; 6]>>),
+}
+
 /// The robust objective as a function of the phase shifters, delays fixed (for manifold-opt):
 /// each sample's forward map and adjoint through its [`PsKernel`] (bit for bit those of
-/// [`DesignContext::forward`] and [`DesignContext::backward_ps`]).
+/// [`DesignContext::forward`] and [`DesignContext::backward_ps`]). Line-search trial points get
+/// the loss alone ([`Problem::cost`]); the accepted one's gradient reuses its forward pass and
+/// projections.
 struct RobustProblem<'a> {
     ctx: &'a RobustContext,
     kernels: Vec<PsKernel>,
     wss: Vec<Workspace>,
+    /// The point, loss and `Ψ` of the last [`Problem::cost`] call, whose forward passes and
+    /// projections are in `wss` (`None` when that loss was undefined or no such call was made).
+    kept: Option<(Vec<c64>, f64, SamplePsi)>,
 }
 
 impl<'a> RobustProblem<'a> {
@@ -979,7 +1034,7 @@ impl<'a> RobustProblem<'a> {
         let base = ctx.base();
         let kernels =
             ctx.samples.par_iter().zip(wss).map(|(c, ws)| PsKernel::new(c, base, &ws.tau)).collect();
-        Self { ctx, kernels, wss: wss.to_vec() }
+        Self { ctx, kernels, wss: wss.to_vec(), kept: None }
     }
 
     /// `Σ_s egrad_s`, summed in sample order (as [`RobustContext::backward_ps`]).
@@ -1006,7 +1061,36 @@ impl<'a> RobustProblem<'a> {
 }
 
 impl Problem<c64> for RobustProblem<'_> {
+    fn cost(&mut self, x: &[c64], egrad: &mut [c64]) -> TrialCost {
+        #[cfg(test)]
+        if crate::design::COMBINED_TRIALS.get() {
+            return TrialCost::WithGradient(self.cost_and_egrad(x, egrad));
+        }
+        let _ = egrad;
+        self.kernels.par_iter_mut().zip(self.wss.par_iter_mut()).for_each(|(k, ws)| k.forward(x, &mut ws.y));
+        match self.ctx.eval_keep(&mut self.wss, true) {
+            Ok((l, Some(psi))) => {
+                self.kept = Some((x.to_vec(), l, psi));
+                TrialCost::CostOnly(l)
+            }
+            _ => {
+                self.kept = None;
+                TrialCost::CostOnly(f64::INFINITY)
+            }
+        }
+    }
+
     fn cost_and_egrad(&mut self, x: &[c64], egrad: &mut [c64]) -> f64 {
+        if let Some((p, l, psi)) = &self.kept
+            && p.as_slice() == x
+        {
+            let l = *l;
+            self.ctx.apply_psi(psi, &mut self.wss, 0..self.ctx.partition().rf_chains());
+            egrad.copy_from_slice(&self.backward_ps());
+            return l;
+        }
+        // Any other point: the whole evaluation (and `wss` no longer hold the kept one's passes).
+        self.kept = None;
         self.kernels.par_iter_mut().zip(self.wss.par_iter_mut()).for_each(|(k, ws)| k.forward(x, &mut ws.y));
         match self.ctx.eval(&mut self.wss, true) {
             Ok(l) => {
@@ -1118,9 +1202,10 @@ impl<'a> RobustState<'a> {
                 }
             };
             remove(&mut self.wss);
-            if ctx.eval(&mut self.wss, true).is_err() {
+            // Only row `i` of `g` is read below.
+            if ctx.eval_rows(&mut self.wss, i..i + 1).is_err() {
                 restore(&mut self.wss);
-                if ctx.eval(&mut self.wss, true).is_err() {
+                if ctx.eval_rows(&mut self.wss, i..i + 1).is_err() {
                     continue;
                 }
                 remove(&mut self.wss);

@@ -4,7 +4,8 @@
 //! radio. The parts are kept apart as in Pymanopt/Manopt/argmin:
 //! - [`Manifold`]: metric, projection, retraction, transport, Hessian conversion
 //!   ([`ComplexCircle`], [`Sphere`] over `f64` or `c64`);
-//! - [`Problem`]: a cost and its Euclidean gradient from one shared product;
+//! - [`Problem`]: a cost and its Euclidean gradient from one shared product (and optionally the
+//!   cost alone for line-search trial points, [`TrialCost`]);
 //! - solvers ([`Solver`]): [`ConjugateGradient`] with the [`BetaRule`]s Fletcher–Reeves,
 //!   Polak–Ribière+, Hestenes–Stiefel+ and Hager–Zhang, [`Armijo`] backtracking with an
 //!   [`InitialStep`] rule, [`SteepestDescent`], and for quadratic forms on the complex circle the
@@ -24,7 +25,7 @@ pub mod solver;
 
 pub use error::OptError;
 pub use manifold::{ComplexCircle, Manifold, Sphere};
-pub use problem::Problem;
+pub use problem::{Problem, TrialCost};
 pub use quadratic::{PhasePowerIteration, PowerThenCg, QuadraticForm};
 pub use scalar::{Scalar, axpby, inner, norm};
 pub use solver::{

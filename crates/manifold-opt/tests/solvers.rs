@@ -428,3 +428,61 @@ fn pymanopt_rule_takes_pymanopts_steps_and_survives_its_stall() {
     let best = u.iter().map(|z| z.norm()).sum::<f64>().powi(2);
     assert!((-s.cost / best - 1.0).abs() <= 1e-10, "{} vs the closed form {best}", -s.cost);
 }
+
+/// A quadratic form whose trial points are cost-only: it records every call, and the gradient
+/// call must come right after the cost call at the same point (or be the start).
+struct CostOnlyQuadratic<'a> {
+    inner: QuadraticForm<'a>,
+    /// `(was a cost-only call, point)` of every call.
+    calls: Vec<(bool, Vec<c64>)>,
+}
+
+impl Problem<c64> for CostOnlyQuadratic<'_> {
+    fn cost_and_egrad(&mut self, x: &[c64], egrad: &mut [c64]) -> f64 {
+        self.calls.push((false, x.to_vec()));
+        self.inner.cost_and_egrad(x, egrad)
+    }
+
+    fn cost(&mut self, x: &[c64], _egrad: &mut [c64]) -> manifold_opt::TrialCost {
+        self.calls.push((true, x.to_vec()));
+        let mut scratch = vec![c64::new(0.0, 0.0); x.len()];
+        manifold_opt::TrialCost::CostOnly(self.inner.cost_and_egrad(x, &mut scratch))
+    }
+
+    fn ehess(&mut self, x: &[c64], u: &[c64], out: &mut [c64]) -> bool {
+        self.inner.ehess(x, u, out)
+    }
+}
+
+#[test]
+fn cost_only_trials_give_the_same_iterates_and_gradients_only_where_accepted() {
+    let r = low_rank_psd(24, 4, 31);
+    let m = ComplexCircle::new(24);
+    let x0 = m.random_point(&mut rng(32));
+    for solver in [ConjugateGradient::default(), ConjugateGradient::pymanopt()] {
+        let mut plain = QuadraticForm::maximize_dense(r.as_ref());
+        let (mut t_plain, mut t_split) = (Trace::default(), Trace::default());
+        let a = solver.solve_observed(&m, &mut plain, &x0, &mut t_plain).unwrap();
+        let mut split =
+            CostOnlyQuadratic { inner: QuadraticForm::maximize_dense(r.as_ref()), calls: Vec::new() };
+        let b = solver.solve_observed(&m, &mut split, &x0, &mut t_split).unwrap();
+        // The same operations on every accepted point: equal to the last bit.
+        assert!(a.point == b.point && a.cost == b.cost && t_plain.0 == t_split.0);
+        assert_eq!(a.info.iterations, b.info.iterations);
+        assert_eq!(a.info.cost_evaluations, b.info.cost_evaluations);
+        assert!(a.info.iterations > 5, "a run long enough to have rejected trials");
+        let trials = split.calls.iter().filter(|c| c.0).count();
+        let grads = split.calls.len() - trials;
+        // One cost call per trial (the start is a gradient call); one gradient per accepted point.
+        assert_eq!(trials + 1, b.info.cost_evaluations);
+        assert_eq!(grads, b.info.gradient_evaluations);
+        assert_eq!(grads, b.info.iterations + 1);
+        assert!(trials > b.info.iterations, "some trials were rejected, so gradients were saved");
+        assert!(!split.calls[0].0);
+        for w in split.calls.windows(2) {
+            if !w[1].0 {
+                assert!(w[0].0 && w[0].1 == w[1].1, "a gradient only at the trial just accepted");
+            }
+        }
+    }
+}

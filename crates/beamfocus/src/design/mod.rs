@@ -252,6 +252,14 @@ pub fn design_best_of(
     Ok(best)
 }
 
+#[cfg(test)]
+thread_local! {
+    /// Tests only: line-search trial points evaluated with their gradient (the full
+    /// `cost_and_egrad`, as before the cost-only trials), so that a test can check that both give
+    /// the same designs bit for bit (`design::ps::tests`).
+    pub(crate) static COMBINED_TRIALS: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
 /// The alternation's state: the point, its pipeline buffers and its loss.
 struct State<'a> {
     ctx: &'a DesignContext,

@@ -2,7 +2,7 @@
 //! objectives' block-diagonal forms from several starts, full CG on the others.
 
 use faer::{Mat, c64};
-use manifold_opt::{ComplexCircle, Problem, QuadraticForm, Solver};
+use manifold_opt::{ComplexCircle, Problem, QuadraticForm, Solver, TrialCost};
 
 use super::{DesignOptions, State, ZERO};
 use crate::context::{ANGLE, ELEV, RANGE, STEER, Workspace};
@@ -20,6 +20,7 @@ impl State<'_> {
                 objective: self.objective,
                 kernel: PsKernel::new(self.ctx, self.objective, &self.ws.tau),
                 ws: self.ws.clone(),
+                kept: None,
             };
             let sol = self.cg(options.ps_iterations).solve(
                 &ComplexCircle::new(self.point.ps.len()),
@@ -127,16 +128,55 @@ impl State<'_> {
 
 /// The full objective as a function of the phase shifters, delays fixed (for manifold-opt): the
 /// forward map and its adjoint through [`PsKernel`] (bit for bit those of
-/// [`DesignContext::forward`] and [`DesignContext::backward_ps`]).
+/// [`DesignContext::forward`] and [`DesignContext::backward_ps`]). Line-search trial points get
+/// the loss alone ([`Problem::cost`]); the accepted one's gradient reuses its forward pass.
 struct FullProblem<'a> {
     ctx: &'a DesignContext,
     objective: Objective,
     kernel: PsKernel,
     ws: Workspace,
+    /// The point and loss of the last [`Problem::cost`] call, whose forward pass and `ψ` are in
+    /// `ws` (`None` when that loss was undefined or no such call was made).
+    kept: Option<(Vec<c64>, f64)>,
 }
 
 impl Problem<c64> for FullProblem<'_> {
+    fn cost(&mut self, x: &[c64], egrad: &mut [c64]) -> TrialCost {
+        #[cfg(test)]
+        if super::COMBINED_TRIALS.get() {
+            return TrialCost::WithGradient(self.cost_and_egrad(x, egrad));
+        }
+        let _ = egrad;
+        self.kernel.forward(x, &mut self.ws.y);
+        match self.ctx.loss_keep(self.objective, &mut self.ws) {
+            Ok(l) => {
+                match &mut self.kept {
+                    Some((p, v)) => {
+                        p.copy_from_slice(x);
+                        *v = l;
+                    }
+                    None => self.kept = Some((x.to_vec(), l)),
+                }
+                TrialCost::CostOnly(l)
+            }
+            Err(_) => {
+                self.kept = None;
+                TrialCost::CostOnly(f64::INFINITY)
+            }
+        }
+    }
+
     fn cost_and_egrad(&mut self, x: &[c64], egrad: &mut [c64]) -> f64 {
+        if let Some((p, l)) = &self.kept
+            && p.as_slice() == x
+        {
+            let l = *l;
+            self.ctx.gradient_of_kept(self.objective, &mut self.ws);
+            self.kernel.backward(&self.ws.g, egrad);
+            return l;
+        }
+        // Any other point: the whole evaluation (and `ws` no longer holds the kept one's pass).
+        self.kept = None;
         self.kernel.forward(x, &mut self.ws.y);
         match self.ctx.loss_and_grad(self.objective, &mut self.ws) {
             Ok(l) => {
@@ -147,6 +187,88 @@ impl Problem<c64> for FullProblem<'_> {
                 egrad.fill(ZERO);
                 f64::INFINITY
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! Cost-only line-search trials ([`manifold_opt::TrialCost::CostOnly`]) against trials that
+    //! pay for their gradient: the same designs, bit for bit (`==`), for every objective on a
+    //! linear and a planar array, point and robust.
+
+    use hybrid_array::{AnalogConfig, Partition};
+    use nf_channel::{Band, Polar, Snr, Spherical, Ula, Ura};
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    use crate::design::COMBINED_TRIALS;
+    use crate::{
+        Design, DesignContext, DesignOptions, Objective, PlanarPositionPrior, PositionPrior, RobustContext,
+        design, design_robust,
+    };
+
+    /// The design with cost-only trials and with combined ones.
+    fn both(run: impl Fn() -> Design) -> (Design, Design) {
+        COMBINED_TRIALS.set(false);
+        let fast = run();
+        COMBINED_TRIALS.set(true);
+        let reference = run();
+        COMBINED_TRIALS.set(false);
+        (fast, reference)
+    }
+
+    fn assert_same(what: &str, (a, b): (Design, Design)) {
+        assert!(a.analog.phases_rad() == b.analog.phases_rad(), "{what}: phases differ");
+        assert!(a.analog.delays_s() == b.analog.delays_s(), "{what}: delays differ");
+        assert!(a.info.values == b.info.values, "{what}: values differ");
+        assert_eq!(a.info.ttd_accepted, b.info.ttd_accepted, "{what}");
+    }
+
+    fn start(p: Partition, t_max: f64, seed: u64) -> AnalogConfig {
+        AnalogConfig::random(p, t_max, &mut ChaCha8Rng::seed_from_u64(seed)).unwrap()
+    }
+
+    #[test]
+    fn cost_only_trials_give_the_same_designs_on_a_linear_array() {
+        let ula = Ula::new(32, 0.5e-3).unwrap();
+        let band = Band::new(300e9, 30e9, 4).unwrap();
+        let users = [Polar::new(0.6, 0.3), Polar::new(0.8, -0.25)];
+        let nv =
+            nf_channel::signal::noise_variances(&band.frequencies_hz(), &users, Snr::from_db(0.0).unwrap());
+        let p = Partition::new(32, 4, 4).unwrap();
+        let ctx = DesignContext::new(&ula, &band, p, 5e-9, &users, &nv, 16).unwrap();
+        let o = DesignOptions::default();
+        let a0 = start(p, 5e-9, 3);
+        for obj in Objective::ALL {
+            assert_same(obj.name(), both(|| design(&ctx, obj, &o, &a0).unwrap()));
+        }
+        let prior = PositionPrior::isotropic(users.to_vec(), 0.05).unwrap();
+        for obj in Objective::ROBUST {
+            let r = RobustContext::new(&ula, &band, p, 5e-9, &prior, 4, &nv, 16, obj).unwrap();
+            assert_same(obj.name(), both(|| design_robust(&r, &o, &a0).unwrap()));
+        }
+    }
+
+    #[test]
+    fn cost_only_trials_give_the_same_designs_on_a_planar_array() {
+        let ura = Ura::new(8, 4, 0.5e-3, 0.5e-3).unwrap();
+        let band = Band::new(300e9, 30e9, 4).unwrap();
+        let users = vec![Spherical::new(0.05, 0.3, 0.2), Spherical::new(0.08, -0.25, -0.15)];
+        let polar: Vec<Polar> = users.iter().map(|u| u.azimuthal()).collect();
+        let nv =
+            nf_channel::signal::noise_variances(&band.frequencies_hz(), &polar, Snr::from_db(0.0).unwrap());
+        let p = Partition::new(32, 4, 4).unwrap();
+        let ctx = DesignContext::new_planar(&ura, &band, p, 5e-9, &users, &nv, 16).unwrap();
+        let o = DesignOptions::default();
+        let a0 = start(p, 5e-9, 4);
+        for obj in Objective::ALL {
+            assert_same(obj.name(), both(|| design(&ctx, obj, &o, &a0).unwrap()));
+        }
+        let prior = PlanarPositionPrior::isotropic(users.clone(), 0.005).unwrap();
+        for obj in Objective::ROBUST {
+            let r = RobustContext::new_planar(&ura, &band, p, 5e-9, &prior, 4, &nv, 16, obj).unwrap();
+            assert_same(obj.name(), both(|| design_robust(&r, &o, &a0).unwrap()));
         }
     }
 }

@@ -101,10 +101,11 @@ impl State<'_> {
                 self.ws.y[yi] -= self.ws.tau[m * gg + q] * self.ws.h[(m * cc + c) * gg + q];
             }
         }
-        if ctx.loss_and_grad(self.objective, &mut self.ws).is_err() {
+        // Only row `i` of `g` is read below.
+        if ctx.loss_and_grad_rows(self.objective, &mut self.ws, i..i + 1).is_err() {
             // Without the sub-array the objective is undefined: linearise at Y instead.
             self.restore_chain(q, cols, &saved);
-            ctx.loss_and_grad(self.objective, &mut self.ws).ok()?;
+            ctx.loss_and_grad_rows(self.objective, &mut self.ws, i..i + 1).ok()?;
             for m in 0..mm {
                 for &c in cols {
                     self.ws.y[(m * cc + c) * nd + i] -=

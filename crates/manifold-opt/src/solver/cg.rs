@@ -8,7 +8,7 @@ use super::{
     StoppingCriteria, check_start,
 };
 use crate::scalar::{Scalar, inner};
-use crate::{Manifold, OptError, Problem};
+use crate::{Manifold, OptError, Problem, TrialCost};
 
 /// The `β` of `η_k = −g_k + β η̃_{k−1}` (tildes: transported to the new point; `y = g_k − g̃_{k−1}`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -239,11 +239,18 @@ fn descend<M: Manifold, P: Problem<M::Scalar>>(
         let mut accepted = None;
         for trial in 0..ls.max_trials {
             m.retract(&x, &eta, t, &mut x_new);
-            let f_new = p.cost_and_egrad(&x_new, &mut eg_new);
+            let evaluated = p.cost(&x_new, &mut eg_new);
+            let f_new = evaluated.value();
             info.cost_evaluations += 1;
             let margin = f + ls.c1 * t * df - f_new;
             let last_decreases = ls.accept_decrease_at_last && trial + 1 == ls.max_trials && f_new <= f;
             if f_new.is_finite() && (margin >= 0.0 || last_decreases) {
+                if let TrialCost::CostOnly(_) = evaluated {
+                    // The gradient of the accepted point only (the problem reuses the work of
+                    // the `cost` call just made; the trait asks for the same value).
+                    let again = p.cost_and_egrad(&x_new, &mut eg_new);
+                    debug_assert_eq!(again.to_bits(), f_new.to_bits(), "cost and cost_and_egrad disagree");
+                }
                 accepted = Some((f_new, margin, trial + 1));
                 break;
             }

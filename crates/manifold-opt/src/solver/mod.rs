@@ -162,9 +162,12 @@ impl StoppingCriteria {
 pub struct SolveInfo {
     /// Iterations performed.
     pub iterations: usize,
-    /// Calls of [`Problem::cost_and_egrad`] (each is one shared product).
+    /// Cost evaluations: the start and every line-search trial point ([`Problem::cost`]; with
+    /// the default, each is one shared product of [`Problem::cost_and_egrad`]).
     pub cost_evaluations: usize,
-    /// Gradients used (those at accepted points, and the start).
+    /// Gradients used (those at accepted points, and the start). For a problem whose
+    /// [`Problem::cost`] is cost-only, each accepted point's gradient is one more call of
+    /// [`Problem::cost_and_egrad`], counted here and not in `cost_evaluations`.
     pub gradient_evaluations: usize,
     /// Calls of [`Problem::ehess`].
     pub hessian_evaluations: usize,
