@@ -826,7 +826,8 @@ impl RobustContext {
             .zip(wss.par_iter_mut())
             .enumerate()
             .map(|(s, (c, ws))| {
-                c.user_fims3(bound, ws, grad).map_err(|Undefined(r)| Undefined(format!("prior sample {s}: {r}")))
+                c.user_fims3(bound, ws, grad)
+                    .map_err(|Undefined(r)| Undefined(format!("prior sample {s}: {r}")))
             })
             .collect::<Vec<Result<Vec<[f64; 6]>, Undefined>>>()
             .into_iter()
