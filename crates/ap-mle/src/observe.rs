@@ -16,6 +16,10 @@ pub struct Observation {
     snapshots: usize,
     /// Packed forms of the `R_m` for `N_d ≤` [`PACKED_MAX_CHAINS`] (else empty).
     packed: Vec<PackedHermitian>,
+    /// The adjoints `Y_mᴴ` (`L × N_d`, column-major) of the snapshot blocks when kept
+    /// ([`Observation::from_snapshots_keeping`]), else empty. Only the planar estimator reads them (docs/decisions.md, "Planar fully
+    /// digital: the snapshot form").
+    blocks: Vec<Mat<c64>>,
 }
 
 /// Largest `N_d` for which the quadratic forms `aᴴR_ma` use the packed upper triangle
@@ -74,13 +78,31 @@ impl Observation {
         assert!(y.iter().all(|m| m.ncols() == l && m.nrows() == y[0].nrows()), "equal shapes");
         let covariances: Vec<Mat<c64>> = y.iter().map(sample_covariance).collect();
         let packed = pack(&covariances);
-        Self { covariances, snapshots: l, packed }
+        Self { covariances, snapshots: l, packed, blocks: Vec::new() }
+    }
+
+    /// [`Observation::from_snapshots`], keeping the adjoints `Y_mᴴ` of the blocks as well: the
+    /// covariances are the same bits, and `aᴴR_ma = ‖Y_mᴴa‖²/L` can be evaluated in `N_d L`
+    /// products instead of `N_d²` (docs/model.md §5).
+    ///
+    /// # Panics
+    /// As [`Observation::from_snapshots`].
+    #[track_caller]
+    pub fn from_snapshots_keeping(y: &[Mat<c64>]) -> Self {
+        let mut obs = Self::from_snapshots(y);
+        obs.blocks = y.iter().map(|b| b.adjoint().to_owned()).collect();
+        obs
+    }
+
+    /// The adjoint snapshot blocks `Y_mᴴ` (`L × N_d`), if kept (empty otherwise).
+    pub fn snapshot_adjoints(&self) -> &[Mat<c64>] {
+        &self.blocks
     }
 
     /// From covariances directly (e.g. expected ones), `L` for bookkeeping.
     pub fn from_covariances(covariances: Vec<Mat<c64>>, snapshots: usize) -> Self {
         let packed = pack(&covariances);
-        Self { covariances, snapshots, packed }
+        Self { covariances, snapshots, packed, blocks: Vec::new() }
     }
 
     /// `R_m`.

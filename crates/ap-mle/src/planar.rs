@@ -39,7 +39,7 @@ use rustfft::{Fft, FftPlanner};
 
 use crate::ap::SCREEN_NEWTON;
 use crate::likelihood::Projector;
-use crate::observe::PackedHermitian;
+use crate::observe::{PACKED_MAX_CHAINS, PackedHermitian};
 use crate::search::{EXACT_FORM_MAX_CHAINS, Subspace};
 use crate::{ApParams, MleError, Observation, SearchParams};
 
@@ -162,14 +162,31 @@ pub fn planar_combined_channels(sc: &PlanarScenario, comb: &Combiner) -> Vec<Vec
 
 /// One planar observation (docs/model.md §4–5, §10), drawn as [`crate::synthesize`] draws a
 /// linear one: pilots `c_k(l)` (user-major), then the combined noise `CN(0, σ_m² N_t N_s I)` in
-/// `N_d` dimensions (subcarrier, snapshot, chain).
+/// `N_d` dimensions (subcarrier, snapshot, chain). With `N_d >` [`PACKED_MAX_CHAINS`] the
+/// snapshot blocks are kept ([`Observation::from_snapshots_keeping`]) and the planar likelihood
+/// evaluates `aᴴR_ma = ‖Y_mᴴa‖²/L` from them (docs/decisions.md, "Planar fully digital: the
+/// snapshot form"); the covariances are the same bits either way.
 pub fn synthesize_planar<R: Rng + ?Sized>(sc: &PlanarScenario, comb: &Combiner, rng: &mut R) -> Observation {
+    let y = synthesize_planar_snapshots(sc, comb, rng);
+    if comb.partition().rf_chains() > PACKED_MAX_CHAINS {
+        Observation::from_snapshots_keeping(&y)
+    } else {
+        Observation::from_snapshots(&y)
+    }
+}
+
+/// The snapshot blocks `Y_m` (`N_d × L`) of [`synthesize_planar`], same draws.
+pub fn synthesize_planar_snapshots<R: Rng + ?Sized>(
+    sc: &PlanarScenario,
+    comb: &Combiner,
+    rng: &mut R,
+) -> Vec<Mat<c64>> {
     let pilots = Pilots::random(sc.users().len(), sc.snapshots(), rng);
     let h = planar_combined_channels(sc, comb);
     let nv = sc.noise_variances();
     let nd = comb.partition().rf_chains();
     let c = pilots.symbols();
-    let y: Vec<Mat<c64>> = (0..comb.subcarriers())
+    (0..comb.subcarriers())
         .map(|m| {
             let var = nv[m] * comb.gain();
             let hm = Mat::from_fn(nd, h[m].len(), |i, k| h[m][k][i]);
@@ -181,8 +198,7 @@ pub fn synthesize_planar<R: Rng + ?Sized>(sc: &PlanarScenario, comb: &Combiner, 
             }
             y
         })
-        .collect();
-    Observation::from_snapshots(&y)
+        .collect()
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -255,7 +271,14 @@ pub struct PlanarLikelihood {
     /// `b_{m,n}` of the current subcarrier and its per-subcarrier step.
     b: Vec<c64>,
     bstep: Vec<c64>,
+    /// The snapshot form's ten columns and `Y_mᴴ` times them.
+    xs: Vec<c64>,
+    ws: Vec<c64>,
 }
+
+/// Points per product in [`PlanarLikelihood::values`] (at URA-C fully digital a block of
+/// steering vectors is `12 × 32 × 1024` complex numbers, 6 MB).
+pub const VALUES_BLOCK: usize = 32;
 
 /// The upper-triangle index pairs of a symmetric `3 × 3` matrix, in the order of
 /// [`PlanarLikelihood`]'s second-derivative columns.
@@ -293,16 +316,93 @@ impl PlanarLikelihood {
             return crate::observe::rayleigh_sum(obs.packed_all(), a);
         }
         let mut total = 0.0;
+        let blocks = obs.snapshot_adjoints();
         for m in 0..mm {
             let a = a(m);
             let n: f64 = a.iter().map(|z| z.norm_sqr()).sum();
             if n > 0.0 {
-                self.ra.resize(nd, c64::new(0.0, 0.0));
-                matvec(obs.covariance(m), a, &mut self.ra);
-                total += dot(a, &self.ra).re / n;
+                if let Some(yh) = blocks.get(m) {
+                    // The snapshot form aᴴR_ma = ‖Y_mᴴa‖²/L (docs/decisions.md, "Planar fully
+                    // digital: the snapshot form").
+                    self.ra.resize(yh.nrows(), c64::new(0.0, 0.0));
+                    matvec(yh, a, &mut self.ra);
+                    let q: f64 = self.ra.iter().map(|z| z.norm_sqr()).sum();
+                    total += q / yh.nrows() as f64 / n;
+                } else {
+                    self.ra.resize(nd, c64::new(0.0, 0.0));
+                    matvec(obs.covariance(m), a, &mut self.ra);
+                    total += dot(a, &self.ra).re / n;
+                }
             }
         }
         total
+    }
+
+    /// [`PlanarLikelihood::value`] at each of `users`. With kept snapshot blocks the forms of up
+    /// to [`VALUES_BLOCK`] points per subcarrier come from one product `Y_mᴴ[a_1, …]` (a GEMM
+    /// instead of a GEMV per point: `Y_m` is read once per block, not once per point); the
+    /// values are the same sums as [`PlanarLikelihood::value`]'s, up to the rounding of the
+    /// product. Otherwise one [`PlanarLikelihood::value`] per point.
+    pub fn values(
+        &mut self,
+        ura: &Ura,
+        comb: &Combiner,
+        obs: &Observation,
+        users: &[Spherical],
+        proj: &Projector,
+    ) -> Vec<f64> {
+        let blocks = obs.snapshot_adjoints();
+        if blocks.is_empty() || !obs.packed_all().is_empty() {
+            return users.iter().map(|&u| self.value(ura, comb, obs, u, proj)).collect();
+        }
+        let (mm, nd) = (comb.subcarriers(), comb.partition().rf_chains());
+        let l = obs.snapshots();
+        let mut out = Vec::with_capacity(users.len());
+        for chunk in users.chunks(VALUES_BLOCK) {
+            let c = chunk.len();
+            // [m][point][chain], and the norms |a|² [m][point].
+            self.xs.clear();
+            self.xs.resize(mm * c * nd, c64::new(0.0, 0.0));
+            let mut norms = vec![0.0; mm * c];
+            for (j, &u) in chunk.iter().enumerate() {
+                self.geom.update_distances(ura, u);
+                comb.combine_planar_user(
+                    &self.geom,
+                    RangeColumn::None,
+                    false,
+                    &mut self.steer,
+                    &mut self.scratch,
+                );
+                for m in 0..mm {
+                    let lo = (m * c + j) * nd;
+                    let a = &mut self.xs[lo..lo + nd];
+                    a.copy_from_slice(self.steer.phasor(m));
+                    proj.apply(m, a);
+                    norms[m * c + j] = a.iter().map(|z| z.norm_sqr()).sum();
+                }
+            }
+            let mut total = vec![0.0; c];
+            self.ws.resize(l * c, c64::new(0.0, 0.0));
+            for (m, yh) in blocks.iter().enumerate() {
+                faer::linalg::matmul::matmul(
+                    faer::MatMut::from_column_major_slice_mut(&mut self.ws[..l * c], l, c),
+                    faer::Accum::Replace,
+                    yh.as_ref(),
+                    faer::MatRef::from_column_major_slice(&self.xs[m * c * nd..(m + 1) * c * nd], nd, c),
+                    c64::new(1.0, 0.0),
+                    faer::Par::Seq,
+                );
+                for j in 0..c {
+                    let n = norms[m * c + j];
+                    if n > 0.0 {
+                        let q: f64 = self.ws[j * l..(j + 1) * l].iter().map(|z| z.norm_sqr()).sum();
+                        total[j] += q / l as f64 / n;
+                    }
+                }
+            }
+            out.extend(total);
+        }
+        out
     }
 
     /// The value and its gradient `[∂/∂d, ∂/∂θ, ∂/∂φ]` (per metre, per radian):
@@ -478,21 +578,64 @@ impl PlanarLikelihood {
             if !(n > 0.0) {
                 continue;
             }
-            let r = obs.covariance(m);
-            self.ra.resize(nd, c64::new(0.0, 0.0));
-            matvec(r, &self.a, &mut self.ra);
             let firsts = [&self.ad, &self.at, &self.ap];
-            for (ri, x) in self.r1.iter_mut().zip(firsts) {
-                ri.resize(nd, c64::new(0.0, 0.0));
-                matvec(r, x, ri);
+            // The forms `aᴴRa`, `a_iᴴRa`, `a_ijᴴRa` and `a_iᴴRa_j` (real parts).
+            let (qa, q1, q2, q11): (f64, [f64; 3], [f64; 6], [[f64; 3]; 3]);
+            if let Some(yh) = obs.snapshot_adjoints().get(m) {
+                // The snapshot form xᴴR_mx' = (Y_mᴴx)ᴴ(Y_mᴴx')/L: one product
+                // W = Y_mᴴ[a, a_d, a_θ, a_φ] and one R_ma = Y_m(Y_mᴴa)/L for the six a_ijᴴR_ma
+                // (docs/decisions.md, "Planar fully digital: the snapshot form").
+                let cols = [&self.a, &self.ad, &self.at, &self.ap];
+                self.xs.clear();
+                for v in cols {
+                    self.xs.extend_from_slice(v);
+                }
+                let l = yh.nrows();
+                self.ws.resize(l * 4, c64::new(0.0, 0.0));
+                faer::linalg::matmul::matmul(
+                    faer::MatMut::from_column_major_slice_mut(&mut self.ws, l, 4),
+                    faer::Accum::Replace,
+                    yh.as_ref(),
+                    faer::MatRef::from_column_major_slice(&self.xs, nd, 4),
+                    c64::new(1.0, 0.0),
+                    faer::Par::Seq,
+                );
+                let inv_l = 1.0 / l as f64;
+                self.ra.resize(nd, c64::new(0.0, 0.0));
+                faer::linalg::matmul::matmul(
+                    faer::ColMut::from_slice_mut(&mut self.ra).as_mat_mut(),
+                    faer::Accum::Replace,
+                    yh.adjoint(),
+                    faer::ColRef::from_slice(&self.ws[..l]).as_mat(),
+                    c64::new(inv_l, 0.0),
+                    faer::Par::Seq,
+                );
+                let w = &self.ws;
+                let g = |i: usize, j: usize| dot(&w[i * l..(i + 1) * l], &w[j * l..(j + 1) * l]).re * inv_l;
+                qa = g(0, 0);
+                q1 = std::array::from_fn(|i| g(1 + i, 0));
+                q2 = std::array::from_fn(|c| dot(&self.a2[c], &self.ra).re);
+                q11 = std::array::from_fn(|i| std::array::from_fn(|j| g(1 + i, 1 + j)));
+            } else {
+                let r = obs.covariance(m);
+                self.ra.resize(nd, c64::new(0.0, 0.0));
+                matvec(r, &self.a, &mut self.ra);
+                for (ri, x) in self.r1.iter_mut().zip(firsts) {
+                    ri.resize(nd, c64::new(0.0, 0.0));
+                    matvec(r, x, ri);
+                }
+                qa = dot(&self.a, &self.ra).re;
+                q1 = std::array::from_fn(|i| dot(firsts[i], &self.ra).re);
+                q2 = std::array::from_fn(|c| dot(&self.a2[c], &self.ra).re);
+                q11 = std::array::from_fn(|i| std::array::from_fn(|j| dot(firsts[i], &self.r1[j]).re));
             }
-            let fm = dot(&self.a, &self.ra).re / n;
+            let fm = qa / n;
             total += fm;
-            let qi: [f64; 3] = std::array::from_fn(|i| 2.0 * dot(firsts[i], &self.ra).re);
+            let qi: [f64; 3] = std::array::from_fn(|i| 2.0 * q1[i]);
             let ni: [f64; 3] = std::array::from_fn(|i| 2.0 * dot(firsts[i], &self.a).re);
             let fi: [f64; 3] = std::array::from_fn(|i| (qi[i] - fm * ni[i]) / n);
             for (col, &(i, j)) in PAIRS.iter().enumerate() {
-                let qij = 2.0 * (dot(&self.a2[col], &self.ra).re + dot(firsts[i], &self.r1[j]).re);
+                let qij = 2.0 * (q2[col] + q11[i][j]);
                 let nij = 2.0 * (dot(&self.a2[col], &self.a).re + dot(firsts[i], firsts[j]).re);
                 let v = (qij - fi[j] * ni[i] - fm * nij - fi[i] * ni[j]) / n;
                 h[i][j] += v;
@@ -1079,6 +1222,22 @@ pub fn refine_planar(
     start: Spherical,
     params: &SearchParams,
 ) -> PlanarRefined {
+    refine_planar_from(ev, ura, comb, obs, proj, region, (start, None), params)
+}
+
+/// [`refine_planar`] from `start.0`, whose likelihood `start.1` the caller may know already
+/// (used when `start.0` lies in the region; else evaluated).
+#[allow(clippy::too_many_arguments)]
+fn refine_planar_from(
+    ev: &mut PlanarLikelihood,
+    ura: &Ura,
+    comb: &Combiner,
+    obs: &Observation,
+    proj: &Projector,
+    region: &PlanarRegion,
+    (start, known): (Spherical, Option<f64>),
+    params: &SearchParams,
+) -> PlanarRefined {
     let lam = SPEED_OF_LIGHT_M_PER_S / comb.frequencies_hz()[comb.subcarriers() / 2];
     let dy = ((ura.per_row() - 1) as f64 * ura.spacing_y_m()).max(ura.spacing_y_m());
     let dz = ((ura.rows() - 1) as f64 * ura.spacing_z_m()).max(ura.spacing_z_m());
@@ -1100,7 +1259,10 @@ pub fn refine_planar(
     };
     let at = |x: [f64; 3]| region.clamp(Spherical::new(1.0 / x[0], x[1], x[2]));
     let mut s = region.clamp(start);
-    let mut f = ev.value(ura, comb, obs, s, proj);
+    let mut f = match known {
+        Some(v) if s == start => v,
+        _ => ev.value(ura, comb, obs, s, proj),
+    };
     let mut it = 0;
     while it < params.max_newton {
         it += 1;
@@ -1257,29 +1419,37 @@ impl PlanarLocalizer {
         let count = self.params.search.candidates_for(comb, proj.rank());
         // Re-rank the coarse peaks by the exact likelihood (one evaluation each) and keep the
         // best `count` for the Newton screening (docs/decisions.md, "Planar coarse stage").
-        let mut cands: Vec<(f64, Spherical)> = self
-            .coarse
-            .candidates_impl(ura, comb, obs, proj, region, count.max(RERANKED_PEAKS), true)
-            .into_iter()
-            .map(|c| (self.ev.value(ura, comb, obs, c, proj), c))
-            .collect();
+        let peaks =
+            self.coarse.candidates_impl(ura, comb, obs, proj, region, count.max(RERANKED_PEAKS), true);
+        let values = self.ev.values(ura, comb, obs, &peaks, proj);
+        let mut cands: Vec<(f64, Spherical)> = values.into_iter().zip(peaks).collect();
         cands.sort_by(|a, b| b.0.total_cmp(&a.0));
         let screen = SearchParams { max_newton: SCREEN_NEWTON, ..self.params.search.clone() };
         let mut screened: Vec<(f64, Spherical)> = cands
             .into_iter()
             .take(count)
-            .map(|(_, c)| {
-                let r = refine_planar(&mut self.ev, ura, comb, obs, proj, region, c, &screen);
+            .map(|(v, c)| {
+                // The start's likelihood is the re-ranking's (the same evaluation).
+                let r = refine_planar_from(&mut self.ev, ura, comb, obs, proj, region, (c, Some(v)), &screen);
                 (r.value, r.position)
             })
             .collect();
         screened.sort_by(|a, b| b.0.total_cmp(&a.0));
         let mut out: Vec<(f64, Spherical)> = Vec::new();
-        for (_, c) in screened {
+        for (v, c) in screened {
             if out.len() == keep {
                 break;
             }
-            let r = refine_planar(&mut self.ev, ura, comb, obs, proj, region, c, &self.params.search);
+            let r = refine_planar_from(
+                &mut self.ev,
+                ura,
+                comb,
+                obs,
+                proj,
+                region,
+                (c, Some(v)),
+                &self.params.search,
+            );
             let far = |o: &(f64, Spherical)| o.1.to_cartesian().distance_m(r.position.to_cartesian()) > 1e-3;
             if out.iter().all(far) {
                 out.push((r.value, r.position));
