@@ -10,7 +10,7 @@
 use faer::{Mat, c64};
 use hybrid_array::{CombineScratch, CombinedSteering, Combiner, RangeColumn, orthonormalize, project_out};
 use nf_channel::steering::wavenumber;
-use nf_channel::{Polar, Ula, UserGeometry};
+use nf_channel::{Polar, RangeDerivative, Ula, UserGeometry};
 
 use crate::{MleError, Observation};
 
@@ -208,7 +208,7 @@ impl UserLikelihood {
         user: Polar,
         proj: &Projector,
     ) -> (f64, [f64; 2]) {
-        self.geom.update(ula, user);
+        self.geom.update_for(ula, user, RangeDerivative::Curvature);
         comb.combine_user(&self.geom, RangeColumn::Curvature, &mut self.steer, &mut self.scratch);
         let (mut total, mut gd, mut gt) = (0.0, 0.0, 0.0);
         for (m, &f) in comb.frequencies_hz().iter().enumerate() {
@@ -269,7 +269,7 @@ impl UserLikelihood {
         }
         let ks: Vec<c64> = comb.frequencies_hz().iter().map(|&f| c64::new(0.0, -wavenumber(f))).collect();
         for (p, &user) in users.iter().enumerate() {
-            self.geom.update(ula, user);
+            self.geom.update_for(ula, user, RangeDerivative::Curvature);
             comb.combine_user(&self.geom, RangeColumn::Curvature, &mut self.steer, &mut self.scratch);
             for (m, &k) in ks.iter().enumerate() {
                 let lo = (m * np + p) * nd;
@@ -353,7 +353,7 @@ impl UserLikelihood {
         proj: &Projector,
     ) -> (f64, [f64; 2], [[f64; 2]; 2]) {
         assert!(has_analytic_hessian(comb), "the analytic Hessian needs a diagonal Q_m with N_d > 16");
-        self.geom.update(ula, user);
+        self.geom.update_for(ula, user, RangeDerivative::Curvature);
         comb.combine_user(&self.geom, RangeColumn::Curvature, &mut self.steer, &mut self.scratch);
         let nd = comb.partition().rf_chains();
         let (d, (sn, cs)) = (user.range_m, user.angle_rad.sin_cos());

@@ -6,7 +6,7 @@
 use faer::{Mat, c64};
 use hybrid_array::{CombineScratch, CombinedSteering, Combiner, RangeColumn, orthonormalize, project_out};
 use nf_channel::steering::{common_phase, path_gain, wavenumber};
-use nf_channel::{Pilots, Polar, Scenario, Ula, UserGeometry};
+use nf_channel::{Pilots, Polar, RangeDerivative, Scenario, Ula, UserGeometry};
 
 use crate::CrbError;
 use crate::pilot::{self, PilotScratch};
@@ -238,7 +238,7 @@ impl FimWorkspace {
         self.geoms.resize_with(k_users, Default::default);
         self.steer.resize_with(k_users, Default::default);
         for k in 0..k_users {
-            self.geoms[k].update(ula, users[k]);
+            self.geoms[k].update_for(ula, users[k], col.derivative().unwrap_or(RangeDerivative::Full));
             comb.combine_user(&self.geoms[k], col, &mut self.steer[k], &mut self.scratch);
         }
         self.y.resize(nd * np, c64::new(0.0, 0.0));
@@ -337,7 +337,7 @@ impl FimWorkspace {
         self.geoms.resize_with(k_users, Default::default);
         self.steer.resize_with(k_users, Default::default);
         for k in 0..k_users {
-            self.geoms[k].update(ula, users[k]);
+            self.geoms[k].update_for(ula, users[k], col.derivative().unwrap_or(RangeDerivative::Full));
             comb.combine_user(&self.geoms[k], col, &mut self.steer[k], &mut self.scratch);
         }
         let gain = comb.gain();

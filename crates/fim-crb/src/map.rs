@@ -5,7 +5,7 @@
 use faer::c64;
 use hybrid_array::{CombineScratch, CombinedSteering, Combiner, RangeColumn};
 use nf_channel::steering::{path_gain, wavenumber};
-use nf_channel::{Cartesian, Cartesian3, Polar, Snr, Ula, Ura, UserGeometry};
+use nf_channel::{Cartesian, Cartesian3, Polar, RangeDerivative, Snr, Ula, Ura, UserGeometry};
 use rayon::prelude::*;
 
 use crate::pilot::{self, PilotScratch};
@@ -59,7 +59,7 @@ impl SingleUserPeb {
             return self.pilot_fim(ula, comb, user, bound, snapshots, noise);
         }
         let col = bound.range_column();
-        self.geom.update(ula, user);
+        self.geom.update_for(ula, user, col.derivative().unwrap_or(RangeDerivative::Full));
         comb.combine_user(&self.geom, col, &mut self.steer, &mut self.scratch);
         let d = user.range_m;
         let (mut fdd, mut fdt, mut ftt) = (0.0, 0.0, 0.0);
@@ -137,7 +137,7 @@ impl SingleUserPeb {
     ) -> [f64; 3] {
         let clock = bound == Bound::PilotClock && comb.subcarriers() > 1;
         let col = if clock { RangeColumn::Curvature } else { RangeColumn::Full };
-        self.geom.update(ula, user);
+        self.geom.update_for(ula, user, col.derivative().unwrap_or(RangeDerivative::Full));
         comb.combine_user(&self.geom, col, &mut self.steer, &mut self.scratch);
         let gain = comb.gain();
         self.weights.clear();

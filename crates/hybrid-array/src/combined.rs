@@ -16,7 +16,7 @@
 //! bits (docs/decisions.md entries 25 and 38; tested in `tests/isa.rs`).
 
 use faer::c64;
-use nf_channel::{SPEED_OF_LIGHT_M_PER_S, UserGeometry};
+use nf_channel::{RangeDerivative, SPEED_OF_LIGHT_M_PER_S, UserGeometry};
 
 use crate::Combiner;
 
@@ -34,6 +34,18 @@ pub enum RangeColumn {
     Curvature,
     /// Skip the derivative columns (`q1 = q2 = 0`): steering only.
     None,
+}
+
+impl RangeColumn {
+    /// The range derivative a [`UserGeometry`] needs for this column (`None`: distances only,
+    /// `UserGeometry::update_distances`).
+    pub fn derivative(self) -> Option<RangeDerivative> {
+        match self {
+            RangeColumn::Full => Some(RangeDerivative::Full),
+            RangeColumn::Curvature => Some(RangeDerivative::Curvature),
+            RangeColumn::None => None,
+        }
+    }
 }
 
 /// Output of [`Combiner::combine_user`]: `M` blocks of three `N_d`-vectors `(q0, q1, q2)`.
@@ -281,7 +293,8 @@ impl Combiner {
     ///
     /// # Panics
     /// If `geom` has a different number of elements than the partition, or derivative columns
-    /// are asked of a geometry built by `update_distances`.
+    /// are asked of a geometry built by `update_distances` (or by `update_for` without this
+    /// range column).
     #[track_caller]
     pub fn combine_user(
         &self,
@@ -298,7 +311,10 @@ impl Combiner {
         let e = &geom.excess_m;
         let derivs = range != RangeColumn::None;
         out.reset(nd, mm, derivs);
-        assert!(!derivs || geom.has_derivatives(), "derivative columns need UserGeometry::update");
+        assert!(
+            range.derivative().is_none_or(|r| geom.has_range_derivative(r)),
+            "derivative columns need UserGeometry::update (or update_for with this range column)"
+        );
         let wrng: &[f64] = match range {
             RangeColumn::Full => &geom.ddist_drange,
             RangeColumn::Curvature => &geom.ddist_drange_curvature,

@@ -34,4 +34,4 @@ pub use geometry::{
 pub use planar::{Cartesian3, PlanarGeometry, PlanarScenario, Spherical, Ura};
 pub use scenario::Scenario;
 pub use signal::{Pilots, Snr, TrialRng, trial_rng};
-pub use steering::UserGeometry;
+pub use steering::{RangeDerivative, UserGeometry};

@@ -18,6 +18,25 @@ use faer::{Col, c64};
 
 use crate::{Cartesian, Polar, SPEED_OF_LIGHT_M_PER_S, Ula};
 
+/// Which range derivative [`UserGeometry::update_for`] computes (besides `∂d_{k,n}/∂θ_k`,
+/// always): a kernel that reads only one of them need not pay the division of the other.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RangeDerivative {
+    /// `∂d_{k,n}/∂d_k` only ([`UserGeometry::ddist_drange`]).
+    Full,
+    /// Its curvature part `∂d_{k,n}/∂d_k − 1` only ([`UserGeometry::ddist_drange_curvature`]).
+    Curvature,
+    /// Both.
+    Both,
+}
+
+impl RangeDerivative {
+    /// Whether derivatives computed as `self` include those `want` asks for.
+    pub fn includes(self, want: RangeDerivative) -> bool {
+        self == RangeDerivative::Both || self == want
+    }
+}
+
 /// Per-element geometry of one user, precomputed once and reused for every subcarrier.
 ///
 /// All slices have length `N`. Buffers are reused by [`UserGeometry::update`], so a map over many
@@ -25,7 +44,8 @@ use crate::{Cartesian, Polar, SPEED_OF_LIGHT_M_PER_S, Ula};
 #[derive(Debug, Clone, Default)]
 pub struct UserGeometry {
     user: Option<Polar>,
-    derivatives: bool,
+    /// Which derivative arrays describe `user` (`None`: only the distances).
+    derivatives: Option<RangeDerivative>,
     /// `d_{k,n}`, metres.
     pub dist_m: Vec<f64>,
     /// `d_{k,n} − d_k` (cancellation-free, docs/model.md §7), metres.
@@ -47,8 +67,16 @@ impl UserGeometry {
         g
     }
 
-    /// Recomputes the geometry for `user`, reusing the buffers.
+    /// Recomputes the geometry for `user`, reusing the buffers: distances, excesses and every
+    /// derivative array.
     pub fn update(&mut self, ula: &Ula, user: Polar) {
+        self.update_for(ula, user, RangeDerivative::Both);
+    }
+
+    /// [`UserGeometry::update`] with only the range derivative `range` (and the angle
+    /// derivative): the other range array is left stale. Each array computed holds the same
+    /// bits as after [`UserGeometry::update`].
+    pub fn update_for(&mut self, ula: &Ula, user: Polar, range: RangeDerivative) {
         let n = ula.elements();
         for v in [
             &mut self.dist_m,
@@ -68,12 +96,12 @@ impl UserGeometry {
             spacing: ula.spacing_m(),
             dist: &self.dist_m,
             excess: &self.excess_m,
-            drange: &mut self.ddist_drange,
-            curvature: &mut self.ddist_drange_curvature,
+            drange: (range != RangeDerivative::Curvature).then_some(&mut self.ddist_drange[..]),
+            curvature: (range != RangeDerivative::Full).then_some(&mut self.ddist_drange_curvature[..]),
             dangle: &mut self.ddist_dangle_m,
         });
         self.user = Some(user);
-        self.derivatives = true;
+        self.derivatives = Some(range);
     }
 
     /// Recomputes only `dist_m` and `excess_m` (what a steering vector needs); the derivative
@@ -92,7 +120,7 @@ impl UserGeometry {
             excess: &mut self.excess_m,
         });
         self.user = Some(user);
-        self.derivatives = false;
+        self.derivatives = None;
     }
 
     /// Sizes every buffer to `n` elements (for the planar kernel of `crate::planar`).
@@ -111,12 +139,18 @@ impl UserGeometry {
     /// Records the user the buffers now describe (for the planar kernel of `crate::planar`).
     pub(crate) fn set_user(&mut self, user: Polar, derivatives: bool) {
         self.user = Some(user);
-        self.derivatives = derivatives;
+        self.derivatives = derivatives.then_some(RangeDerivative::Both);
     }
 
-    /// Whether the derivative arrays describe the current user.
+    /// Whether the derivative arrays (at least one range array and the angle array) describe
+    /// the current user.
     pub fn has_derivatives(&self) -> bool {
-        self.derivatives
+        self.derivatives.is_some()
+    }
+
+    /// Whether the range derivative `range` (and the angle derivative) describe the current user.
+    pub fn has_range_derivative(&self, range: RangeDerivative) -> bool {
+        self.derivatives.is_some_and(|d| d.includes(range))
     }
 
     /// The user this geometry describes.
@@ -246,8 +280,9 @@ struct Derivatives<'a> {
     spacing: f64,
     dist: &'a [f64],
     excess: &'a [f64],
-    drange: &'a mut [f64],
-    curvature: &'a mut [f64],
+    /// `None`: not computed (see [`RangeDerivative`]).
+    drange: Option<&'a mut [f64]>,
+    curvature: Option<&'a mut [f64]>,
     dangle: &'a mut [f64],
 }
 
@@ -257,12 +292,41 @@ impl pulp::WithSimd for Derivatives<'_> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
         let Derivatives { d, s, c, spacing, dist, excess, drange, curvature, dangle } = self;
-        let outs = drange.iter_mut().zip(curvature.iter_mut()).zip(dangle.iter_mut());
-        for (i, (((dr, cu), da), (&dn, &e))) in outs.zip(dist.iter().zip(excess)).enumerate() {
-            let r = i as f64 * spacing; // r_n = n·Δ exactly, as Ula::position_m
-            *dr = (d - r * s) / dn;
-            *cu = -r * (r + s * e) / (dn * (dn + d));
-            *da = -d * r * c / dn;
+        // One loop per choice of range arrays (each output the same expression in every loop,
+        // so the same bits whichever arrays are asked for).
+        let de = dist.iter().zip(excess);
+        match (drange, curvature) {
+            (Some(drange), Some(curvature)) => {
+                let outs = drange.iter_mut().zip(curvature.iter_mut()).zip(dangle.iter_mut());
+                for (i, (((dr, cu), da), (&dn, &e))) in outs.zip(de).enumerate() {
+                    let r = i as f64 * spacing; // r_n = n·Δ exactly, as Ula::position_m
+                    *dr = (d - r * s) / dn;
+                    *cu = -r * (r + s * e) / (dn * (dn + d));
+                    *da = -d * r * c / dn;
+                }
+            }
+            (Some(drange), None) => {
+                for (i, ((dr, da), (&dn, _))) in drange.iter_mut().zip(dangle.iter_mut()).zip(de).enumerate()
+                {
+                    let r = i as f64 * spacing;
+                    *dr = (d - r * s) / dn;
+                    *da = -d * r * c / dn;
+                }
+            }
+            (None, Some(curvature)) => {
+                let outs = curvature.iter_mut().zip(dangle.iter_mut());
+                for (i, ((cu, da), (&dn, &e))) in outs.zip(de).enumerate() {
+                    let r = i as f64 * spacing;
+                    *cu = -r * (r + s * e) / (dn * (dn + d));
+                    *da = -d * r * c / dn;
+                }
+            }
+            (None, None) => {
+                for (i, (da, &dn)) in dangle.iter_mut().zip(dist).enumerate() {
+                    let r = i as f64 * spacing;
+                    *da = -d * r * c / dn;
+                }
+            }
         }
     }
 }
@@ -287,6 +351,40 @@ pub(crate) const SQRT1P_SERIES: [f64; 13] = [
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// [`UserGeometry::update_for`] computes each array it is asked for with the bits of
+    /// [`UserGeometry::update`], on both branches of the distance kernel and with lengths that are
+    /// and are not multiples of the vector widths, and records which range array it computed.
+    #[test]
+    fn update_for_matches_update_bit_for_bit() {
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<u64>>();
+        for n in [5usize, 64, 256] {
+            let ula = Ula::new(n, 5e-4).unwrap();
+            for user in [Polar::new(0.6, -0.4), Polar::new(8.0, 0.7)] {
+                let all = UserGeometry::new(&ula, user);
+                assert!(all.has_range_derivative(RangeDerivative::Full));
+                assert!(all.has_range_derivative(RangeDerivative::Curvature));
+                for range in [RangeDerivative::Full, RangeDerivative::Curvature, RangeDerivative::Both] {
+                    let mut g = UserGeometry::default();
+                    g.update_for(&ula, user, range);
+                    assert_eq!(bits(&g.dist_m), bits(&all.dist_m));
+                    assert_eq!(bits(&g.excess_m), bits(&all.excess_m));
+                    assert_eq!(bits(&g.ddist_dangle_m), bits(&all.ddist_dangle_m));
+                    if range.includes(RangeDerivative::Full) {
+                        assert_eq!(bits(&g.ddist_drange), bits(&all.ddist_drange));
+                    }
+                    if range.includes(RangeDerivative::Curvature) {
+                        assert_eq!(bits(&g.ddist_drange_curvature), bits(&all.ddist_drange_curvature));
+                    }
+                    for want in [RangeDerivative::Full, RangeDerivative::Curvature] {
+                        assert_eq!(g.has_range_derivative(want), range.includes(want), "{range:?}");
+                    }
+                    g.update_distances(&ula, user);
+                    assert!(!g.has_derivatives() && !g.has_range_derivative(RangeDerivative::Full));
+                }
+            }
+        }
+    }
 
     /// `update_distances` (series branch where `u ≤ 1/16`, square root elsewhere) against the
     /// cancellation-free closed forms of `geometry` (hypot, then `(r² − 2dr sin θ)/(d_n + d)`),
