@@ -383,8 +383,12 @@ impl CoarseSearch {
                         for i in 0..nd {
                             let lo = i * per_chain;
                             padded_fft(fft, &mut buf, &mut scratch, &z[lo..lo + per_chain]);
-                            for (pp, v) in buf.iter().enumerate() {
-                                chains[pp * nd + i] = v * shift[i * p + pp];
+                            // Only the samples the statistics read (`CoarseForms` skips the others).
+                            let samples = buf.iter().zip(&shift[i * p..(i + 1) * p]).zip(&need);
+                            for (pp, ((v, sh), &needed)) in samples.enumerate() {
+                                if needed {
+                                    chains[pp * nd + i] = v * sh;
+                                }
                             }
                         }
                         nf_channel::simd::arch().dispatch(CoarseForms {
