@@ -946,9 +946,21 @@ pub fn precise_oracle_checks() -> Vec<Check> {
                 format!("total and per-user, relative; total {peb_m:.3e} m at -10 dB"),
             ));
         }
+        out.push(check(
+            format!("dd oracle, Table I, {name}: single-user likelihood"),
+            likelihood_oracle_error(&a),
+            LIKELIHOOD_TOLERANCE,
+            "max relative error over 27 points, R of one -10 dB synthesis".into(),
+        ));
     }
     out
 }
+
+/// Relative tolerance of the production likelihood against [`likelihood_dd`]: each subcarrier's
+/// ratio `āᴴRā/āᴴā` is a sum of `N_d² = 64` products of `O(1)` terms (`ā` from a 256-element
+/// sum with phases accurate to ~1e-13 rad, docs/decisions.md entries 1–2), so the value is good to
+/// ~1e-13 relative; 1e-11 leaves two orders of margin and still fails on any formula error.
+pub const LIKELIHOOD_TOLERANCE: f64 = 1e-11;
 
 /// Orthogonal `±1` pilots for `K = 2` users over `L = 2` snapshots: `Σ_l c cᴴ = 2·I` exactly.
 pub fn hadamard_pilots() -> Pilots {
@@ -1005,4 +1017,85 @@ pub fn brute_force_series_checks() -> Vec<Check> {
         ));
     }
     out
+}
+
+/// The single-user concentrated likelihood `Σ_m Re(āᴴR_mā)/āᴴā`, `ā = Q_m b_m`,
+/// `b_{m,n} = exp(−j2πf_m d_n/c)` (docs/model.md §6; the common phase and gain cancel in the ratio)
+/// in double-double at each of `points`, from the `f64` inputs only (dense `Q_m`, exact square
+/// roots, phases reduced in turns) and the `f64` covariances `R_m`, read exactly. The oracle of
+/// the likelihood rows of [`likelihood_oracle_error`].
+pub fn likelihood_dd(
+    sc: &Scenario,
+    analog: &AnalogConfig,
+    covariances: &[Mat<faer::c64>],
+    points: &[Polar],
+) -> Vec<Dd> {
+    let freqs = frequencies_dd(sc);
+    let ps = phase_shifters(analog);
+    let qs: Vec<CMat> = freqs.iter().map(|&f| dense_q(analog, &ps, f)).collect();
+    let nd = analog.partition().rf_chains();
+    let rs: Vec<CMat> = covariances
+        .iter()
+        .map(|r| {
+            let mut m = CMat::zeros(nd, nd);
+            for i in 0..nd {
+                for j in 0..nd {
+                    m.set(i, j, Cd::new(Dd::from(r[(i, j)].re), Dd::from(r[(i, j)].im)));
+                }
+            }
+            m
+        })
+        .collect();
+    points
+        .iter()
+        .map(|p| {
+            let g = geometry_dd(
+                sc.ula().elements(),
+                sc.ula().spacing_m(),
+                Dd::from(p.range_m),
+                Dd::from(p.angle_rad),
+            );
+            let mut total = Dd::ZERO;
+            for ((&f, q), r) in freqs.iter().zip(&qs).zip(&rs) {
+                let b = unit_steering(&g, f);
+                let a: Vec<Cd> =
+                    (0..nd).map(|i| (0..b.len()).fold(Cd::ZERO, |s, n| s + q.at(i, n) * b[n])).collect();
+                let mut num = Dd::ZERO;
+                let mut den = Dd::ZERO;
+                for i in 0..nd {
+                    let ra = (0..nd).fold(Cd::ZERO, |s, j| s + r.at(i, j) * a[j]);
+                    num = num + (a[i].conj() * ra).re;
+                    den = den + a[i].norm_sqr();
+                }
+                total = total + num / den;
+            }
+            total
+        })
+        .collect()
+}
+
+/// Max relative error of `ap_mle::likelihood_map` (the production single-user likelihood) against
+/// [`likelihood_dd`] at Table I with `analog`, on `R_m` of trial 0 of seed 1 at −10 dB, over a
+/// 5 × 5 grid of the numpy peer's region (`d ∈ [6, 10] m`, `θ ∈ [π/6, π/2.5]`) and the two users.
+pub fn likelihood_oracle_error(analog: &AnalogConfig) -> f64 {
+    let sc = Scenario::table_i();
+    let q = Combiner::new(analog, sc.band());
+    let obs = ap_mle::synthesize(&sc, &q, &mut trial_rng(1, 0));
+    let mut pts: Vec<Polar> = (0..25)
+        .map(|i| {
+            let (a, b) = ((i / 5) as f64 / 4.0, (i % 5) as f64 / 4.0);
+            let th0 = std::f64::consts::PI / 6.0;
+            Polar::new(6.0 + 4.0 * a, th0 + (std::f64::consts::PI / 2.5 - th0) * b)
+        })
+        .collect();
+    pts.extend(sc.users().iter().copied());
+    let got = ap_mle::likelihood_map(sc.ula(), &q, &obs, &pts);
+    let want = likelihood_dd(&sc, analog, obs.covariances(), &pts);
+    got.iter()
+        .zip(&want)
+        .map(|(&g, &w)| {
+            let e = ((Dd::from(g) - w).abs() / w.abs()).to_f64();
+            if e.is_nan() { f64::INFINITY } else { e }
+        })
+        .fold(0.0, f64::max)
 }
