@@ -19,7 +19,8 @@ use faer::{Col, c64};
 use crate::{Cartesian, Polar, SPEED_OF_LIGHT_M_PER_S, Ula};
 
 /// Which range derivative [`UserGeometry::update_for`] computes (besides `∂d_{k,n}/∂θ_k`,
-/// always): a kernel that reads only one of them need not pay the division of the other.
+/// always): `∂d_{k,n}/∂d_k = (d_k − r_n sin θ_k)/d_{k,n}` or its curvature part
+/// (docs/model.md §3, §7 numerics). A kernel that reads only one need not pay the other's division.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RangeDerivative {
     /// `∂d_{k,n}/∂d_k` only ([`UserGeometry::ddist_drange`]).
