@@ -93,7 +93,16 @@ def sigint_during():
             sys.exit(3)
             """
         )
-        p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        # The child gets SIGINT's default disposition back: a runner started as a background job
+        # of a non-interactive shell (or under nohup) has SIGINT ignored, the ignored disposition
+        # survives exec, and Python then installs no KeyboardInterrupt handler at all.
+        p = subprocess.Popen(
+            [sys.executable, "-c", code],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        )
         assert p.stdout.readline().strip() == "ready"
         time.sleep(after_s)
         sent = time.perf_counter()
