@@ -107,7 +107,13 @@ def sigint_during():
         time.sleep(after_s)
         sent = time.perf_counter()
         p.send_signal(signal.SIGINT)
-        out, err = p.communicate(timeout=timeout_s)
+        try:
+            out, err = p.communicate(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            # Never leave the child running (it would hold a core for the rest of the run).
+            p.kill()
+            p.communicate()
+            raise
         return p.returncode, out, err, time.perf_counter() - sent
 
     return run
