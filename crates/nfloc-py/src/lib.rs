@@ -792,6 +792,22 @@ impl EstimateResult {
     }
 }
 
+/// One step of Algorithm 1's record as the dict of `EstimateResult.steps`.
+fn step_dict<'py>(
+    py: Python<'py>,
+    sweep: usize,
+    user: usize,
+    estimates_polar: Bound<'py, PyArray2<f64>>,
+    log_likelihood: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("sweep", sweep)?;
+    d.set_item("user", user)?;
+    d.set_item("estimates_polar", estimates_polar)?;
+    d.set_item("log_likelihood", log_likelihood)?;
+    Ok(d)
+}
+
 /// Algorithm 1 (alternating projection, docs/model.md §6) for the scenario's `K` users on
 /// sample covariances `covariances` (`M × N_d × N_d`, complex): as one `locate` trial runs it.
 #[pyfunction]
@@ -831,12 +847,8 @@ fn estimate(
             let (est, info) = py.detach(|| nfloc::locate::planar_estimate(setup, &a, &obs)).py()?;
             let matched = nfloc::ap_mle::planar_montecarlo::match_users_planar(setup.scenario.users(), &est);
             for s in &info.steps {
-                let d = PyDict::new(py);
-                d.set_item("sweep", s.sweep)?;
-                d.set_item("user", s.user)?;
-                d.set_item("estimates_polar", triples_to_array(py, s.estimates.iter().map(spherical_row)))?;
-                d.set_item("log_likelihood", s.log_likelihood)?;
-                steps.append(d)?;
+                let est = triples_to_array(py, s.estimates.iter().map(spherical_row));
+                steps.append(step_dict(py, s.sweep, s.user, est, s.log_likelihood)?)?;
             }
             let sph = |v: &[Spherical]| triples_to_array(py, v.iter().map(spherical_row)).unbind();
             let car =
@@ -859,12 +871,8 @@ fn estimate(
     let (est, info): (Vec<Polar>, ApInfo) = py.detach(|| nfloc::locate::estimate(setup, &a, &obs)).py()?;
     let matched = match_users(setup.scenario.users(), &est);
     for s in &info.steps {
-        let d = PyDict::new(py);
-        d.set_item("sweep", s.sweep)?;
-        d.set_item("user", s.user)?;
-        d.set_item("estimates_polar", pairs_to_array(py, polar_rows(&s.estimates)))?;
-        d.set_item("log_likelihood", s.log_likelihood)?;
-        steps.append(d)?;
+        let est = pairs_to_array(py, polar_rows(&s.estimates));
+        steps.append(step_dict(py, s.sweep, s.user, est, s.log_likelihood)?)?;
     }
     let car = |v: &[Polar]| triples_to_array(py, v.iter().map(|u| xy_to_xyz(u.to_cartesian()))).unbind();
     Ok(EstimateResult {
