@@ -49,7 +49,7 @@ pub use alternating::{
 pub use context::{DesignContext, ObjectiveGradient};
 pub use design::{
     Design, DesignInfo, DesignOptions, GRID_REL_TOL, GridDesign, GridInfo, GridMethod, GridOptions,
-    PositionedGridDesign, TtdUpdate, design, design_at_on_grid, design_at_planar_on_grid, design_best_of,
+    PositionedGridDesign, ROBUST_REL_TOL, TtdUpdate, design, design_at_on_grid, design_at_planar_on_grid, design_best_of,
     design_on_grid,
 };
 pub use error::DesignError;

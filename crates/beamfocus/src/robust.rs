@@ -1287,7 +1287,8 @@ impl<'a> RobustState<'a> {
 /// point objective; docs/design.md "Robust objectives"): the PS step is Riemannian CG on all
 /// phases, the TTD step the coordinate search with `β` summed over the samples
 /// ([`TtdUpdate::DelayAndPhase`] or [`TtdUpdate::DelayOnly`]; [`TtdUpdate::Gradient`] is refused).
-/// The objective never gets worse.
+/// The objective never gets worse. The rounds stop on [`DesignOptions::robust_rel_tol`], not on
+/// the point designs' `rel_tol`.
 pub fn design_robust(
     ctx: &RobustContext,
     options: &DesignOptions,
@@ -1325,7 +1326,7 @@ pub fn design_robust(
             info.ttd_seconds += tt.elapsed().as_secs_f64();
         }
         info.values.push(st.loss);
-        if before - st.loss <= options.rel_tol * before.abs() {
+        if before - st.loss <= options.robust_rel_tol * before.abs() {
             info.converged = true;
             break;
         }

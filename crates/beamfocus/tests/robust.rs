@@ -179,6 +179,35 @@ fn robust_design_is_monotone_and_typed() {
     assert!(matches!(design_robust(&ctx, &grad, &a), Err(DesignError::Unsupported { .. })));
 }
 
+/// A robust design stops on `robust_rel_tol`, not on the point designs' `rel_tol`: every round
+/// but the last gains more than that fraction of the loss, the last no more; `rel_tol` does not
+/// enter. A non-finite or negative `robust_rel_tol` is a typed error.
+#[test]
+fn robust_design_stops_on_its_own_tolerance() {
+    let c = small();
+    let obj = Objective::RobustMeanPeb(beamfocus::DesignBound::Conditional);
+    let ctx = robust(&c, 0.03, 8, obj);
+    let a = random(&c, 3);
+    let tol = 1e-3;
+    for rel_tol in [0.0, 0.5] {
+        let opts = DesignOptions { robust_rel_tol: tol, rel_tol, ps_iterations: 40, ..Default::default() };
+        let d = design_robust(&ctx, &opts, &a).unwrap();
+        assert!(d.info.converged, "{:?}", d.info.values);
+        let gains: Vec<f64> = d.info.values.windows(2).map(|w| (w[0] - w[1]) / w[0].abs()).collect();
+        let (last, earlier) = gains.split_last().unwrap();
+        assert!(*last <= tol, "last gain {last:e}");
+        assert!(earlier.iter().all(|g| *g > tol), "{gains:?}");
+        assert!(gains.len() >= 2, "a random start needs more than one round: {gains:?}");
+    }
+    for bad in [f64::NAN, -1e-3, f64::INFINITY] {
+        let opts = DesignOptions { robust_rel_tol: bad, ..Default::default() };
+        assert!(matches!(
+            design_robust(&ctx, &opts, &a),
+            Err(DesignError::InvalidParameter { name: "robust_rel_tol", .. })
+        ));
+    }
+}
+
 /// An 8 × 4 URA (`N = 32`, 0.5 mm; as tests/planar.rs), the partition and band of [`small`], two
 /// users off the array's plane in its near field.
 struct Planar {

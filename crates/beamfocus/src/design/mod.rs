@@ -71,6 +71,14 @@ impl TtdUpdate {
 
 nf_channel::impl_named!(TtdUpdate);
 
+/// The default [`DesignOptions::robust_rel_tol`]: a robust objective is a mean over a fixed
+/// sample set of the prior (docs/design.md "Robust objectives"), itself an estimate of the
+/// expectation whose sampling error at 16 samples is some tenths of a percent to percents
+/// (Table I: 16 and 32 samples differ by 0.3 %). At Table I the rounds after the first four or five
+/// each gain less than 10⁻⁴ of the loss, in sum 0.03 %; stopping there makes a design 2–3× faster
+/// (docs/decisions.md "The robust designs' own stopping test").
+pub const ROBUST_REL_TOL: f64 = 1e-4;
+
 /// Options of the alternation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DesignOptions {
@@ -78,6 +86,9 @@ pub struct DesignOptions {
     pub max_alternations: usize,
     /// Stop when one round improves the loss by less than this fraction of its magnitude.
     pub rel_tol: f64,
+    /// The same test for the robust objectives ([`crate::design_robust`]); finite, ≥ 0.
+    /// Default [`ROBUST_REL_TOL`].
+    pub robust_rel_tol: f64,
     /// The TTD step.
     pub ttd_update: TtdUpdate,
     /// CG iterations per PS solve.
@@ -91,6 +102,7 @@ impl Default for DesignOptions {
         Self {
             max_alternations: 30,
             rel_tol: 1e-6,
+            robust_rel_tol: ROBUST_REL_TOL,
             ttd_update: TtdUpdate::DelayAndPhase,
             ps_iterations: 300,
             multi_start: true,
@@ -111,6 +123,13 @@ impl DesignOptions {
             return Err(DesignError::InvalidParameter {
                 name: "rel_tol",
                 value: self.rel_tol,
+                constraint: "must be finite and >= 0",
+            });
+        }
+        if !(self.robust_rel_tol.is_finite() && self.robust_rel_tol >= 0.0) {
+            return Err(DesignError::InvalidParameter {
+                name: "robust_rel_tol",
+                value: self.robust_rel_tol,
                 constraint: "must be finite and >= 0",
             });
         }
