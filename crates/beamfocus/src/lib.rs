@@ -49,8 +49,8 @@ pub use alternating::{
 pub use context::{DesignContext, ObjectiveGradient};
 pub use design::{
     Design, DesignInfo, DesignOptions, GRID_REL_TOL, GridDesign, GridInfo, GridMethod, GridOptions,
-    PositionedGridDesign, ROBUST_REL_TOL, TtdUpdate, design, design_at_on_grid, design_at_planar_on_grid, design_best_of,
-    design_on_grid,
+    PositionedGridDesign, ROBUST_REL_TOL, TtdUpdate, design, design_at_on_grid, design_at_planar_on_grid,
+    design_best_of, design_on_grid,
 };
 pub use error::DesignError;
 pub use objective::{DesignBound, Objective};
