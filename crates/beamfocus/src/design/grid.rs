@@ -163,13 +163,7 @@ pub fn design_on_grid(
             constraint: "must be >= 1",
         });
     }
-    if !(grid.rel_tol.is_finite() && grid.rel_tol >= 0.0) {
-        return Err(DesignError::InvalidParameter {
-            name: "grid rel_tol",
-            value: grid.rel_tol,
-            constraint: "must be finite and >= 0",
-        });
-    }
+    super::check_rel_tol("grid rel_tol", grid.rel_tol)?;
     options.validate()?;
     let t0 = Instant::now();
     let continuous_value = continuous.info.value();

@@ -73,10 +73,9 @@ nf_channel::impl_named!(TtdUpdate);
 
 /// The default [`DesignOptions::robust_rel_tol`]: a robust objective is a mean over a fixed
 /// sample set of the prior (docs/design.md "Robust objectives"), itself an estimate of the
-/// expectation whose sampling error at 16 samples is some tenths of a percent to percents
-/// (Table I: 16 and 32 samples differ by 0.3 %). At Table I the rounds after the first four or five
-/// each gain less than 10⁻⁴ of the loss, in sum 0.03 %; stopping there makes a design 2–3× faster
-/// (docs/decisions.md "The robust designs' own stopping test").
+/// expectation with its own sampling error (Table I: 16 and 32 samples differ by 0.3 %). At
+/// Table I the rounds after the fifth each gain less than 10⁻⁴ of the loss, 0.025 % in all;
+/// stopping there halves the design's instructions (docs/decisions.md entry 77).
 pub const ROBUST_REL_TOL: f64 = 1e-4;
 
 /// Options of the alternation.
@@ -110,6 +109,15 @@ impl Default for DesignOptions {
     }
 }
 
+/// A stopping tolerance (a fraction of the loss) must be finite and ≥ 0.
+pub(crate) fn check_rel_tol(name: &'static str, value: f64) -> Result<(), DesignError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(DesignError::InvalidParameter { name, value, constraint: "must be finite and >= 0" })
+    }
+}
+
 impl DesignOptions {
     pub(crate) fn validate(&self) -> Result<(), DesignError> {
         if self.max_alternations == 0 {
@@ -119,20 +127,8 @@ impl DesignOptions {
                 constraint: "must be >= 1",
             });
         }
-        if !(self.rel_tol.is_finite() && self.rel_tol >= 0.0) {
-            return Err(DesignError::InvalidParameter {
-                name: "rel_tol",
-                value: self.rel_tol,
-                constraint: "must be finite and >= 0",
-            });
-        }
-        if !(self.robust_rel_tol.is_finite() && self.robust_rel_tol >= 0.0) {
-            return Err(DesignError::InvalidParameter {
-                name: "robust_rel_tol",
-                value: self.robust_rel_tol,
-                constraint: "must be finite and >= 0",
-            });
-        }
+        check_rel_tol("rel_tol", self.rel_tol)?;
+        check_rel_tol("robust_rel_tol", self.robust_rel_tol)?;
         if self.ps_iterations == 0 {
             return Err(DesignError::InvalidParameter {
                 name: "ps_iterations",
