@@ -4,8 +4,11 @@
 //! 1 m and from a random start, and the fixed Optimal (paper objective), peb-conditional at the
 //! true positions and Random settings. Trial `t` of every scheme draws from `trial_rng(seed, t)`.
 //!
-//! `cargo run --release -p beamfocus --example robust_convergence -- TRIALS FIXED_TRIALS [SCHEMES]`
-//! (SCHEMES: comma-separated subset of paper,peb,r0,r05,r1,rrandom,fixed; default all).
+//! `cargo run --release -p beamfocus --example robust_convergence -- TRIALS FIXED_TRIALS [SCHEMES]
+//! [FIRST_TRIAL] [ERRORS_CSV]` (SCHEMES: comma-separated subset of paper,peb,r0,r05,r1,rrandom,fixed;
+//! default all). The Alternating schemes run trials `FIRST_TRIAL..FIRST_TRIAL + TRIALS` (default
+//! first trial 0), so batches with disjoint ranges are independent and can be pooled; ERRORS_CSV,
+//! if given, receives every trial's error per iteration and user (`scheme,trial,iteration,user,error_m`).
 
 use ap_mle::montecarlo::McParams;
 use beamfocus::{
@@ -14,6 +17,7 @@ use beamfocus::{
 };
 use hybrid_array::Partition;
 use nf_channel::{Scenario, Snr};
+use std::io::Write;
 
 const SEED: u64 = 2026;
 const ITERATIONS: usize = 5;
@@ -28,6 +32,12 @@ fn main() {
         .split(',')
         .map(str::to_owned)
         .collect();
+    let first: usize = args.next().map_or(0, |s| s.parse().expect("FIRST_TRIAL"));
+    let mut csv = args.next().map(|path| {
+        let mut f = std::io::BufWriter::new(std::fs::File::create(&path).expect("ERRORS_CSV"));
+        writeln!(f, "scheme,trial,iteration,user,error_m").expect("ERRORS_CSV");
+        f
+    });
     let sc = Scenario::table_i().with_snr(Snr::from_db(-5.0).unwrap());
     let setup = Setup::new(sc.clone(), Partition::new(256, 8, 16).unwrap(), 5e-9).unwrap();
     let robust = Objective::RobustMeanPeb(beamfocus::DesignBound::Conditional);
@@ -50,14 +60,25 @@ fn main() {
         ("rrandom", "robust Alternating, random start", alt(robust, AlternatingStart::Random)),
     ];
     println!(
-        "Table I, SNR {:.1} dB, seed {SEED}; Alternating: {trials} trials, fixed settings: {fixed_trials} trials",
-        sc.snr().db()
+        "Table I, SNR {:.1} dB, seed {SEED}; Alternating: trials {first}..{}, fixed settings: {fixed_trials} trials",
+        sc.snr().db(),
+        first + trials
     );
     for w in &which {
         let Some((key, name, params)) = schemes.iter().find(|s| s.0 == w) else { continue };
         let t0 = std::time::Instant::now();
-        let runs = alternating_monte_carlo(&setup, params, 0..trials, SEED).unwrap();
+        let runs = alternating_monte_carlo(&setup, params, first..first + trials, SEED).unwrap();
         let rmse = rmse_per_iteration(&runs).unwrap();
+        if let Some(f) = csv.as_mut() {
+            for (t, run) in (first..).zip(&runs) {
+                for row in run {
+                    for (k, e) in row.errors_m.iter().enumerate() {
+                        writeln!(f, "{key},{t},{},{k},{e:.9e}", row.iteration).expect("ERRORS_CSV");
+                    }
+                }
+            }
+            f.flush().expect("ERRORS_CSV");
+        }
         let cells: Vec<String> = rmse.iter().map(|r| format!("{r:.4e}")).collect();
         println!(
             "{key:<8} {name:<44} RMSE[m] per iteration 0..{ITERATIONS}: {}  ({:.0} s)",

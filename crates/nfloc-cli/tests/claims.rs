@@ -331,7 +331,13 @@ fn within_two_standard_errors_is_inconclusive() {
     assert!(rep.problems.is_empty(), "{:?}", rep.problems);
     assert_verdict(&rep, "C10", Verdict::Inconclusive);
     let ours = claim(&rep, "C10").ours();
-    assert!(ours.contains("Single-carrier / Random at 20 dB = 0.993 ± 0.035 [inconclusive]"), "{ours}");
+    // (2·0.0348 / (1 − 0.9933))² = 108.9: about 109× the trials would decide it.
+    assert!(
+        ours.contains(
+            "Single-carrier / Random at 20 dB = 0.993 ± 0.035 (about 109× the trials would decide it at this value) [inconclusive]"
+        ),
+        "{ours}"
+    );
 }
 
 #[test]

@@ -248,7 +248,36 @@ impl Check {
         }
     }
 
-    /// `quantity = value ± se unit`, as printed.
+    /// For an INCONCLUSIVE check: by what factor the trials would have to grow for the rule to
+    /// decide it, were the value to stay where it is. The standard error falls as `1/√n`, so a
+    /// margin `m` from the threshold is decided once `2·se/√F < |m|`: `F = (2·se/|m|)²` for the
+    /// undecided side (the larger for a `Within` threshold with both undecided). `None` for any
+    /// other verdict, and for a value exactly at the threshold (no number of trials decides it).
+    pub fn trials_to_decide(&self) -> Option<f64> {
+        if self.verdict() != Verdict::Inconclusive {
+            return None;
+        }
+        let e = self.estimate.as_ref().ok()?;
+        let (v, se) = (e.value, e.se());
+        let margins: Vec<f64> = match self.threshold {
+            Threshold::AtMost(c) | Threshold::Below(c) => vec![c - v],
+            Threshold::AtLeast(c) | Threshold::Above(c) => vec![v - c],
+            Threshold::Within(a, b) => vec![v - a, b - v],
+        };
+        let band = INCONCLUSIVE_WITHIN_SE * se;
+        let undecided = margins.into_iter().filter(|m| m.abs() <= band);
+        let mut factor: f64 = 1.0;
+        for m in undecided {
+            if m == 0.0 {
+                return None;
+            }
+            factor = factor.max((band / m).powi(2));
+        }
+        Some(factor)
+    }
+
+    /// `quantity = value ± se unit`, as printed; an INCONCLUSIVE check adds the trials that
+    /// would decide it ([`Check::trials_to_decide`]).
     pub fn text(&self) -> String {
         match &self.estimate {
             Err(why) => format!("{}: not checkable ({why})", self.quantity),
@@ -258,8 +287,14 @@ impl Check {
                     Noise::Exact | Noise::OneRealisation => fmt_sig(e.value, 3),
                 };
                 let tail = match e.noise {
-                    Noise::OneRealisation => " (one realisation, no standard error)",
-                    _ => "",
+                    Noise::OneRealisation => " (one realisation, no standard error)".to_owned(),
+                    _ if self.verdict() == Verdict::Inconclusive => match self.trials_to_decide() {
+                        Some(f) => {
+                            format!(" (about {}× the trials would decide it at this value)", fmt_sig(f, 2))
+                        }
+                        None => " (at the threshold: no number of trials decides it)".to_owned(),
+                    },
+                    _ => String::new(),
                 };
                 format!("{} = {value}{}{tail}", self.quantity, self.unit)
             }
@@ -975,6 +1010,43 @@ mod tests {
         // Exact values: the inequality alone.
         assert_eq!(verdict(Threshold::AtMost(1.5), Ok(Estimate::exact(1.5))), Verdict::Holds);
         assert_eq!(verdict(Threshold::Below(1.5), Ok(Estimate::exact(1.5))), Verdict::DoesNotHold);
+    }
+
+    #[test]
+    fn trials_to_decide_inconclusive_checks() {
+        let c = |th, e| check("q".into(), "", th, e);
+        // 1.04 ± 0.032 against ≤ 1.05: margin 0.01, decided at se 0.005, (0.064/0.01)² = 40.96×.
+        let i17b = c(Threshold::AtMost(1.05), est(1.04, 0.032));
+        assert_eq!(i17b.verdict(), Verdict::Inconclusive);
+        let f = i17b.trials_to_decide().unwrap();
+        assert!((f - 40.96).abs() < 1e-9, "{f}");
+        // At F× the trials (se / √F) the same value is decided; just short of F it is not.
+        assert_eq!(
+            c(Threshold::AtMost(1.05), est(1.04, 0.032 / (1.001 * f).sqrt())).verdict(),
+            Verdict::Holds
+        );
+        assert_eq!(
+            c(Threshold::AtMost(1.05), est(1.04, 0.032 / (0.999 * f).sqrt())).verdict(),
+            Verdict::Inconclusive
+        );
+        // The same on the other side of the threshold, and for ≥.
+        let over = c(Threshold::AtMost(1.05), est(1.06, 0.032));
+        assert!((over.trials_to_decide().unwrap() - 40.96).abs() < 1e-9);
+        let at_least = c(Threshold::AtLeast(2.0), est(2.1, 0.1));
+        assert!((at_least.trials_to_decide().unwrap() - 4.0).abs() < 1e-12);
+        // Within: the undecided side; both undecided: the larger factor.
+        let within = c(Threshold::Within(0.8, 1.25), est(1.2, 0.05));
+        assert!((within.trials_to_decide().unwrap() - 4.0).abs() < 1e-9);
+        let both = c(Threshold::Within(0.9, 1.1), est(1.05, 0.1));
+        assert!((both.trials_to_decide().unwrap() - 16.0).abs() < 1e-9);
+        // Decided, exact or not checkable: none; exactly at the threshold: none, and said so.
+        assert_eq!(c(Threshold::AtMost(1.2), est(1.0, 0.05)).trials_to_decide(), None);
+        assert_eq!(c(Threshold::AtMost(1.2), Ok(Estimate::exact(1.0))).trials_to_decide(), None);
+        assert_eq!(c(Threshold::AtMost(1.2), Err("gone".into())).trials_to_decide(), None);
+        let at = c(Threshold::AtMost(1.05), est(1.05, 0.01));
+        assert_eq!(at.trials_to_decide(), None);
+        assert!(at.text().ends_with("(at the threshold: no number of trials decides it)"), "{}", at.text());
+        assert_eq!(i17b.text(), "q = 1.04 ± 0.032 (about 41× the trials would decide it at this value)");
     }
 
     #[test]
