@@ -22,24 +22,29 @@ use std::io::Write;
 const SEED: u64 = 2026;
 const ITERATIONS: usize = 5;
 
-fn main() {
+fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
-    let trials: usize = args.next().map_or(40, |s| s.parse().expect("TRIALS"));
-    let fixed_trials: usize = args.next().map_or(500, |s| s.parse().expect("FIXED_TRIALS"));
+    let trials: usize = args.next().map_or(Ok(40), |s| s.parse().map_err(|e| format!("TRIALS: {e}")))?;
+    let fixed_trials: usize =
+        args.next().map_or(Ok(500), |s| s.parse().map_err(|e| format!("FIXED_TRIALS: {e}")))?;
     let which: Vec<String> = args
         .next()
         .unwrap_or_else(|| "paper,peb,r0,r05,r1,rrandom,fixed".into())
         .split(',')
         .map(str::to_owned)
         .collect();
-    let first: usize = args.next().map_or(0, |s| s.parse().expect("FIRST_TRIAL"));
-    let mut csv = args.next().map(|path| {
-        let mut f = std::io::BufWriter::new(std::fs::File::create(&path).expect("ERRORS_CSV"));
-        writeln!(f, "scheme,trial,iteration,user,error_m").expect("ERRORS_CSV");
-        f
-    });
-    let sc = Scenario::table_i().with_snr(Snr::from_db(-5.0).unwrap());
-    let setup = Setup::new(sc.clone(), Partition::new(256, 8, 16).unwrap(), 5e-9).unwrap();
+    let first: usize = args.next().map_or(Ok(0), |s| s.parse().map_err(|e| format!("FIRST_TRIAL: {e}")))?;
+    let mut csv = match args.next() {
+        Some(path) => {
+            let mut f =
+                std::io::BufWriter::new(std::fs::File::create(&path).map_err(|e| format!("{path}: {e}"))?);
+            writeln!(f, "scheme,trial,iteration,user,error_m")?;
+            Some(f)
+        }
+        None => None,
+    };
+    let sc = Scenario::table_i().with_snr(Snr::from_db(-5.0)?);
+    let setup = Setup::new(sc.clone(), Partition::new(256, 8, 16)?, 5e-9)?;
     let robust = Objective::RobustMeanPeb(beamfocus::DesignBound::Conditional);
     let alt = |objective: Objective, start: AlternatingStart| AlternatingParams {
         iterations: ITERATIONS,
@@ -67,17 +72,17 @@ fn main() {
     for w in &which {
         let Some((key, name, params)) = schemes.iter().find(|s| s.0 == w) else { continue };
         let t0 = std::time::Instant::now();
-        let runs = alternating_monte_carlo(&setup, params, first..first + trials, SEED).unwrap();
-        let rmse = rmse_per_iteration(&runs).unwrap();
+        let runs = alternating_monte_carlo(&setup, params, first..first + trials, SEED)?;
+        let rmse = rmse_per_iteration(&runs)?;
         if let Some(f) = csv.as_mut() {
             for (t, run) in (first..).zip(&runs) {
                 for row in run {
                     for (k, e) in row.errors_m.iter().enumerate() {
-                        writeln!(f, "{key},{t},{},{k},{e:.9e}", row.iteration).expect("ERRORS_CSV");
+                        writeln!(f, "{key},{t},{},{k},{e:.9e}", row.iteration)?;
                     }
                 }
             }
-            f.flush().expect("ERRORS_CSV");
+            f.flush()?;
         }
         let cells: Vec<String> = rmse.iter().map(|r| format!("{r:.4e}")).collect();
         println!(
@@ -94,9 +99,9 @@ fn main() {
             ("random", Scheme::Random { seed: SEED }, Objective::Paper),
         ];
         for (name, scheme, obj) in fixed {
-            let d = build_scheme(&scheme, &setup, obj, &opts).unwrap();
+            let d = build_scheme(&scheme, &setup, obj, &opts)?;
             let mc = McParams { trials: fixed_trials, seed: SEED, ..Default::default() };
-            let s = ap_mle::montecarlo::run(&sc, &d.analog, &mc).unwrap();
+            let s = ap_mle::montecarlo::run(&sc, &d.analog, &mc)?;
             println!(
                 "{name:<8} {:<44} RMSE {:.4e} m, Conditional PEB (user mean) {:.4e} m",
                 format!("{} ({})", scheme.name(), obj.name()),
@@ -105,4 +110,5 @@ fn main() {
             );
         }
     }
+    Ok(())
 }

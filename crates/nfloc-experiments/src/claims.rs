@@ -197,6 +197,22 @@ pub enum Threshold {
     Within(f64, f64),
 }
 
+impl Threshold {
+    /// The one-sided comparisons of `v` with the threshold (an interval is two), each as
+    /// `(margin, strict)`: `margin > 0` on the claimed side, `strict` if that side excludes the
+    /// threshold itself.
+    fn sides(self, v: f64) -> impl Iterator<Item = (f64, bool)> {
+        let (first, second) = match self {
+            Threshold::AtMost(c) => ((c - v, false), None),
+            Threshold::Below(c) => ((c - v, true), None),
+            Threshold::AtLeast(c) => ((v - c, false), None),
+            Threshold::Above(c) => ((v - c, true), None),
+            Threshold::Within(a, b) => ((v - a, false), Some((b - v, false))),
+        };
+        std::iter::once(first).chain(second)
+    }
+}
+
 /// One comparison of a claim: an estimate (or why there is none) against a threshold.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Check {
@@ -238,14 +254,7 @@ impl Check {
                 Verdict::DoesNotHold
             }
         };
-        let v = e.value;
-        match self.threshold {
-            Threshold::AtMost(c) => side(c - v, false),
-            Threshold::Below(c) => side(c - v, true),
-            Threshold::AtLeast(c) => side(v - c, false),
-            Threshold::Above(c) => side(v - c, true),
-            Threshold::Within(a, b) => Verdict::all([side(v - a, false), side(b - v, false)]),
-        }
+        Verdict::all(self.threshold.sides(e.value).map(|(margin, strict)| side(margin, strict)))
     }
 
     /// For an INCONCLUSIVE check: by what factor the trials would have to grow for the rule to
@@ -257,17 +266,15 @@ impl Check {
         if self.verdict() != Verdict::Inconclusive {
             return None;
         }
+        self.decide_factor()
+    }
+
+    /// [`Check::trials_to_decide`] without the verdict test (the caller has made it).
+    fn decide_factor(&self) -> Option<f64> {
         let e = self.estimate.as_ref().ok()?;
-        let (v, se) = (e.value, e.se());
-        let margins: Vec<f64> = match self.threshold {
-            Threshold::AtMost(c) | Threshold::Below(c) => vec![c - v],
-            Threshold::AtLeast(c) | Threshold::Above(c) => vec![v - c],
-            Threshold::Within(a, b) => vec![v - a, b - v],
-        };
-        let band = INCONCLUSIVE_WITHIN_SE * se;
-        let undecided = margins.into_iter().filter(|m| m.abs() <= band);
+        let band = INCONCLUSIVE_WITHIN_SE * e.se();
         let mut factor: f64 = 1.0;
-        for m in undecided {
+        for (m, _) in self.threshold.sides(e.value).filter(|(m, _)| m.abs() <= band) {
             if m == 0.0 {
                 return None;
             }
@@ -288,7 +295,7 @@ impl Check {
                 };
                 let tail = match e.noise {
                     Noise::OneRealisation => " (one realisation, no standard error)".to_owned(),
-                    _ if self.verdict() == Verdict::Inconclusive => match self.trials_to_decide() {
+                    _ if self.verdict() == Verdict::Inconclusive => match self.decide_factor() {
                         Some(f) => {
                             format!(" (about {}× the trials would decide it at this value)", fmt_sig(f, 2))
                         }
