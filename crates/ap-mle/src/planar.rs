@@ -14,7 +14,10 @@
 //!   column term and the cross term `yz u_y u_z/d` are dropped, at most `k z_max²/(2d_min)` and
 //!   `k y_max z_max/(2d_min)` rad, docs/decisions.md). Each chain is split into row segments;
 //!   one zero-padded FFT over the column index per segment gives it on `u_y = pλ_m/(P Δ_y)`, and the
-//!   row phase `exp(jk z_q u_z)` is applied exactly on the common `u_z` grid. The statistic is
+//!   row phase `exp(jk z_q u_z)` is applied exactly on the common `u_z` grid. The exact
+//!   statistic (`N_d ≤ 16`) is a form in the segments whose row phases enter through the row
+//!   difference only: per `u_y` sample the segment pairs are summed once into `N_z` harmonics,
+//!   and each `u_z` sample costs `N_z` terms, not an `N_d × N_d` form. The statistic is
 //!   interpolated linearly in `u_y` onto a common grid and summed over the coarse subcarriers.
 //!   No dense `N × N` matrix is ever formed.
 //! - **Refinement** ([`refine_planar`]): damped Newton in `(1/d, θ, φ)` on the exact model with
@@ -39,7 +42,7 @@ use rustfft::{Fft, FftPlanner};
 
 use crate::ap::SCREEN_NEWTON;
 use crate::likelihood::Projector;
-use crate::observe::{PACKED_MAX_CHAINS, PackedHermitian};
+use crate::observe::PACKED_MAX_CHAINS;
 use crate::search::{EXACT_FORM_MAX_CHAINS, Subspace};
 use crate::{ApParams, MleError, Observation, SearchParams};
 
@@ -265,6 +268,8 @@ pub struct PlanarLikelihood {
     /// `δ_n = d_{k,n} − d`, `x = (d, θ, φ)`.
     d1: Vec<[f64; 3]>,
     d2: Vec<[f64; 6]>,
+    /// `∂_iδ_n ∂_jδ_n` per element, in the order of [`PAIRS`].
+    d11: Vec<[f64; 6]>,
     /// The six second-derivative columns `P⊥Q_m ∂²b/∂x_i∂x_j` and `R_m` times the three first.
     a2: Vec<Vec<c64>>,
     r1: Vec<Vec<c64>>,
@@ -487,6 +492,7 @@ impl PlanarLikelihood {
         let (d, (st, ct), (sp, cp)) =
             (user.range_m, user.azimuth_rad.sin_cos(), user.elevation_rad.sin_cos());
         self.d1.clear();
+        self.d11.clear();
         self.d2.clear();
         {
             let (dist, curv) = (self.geom.dist_m(), self.geom.ddist_drange_curvature());
@@ -499,6 +505,7 @@ impl PlanarLikelihood {
                 let (u_t, u_p) = (y * cp * ct, -y * sp * st + z * cp);
                 let (u_tt, u_tp) = (-y * cp * st, -y * sp * ct);
                 self.d1.push([c, g_t, g_p]);
+                self.d11.push(PAIRS.map(|(p, q)| [c, g_t, g_p][p] * [c, g_t, g_p][q]));
                 self.d2.push([
                     -c * (2.0 + c) / dn,
                     (-u_t - g_d * g_t) / dn,
@@ -538,7 +545,6 @@ impl PlanarLikelihood {
             let k = c64::new(0.0, -kw);
             let t = comb.ttd_phasors(m);
             for v in self.a2.iter_mut() {
-                v.clear();
                 v.resize(nd, c64::new(0.0, 0.0));
             }
             if m > 0 {
@@ -553,13 +559,21 @@ impl PlanarLikelihood {
                     }
                 }
             }
-            for n in 0..n_el {
-                let qb = t[n / ept] * ps[n] * self.b[n];
-                let (e1, e2) = (&self.d1[n], &self.d2[n]);
-                let i = n / per_chain;
-                for (col, &(p, q)) in PAIRS.iter().enumerate() {
-                    let w = c64::new(-kw * kw * e1[p] * e1[q], -kw * e2[col]);
-                    self.a2[col][i] += w * qb;
+            // ∂_i∂_j b = (−k² ∂_iδ ∂_jδ − jk ∂_i∂_jδ) b: per chain, the two real-weighted sums
+            // Σ ∂_iδ∂_jδ Q b and Σ ∂_i∂_jδ Q b in registers, combined once.
+            let zero = c64::new(0.0, 0.0);
+            for i in 0..nd {
+                let (mut s11, mut s2) = ([zero; 6], [zero; 6]);
+                for n in i * per_chain..(i + 1) * per_chain {
+                    let qb = t[n / ept] * ps[n] * self.b[n];
+                    let (w11, w2) = (&self.d11[n], &self.d2[n]);
+                    for col in 0..6 {
+                        s11[col] += qb * w11[col];
+                        s2[col] += qb * w2[col];
+                    }
+                }
+                for col in 0..6 {
+                    self.a2[col][i] = s11[col] * (-kw * kw) + c64::new(kw * s2[col].im, -kw * s2[col].re);
                 }
             }
             let fill = |v: &mut Vec<c64>, src: &[c64], scale: c64| {
@@ -697,10 +711,8 @@ pub struct PlanarCoarseSearch {
     segments: Vec<Segment>,
     scratch: Vec<c64>,
     buf: Vec<c64>,
-    /// The unprojected `(āᴴR_mā, āᴴā)` of every needed cell, `[coarse subcarrier][ring][cell]`,
-    /// of the observation of the current [`PlanarLocalizer::localize`] call, and its ring count.
-    cache: Vec<[f64; 2]>,
-    cache_rings: Option<usize>,
+    /// The region of the last search and which of its `[ring][u_y][u_z]` cells lie in it.
+    valid: Option<(PlanarRegion, Vec<bool>)>,
 }
 
 impl std::fmt::Debug for PlanarCoarseSearch {
@@ -771,8 +783,7 @@ impl PlanarCoarseSearch {
             segments,
             scratch,
             buf: vec![c64::new(0.0, 0.0); p],
-            cache: Vec::new(),
-            cache_rings: None,
+            valid: None,
         })
     }
 
@@ -791,32 +802,6 @@ impl PlanarCoarseSearch {
         proj: &Projector,
         region: &PlanarRegion,
         count: usize,
-    ) -> Vec<Spherical> {
-        self.cache_rings = None;
-        self.candidates_impl(ura, comb, obs, proj, region, count, false)
-    }
-
-    /// Forgets the cached unprojected forms (a new observation follows).
-    fn forget(&mut self) {
-        self.cache_rings = None;
-    }
-
-    /// [`Self::candidates`]; with `cached`, a search with no user projected out stores the
-    /// unprojected forms `(āᴴR_mā, āᴴā)` of every cell, and later searches with users projected
-    /// out (same observation and region, the caller's promise) take them from there:
-    /// with the projector's orthonormal basis `U` (`P⊥ = I − UUᴴ`), `α = Uᴴā`, `β = (R_mU)ᴴā`,
-    /// `āᴴP⊥R_mP⊥ā = āᴴR_mā − 2Re(αᴴβ) + αᴴ(UᴴR_mU)α` and `|P⊥ā|² = |ā|² − |α|²`
-    /// (2 r N_d products per cell instead of the `N_d²` form and the projection).
-    #[allow(clippy::too_many_arguments)]
-    fn candidates_impl(
-        &mut self,
-        ura: &Ura,
-        comb: &Combiner,
-        obs: &Observation,
-        proj: &Projector,
-        region: &PlanarRegion,
-        count: usize,
-        cached: bool,
     ) -> Vec<Spherical> {
         let (p, gz) = (self.p, self.gz);
         let ug = |g: usize| -1.0 + 2.0 * g as f64 / p as f64;
@@ -844,8 +829,13 @@ impl PlanarCoarseSearch {
             region.contains(s).then_some(s)
         };
         let cells = p * gz;
-        let valid: Vec<bool> =
-            (0..rings * cells).map(|i| to_sph(i / cells, (i % cells) / gz, i % gz).is_some()).collect();
+        // Which cells map into the region: the same for every search of a `localize` call.
+        if self.valid.as_ref().is_none_or(|(r, v)| r != region || v.len() != rings * cells) {
+            let v =
+                (0..rings * cells).map(|i| to_sph(i / cells, (i % cells) / gz, i % gz).is_some()).collect();
+            self.valid = Some((*region, v));
+        }
+        let valid = std::mem::take(&mut self.valid.as_mut().expect("just set").1);
         let part = comb.partition();
         let nd = part.rf_chains();
         let n = ura.elements();
@@ -858,8 +848,6 @@ impl PlanarCoarseSearch {
         let mut seg_fft = vec![c64::new(0.0, 0.0); nseg * p];
         let mut rowphase = vec![c64::new(0.0, 0.0); ura.rows() * gz];
         let mut stat = vec![0.0; cells];
-        let mut need = vec![false; cells];
-        let mut a = vec![c64::new(0.0, 0.0); nd];
         let mut interp = vec![(0usize, 0.0f64); p];
         let shift: Vec<c64> = self
             .segments
@@ -870,14 +858,13 @@ impl PlanarCoarseSearch {
                 })
             })
             .collect();
-        let store = cached && proj.rank() == 0;
-        let reuse = cached && proj.rank() > 0 && self.cache_rings == Some(rings);
-        if store {
-            self.cache.clear();
-            self.cache.resize(self.subcarriers.len() * rings * cells, [0.0; 2]);
-        }
-        let mut qn = vec![[0.0f64; 2]; cells];
-        for (mi, m) in self.subcarriers.clone().into_iter().enumerate() {
+        let mut terms = PairTerms::default();
+        let exact = nd <= EXACT_FORM_MAX_CHAINS;
+        let planes = if exact { nseg * p } else { 0 };
+        let (mut seg_re, mut seg_im) = (vec![0.0; planes], vec![0.0; planes]);
+        let mut harmonics = vec![0.0; if exact { ura.rows() * 6 * RING_BLOCK } else { 0 }];
+        let mut column = vec![0.0; 3 * RING_BLOCK];
+        for m in self.subcarriers.clone() {
             let f = comb.frequencies_hz()[m];
             let k = wavenumber(f);
             let t = comb.ttd_phasors(m);
@@ -901,92 +888,33 @@ impl PlanarCoarseSearch {
                 *it = (x.floor() as usize % p, x - x.floor());
             }
             let r_m = obs.covariance(m);
-            let exact = nd <= EXACT_FORM_MAX_CHAINS;
-            let form = exact.then(|| obs.packed(m).cloned().unwrap_or_else(|| PackedHermitian::new(r_m)));
-            let sub = (!exact).then(|| Subspace::new(r_m, proj, m, comb));
-            // For `reuse`: U, R_m U and UᴴR_mU of this subcarrier.
-            let rank = proj.rank();
-            let mut ru = vec![c64::new(0.0, 0.0); if reuse { rank * nd } else { 0 }];
-            let mut gram = vec![c64::new(0.0, 0.0); if reuse { rank * rank } else { 0 }];
-            let mut al = vec![c64::new(0.0, 0.0); rank];
-            if reuse {
-                for j in 0..rank {
-                    matvec(r_m, proj.basis_vector(m, j), &mut ru[j * nd..(j + 1) * nd]);
-                }
-                for j in 0..rank {
-                    for l in 0..rank {
-                        gram[j * rank + l] = dot(proj.basis_vector(m, j), &ru[l * nd..(l + 1) * nd]);
-                    }
-                }
+            if exact {
+                pair_terms(&self.segments, r_m, proj, m, &mut terms);
             }
+            let sub = (!exact).then(|| Subspace::new(r_m, proj, m, comb));
             for q in 0..rings {
-                need.fill(false);
-                for (g, &(i0, _)) in interp.iter().enumerate() {
-                    for gzi in 0..gz {
-                        if valid[q * cells + g * gz + gzi] {
-                            need[i0 * gz + gzi] = true;
-                            need[((i0 + 1) % p) * gz + gzi] = true;
-                        }
-                    }
-                }
-                if let Some(rp) = &form {
+                if exact {
                     // Per segment: F_s(u_p) = Σ_t z_{n0+t} e^{j2π(col0+t)p/P}.
                     for (si, s) in self.segments.iter().enumerate() {
                         self.buf.fill(c64::new(0.0, 0.0));
                         self.buf[..s.len].copy_from_slice(&z[s.n0..s.n0 + s.len]);
                         self.fft.process_with_scratch(&mut self.buf, &mut self.scratch);
                         for pp in 0..p {
-                            seg_fft[si * p + pp] = self.buf[pp] * shift[si * p + pp];
+                            let v = self.buf[pp] * shift[si * p + pp];
+                            (seg_re[si * p + pp], seg_im[si * p + pp]) = (v.re, v.im);
                         }
                     }
-                    let slot = (mi * rings + q) * cells;
-                    if reuse {
-                        let base = &self.cache[slot..slot + cells];
-                        for pp in 0..p {
-                            for g in 0..gz {
-                                let idx = pp * gz + g;
-                                if !need[idx] {
-                                    continue;
-                                }
-                                a.fill(c64::new(0.0, 0.0));
-                                for (si, s) in self.segments.iter().enumerate() {
-                                    a[s.chain] += seg_fft[si * p + pp] * rowphase[s.row * gz + g];
-                                }
-                                let (mut qv, mut nv) = (base[idx][0], base[idx][1]);
-                                for j in 0..rank {
-                                    al[j] = dot(proj.basis_vector(m, j), &a);
-                                    let beta = dot(&ru[j * nd..(j + 1) * nd], &a);
-                                    qv -= 2.0 * (al[j].conj() * beta).re;
-                                    nv -= al[j].norm_sqr();
-                                }
-                                for j in 0..rank {
-                                    for l in 0..rank {
-                                        qv += (al[j].conj() * gram[j * rank + l] * al[l]).re;
-                                    }
-                                }
-                                // Below 1e-12 of |ā|² the projected vector is rounding.
-                                stat[idx] = if nv > 1e-12 * base[idx][1] { qv / nv } else { 0.0 };
-                            }
-                        }
-                    } else {
-                        nf_channel::simd::arch().dispatch(PlanarForms {
-                            rp,
-                            segments: &self.segments,
-                            seg_fft: &seg_fft,
-                            rowphase: &rowphase,
-                            need: &need,
-                            proj,
-                            m,
-                            p,
-                            gz,
-                            a: &mut a,
-                            stat: &mut stat,
-                            qn: &mut qn,
-                        });
-                        if store {
-                            self.cache[slot..slot + cells].copy_from_slice(&qn);
-                        }
-                    }
+                    nf_channel::simd::arch().dispatch(RingForms {
+                        terms: &terms,
+                        seg_re: &seg_re,
+                        seg_im: &seg_im,
+                        p,
+                        rowphase: &rowphase,
+                        gz,
+                        harmonics: &mut harmonics,
+                        column: &mut column,
+                        stat: &mut stat,
+                    });
                 } else if let Some(sub) = &sub {
                     self.subspace_stat(sub, ura, &z, &ring, &rowphase, &shift, &mut seg_fft, &mut stat);
                 }
@@ -1002,9 +930,6 @@ impl PlanarCoarseSearch {
                     *ri *= si;
                 }
             }
-        }
-        if store && nd <= EXACT_FORM_MAX_CHAINS {
-            self.cache_rings = Some(rings);
         }
         // Local maxima over the 26 neighbours (u_y wraps around, u_z and the rings do not).
         let mut peaks: Vec<(f64, usize)> = Vec::new();
@@ -1034,6 +959,9 @@ impl PlanarCoarseSearch {
                     }
                 }
             }
+        }
+        if let Some((_, v)) = self.valid.as_mut() {
+            *v = valid;
         }
         peaks.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
         peaks
@@ -1115,45 +1043,158 @@ impl PlanarCoarseSearch {
     }
 }
 
-/// The exact coarse statistic `āᴴRā/āᴴā` at every needed `(u_y, u_z)` sample, with
-/// `ā_i = Σ_{s ∈ i} F_s(u_y) e^{jk z_s u_z}` and one projection pass, compiled for the
-/// instruction set of `nf_channel::simd::arch()`.
-struct PlanarForms<'a> {
-    rp: &'a PackedHermitian,
-    segments: &'a [Segment],
-    seg_fft: &'a [c64],
-    rowphase: &'a [c64],
-    need: &'a [bool],
-    proj: &'a Projector,
-    m: usize,
-    p: usize,
-    gz: usize,
-    a: &'a mut [c64],
-    stat: &'a mut [f64],
-    /// `(āᴴR_mā, āᴴā)` of every needed cell, after the projection.
-    qn: &'a mut [[f64; 2]],
+/// One segment pair `(s, t)` of the exact coarse forms, with the row of `t` at or after the row
+/// of `s` (`delta`: the row difference; a same-row pair with `t < s` is folded into `(t, s)`):
+/// the weights `R'_{ij}` and `N'_{ij}` of their chains `i`, `j`, each times 2 when folded.
+#[derive(Debug, Clone, Copy)]
+struct PairTerm {
+    s: usize,
+    t: usize,
+    delta: usize,
+    r: c64,
+    n: c64,
 }
 
-impl pulp::WithSimd for PlanarForms<'_> {
+/// The pair terms of one subcarrier (see [`pair_terms`]).
+#[derive(Debug, Default)]
+struct PairTerms {
+    /// Every pair, with `R'` and, when `projected`, `N'`.
+    pairs: Vec<PairTerm>,
+    /// The pairs within one chain, with the unprojected norm's weight (1, or 2 when folded).
+    chain: Vec<PairTerm>,
+    /// Whether a user is projected out (`N' ≠ I`).
+    projected: bool,
+}
+
+/// The pair terms of subcarrier `m`: `R' = P⊥R_mP⊥` and `N' = P⊥` (dense `N_d × N_d`, with
+/// `P⊥ = I − UUᴴ` from the projector's orthonormal basis; `R' = R_m`, `N' = I` with no user
+/// projected out).
+fn pair_terms(segments: &[Segment], r_m: &Mat<c64>, proj: &Projector, m: usize, out: &mut PairTerms) {
+    let nd = r_m.nrows();
+    let mut perp = Mat::<c64>::identity(nd, nd);
+    for b in 0..proj.rank() {
+        let u = proj.basis_vector(m, b);
+        for j in 0..nd {
+            for i in 0..nd {
+                perp[(i, j)] -= u[i] * u[j].conj();
+            }
+        }
+    }
+    out.projected = proj.rank() > 0;
+    let rp = if out.projected { &perp * r_m * &perp } else { r_m.clone() };
+    out.pairs.clear();
+    out.chain.clear();
+    for (si, s) in segments.iter().enumerate() {
+        for (ti, t) in segments.iter().enumerate() {
+            if t.row < s.row || (t.row == s.row && ti < si) {
+                continue;
+            }
+            let fold = if t.row == s.row && ti > si { 2.0 } else { 1.0 };
+            let (i, j, delta) = (s.chain, t.chain, t.row - s.row);
+            out.pairs.push(PairTerm { s: si, t: ti, delta, r: rp[(i, j)] * fold, n: perp[(i, j)] * fold });
+            if i == j {
+                let one = c64::new(fold, 0.0);
+                out.chain.push(PairTerm { s: si, t: ti, delta, r: one, n: one });
+            }
+        }
+    }
+}
+
+/// The exact coarse statistic `āᴴR'ā / āᴴN'ā` of one ring at every `(u_y, u_z)` sample,
+/// `ā_i = Σ_{s ∈ i} F_s(u_y) e^{jk z_s u_z}` (docs/model.md §10; `seg_re`, `seg_im` are
+/// `[segment][u_y sample]`, `stat` is `[u_y sample][u_z sample]`). The row phase of a segment
+/// pair depends on its row difference `Δ` only, so per `u_y` sample the pair products are summed
+/// once into harmonics `c_Δ = Σ_{Δ(s,t) = Δ} conj(F_s)F_t w_st`, and each `u_z` sample costs
+/// `N_z` terms: `āᴴWā = Re c_0 + 2 Re Σ_{Δ ≥ 1} c_Δ e^{jkΔ Δ_z u_z}` (instead of an `N_d × N_d`
+/// form per cell). A cell whose projected norm is below `1e-12` of its unprojected one lies in
+/// the span of the users projected out, up to rounding: its statistic is 0. Compiled for the
+/// instruction set of `nf_channel::simd::arch()`; every lane sums in the scalar order, so the
+/// bits do not depend on it.
+struct RingForms<'a> {
+    terms: &'a PairTerms,
+    seg_re: &'a [f64],
+    seg_im: &'a [f64],
+    /// `u_y` samples per segment row of `seg_re`, `seg_im`.
+    p: usize,
+    rowphase: &'a [c64],
+    gz: usize,
+    /// `[Δ][q re, q im, n re, n im, n₀ re, n₀ im][u_y sample of a block]` (`N_z × 6 ×`
+    /// [`RING_BLOCK`]).
+    harmonics: &'a mut [f64],
+    /// One `u_z` sample's `q`, `n` and `n₀` over a block (`3 ×` [`RING_BLOCK`]).
+    column: &'a mut [f64],
+    stat: &'a mut [f64],
+}
+
+/// The `u_y` samples [`RingForms`] treats at once: its harmonics of a block
+/// (`N_z × 6 × RING_BLOCK` numbers, 24 KiB at `N_z = 8`) stay in the first-level cache while
+/// every pair term streams over them.
+const RING_BLOCK: usize = 64;
+
+/// `harmonics[Δ][k, k + 1][·] += conj(F_s)F_t·w` over the `u_y` samples `lo..lo + len` (row
+/// length `p` in `seg_re`, `seg_im`; `RING_BLOCK` in `harmonics`), inlined into [`RingForms`] so
+/// that it is compiled for its instruction set.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn accumulate(
+    harmonics: &mut [f64],
+    (seg_re, seg_im): (&[f64], &[f64]),
+    (p, lo, len): (usize, usize, usize),
+    t: &PairTerm,
+    k: usize,
+    w: c64,
+) {
+    let (s0, t0) = (t.s * p + lo, t.t * p + lo);
+    let (ar, ai) = (&seg_re[s0..s0 + len], &seg_im[s0..s0 + len]);
+    let (br, bi) = (&seg_re[t0..t0 + len], &seg_im[t0..t0 + len]);
+    let h0 = (t.delta * 6 + k) * RING_BLOCK;
+    let (hr, hi) = harmonics[h0..h0 + 2 * RING_BLOCK].split_at_mut(RING_BLOCK);
+    for (((((hr, hi), &ar), &ai), &br), &bi) in hr.iter_mut().zip(hi).zip(ar).zip(ai).zip(br).zip(bi) {
+        let (xr, xi) = (ar * br + ai * bi, ar * bi - ai * br);
+        *hr += xr * w.re - xi * w.im;
+        *hi += xr * w.im + xi * w.re;
+    }
+}
+
+impl pulp::WithSimd for RingForms<'_> {
     type Output = ();
 
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, simd: S) {
-        let PlanarForms { rp, segments, seg_fft, rowphase, need, proj, m, p, gz, a, stat, qn } = self;
-        for pp in 0..p {
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let RingForms { terms, seg_re, seg_im, p, rowphase, gz, harmonics, column, stat } = self;
+        let rows = harmonics.len() / (6 * RING_BLOCK);
+        let norm = if terms.projected { 2 } else { 4 };
+        let at = |d: usize, k: usize| (d * 6 + k) * RING_BLOCK;
+        let (qc, rest) = column.split_at_mut(RING_BLOCK);
+        let (nc, n0c) = rest.split_at_mut(RING_BLOCK);
+        for lo in (0..p).step_by(RING_BLOCK) {
+            let len = RING_BLOCK.min(p - lo);
+            harmonics.fill(0.0);
+            for t in &terms.pairs {
+                accumulate(harmonics, (seg_re, seg_im), (p, lo, len), t, 0, t.r);
+                if terms.projected {
+                    accumulate(harmonics, (seg_re, seg_im), (p, lo, len), t, 2, t.n);
+                }
+            }
+            for t in &terms.chain {
+                accumulate(harmonics, (seg_re, seg_im), (p, lo, len), t, 4, t.r);
+            }
             for g in 0..gz {
-                let idx = pp * gz + g;
-                if !need[idx] {
-                    continue;
+                for (col, k) in [(&mut *qc, 0), (&mut *nc, norm), (&mut *n0c, 4)] {
+                    col.copy_from_slice(&harmonics[at(0, k)..at(0, k) + RING_BLOCK]);
+                    for d in 1..rows {
+                        let e = rowphase[d * gz + g];
+                        let hr = &harmonics[at(d, k)..at(d, k) + RING_BLOCK];
+                        let hi = &harmonics[at(d, k + 1)..at(d, k + 1) + RING_BLOCK];
+                        for ((o, &hr), &hi) in col.iter_mut().zip(hr).zip(hi) {
+                            *o += 2.0 * (hr * e.re - hi * e.im);
+                        }
+                    }
                 }
-                a.fill(c64::new(0.0, 0.0));
-                for (si, s) in segments.iter().enumerate() {
-                    a[s.chain] += seg_fft[si * p + pp] * rowphase[s.row * gz + g];
+                let cells = qc.iter().zip(nc.iter()).zip(n0c.iter()).take(len).enumerate();
+                for (j, ((&q, &n), &n0)) in cells {
+                    stat[(lo + j) * gz + g] = if n > 1e-12 * n0 { q / n } else { 0.0 };
                 }
-                proj.apply_once(m, a);
-                let (q, n) = rp.form_and_norm(simd, a);
-                qn[idx] = [q, n];
-                stat[idx] = if n > 0.0 { q / n } else { 0.0 };
             }
         }
     }
@@ -1418,9 +1459,8 @@ impl PlanarLocalizer {
     ) -> Vec<Spherical> {
         let count = self.params.search.candidates_for(comb, proj.rank());
         // Re-rank the coarse peaks by the exact likelihood (one evaluation each) and keep the
-        // best `count` for the Newton screening (docs/decisions.md, "Planar coarse stage").
-        let peaks =
-            self.coarse.candidates_impl(ura, comb, obs, proj, region, count.max(RERANKED_PEAKS), true);
+        // best `count` for the Newton screening (docs/decisions.md, "Planar Algorithm 1").
+        let peaks = self.coarse.candidates(ura, comb, obs, proj, region, count.max(RERANKED_PEAKS));
         let values = self.ev.values(ura, comb, obs, &peaks, proj);
         let mut cands: Vec<(f64, Spherical)> = values.into_iter().zip(peaks).collect();
         cands.sort_by(|a, b| b.0.total_cmp(&a.0));
@@ -1524,8 +1564,8 @@ impl PlanarLocalizer {
                     );
                     if sweeps == 1 {
                         // The first sweep maximises over user k globally (docs/decisions.md,
-                        // "Planar AP sweeps"): the search of the initialisation, now with every
-                        // other user projected out, against the local refinement.
+                        // "Planar Algorithm 1, faster still"): the search of the initialisation,
+                        // now with every other user projected out, against the local refinement.
                         let g = self.search_one(ura, comb, obs, &proj, region);
                         let v = self.ev.value(ura, comb, obs, g, &proj);
                         if v > r.value {
@@ -1575,7 +1615,6 @@ impl PlanarLocalizer {
             });
         }
         region.validate()?;
-        self.coarse.forget();
         // Several starts for the first user when K ≥ 2 (docs/decisions.md, "Planar Algorithm 1"):
         // Algorithm 1 from each, the largest final J(η) wins.
         let starts = if k_users > 1 {
@@ -1612,29 +1651,82 @@ impl PlanarLocalizer {
 mod tests {
     use super::*;
     use hybrid_array::{AnalogConfig, Partition};
-    use nf_channel::{Snr, trial_rng};
+    use nf_channel::trial_rng;
 
-    /// A search with a user projected out gives the same coarse maxima (the same grid points,
-    /// in the same order) from the cached unprojected forms as from the projected forms: the two
-    /// differ by rounding only (`āᴴP⊥RP⊥ā` expanded), far below the gaps between maxima.
+    /// The harmonic sums of [`RingForms`] equal the direct statistic `|P⊥ā|⁻²(P⊥ā)ᴴR(P⊥ā)`
+    /// with `ā_i = Σ_{s∈i} F_s ρ_{row s}` assembled per cell and projected by
+    /// [`Projector::apply`], for chains of half a row (two segments per row) and of two rows
+    /// (a chain spans rows), with and without a user projected out, over 72 `u_y` samples (a
+    /// full [`RING_BLOCK`] and a partial one). Tolerance 1e-10 relative on
+    /// the cells whose projected norm is at least 1e-3 of the unprojected one: the two
+    /// evaluations differ by the rounding of `N_seg²` products (≈ 1e-15 each) amplified by at
+    /// most 1e3 through the cancellation of the projection.
     #[test]
-    fn cached_projected_coarse_map_equals_the_direct_one() {
+    fn ring_forms_equal_the_direct_projected_form() {
         let ura = Ura::new(16, 4, 5e-4, 5e-4).unwrap();
         let band = Band::new(300e9, 30e9, 4).unwrap();
-        let users = vec![Spherical::new(0.6, 0.4, 0.15), Spherical::new(0.8, -0.3, -0.2)];
-        let sc = PlanarScenario::new(ura, band, users.clone(), 64, Snr::from_db(20.0).unwrap()).unwrap();
-        let part = Partition::new(64, 8, 2).unwrap();
-        let q = Combiner::new(&AnalogConfig::unit(part, 5e-9).unwrap(), sc.band());
-        let obs = synthesize_planar(&sc, &q, &mut trial_rng(9, 0));
-        let region = PlanarRegion::default_for(sc.ura(), sc.band());
-        let mut cs = PlanarCoarseSearch::new(sc.ura(), &q, &SearchParams::default()).unwrap();
-        let proj = planar_projector(sc.ura(), &q, &users[..1]).unwrap();
-        let direct = cs.candidates(sc.ura(), &q, &obs, &proj, &region, 20);
-        let first = cs.candidates_impl(sc.ura(), &q, &obs, &Projector::identity(8), &region, 20, true);
-        assert!(cs.cache_rings.is_some());
-        let cached = cs.candidates_impl(sc.ura(), &q, &obs, &proj, &region, 20, true);
-        assert!(direct.len() >= 5, "{} maxima", direct.len());
-        assert_eq!(direct, cached);
-        assert_ne!(first, cached, "the projection must change the map");
+        let users = vec![Spherical::new(0.6, 0.4, 0.15)];
+        let mut rng = trial_rng(3, 0);
+        for (nd, nt) in [(8usize, 2usize), (2, 4)] {
+            let part = Partition::new(64, nd, nt).unwrap();
+            let q = Combiner::new(&AnalogConfig::unit(part, 5e-9).unwrap(), &band);
+            let cs = PlanarCoarseSearch::new(&ura, &q, &SearchParams::default()).unwrap();
+            let (p, gz, rows, nseg) = (72usize, 5usize, ura.rows(), cs.segments.len());
+            let seg_fft: Vec<c64> = (0..nseg * p).map(|_| complex_gaussian(&mut rng, 1.0)).collect();
+            let theta: Vec<f64> = (0..gz).map(|_| 3.0 * complex_gaussian(&mut rng, 1.0).re).collect();
+            let mut rowphase = vec![c64::new(0.0, 0.0); rows * gz];
+            for r in 0..rows {
+                for g in 0..gz {
+                    rowphase[r * gz + g] = c64::from_polar(1.0, theta[g] * r as f64);
+                }
+            }
+            let x = Mat::<c64>::from_fn(nd, 3 * nd, |_, _| complex_gaussian(&mut rng, 1.0));
+            let r_m = &x * x.adjoint();
+            for proj in [Projector::identity(nd), planar_projector(&ura, &q, &users).unwrap()] {
+                let mut terms = PairTerms::default();
+                pair_terms(&cs.segments, &r_m, &proj, 1, &mut terms);
+                let seg_re: Vec<f64> = seg_fft.iter().map(|v| v.re).collect();
+                let seg_im: Vec<f64> = seg_fft.iter().map(|v| v.im).collect();
+                let mut stat = vec![f64::NAN; p * gz];
+                let (mut harmonics, mut column) =
+                    (vec![0.0; rows * 6 * RING_BLOCK], vec![0.0; 3 * RING_BLOCK]);
+                nf_channel::simd::arch().dispatch(RingForms {
+                    terms: &terms,
+                    seg_re: &seg_re,
+                    seg_im: &seg_im,
+                    p,
+                    rowphase: &rowphase,
+                    gz,
+                    harmonics: &mut harmonics,
+                    column: &mut column,
+                    stat: &mut stat,
+                });
+                let mut checked = 0;
+                for pp in 0..p {
+                    for g in 0..gz {
+                        let mut a = vec![c64::new(0.0, 0.0); nd];
+                        for (si, s) in cs.segments.iter().enumerate() {
+                            a[s.chain] += seg_fft[si * p + pp] * rowphase[s.row * gz + g];
+                        }
+                        let n0: f64 = a.iter().map(|v| v.norm_sqr()).sum();
+                        proj.apply(1, &mut a);
+                        let n: f64 = a.iter().map(|v| v.norm_sqr()).sum();
+                        let mut ra = vec![c64::new(0.0, 0.0); nd];
+                        matvec(&r_m, &a, &mut ra);
+                        let direct = dot(&a, &ra).re / n;
+                        if n >= 1e-3 * n0 {
+                            let got = stat[pp * gz + g];
+                            assert!(
+                                (got - direct).abs() <= 1e-10 * direct,
+                                "nd {nd} rank {}: {got} vs {direct}",
+                                proj.rank()
+                            );
+                            checked += 1;
+                        }
+                    }
+                }
+                assert!(checked >= p * gz * 9 / 10, "{checked} of {} cells checked", p * gz);
+            }
+        }
     }
 }

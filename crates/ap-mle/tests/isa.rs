@@ -2,7 +2,8 @@
 //! ap-mle and of the estimator built on them: the packed quadratic forms of the per-user
 //! likelihood (`UserLikelihood::value`, `N_d ≤ 16`), the coarse stage's exact statistics
 //! (`CoarseSearch::candidates`) and Algorithm 1 end to end (`Localizer::localize`, which also
-//! runs the distance, derivative and combined-steering kernels). Each is run through every
+//! runs the distance, derivative and combined-steering kernels), and the planar coarse stage and
+//! planar Algorithm 1 (`ap_mle::planar`). Each is run through every
 //! instruction set this CPU has (`nf_channel::simd::with_isa`) and must give exactly the bits of
 //! pulp's scalar fallback. Chain counts `N_d` cover one, two and four vectors of 4 and 8 lanes
 //! (the vectorised forms) and the others (the scalar loop), and `N_d > 16` (the subspace path).
@@ -148,6 +149,54 @@ fn algorithm_1_is_bit_identical_across_instruction_sets() {
             for &isa in &isas {
                 assert_eq!(run(isa), scalar, "N_d = {nd}, trial {trial}: {} differs from scalar", isa.name());
             }
+        }
+    }
+}
+
+/// The planar coarse stage (its harmonic forms, `N_d ≤ 16`) and the planar Algorithm 1 end to end
+/// give the scalar bits on every instruction set: 16 × 4 elements, chains of half a row
+/// (`N_d = 8`) and of two rows (`N_d = 2`, a chain spanning rows), with and without a user
+/// projected out, and `K = 2` through `PlanarLocalizer::localize` at `N_d = 8`.
+#[test]
+fn planar_search_is_bit_identical_across_instruction_sets() {
+    use ap_mle::planar::{
+        PlanarCoarseSearch, PlanarLocalizer, PlanarRegion, planar_projector, synthesize_planar,
+    };
+    use nf_channel::{PlanarScenario, Spherical, Ura};
+    let isas = vector_isas();
+    let ura = Ura::new(16, 4, 5e-4, 5e-4).unwrap();
+    let band = Band::new(300e9, 30e9, 4).unwrap();
+    let users = vec![Spherical::new(0.6, 0.4, 0.15), Spherical::new(0.8, -0.3, -0.2)];
+    let sc = PlanarScenario::new(ura, band, users.clone(), 64, Snr::from_db(20.0).unwrap()).unwrap();
+    let region = PlanarRegion::default_for(sc.ura(), sc.band());
+    let bits = |s: &[Spherical]| -> Vec<[u64; 3]> {
+        s.iter().map(|p| [p.range_m.to_bits(), p.azimuth_rad.to_bits(), p.elevation_rad.to_bits()]).collect()
+    };
+    for (nd, nt) in [(8, 2), (2, 4)] {
+        let part = Partition::new(64, nd, nt).unwrap();
+        let comb = Combiner::new(&AnalogConfig::unit(part, 5e-9).unwrap(), sc.band());
+        let obs = synthesize_planar(&sc, &comb, &mut trial_rng(9, nd as u64));
+        let projs = [Projector::identity(nd), planar_projector(sc.ura(), &comb, &users[..1]).unwrap()];
+        let run = |isa| {
+            on(isa, || {
+                let mut cs = PlanarCoarseSearch::new(sc.ura(), &comb, &SearchParams::default()).unwrap();
+                let mut out: Vec<[u64; 3]> = projs
+                    .iter()
+                    .flat_map(|p| bits(&cs.candidates(sc.ura(), &comb, &obs, p, &region, 32)))
+                    .collect();
+                if nd > 2 {
+                    let mut loc = PlanarLocalizer::new(sc.ura(), &comb, ApParams::default()).unwrap();
+                    let (est, info) = loc.localize(sc.ura(), &comb, &obs, 2, &region).unwrap();
+                    out.extend(bits(&est));
+                    out.push([info.log_likelihood.to_bits(), info.sweeps as u64, u64::from(info.converged)]);
+                }
+                out
+            })
+        };
+        let scalar = run(Isa::Scalar);
+        assert!(scalar.len() >= 20, "N_d = {nd}: {} candidates", scalar.len());
+        for &isa in &isas {
+            assert_eq!(run(isa), scalar, "N_d = {nd}: {} differs from scalar", isa.name());
         }
     }
 }

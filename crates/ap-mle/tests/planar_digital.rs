@@ -83,24 +83,46 @@ fn snapshot_form_equals_the_covariance_form() {
 }
 
 /// Algorithm 1 from the snapshot form against the covariance form on seeded trials: the same
-/// objective up to rounding, so the converged estimates differ within the stopping slack. The
-/// bound is twice the stopping tolerances (2e-8 relative in range, 2e-9 rad), as for the linear
-/// fully digital refinement (docs/decisions.md entry 68).
+/// objective up to rounding, so the converged estimates have the same `J(η)` (to 1e-13
+/// relative) and differ within the stopping slack or within what rounding leaves undetermined,
+/// whichever is larger. The stopping slack is twice the stopping tolerances (2e-8 relative in
+/// range, 2e-9 rad), as for the linear fully digital refinement (docs/decisions.md entry 68).
+/// The rounding limit matters in range here: this 8 mm × 2 mm aperture at 0.6 m has a per-user
+/// curvature `|∂²f/∂d²|` of a few hundredths of `f` per m², so rounding of `f` at `ε = 1e-15`
+/// relative (a few ulps of its sums) leaves the maximiser undetermined over
+/// `√(2εf/|∂²f/∂d²|)`, 2.4e-7 to 3.8e-7 m at these estimates (4e-7 to 5e-7 relative, 20 times
+/// the slack): two Newton paths of equal merit may stop anywhere in it (measured: 8.7e-8 m).
+/// The bound per coordinate is the slack plus 4 such widths, each from the analytic Hessian at
+/// the estimate.
 #[test]
 fn snapshot_form_moves_estimates_within_the_stopping_slack() {
     let (sc, q) = scenario(25.0);
     let region = PlanarRegion::default_for(sc.ura(), sc.band());
     let mut loc = PlanarLocalizer::new(sc.ura(), &q, ApParams::default()).unwrap();
-    let (mut worst_d, mut worst_a) = (0.0f64, 0.0f64);
+    let mut ev = PlanarLikelihood::new();
+    let mut worst: f64 = 0.0;
     for t in 0..3 {
         let y = synthesize_planar_snapshots(&sc, &q, &mut trial_rng(11, t));
-        let (a, _) = loc.localize(sc.ura(), &q, &Observation::from_snapshots(&y), 2, &region).unwrap();
-        let (b, _) =
+        let cov = Observation::from_snapshots(&y);
+        let (a, ia) = loc.localize(sc.ura(), &q, &cov, 2, &region).unwrap();
+        let (b, ib) =
             loc.localize(sc.ura(), &q, &Observation::from_snapshots_keeping(&y), 2, &region).unwrap();
-        for (a, b) in a.iter().zip(&b) {
-            worst_d = worst_d.max((a.range_m - b.range_m).abs() / a.range_m);
-            worst_a = worst_a
-                .max((a.azimuth_rad - b.azimuth_rad).abs().max((a.elevation_rad - b.elevation_rad).abs()));
+        let dj = (ia.log_likelihood - ib.log_likelihood).abs() / ia.log_likelihood.abs();
+        assert!(dj <= 1e-13, "trial {t}: J differs by {dj:e} relative");
+        for k in 0..2 {
+            let others: Vec<Spherical> =
+                a.iter().enumerate().filter(|(j, _)| *j != k).map(|(_, p)| *p).collect();
+            let proj = planar_projector(sc.ura(), &q, &others).unwrap();
+            let (f, _, h) = ev.value_grad_hess(sc.ura(), &q, &cov, a[k], &proj);
+            let width = |i: usize| (2.0 * 1e-15 * f / h[i][i].abs()).sqrt();
+            let (ea, eb) = (a[k], b[k]);
+            let moved = [
+                (ea.range_m - eb.range_m).abs() / (2e-8 * ea.range_m + 4.0 * width(0)),
+                (ea.azimuth_rad - eb.azimuth_rad).abs() / (2e-9 + 4.0 * width(1)),
+                (ea.elevation_rad - eb.elevation_rad).abs() / (2e-9 + 4.0 * width(2)),
+            ];
+            println!("trial {t}, user {k}: moved {moved:.3?} of the bound (range width {:.2e} m)", width(0));
+            worst = moved.iter().fold(worst, |w, &v| w.max(v));
         }
         // The estimates are the users (not two equal wrong points): within 0.1 m, a gross-error
         // check (the range spread of this 8 mm × 2 mm aperture at 0.6 m is centimetres).
@@ -108,6 +130,5 @@ fn snapshot_form_moves_estimates_within_the_stopping_slack() {
             assert!(e.to_cartesian().distance_m(u.to_cartesian()) < 0.1, "trial {t}: {e:?} vs {u:?}");
         }
     }
-    println!("largest change: {worst_d:.3e} relative in range, {worst_a:.3e} rad");
-    assert!(worst_d <= 2e-8 && worst_a <= 2e-9, "{worst_d:e}, {worst_a:e}");
+    assert!(worst <= 1.0, "an estimate moved {worst:.3} of its bound");
 }

@@ -291,6 +291,54 @@ pub fn planar_element_distance_excess_m(user: Spherical, y: f64, z: f64, dist_m:
     excess_numerator(d, y, z, z == 0.0, cs, sp) / (dist_m + d)
 }
 
+/// The distance loop of [`PlanarGeometry`] (`d_{k,n}` and `d_{k,n} − d`, row by row) as a pulp
+/// operation, compiled for the run-time-selected instruction set: the series branch's fused
+/// multiply-adds are instructions there, not calls to the library `fma`, with the same bits
+/// (both round once).
+struct PlanarDistances<'a> {
+    d: f64,
+    cs: f64,
+    cc: f64,
+    sp: f64,
+    per_row: usize,
+    spacing: (f64, f64),
+    series: bool,
+    dist: &'a mut [f64],
+    excess: &'a mut [f64],
+}
+
+impl pulp::WithSimd for PlanarDistances<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let PlanarDistances { d, cs, cc, sp, per_row, spacing: (dy, dz), series, dist, excess } = self;
+        let inv_d = 1.0 / d;
+        let rows = dist.chunks_mut(per_row).zip(excess.chunks_mut(per_row));
+        for (q, (dist, excess)) in rows.enumerate() {
+            let z = q as f64 * dz;
+            for (p, (dn, en)) in dist.iter_mut().zip(excess.iter_mut()).enumerate() {
+                let y = p as f64 * dy;
+                let x = excess_numerator(d, y, z, q == 0, cs, sp);
+                if series {
+                    let u = x * inv_d * inv_d;
+                    let mut g: f64 = crate::steering::SQRT1P_SERIES[12];
+                    for &ck in crate::steering::SQRT1P_SERIES[..12].iter().rev() {
+                        g = g.mul_add(u, ck);
+                    }
+                    let e = x * inv_d * g;
+                    (*dn, *en) = (d + e, e);
+                } else {
+                    let un = if q == 0 { y * cs } else { y * cs + z * sp };
+                    let (am, b, t1, t2) = (d - un, y * cc, y * sp - z * cs, z * cc);
+                    let v = (am * am + (b * b + (t1 * t1 + t2 * t2))).sqrt();
+                    (*dn, *en) = (v, x / (v + d));
+                }
+            }
+        }
+    }
+}
+
 /// Per-element geometry of one user seen from a [`Ura`] (docs/model.md §10), held as two
 /// [`UserGeometry`] views that share the distances: [`PlanarGeometry::azimuth_view`] carries
 /// `∂d_{k,n}/∂d`, its curvature part and `∂d_{k,n}/∂θ`; [`PlanarGeometry::elevation_view`]
@@ -333,27 +381,17 @@ impl PlanarGeometry {
         // aperture bounding |ρ² − 2du| ≤ D(D + 2d); the same switch, so rows = 1 takes the same
         // branch as the linear kernel.
         let series = aperture * (aperture + 2.0 * d) <= d * d / 16.0 && i32::try_from(n).is_ok();
-        let inv_d = 1.0 / d;
-        for i in 0..n {
-            let (p, q) = (i % ny, i / ny);
-            let (y, z) = (p as f64 * dy, q as f64 * dz);
-            let x = excess_numerator(d, y, z, q == 0, cs, sp);
-            if series {
-                let u = x * inv_d * inv_d;
-                let mut g: f64 = crate::steering::SQRT1P_SERIES[12];
-                for &ck in crate::steering::SQRT1P_SERIES[..12].iter().rev() {
-                    g = g.mul_add(u, ck);
-                }
-                let e = x * inv_d * g;
-                (a.dist_m[i], a.excess_m[i]) = (d + e, e);
-            } else {
-                let un = if q == 0 { y * cs } else { y * cs + z * sp };
-                let (am, b, t1, t2) = (d - un, y * cc, y * sp - z * cs, z * cc);
-                let v = (am * am + (b * b + (t1 * t1 + t2 * t2))).sqrt();
-                a.dist_m[i] = v;
-                a.excess_m[i] = x / (v + d);
-            }
-        }
+        crate::simd::arch().dispatch(PlanarDistances {
+            d,
+            cs,
+            cc,
+            sp,
+            per_row: ny,
+            spacing: (dy, dz),
+            series,
+            dist: &mut a.dist_m,
+            excess: &mut a.excess_m,
+        });
         let el = &mut self.elevation;
         el.resize_buffers(n, derivatives);
         if derivatives {
