@@ -38,6 +38,7 @@ use nf_channel::signal::complex_gaussian;
 use nf_channel::steering::{common_phase, path_gain, wavenumber};
 use nf_channel::{Band, Pilots, PlanarGeometry, PlanarScenario, SPEED_OF_LIGHT_M_PER_S, Spherical, Ura};
 use rand::Rng;
+use rayon::prelude::*;
 use rustfft::{Fft, FftPlanner};
 
 use crate::ap::SCREEN_NEWTON;
@@ -709,10 +710,15 @@ pub struct PlanarCoarseSearch {
     subcarriers: Vec<usize>,
     dc: f64,
     segments: Vec<Segment>,
-    scratch: Vec<c64>,
-    buf: Vec<c64>,
     /// The region of the last search and which of its `[ring][u_y][u_z]` cells lie in it.
     valid: Option<(PlanarRegion, Vec<bool>)>,
+}
+
+/// The rings of one search and the segments' FFT shifts `e^{j2π col0 p/P}` (`[segment][u_y]`).
+struct RingGrid<'a> {
+    rings: usize,
+    dc: f64,
+    shift: &'a [c64],
 }
 
 impl std::fmt::Debug for PlanarCoarseSearch {
@@ -773,18 +779,7 @@ impl PlanarCoarseSearch {
                 n += len;
             }
         }
-        let scratch = vec![c64::new(0.0, 0.0); fft.get_inplace_scratch_len()];
-        Ok(Self {
-            fft,
-            p,
-            gz,
-            subcarriers,
-            dc,
-            segments,
-            scratch,
-            buf: vec![c64::new(0.0, 0.0); p],
-            valid: None,
-        })
+        Ok(Self { fft, p, gz, subcarriers, dc, segments, valid: None })
     }
 
     /// Number of `u_z` samples of the common grid.
@@ -836,19 +831,6 @@ impl PlanarCoarseSearch {
             self.valid = Some((*region, v));
         }
         let valid = std::mem::take(&mut self.valid.as_mut().expect("just set").1);
-        let part = comb.partition();
-        let nd = part.rf_chains();
-        let n = ura.elements();
-        let (ny, dy, dz) = (ura.per_row(), ura.spacing_y_m(), ura.spacing_z_m());
-        let nseg = self.segments.len();
-        let mut map = vec![0.0; rings * cells];
-        let mut z = vec![c64::new(0.0, 0.0); n];
-        let mut ring = vec![c64::new(0.0, 0.0); n];
-        let mut step = vec![c64::new(0.0, 0.0); n];
-        let mut seg_fft = vec![c64::new(0.0, 0.0); nseg * p];
-        let mut rowphase = vec![c64::new(0.0, 0.0); ura.rows() * gz];
-        let mut stat = vec![0.0; cells];
-        let mut interp = vec![(0usize, 0.0f64); p];
         let shift: Vec<c64> = self
             .segments
             .iter()
@@ -858,77 +840,18 @@ impl PlanarCoarseSearch {
                 })
             })
             .collect();
-        let mut terms = PairTerms::default();
-        let exact = nd <= EXACT_FORM_MAX_CHAINS;
-        let planes = if exact { nseg * p } else { 0 };
-        let (mut seg_re, mut seg_im) = (vec![0.0; planes], vec![0.0; planes]);
-        let mut harmonics = vec![0.0; if exact { ura.rows() * 6 * RING_BLOCK } else { 0 }];
-        let mut column = vec![0.0; 3 * RING_BLOCK];
-        for m in self.subcarriers.clone() {
-            let f = comb.frequencies_hz()[m];
-            let k = wavenumber(f);
-            let t = comb.ttd_phasors(m);
-            let ps = comb.phase_shifters();
-            for i in 0..n {
-                let (y, zz) = ((i % ny) as f64 * dy, (i / ny) as f64 * dz);
-                let (s, c) = (k * (y * y + zz * zz) * dc).sin_cos();
-                step[i] = c64::new(c, -s);
-                let (s0, c0) = (0.5 * k * (y * y + zz * zz) * dc).sin_cos();
-                ring[i] = c64::new(c0, -s0);
-                z[i] = t[i / part.elements_per_ttd()] * ps[i] * ring[i];
-            }
-            for q in 0..ura.rows() {
-                for g in 0..gz {
-                    rowphase[q * gz + g] = c64::from_polar(1.0, k * q as f64 * dz * uz(g));
-                }
-            }
-            let du = SPEED_OF_LIGHT_M_PER_S / f / dy / p as f64;
-            for (g, it) in interp.iter_mut().enumerate() {
-                let x = (ug(g) / du).rem_euclid(p as f64);
-                *it = (x.floor() as usize % p, x - x.floor());
-            }
-            let r_m = obs.covariance(m);
-            if exact {
-                pair_terms(&self.segments, r_m, proj, m, &mut terms);
-            }
-            let sub = (!exact).then(|| Subspace::new(r_m, proj, m, comb));
-            for q in 0..rings {
-                if exact {
-                    // Per segment: F_s(u_p) = Σ_t z_{n0+t} e^{j2π(col0+t)p/P}.
-                    for (si, s) in self.segments.iter().enumerate() {
-                        self.buf.fill(c64::new(0.0, 0.0));
-                        self.buf[..s.len].copy_from_slice(&z[s.n0..s.n0 + s.len]);
-                        self.fft.process_with_scratch(&mut self.buf, &mut self.scratch);
-                        for pp in 0..p {
-                            let v = self.buf[pp] * shift[si * p + pp];
-                            (seg_re[si * p + pp], seg_im[si * p + pp]) = (v.re, v.im);
-                        }
-                    }
-                    nf_channel::simd::arch().dispatch(RingForms {
-                        terms: &terms,
-                        seg_re: &seg_re,
-                        seg_im: &seg_im,
-                        p,
-                        rowphase: &rowphase,
-                        gz,
-                        harmonics: &mut harmonics,
-                        column: &mut column,
-                        stat: &mut stat,
-                    });
-                } else if let Some(sub) = &sub {
-                    self.subspace_stat(sub, ura, &z, &ring, &rowphase, &shift, &mut seg_fft, &mut stat);
-                }
-                for (g, &(i0, w)) in interp.iter().enumerate() {
-                    let i1 = (i0 + 1) % p;
-                    for gzi in 0..gz {
-                        map[q * cells + g * gz + gzi] +=
-                            (1.0 - w) * stat[i0 * gz + gzi] + w * stat[i1 * gz + gzi];
-                    }
-                }
-                for ((zi, ri), si) in z.iter_mut().zip(ring.iter_mut()).zip(&step) {
-                    *zi *= si;
-                    *ri *= si;
-                }
+        // The coarse subcarriers' maps are independent: computed on rayon and added in subcarrier
+        // order, they are the sequential sum bit for bit, whatever the thread count.
+        let grid = RingGrid { rings, dc, shift: &shift };
+        let maps: Vec<Vec<f64>> = self
+            .subcarriers
+            .par_iter()
+            .map(|&m| self.subcarrier_map(ura, comb, obs, proj, m, &grid))
+            .collect();
+        let mut map = vec![0.0; rings * cells];
+        for part in &maps {
+            for (a, b) in map.iter_mut().zip(part) {
+                *a += b;
             }
         }
         // Local maxima over the 26 neighbours (u_y wraps around, u_z and the rings do not).
@@ -971,18 +894,133 @@ impl PlanarCoarseSearch {
             .collect()
     }
 
+    /// One coarse subcarrier's share of the map, `[ring][u_y][u_z]` of the common grid
+    /// (docs/model.md §10): per ring the segment FFTs, the statistic at every `(u_y, u_z)`
+    /// sample of the subcarrier's own `u_y` grid, interpolated linearly onto the common one.
+    #[allow(clippy::too_many_arguments)]
+    fn subcarrier_map(
+        &self,
+        ura: &Ura,
+        comb: &Combiner,
+        obs: &Observation,
+        proj: &Projector,
+        m: usize,
+        &RingGrid { rings, dc, shift }: &RingGrid<'_>,
+    ) -> Vec<f64> {
+        let (p, gz) = (self.p, self.gz);
+        let cells = p * gz;
+        let ug = |g: usize| -1.0 + 2.0 * g as f64 / p as f64;
+        let uz = |g: usize| -1.0 + 2.0 * g as f64 / gz as f64;
+        let mut buf = vec![c64::new(0.0, 0.0); p];
+        let mut scratch = vec![c64::new(0.0, 0.0); self.fft.get_inplace_scratch_len()];
+        let part = comb.partition();
+        let nd = part.rf_chains();
+        let n = ura.elements();
+        let (ny, dy, dz) = (ura.per_row(), ura.spacing_y_m(), ura.spacing_z_m());
+        let nseg = self.segments.len();
+        let mut map = vec![0.0; rings * cells];
+        let mut z = vec![c64::new(0.0, 0.0); n];
+        let mut ring = vec![c64::new(0.0, 0.0); n];
+        let mut step = vec![c64::new(0.0, 0.0); n];
+        let mut seg_fft = vec![c64::new(0.0, 0.0); nseg * p];
+        let mut rowphase = vec![c64::new(0.0, 0.0); ura.rows() * gz];
+        let mut stat = vec![0.0; cells];
+        let mut interp = vec![(0usize, 0.0f64); p];
+        let mut terms = PairTerms::default();
+        let exact = nd <= EXACT_FORM_MAX_CHAINS;
+        let planes = if exact { nseg * p } else { 0 };
+        let (mut seg_re, mut seg_im) = (vec![0.0; planes], vec![0.0; planes]);
+        let mut harmonics = vec![0.0; if exact { ura.rows() * 6 * RING_BLOCK } else { 0 }];
+        let mut column = vec![0.0; 3 * RING_BLOCK];
+        let f = comb.frequencies_hz()[m];
+        let k = wavenumber(f);
+        let t = comb.ttd_phasors(m);
+        let ps = comb.phase_shifters();
+        for i in 0..n {
+            let (y, zz) = ((i % ny) as f64 * dy, (i / ny) as f64 * dz);
+            let (s, c) = (k * (y * y + zz * zz) * dc).sin_cos();
+            step[i] = c64::new(c, -s);
+            let (s0, c0) = (0.5 * k * (y * y + zz * zz) * dc).sin_cos();
+            ring[i] = c64::new(c0, -s0);
+            z[i] = t[i / part.elements_per_ttd()] * ps[i] * ring[i];
+        }
+        for q in 0..ura.rows() {
+            for g in 0..gz {
+                rowphase[q * gz + g] = c64::from_polar(1.0, k * q as f64 * dz * uz(g));
+            }
+        }
+        let du = SPEED_OF_LIGHT_M_PER_S / f / dy / p as f64;
+        for (g, it) in interp.iter_mut().enumerate() {
+            let x = (ug(g) / du).rem_euclid(p as f64);
+            *it = (x.floor() as usize % p, x - x.floor());
+        }
+        let r_m = obs.covariance(m);
+        if exact {
+            pair_terms(&self.segments, r_m, proj, m, &mut terms);
+        }
+        let sub = (!exact).then(|| Subspace::new(r_m, proj, m, comb));
+        for q in 0..rings {
+            if exact {
+                // Per segment: F_s(u_p) = Σ_t z_{n0+t} e^{j2π(col0+t)p/P}.
+                for (si, s) in self.segments.iter().enumerate() {
+                    buf.fill(c64::new(0.0, 0.0));
+                    buf[..s.len].copy_from_slice(&z[s.n0..s.n0 + s.len]);
+                    self.fft.process_with_scratch(&mut buf, &mut scratch);
+                    for pp in 0..p {
+                        let v = buf[pp] * shift[si * p + pp];
+                        (seg_re[si * p + pp], seg_im[si * p + pp]) = (v.re, v.im);
+                    }
+                }
+                nf_channel::simd::arch().dispatch(RingForms {
+                    terms: &terms,
+                    seg_re: &seg_re,
+                    seg_im: &seg_im,
+                    p,
+                    rowphase: &rowphase,
+                    gz,
+                    harmonics: &mut harmonics,
+                    column: &mut column,
+                    stat: &mut stat,
+                });
+            } else if let Some(sub) = &sub {
+                self.subspace_stat(
+                    sub,
+                    ura,
+                    (&z, &ring),
+                    &rowphase,
+                    shift,
+                    (&mut buf, &mut scratch),
+                    &mut seg_fft,
+                    &mut stat,
+                );
+            }
+            for (g, &(i0, w)) in interp.iter().enumerate() {
+                let i1 = (i0 + 1) % p;
+                for gzi in 0..gz {
+                    map[q * cells + g * gz + gzi] +=
+                        (1.0 - w) * stat[i0 * gz + gzi] + w * stat[i1 * gz + gzi];
+                }
+            }
+            for ((zi, ri), si) in z.iter_mut().zip(ring.iter_mut()).zip(&step) {
+                *zi *= si;
+                *ri *= si;
+            }
+        }
+        map
+    }
+
     /// The signal-subspace statistic for many chains (`N_d >` [`EXACT_FORM_MAX_CHAINS`]):
     /// `floor + Σ_j (λ_j − floor)|v_jᴴā|² / (|ā|² − Σ_b |u_bᴴā|²)`, each inner product an FFT
     /// per row of the element-domain weights `conj(Qᴴv)` times the ring phase.
     #[allow(clippy::too_many_arguments)]
     fn subspace_stat(
-        &mut self,
+        &self,
         sub: &Subspace,
         ura: &Ura,
-        z: &[c64],
-        ring: &[c64],
+        (z, ring): (&[c64], &[c64]),
         rowphase: &[c64],
         shift: &[c64],
+        (buf, scratch): (&mut [c64], &mut [c64]),
         seg_fft: &mut [c64],
         stat: &mut [f64],
     ) {
@@ -995,11 +1033,11 @@ impl PlanarCoarseSearch {
             norm2.fill(total);
         } else {
             for (si, s) in self.segments.iter().enumerate() {
-                self.buf.fill(c64::new(0.0, 0.0));
-                self.buf[..s.len].copy_from_slice(&z[s.n0..s.n0 + s.len]);
-                self.fft.process_with_scratch(&mut self.buf, &mut self.scratch);
+                buf.fill(c64::new(0.0, 0.0));
+                buf[..s.len].copy_from_slice(&z[s.n0..s.n0 + s.len]);
+                self.fft.process_with_scratch(buf, scratch);
                 for pp in 0..p {
-                    seg_fft[si * p + pp] = self.buf[pp] * shift[si * p + pp];
+                    seg_fft[si * p + pp] = buf[pp] * shift[si * p + pp];
                 }
             }
             let nd = self.segments.last().map_or(0, |s| s.chain + 1);
@@ -1018,13 +1056,13 @@ impl PlanarCoarseSearch {
         let mut rowfft = vec![c64::new(0.0, 0.0); rows * p];
         for (w, lam) in sub.weights.iter().zip(&sub.lambdas) {
             for q in 0..rows {
-                self.buf.fill(c64::new(0.0, 0.0));
+                buf.fill(c64::new(0.0, 0.0));
                 for col in 0..ny {
                     let nn = q * ny + col;
-                    self.buf[col] = w[nn].conj() * ring[nn];
+                    buf[col] = w[nn].conj() * ring[nn];
                 }
-                self.fft.process_with_scratch(&mut self.buf, &mut self.scratch);
-                rowfft[q * p..(q + 1) * p].copy_from_slice(&self.buf);
+                self.fft.process_with_scratch(buf, scratch);
+                rowfft[q * p..(q + 1) * p].copy_from_slice(buf);
             }
             for pp in 0..p {
                 for g in 0..gz {
@@ -1461,16 +1499,24 @@ impl PlanarLocalizer {
         // Re-rank the coarse peaks by the exact likelihood (one evaluation each) and keep the
         // best `count` for the Newton screening (docs/decisions.md, "Planar Algorithm 1").
         let peaks = self.coarse.candidates(ura, comb, obs, proj, region, count.max(RERANKED_PEAKS));
-        let values = self.ev.values(ura, comb, obs, &peaks, proj);
+        // The exact values and the screenings are independent per point (each with its own
+        // evaluator; the values in blocks of `VALUES_BLOCK`, the blocks `values` itself uses), so
+        // they run in parallel and, collected in order, are the sequential loop's bit for bit
+        // whatever the thread count.
+        let values: Vec<f64> = peaks
+            .par_chunks(VALUES_BLOCK)
+            .map_init(PlanarLikelihood::new, |ev, chunk| ev.values(ura, comb, obs, chunk, proj))
+            .flatten_iter()
+            .collect();
         let mut cands: Vec<(f64, Spherical)> = values.into_iter().zip(peaks).collect();
         cands.sort_by(|a, b| b.0.total_cmp(&a.0));
         let screen = SearchParams { max_newton: SCREEN_NEWTON, ..self.params.search.clone() };
+        cands.truncate(count);
         let mut screened: Vec<(f64, Spherical)> = cands
-            .into_iter()
-            .take(count)
-            .map(|(v, c)| {
+            .into_par_iter()
+            .map_init(PlanarLikelihood::new, |ev, (v, c)| {
                 // The start's likelihood is the re-ranking's (the same evaluation).
-                let r = refine_planar_from(&mut self.ev, ura, comb, obs, proj, region, (c, Some(v)), &screen);
+                let r = refine_planar_from(ev, ura, comb, obs, proj, region, (c, Some(v)), &screen);
                 (r.value, r.position)
             })
             .collect();

@@ -100,6 +100,34 @@ fn planar_monte_carlo_does_not_depend_on_the_thread_count() {
     }
 }
 
+/// One planar Algorithm 1 run with `K = 2` (three first-user starts, the later user's
+/// screenings, the first sweep's global searches) gives the same bits in a 1-thread and in a
+/// 2-thread pool: its coarse subcarriers, exact re-ranking and screenings run on rayon inside the
+/// trial and are collected in order (docs/decisions.md, "Planar Algorithm 1, faster still").
+#[test]
+fn planar_localize_does_not_depend_on_the_thread_count() {
+    use ap_mle::planar::{PlanarLocalizer, PlanarRegion};
+    let (sc, part) = small(vec![Spherical::new(0.6, 0.4, 0.15), Spherical::new(0.8, -0.3, -0.2)], 20.0);
+    let q = Combiner::new(&AnalogConfig::unit(part, 5e-9).unwrap(), sc.band());
+    let region = PlanarRegion::default_for(sc.ura(), sc.band());
+    let run = |threads: usize, t: u64| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let obs = synthesize_planar(&sc, &q, &mut trial_rng(4, t));
+            let mut loc = PlanarLocalizer::new(sc.ura(), &q, ap_mle::ApParams::default()).unwrap();
+            let (est, info) = loc.localize(sc.ura(), &q, &obs, 2, &region).unwrap();
+            let bits: Vec<[u64; 3]> = est
+                .iter()
+                .map(|p| [p.range_m.to_bits(), p.azimuth_rad.to_bits(), p.elevation_rad.to_bits()])
+                .collect();
+            (bits, info.log_likelihood.to_bits(), info.steps.len())
+        })
+    };
+    for t in 0..3 {
+        assert_eq!(run(1, t), run(2, t), "trial {t}");
+    }
+}
+
 /// The efficiency `RMSE / PEB_cond` of the planar Algorithm 1 for one user at 40 dB (PEB 5.5 mm;
 /// at 20 dB, 5.5 cm, the estimator is below its threshold, efficiency 7), 40 trials,
 /// through a unit combiner: the ML estimator is efficient at high SNR, so the ratio is 1 up to
