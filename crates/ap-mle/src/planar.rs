@@ -710,8 +710,9 @@ pub struct PlanarCoarseSearch {
     subcarriers: Vec<usize>,
     dc: f64,
     segments: Vec<Segment>,
-    /// The region of the last search and which of its `[ring][u_y][u_z]` cells lie in it.
-    valid: Option<(PlanarRegion, Vec<bool>)>,
+    /// Which `[ring][u_y][u_z]` cells of the last search lie in its region, `valid_region`.
+    valid: Vec<bool>,
+    valid_region: Option<PlanarRegion>,
 }
 
 /// The rings of one search and the segments' FFT shifts `e^{j2π col0 p/P}` (`[segment][u_y]`).
@@ -779,7 +780,7 @@ impl PlanarCoarseSearch {
                 n += len;
             }
         }
-        Ok(Self { fft, p, gz, subcarriers, dc, segments, valid: None })
+        Ok(Self { fft, p, gz, subcarriers, dc, segments, valid: Vec::new(), valid_region: None })
     }
 
     /// Number of `u_z` samples of the common grid.
@@ -825,12 +826,11 @@ impl PlanarCoarseSearch {
         };
         let cells = p * gz;
         // Which cells map into the region: the same for every search of a `localize` call.
-        if self.valid.as_ref().is_none_or(|(r, v)| r != region || v.len() != rings * cells) {
-            let v =
+        if self.valid_region != Some(*region) || self.valid.len() != rings * cells {
+            self.valid =
                 (0..rings * cells).map(|i| to_sph(i / cells, (i % cells) / gz, i % gz).is_some()).collect();
-            self.valid = Some((*region, v));
+            self.valid_region = Some(*region);
         }
-        let valid = std::mem::take(&mut self.valid.as_mut().expect("just set").1);
         let shift: Vec<c64> = self
             .segments
             .iter()
@@ -855,6 +855,7 @@ impl PlanarCoarseSearch {
             }
         }
         // Local maxima over the 26 neighbours (u_y wraps around, u_z and the rings do not).
+        let valid = &self.valid;
         let mut peaks: Vec<(f64, usize)> = Vec::new();
         for q in 0..rings {
             for g in 0..p {
@@ -882,9 +883,6 @@ impl PlanarCoarseSearch {
                     }
                 }
             }
-        }
-        if let Some((_, v)) = self.valid.as_mut() {
-            *v = valid;
         }
         peaks.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
         peaks
@@ -1201,7 +1199,6 @@ impl pulp::WithSimd for RingForms<'_> {
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
         let RingForms { terms, seg_re, seg_im, p, rowphase, gz, harmonics, column, stat } = self;
         let rows = harmonics.len() / (6 * RING_BLOCK);
-        let norm = if terms.projected { 2 } else { 4 };
         let at = |d: usize, k: usize| (d * 6 + k) * RING_BLOCK;
         let (qc, rest) = column.split_at_mut(RING_BLOCK);
         let (nc, n0c) = rest.split_at_mut(RING_BLOCK);
@@ -1218,7 +1215,9 @@ impl pulp::WithSimd for RingForms<'_> {
                 accumulate(harmonics, (seg_re, seg_im), (p, lo, len), t, 4, t.r);
             }
             for g in 0..gz {
-                for (col, k) in [(&mut *qc, 0), (&mut *nc, norm), (&mut *n0c, 4)] {
+                // Unprojected, the norm is the unprojected norm: `nc` is not needed.
+                let cols = [(&mut *qc, 0), (&mut *n0c, 4), (&mut *nc, 2)];
+                for (col, k) in cols.into_iter().take(if terms.projected { 3 } else { 2 }) {
                     col.copy_from_slice(&harmonics[at(0, k)..at(0, k) + RING_BLOCK]);
                     for d in 1..rows {
                         let e = rowphase[d * gz + g];
@@ -1229,7 +1228,8 @@ impl pulp::WithSimd for RingForms<'_> {
                         }
                     }
                 }
-                let cells = qc.iter().zip(nc.iter()).zip(n0c.iter()).take(len).enumerate();
+                let n = if terms.projected { &*nc } else { &*n0c };
+                let cells = qc.iter().zip(n).zip(n0c.iter()).take(len).enumerate();
                 for (j, ((&q, &n), &n0)) in cells {
                     stat[(lo + j) * gz + g] = if n > 1e-12 * n0 { q / n } else { 0.0 };
                 }
