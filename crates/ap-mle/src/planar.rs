@@ -713,9 +713,11 @@ pub struct PlanarCoarseSearch {
     /// Which `[ring][u_y][u_z]` cells of the last search lie in its region, `valid_region`.
     valid: Vec<bool>,
     valid_region: Option<PlanarRegion>,
+    /// The segments' FFT shifts `e^{j2π col0·p/P}`, `[segment][u_y sample]`.
+    shift: Vec<c64>,
 }
 
-/// The rings of one search and the segments' FFT shifts `e^{j2π col0 p/P}` (`[segment][u_y]`).
+/// The rings of one search and the segments' FFT shifts (see [`PlanarCoarseSearch`]).
 struct RingGrid<'a> {
     rings: usize,
     dc: f64,
@@ -780,7 +782,15 @@ impl PlanarCoarseSearch {
                 n += len;
             }
         }
-        Ok(Self { fft, p, gz, subcarriers, dc, segments, valid: Vec::new(), valid_region: None })
+        let shift = segments
+            .iter()
+            .flat_map(|s| {
+                (0..p).map(move |pp| {
+                    c64::from_polar(1.0, std::f64::consts::TAU * ((s.col0 * pp) % p) as f64 / p as f64)
+                })
+            })
+            .collect();
+        Ok(Self { fft, p, gz, subcarriers, dc, segments, valid: Vec::new(), valid_region: None, shift })
     }
 
     /// Number of `u_z` samples of the common grid.
@@ -831,18 +841,9 @@ impl PlanarCoarseSearch {
                 (0..rings * cells).map(|i| to_sph(i / cells, (i % cells) / gz, i % gz).is_some()).collect();
             self.valid_region = Some(*region);
         }
-        let shift: Vec<c64> = self
-            .segments
-            .iter()
-            .flat_map(|s| {
-                (0..p).map(move |pp| {
-                    c64::from_polar(1.0, std::f64::consts::TAU * ((s.col0 * pp) % p) as f64 / p as f64)
-                })
-            })
-            .collect();
         // The coarse subcarriers' maps are independent: computed on rayon and added in subcarrier
         // order, they are the sequential sum bit for bit, whatever the thread count.
-        let grid = RingGrid { rings, dc, shift: &shift };
+        let grid = RingGrid { rings, dc, shift: &self.shift };
         let maps: Vec<Vec<f64>> = self
             .subcarriers
             .par_iter()
