@@ -1407,12 +1407,27 @@ pub const RERANKED_PEAKS: usize = 128;
 /// up to 4 dB there and fell behind spurious near-range peaks.
 pub const UY_OVERSAMPLING: usize = 4;
 
-/// How many distinct first-user positions the planar Algorithm 1 starts from when `K ≥ 2`. With
+/// At most how many distinct first-user positions the planar Algorithm 1 starts from when
+/// `K ≥ 2`: the best maximum and those nearly tied with it ([`START_TIE`]). With
 /// the phase-only focus of URA-C a chain is half a row (32 mm), and the chain-domain steering
 /// vectors of directions `λ/32 mm ≈ 0.031` apart in `u_y` are nearly parallel: the first user's
 /// single-user likelihood is nearly tied between such lobes (at 30 dB the wrong lobe was 1e-4
 /// higher in relative terms), and only the joint `J(η)` of all users tells them apart.
 pub const FIRST_USER_STARTS: usize = 3;
+
+/// The relative gap below which a further first-user maximum is nearly tied with the best and
+/// becomes a start of its own ([`FIRST_USER_STARTS`]): `(f_best − f)/f_best ≤ START_TIE` for the
+/// single-user likelihood `f`. The wrong lobe of docs/decisions.md entry 67 was ahead by 1e-4; at
+/// URA-C the second maximum trails by 1.6e-3 to 1.8e-3 at 0–25 dB, a lobe whose joint `J(η)`
+/// never won (docs/decisions.md, "Planar Algorithm 1: further starts on a tie").
+pub const START_TIE: f64 = 1e-3;
+
+/// The first-user starts among `ranked` (likelihood and position, best first): the best, and
+/// each further one within [`START_TIE`] of it in relative terms.
+fn tied_starts(ranked: Vec<(f64, Spherical)>) -> Vec<Spherical> {
+    let best = ranked.first().map_or(0.0, |r| r.0);
+    ranked.into_iter().filter(|r| best - r.0 <= START_TIE * best.abs()).map(|r| r.1).collect()
+}
 
 /// Estimates, steps, sweeps and convergence of one run of Algorithm 1.
 type ApRun = (Vec<Spherical>, Vec<PlanarApStep>, usize, bool);
@@ -1481,12 +1496,12 @@ impl PlanarLocalizer {
     ) -> Spherical {
         self.search_ranked(ura, comb, obs, proj, region, 1)
             .first()
-            .copied()
+            .map(|&(_, s)| s)
             .unwrap_or_else(|| region.clamp(Spherical::new(1.0, 0.0, 0.0)))
     }
 
     /// The coarse-to-fine search for one user: up to `keep` distinct local maxima (more than
-    /// 1 mm apart), each refined to convergence, best first.
+    /// 1 mm apart), each refined to convergence, with their likelihoods, best first.
     fn search_ranked(
         &mut self,
         ura: &Ura,
@@ -1495,7 +1510,7 @@ impl PlanarLocalizer {
         proj: &Projector,
         region: &PlanarRegion,
         keep: usize,
-    ) -> Vec<Spherical> {
+    ) -> Vec<(f64, Spherical)> {
         let count = self.params.search.candidates_for(comb, proj.rank());
         // Re-rank the coarse peaks by the exact likelihood (one evaluation each) and keep the
         // best `count` for the Newton screening (docs/decisions.md, "Planar Algorithm 1").
@@ -1543,7 +1558,7 @@ impl PlanarLocalizer {
             }
         }
         out.sort_by(|a, b| b.0.total_cmp(&a.0));
-        out.into_iter().map(|(_, s)| s).collect()
+        out
     }
 
     /// The initialisation of Algorithm 1 with the first user at `start` (found by the search
@@ -1613,6 +1628,7 @@ impl PlanarLocalizer {
                         // The first sweep maximises over user k globally (docs/decisions.md,
                         // "Planar Algorithm 1, faster still"): the search of the initialisation,
                         // now with every other user projected out, against the local refinement.
+                        // It finds users beyond d_F that an initialisation can miss (entry 79 there).
                         let g = self.search_one(ura, comb, obs, &proj, region);
                         let v = self.ev.value(ura, comb, obs, g, &proj);
                         if v > r.value {
@@ -1662,11 +1678,12 @@ impl PlanarLocalizer {
             });
         }
         region.validate()?;
-        // Several starts for the first user when K ≥ 2 (docs/decisions.md, "Planar Algorithm 1"):
-        // Algorithm 1 from each, the largest final J(η) wins.
-        let starts = if k_users > 1 {
+        // Several starts for the first user when K ≥ 2 and its best maxima are nearly tied
+        // (docs/decisions.md, "Planar Algorithm 1" and "Planar Algorithm 1: further starts on a
+        // tie"): the initialisation from each, the largest J(η) wins.
+        let starts: Vec<Spherical> = if k_users > 1 {
             let identity = Projector::identity(nd);
-            self.search_ranked(ura, comb, obs, &identity, region, FIRST_USER_STARTS)
+            tied_starts(self.search_ranked(ura, comb, obs, &identity, region, FIRST_USER_STARTS))
         } else {
             Vec::new()
         };
@@ -1697,6 +1714,24 @@ impl PlanarLocalizer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A further first-user maximum is a start exactly when it trails the best by at most
+    /// `START_TIE` relative: entry 67's wrong lobe (ahead by 1e-4) keeps the right one as a
+    /// start, URA-C's structural lobe (behind by 1.7e-3) is not one.
+    #[test]
+    fn only_nearly_tied_maxima_are_further_starts() {
+        let p = |d: f64| Spherical::new(d, 0.1, 0.0);
+        let ranked = vec![(1.0, p(1.0)), (1.0 - 1e-4, p(2.0)), (1.0 - 1.7e-3, p(3.0))];
+        assert_eq!(tied_starts(ranked), vec![p(1.0), p(2.0)]);
+        let edge = vec![
+            (2.0, p(1.0)),
+            (2.0 * (1.0 - 0.99 * START_TIE), p(2.0)),
+            (2.0 * (1.0 - 1.01 * START_TIE), p(3.0)),
+        ];
+        assert_eq!(tied_starts(edge), vec![p(1.0), p(2.0)]);
+        assert_eq!(tied_starts(vec![(0.5, p(1.0))]), vec![p(1.0)]);
+        assert!(tied_starts(Vec::new()).is_empty());
+    }
     use hybrid_array::{AnalogConfig, Partition};
     use nf_channel::trial_rng;
 

@@ -100,8 +100,8 @@ fn planar_monte_carlo_does_not_depend_on_the_thread_count() {
     }
 }
 
-/// One planar Algorithm 1 run with `K = 2` (three first-user starts, the later user's
-/// screenings, the first sweep's global searches) gives the same bits in a 1-thread and in a
+/// One planar Algorithm 1 run with `K = 2` (the first user's ranked search, the later user's
+/// screenings, the AP sweeps) gives the same bits in a 1-thread and in a
 /// 2-thread pool: its coarse subcarriers, exact re-ranking and screenings run on rayon inside the
 /// trial and are collected in order (docs/decisions.md, "Planar Algorithm 1, faster still").
 #[test]
