@@ -852,7 +852,7 @@ impl DesignContext {
         ws: &mut Workspace,
         coefficients: bool,
     ) -> Result<Vec<[f64; 3]>, Undefined> {
-        debug_assert!(self.planar.is_none(), "user_fims is for linear arrays");
+        assert!(self.planar.is_none(), "user_fims is for linear arrays");
         self.project(bound, ws, coefficients)?;
         Ok(self.accumulate_fims(ws).iter().map(|f| [f[0], f[1], f[2]]).collect())
     }
@@ -866,7 +866,7 @@ impl DesignContext {
         ws: &mut Workspace,
         coefficients: bool,
     ) -> Result<Vec<[f64; 6]>, Undefined> {
-        debug_assert!(self.planar.is_some(), "user_fims3 is for planar arrays");
+        assert!(self.planar.is_some(), "user_fims3 is for planar arrays");
         self.project(bound, ws, coefficients)?;
         Ok(self.accumulate_fims(ws))
     }

@@ -1154,7 +1154,10 @@ pub fn lines_with_gaps(
     let names: Vec<&str> = plan.schemes.iter().map(|s| s.name).collect();
     let slots = palette_slots(&names);
     let slot = |s: &str| names.iter().position(|n| *n == s).map_or(0, |i| slots[i]);
-    debug_assert!(panels.iter().all(|p| p.series.len() <= MAX_SERIES_PER_PANEL));
+    assert!(
+        panels.iter().all(|p| p.series.len() <= MAX_SERIES_PER_PANEL),
+        "at most MAX_SERIES_PER_PANEL series per panel"
+    );
     let legend = legend_items(&panels, &slot, shared_y);
     let lw = legend_width(&legend);
     let (size, _, _) = layout(panels.len(), lw);

@@ -1,7 +1,7 @@
 """Shared fixtures: the nfloc CLI binary and helpers that run it.
 
 The CLI is the reference: every Python function is compared with the CLI's ``--json`` output on
-the same inputs. Build it first with ``cargo build --bin nfloc`` (or point ``NFLOC_CLI`` at a
+the same inputs. Build it first with ``cargo build --release --bin nfloc`` (or point ``NFLOC_CLI`` at a
 binary). A missing binary is an error, never a skip: a suite that skips everything would pass.
 """
 
@@ -18,9 +18,9 @@ REPO = Path(__file__).resolve().parents[3]
 
 
 def cli_path() -> Path:
-    p = Path(os.environ.get("NFLOC_CLI", REPO / "target" / "debug" / "nfloc"))
+    p = Path(os.environ.get("NFLOC_CLI", REPO / "target" / "release" / "nfloc"))
     if not p.is_file():
-        raise RuntimeError(f"nfloc CLI not found at {p}: run `cargo build --bin nfloc` or set NFLOC_CLI")
+        raise RuntimeError(f"nfloc CLI not found at {p}: run `cargo build --release --bin nfloc` or set NFLOC_CLI")
     return p
 
 
