@@ -1305,6 +1305,32 @@ pub fn refine_planar(
     refine_planar_from(ev, ura, comb, obs, proj, region, (start, None), params)
 }
 
+/// The beamwidths `(λ/D_y, λ/D_z)` (radians) of `ura` at the band's centre subcarrier, with
+/// `D_y`, `D_z` the aperture along a row and a column (one spacing for a single row or column).
+fn beamwidths(ura: &Ura, comb: &Combiner) -> (f64, f64) {
+    let lam = SPEED_OF_LIGHT_M_PER_S / comb.frequencies_hz()[comb.subcarriers() / 2];
+    let dy = ((ura.per_row() - 1) as f64 * ura.spacing_y_m()).max(ura.spacing_y_m());
+    let dz = ((ura.rows() - 1) as f64 * ura.spacing_z_m()).max(ura.spacing_z_m());
+    (lam / dy, lam / dz)
+}
+
+/// The largest step of the planar refinement at `s`, in `x = (1/d, θ, φ)`: half of `1/d` and a
+/// quarter beamwidth in each angle (`λ/(D_y cos θ cos φ)`, `λ/(D_z cos φ)`, the cosines floored at
+/// 0.05), docs/model.md §10.
+fn max_step((beam_t, beam_p): (f64, f64), s: Spherical) -> [f64; 3] {
+    let cphi = s.elevation_rad.cos().max(0.05);
+    [0.5 * (1.0 / s.range_m), 0.25 * beam_t / (s.azimuth_rad.cos() * cphi).max(0.05), 0.25 * beam_p / cphi]
+}
+
+/// Whether `b` lies within one largest refinement step ([`max_step`] at `a`) of `a` in each of
+/// `1/d`, `θ` and `φ`: the same maximum of the likelihood as far as the search is concerned.
+fn within_one_step(beams: (f64, f64), a: Spherical, b: Spherical) -> bool {
+    let m = max_step(beams, a);
+    (1.0 / b.range_m - 1.0 / a.range_m).abs() <= m[0]
+        && (b.azimuth_rad - a.azimuth_rad).abs() <= m[1]
+        && (b.elevation_rad - a.elevation_rad).abs() <= m[2]
+}
+
 /// [`refine_planar`] from `start.0`, whose likelihood `start.1` the caller may know already
 /// (used when `start.0` lies in the region; else evaluated).
 #[allow(clippy::too_many_arguments)]
@@ -1318,10 +1344,7 @@ fn refine_planar_from(
     (start, known): (Spherical, Option<f64>),
     params: &SearchParams,
 ) -> PlanarRefined {
-    let lam = SPEED_OF_LIGHT_M_PER_S / comb.frequencies_hz()[comb.subcarriers() / 2];
-    let dy = ((ura.per_row() - 1) as f64 * ura.spacing_y_m()).max(ura.spacing_y_m());
-    let dz = ((ura.rows() - 1) as f64 * ura.spacing_z_m()).max(ura.spacing_z_m());
-    let (beam_t, beam_p) = (lam / dy, lam / dz);
+    let beams = beamwidths(ura, comb);
     // Value, gradient and Hessian in x = (w, θ, φ), w = 1/d: ∂/∂w = −d²∂/∂d,
     // ∂²/∂w² = d⁴∂²/∂d² + 2d³∂/∂d, ∂²/∂w∂θ = −d²∂²/∂d∂θ.
     let hess_x = |ev: &mut PlanarLikelihood, s: Spherical| -> ([f64; 3], [[f64; 3]; 3]) {
@@ -1349,8 +1372,7 @@ fn refine_planar_from(
         let x = [1.0 / s.range_m, s.azimuth_rad, s.elevation_rad];
         let (g, h) = hess_x(ev, s);
         let mut st = newton_step(h, g).unwrap_or_else(|| [0, 1, 2].map(|i| g[i] / h[i][i].abs().max(1e-300)));
-        let cphi = s.elevation_rad.cos().max(0.05);
-        let max = [0.5 * x[0], 0.25 * beam_t / (s.azimuth_rad.cos() * cphi).max(0.05), 0.25 * beam_p / cphi];
+        let max = max_step(beams, s);
         let scale = (0..3).map(|i| st[i].abs() / max[i]).fold(1.0, f64::max);
         st = st.map(|v| v / scale);
         let mut accepted = false;
@@ -1604,6 +1626,9 @@ impl PlanarLocalizer {
         (mut est, mut steps): (Vec<Spherical>, Vec<PlanarApStep>),
     ) -> Result<ApRun, MleError> {
         let k_users = est.len();
+        // The positions at which the initialisation's searches projected the users out.
+        let init = est.clone();
+        let beams = beamwidths(ura, comb);
         let mut converged = k_users == 1;
         let mut sweeps = 0;
         if k_users > 1 {
@@ -1624,11 +1649,14 @@ impl PlanarLocalizer {
                         est[k],
                         &self.params.search,
                     );
-                    if sweeps == 1 {
-                        // The first sweep maximises over user k globally (docs/decisions.md,
-                        // "Planar Algorithm 1, faster still"): the search of the initialisation,
-                        // now with every other user projected out, against the local refinement.
-                        // It finds users beyond d_F that an initialisation can miss (entry 79 there).
+                    // The first sweep maximises over user k globally (docs/decisions.md,
+                    // "Planar Algorithm 1, faster still"): the search of the initialisation, now
+                    // with every other user projected out, against the local refinement. It finds
+                    // users beyond d_F that an initialisation can miss (entry 79 there). The last
+                    // user's initialisation searched with all others projected out already; its
+                    // search is repeated when one of them has since left the step's reach.
+                    let repeat = k + 1 < k_users || (0..k).any(|j| !within_one_step(beams, init[j], est[j]));
+                    if sweeps == 1 && repeat {
                         let g = self.search_one(ura, comb, obs, &proj, region);
                         let v = self.ev.value(ura, comb, obs, g, &proj);
                         if v > r.value {
@@ -1714,6 +1742,27 @@ impl PlanarLocalizer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `within_one_step` holds inside the refinement's largest step in each coordinate and fails
+    /// just beyond it in any one of them.
+    #[test]
+    fn one_step_reach_is_the_refinement_step() {
+        let beams = (0.0157, 0.125);
+        let a = Spherical::new(4.0, std::f64::consts::FRAC_PI_3, 0.1);
+        let m = max_step(beams, a);
+        let moved = |f: [f64; 3]| {
+            Spherical::new(1.0 / (1.0 / a.range_m + f[0]), a.azimuth_rad + f[1], a.elevation_rad + f[2])
+        };
+        assert!(within_one_step(beams, a, a));
+        assert!(within_one_step(beams, a, moved([0.9 * m[0], -0.9 * m[1], 0.9 * m[2]])));
+        for i in 0..3 {
+            let mut f = [0.0; 3];
+            f[i] = 1.1 * m[i];
+            assert!(!within_one_step(beams, a, moved(f)), "coordinate {i}");
+        }
+        // A 34 mm move in range at 4 m (URA-C's first sweep) is within reach.
+        assert!(within_one_step(beams, a, Spherical::new(4.034, a.azimuth_rad, a.elevation_rad)));
+    }
 
     /// A further first-user maximum is a start exactly when it trails the best by at most
     /// `START_TIE` relative: entry 67's wrong lobe (ahead by 1e-4) keeps the right one as a
