@@ -855,36 +855,43 @@ impl PlanarCoarseSearch {
                 *a += b;
             }
         }
-        // Local maxima over the 26 neighbours (u_y wraps around, u_z and the rings do not).
+        // Local maxima over the 26 neighbours (u_y wraps around, u_z and the rings do not), ring
+        // by ring in parallel; the sort below orders them by value, then cell (a total order),
+        // so the result does not depend on the thread count.
         let valid = &self.valid;
-        let mut peaks: Vec<(f64, usize)> = Vec::new();
-        for q in 0..rings {
-            for g in 0..p {
-                for gzi in 0..gz {
-                    let idx = q * cells + g * gz + gzi;
-                    if !valid[idx] {
-                        continue;
-                    }
-                    let v = map[idx];
-                    let mut is_peak = true;
-                    'nb: for nq in q.saturating_sub(1)..(q + 2).min(rings) {
-                        for dg in [p - 1, 0, 1] {
-                            let ng = (g + dg) % p;
-                            for nz in gzi.saturating_sub(1)..(gzi + 2).min(gz) {
-                                let j = nq * cells + ng * gz + nz;
-                                if j != idx && valid[j] && map[j] > v {
-                                    is_peak = false;
-                                    break 'nb;
+        let map = &map;
+        let mut peaks: Vec<(f64, usize)> = (0..rings)
+            .into_par_iter()
+            .flat_map_iter(|q| {
+                let mut ring = Vec::new();
+                for g in 0..p {
+                    for gzi in 0..gz {
+                        let idx = q * cells + g * gz + gzi;
+                        if !valid[idx] {
+                            continue;
+                        }
+                        let v = map[idx];
+                        let mut is_peak = true;
+                        'nb: for nq in q.saturating_sub(1)..(q + 2).min(rings) {
+                            for dg in [p - 1, 0, 1] {
+                                let ng = (g + dg) % p;
+                                for nz in gzi.saturating_sub(1)..(gzi + 2).min(gz) {
+                                    let j = nq * cells + ng * gz + nz;
+                                    if j != idx && valid[j] && map[j] > v {
+                                        is_peak = false;
+                                        break 'nb;
+                                    }
                                 }
                             }
                         }
-                    }
-                    if is_peak {
-                        peaks.push((v, idx));
+                        if is_peak {
+                            ring.push((v, idx));
+                        }
                     }
                 }
-            }
-        }
+                ring
+            })
+            .collect();
         peaks.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
         peaks
             .into_iter()
