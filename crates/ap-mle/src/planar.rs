@@ -967,16 +967,9 @@ impl PlanarCoarseSearch {
         let sub = (!exact).then(|| Subspace::new(r_m, proj, m, comb));
         for q in 0..rings {
             if exact {
-                // Per segment: F_s(u_p) = Σ_t z_{n0+t} e^{j2π(col0+t)p/P}.
-                for (si, s) in self.segments.iter().enumerate() {
-                    buf.fill(c64::new(0.0, 0.0));
-                    buf[..s.len].copy_from_slice(&z[s.n0..s.n0 + s.len]);
-                    self.fft.process_with_scratch(&mut buf, &mut scratch);
-                    for pp in 0..p {
-                        let v = buf[pp] * shift[si * p + pp];
-                        (seg_re[si * p + pp], seg_im[si * p + pp]) = (v.re, v.im);
-                    }
-                }
+                self.segment_ffts(&z, shift, (&mut buf, &mut scratch), |i, v| {
+                    (seg_re[i], seg_im[i]) = (v.re, v.im);
+                });
                 nf_channel::simd::arch().dispatch(RingForms {
                     terms: &terms,
                     seg_re: &seg_re,
@@ -1015,6 +1008,26 @@ impl PlanarCoarseSearch {
         map
     }
 
+    /// Per segment `s` and `u_y` sample `p`: `F_s(u_p) = Σ_t z_{n0+t} e^{j2π(col0+t)p/P}`, one
+    /// zero-padded FFT of the segment's weights times its shift, handed to `put(s·P + p, F)`.
+    fn segment_ffts(
+        &self,
+        z: &[c64],
+        shift: &[c64],
+        (buf, scratch): (&mut [c64], &mut [c64]),
+        mut put: impl FnMut(usize, c64),
+    ) {
+        let p = self.p;
+        for (si, s) in self.segments.iter().enumerate() {
+            buf.fill(c64::new(0.0, 0.0));
+            buf[..s.len].copy_from_slice(&z[s.n0..s.n0 + s.len]);
+            self.fft.process_with_scratch(buf, scratch);
+            for pp in 0..p {
+                put(si * p + pp, buf[pp] * shift[si * p + pp]);
+            }
+        }
+    }
+
     /// The signal-subspace statistic for many chains (`N_d >` [`EXACT_FORM_MAX_CHAINS`]):
     /// `floor + Σ_j (λ_j − floor)|v_jᴴā|² / (|ā|² − Σ_b |u_bᴴā|²)`, each inner product an FFT
     /// per row of the element-domain weights `conj(Qᴴv)` times the ring phase.
@@ -1038,14 +1051,7 @@ impl PlanarCoarseSearch {
             let total: f64 = z.iter().map(|v| v.norm_sqr()).sum();
             norm2.fill(total);
         } else {
-            for (si, s) in self.segments.iter().enumerate() {
-                buf.fill(c64::new(0.0, 0.0));
-                buf[..s.len].copy_from_slice(&z[s.n0..s.n0 + s.len]);
-                self.fft.process_with_scratch(buf, scratch);
-                for pp in 0..p {
-                    seg_fft[si * p + pp] = buf[pp] * shift[si * p + pp];
-                }
-            }
+            self.segment_ffts(z, shift, (&mut *buf, &mut *scratch), |i, v| seg_fft[i] = v);
             let nd = self.segments.last().map_or(0, |s| s.chain + 1);
             let mut acc = vec![c64::new(0.0, 0.0); nd];
             for pp in 0..p {
