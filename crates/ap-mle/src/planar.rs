@@ -33,7 +33,10 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use faer::{Mat, c64};
-use hybrid_array::{CombineScratch, Combiner, PlanarCombinedSteering, RangeColumn, orthonormalize};
+use hybrid_array::{
+    CombineScratch, Combiner, PlanarCombinedSteering, RangeColumn, WeightedScratch, WeightedSteering,
+    orthonormalize,
+};
 use nf_channel::signal::complex_gaussian;
 use nf_channel::steering::{common_phase, path_gain, wavenumber};
 use nf_channel::{Band, Pilots, PlanarGeometry, PlanarScenario, SPEED_OF_LIGHT_M_PER_S, Spherical, Ura};
@@ -265,18 +268,16 @@ pub struct PlanarLikelihood {
     at: Vec<c64>,
     ap: Vec<c64>,
     ra: Vec<c64>,
-    /// Per element: `∂δ_n/∂x_i` (3) and `∂²δ_n/∂x_i∂x_j` (6, upper triangle row-major),
-    /// `δ_n = d_{k,n} − d`, `x = (d, θ, φ)`.
-    d1: Vec<[f64; 3]>,
-    d2: Vec<[f64; 6]>,
-    /// `∂_iδ_n ∂_jδ_n` per element, in the order of [`PAIRS`].
-    d11: Vec<[f64; 6]>,
+    /// The [`HESSIAN_PLANES`] element weight planes of `value_grad_hess`, `δ_n = d_{k,n} − d`,
+    /// `x = (d, θ, φ)`: `∂_iδ_n` (3), `∂_iδ_n ∂_jδ_n` (6) and `∂_i∂_jδ_n` (6), the pairs in the
+    /// order of [`PAIRS`]; each plane `N` long, element order.
+    planes: Vec<f64>,
+    /// `Q_m b_m` and `Q_m (b_m ∘ w)` for each of those planes.
+    weighted: WeightedSteering,
+    wscratch: WeightedScratch,
     /// The six second-derivative columns `P⊥Q_m ∂²b/∂x_i∂x_j` and `R_m` times the three first.
     a2: Vec<Vec<c64>>,
     r1: Vec<Vec<c64>>,
-    /// `b_{m,n}` of the current subcarrier and its per-subcarrier step.
-    b: Vec<c64>,
-    bstep: Vec<c64>,
     /// The snapshot form's ten columns and `Y_mᴴ` times them.
     xs: Vec<c64>,
     ws: Vec<c64>,
@@ -289,6 +290,10 @@ pub const VALUES_BLOCK: usize = 32;
 /// The upper-triangle index pairs of a symmetric `3 × 3` matrix, in the order of
 /// [`PlanarLikelihood`]'s second-derivative columns.
 const PAIRS: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
+
+/// The weight planes of [`PlanarLikelihood::value_grad_hess`]: three first derivatives of the
+/// excess, their six products and its six second derivatives.
+const HESSIAN_PLANES: usize = 15;
 
 impl PlanarLikelihood {
     /// An evaluator with empty buffers.
@@ -482,110 +487,87 @@ impl PlanarLikelihood {
         proj: &Projector,
     ) -> (f64, [f64; 3], [[f64; 3]; 3]) {
         self.geom.update(ura, user);
-        comb.combine_planar_user(
-            &self.geom,
-            RangeColumn::Curvature,
-            true,
-            &mut self.steer,
-            &mut self.scratch,
-        );
         let n_el = ura.elements();
         let (d, (st, ct), (sp, cp)) =
             (user.range_m, user.azimuth_rad.sin_cos(), user.elevation_rad.sin_cos());
-        self.d1.clear();
-        self.d11.clear();
-        self.d2.clear();
+        self.planes.resize(HESSIAN_PLANES * n_el, 0.0);
         {
             let (dist, curv) = (self.geom.dist_m(), self.geom.ddist_drange_curvature());
             let (dth, dph) = (self.geom.ddist_dazimuth_m(), self.geom.ddist_delevation_m());
-            for n in 0..n_el {
-                let (y, z) = ura.position_m(n);
-                let (dn, c) = (dist[n], curv[n]);
-                let (g_d, g_t, g_p) = (1.0 + c, dth[n], dph[n]);
-                let u = y * cp * st + z * sp;
-                let (u_t, u_p) = (y * cp * ct, -y * sp * st + z * cp);
-                let (u_tt, u_tp) = (-y * cp * st, -y * sp * ct);
-                self.d1.push([c, g_t, g_p]);
-                self.d11.push(PAIRS.map(|(p, q)| [c, g_t, g_p][p] * [c, g_t, g_p][q]));
-                self.d2.push([
-                    -c * (2.0 + c) / dn,
-                    (-u_t - g_d * g_t) / dn,
-                    (-u_p - g_d * g_p) / dn,
-                    (-d * u_tt - g_t * g_t) / dn,
-                    (-d * u_tp - g_t * g_p) / dn,
-                    (d * u - g_p * g_p) / dn,
-                ]);
+            // Blocks of elements into a small buffer, then each plane's run at once: the planes
+            // lie N·8 bytes apart, and fifteen stores per element at that stride would contend
+            // for one set of the L1 cache.
+            const BLOCK: usize = 64;
+            let mut buf = [[0.0; BLOCK]; HESSIAN_PLANES];
+            for lo in (0..n_el).step_by(BLOCK) {
+                let hi = (lo + BLOCK).min(n_el);
+                for n in lo..hi {
+                    let (y, z) = ura.position_m(n);
+                    let (inv, c) = (1.0 / dist[n], curv[n]);
+                    let (g_d, g_t, g_p) = (1.0 + c, dth[n], dph[n]);
+                    let u = y * cp * st + z * sp;
+                    let (u_t, u_p) = (y * cp * ct, -y * sp * st + z * cp);
+                    let (u_tt, u_tp) = (-y * cp * st, -y * sp * ct);
+                    let w = [
+                        c,
+                        g_t,
+                        g_p,
+                        c * c,
+                        c * g_t,
+                        c * g_p,
+                        g_t * g_t,
+                        g_t * g_p,
+                        g_p * g_p,
+                        -c * (2.0 + c) * inv,
+                        (-u_t - g_d * g_t) * inv,
+                        (-u_p - g_d * g_p) * inv,
+                        (-d * u_tt - g_t * g_t) * inv,
+                        (-d * u_tp - g_t * g_p) * inv,
+                        (d * u - g_p * g_p) * inv,
+                    ];
+                    for (row, w) in buf.iter_mut().zip(w) {
+                        row[n - lo] = w;
+                    }
+                }
+                for (plane, row) in self.planes.chunks_exact_mut(n_el).zip(&buf) {
+                    plane[lo..hi].copy_from_slice(&row[..hi - lo]);
+                }
             }
         }
-        let part = comb.partition();
-        let (nd, per_chain, ept) = (part.rf_chains(), part.elements_per_chain(), part.elements_per_ttd());
+        // Q_m b_m and Q_m(b_m ∘ w) for the fifteen planes in one kernel (hybrid_array's
+        // weighted chain sums, the phasor recurrence of the combined steering).
+        {
+            let planes: Vec<&[f64]> = self.planes.chunks_exact(n_el).collect();
+            comb.combine_weighted(self.geom.excess_m(), &planes, &mut self.weighted, &mut self.wscratch);
+        }
+        let nd = comb.partition().rf_chains();
         self.a2.resize(6, Vec::new());
         self.r1.resize(3, Vec::new());
-        let ps = comb.phase_shifters();
-        let excess = self.geom.excess_m();
         let freqs = comb.frequencies_hz();
-        // b_{m,n} by the recurrence b_{m+1,n} = b_{m,n} e^{−jΔk δ_n} when the subcarriers are
-        // evenly spaced (two sin/cos per element instead of M; the drift over M steps is a few
-        // ulps, far below what a Newton step needs), else directly.
-        let dk = if freqs.len() > 1 { wavenumber(freqs[1]) - wavenumber(freqs[0]) } else { 0.0 };
-        let even = freqs.windows(2).all(|w| {
-            ((wavenumber(w[1]) - wavenumber(w[0])) - dk).abs() <= 1e-9 * dk.abs().max(f64::MIN_POSITIVE)
-        });
-        let k0 = wavenumber(freqs[0]);
-        self.b.clear();
-        self.bstep.clear();
-        for &e in excess {
-            let (s0, c0) = (k0 * e).sin_cos();
-            self.b.push(c64::new(c0, -s0));
-            let (s1, c1) = (dk * e).sin_cos();
-            self.bstep.push(c64::new(c1, -s1));
-        }
         let (mut total, mut g, mut h) = (0.0, [0.0; 3], [[0.0; 3]; 3]);
         for (m, &f) in freqs.iter().enumerate() {
             let kw = wavenumber(f);
             let k = c64::new(0.0, -kw);
-            let t = comb.ttd_phasors(m);
-            for v in self.a2.iter_mut() {
-                v.resize(nd, c64::new(0.0, 0.0));
-            }
-            if m > 0 {
-                if even {
-                    for (b, st) in self.b.iter_mut().zip(&self.bstep) {
-                        *b *= st;
-                    }
-                } else {
-                    for (b, &e) in self.b.iter_mut().zip(excess) {
-                        let (s, c) = (kw * e).sin_cos();
-                        *b = c64::new(c, -s);
-                    }
-                }
-            }
-            // ∂_i∂_j b = (−k² ∂_iδ ∂_jδ − jk ∂_i∂_jδ) b: per chain, the two real-weighted sums
-            // Σ ∂_iδ∂_jδ Q b and Σ ∂_i∂_jδ Q b in registers, combined once.
-            let zero = c64::new(0.0, 0.0);
-            for i in 0..nd {
-                let (mut s11, mut s2) = ([zero; 6], [zero; 6]);
-                for n in i * per_chain..(i + 1) * per_chain {
-                    let qb = t[n / ept] * ps[n] * self.b[n];
-                    let (w11, w2) = (&self.d11[n], &self.d2[n]);
-                    for col in 0..6 {
-                        s11[col] += qb * w11[col];
-                        s2[col] += qb * w2[col];
-                    }
-                }
-                for col in 0..6 {
-                    self.a2[col][i] = s11[col] * (-kw * kw) + c64::new(kw * s2[col].im, -kw * s2[col].re);
-                }
+            // ∂_i∂_j b = (−k² ∂_iδ ∂_jδ − jk ∂_i∂_jδ) b: the two real-weighted sums combined.
+            let col = |c: usize| self.weighted.column(m, c);
+            for (c, a2) in self.a2.iter_mut().enumerate() {
+                a2.clear();
+                a2.extend(
+                    col(4 + c)
+                        .iter()
+                        .zip(col(10 + c))
+                        .map(|(s11, s2)| s11 * (-kw * kw) + c64::new(kw * s2.im, -kw * s2.re)),
+                );
             }
             let fill = |v: &mut Vec<c64>, src: &[c64], scale: c64| {
                 v.clear();
                 v.extend(src.iter().map(|z| z * scale));
                 proj.apply(m, v);
             };
-            fill(&mut self.a, self.steer.phasor(m), c64::new(1.0, 0.0));
-            fill(&mut self.ad, self.steer.range_weighted(m), k);
-            fill(&mut self.at, self.steer.azimuth_weighted(m), k);
-            fill(&mut self.ap, self.steer.elevation_weighted(m).expect("asked for"), k);
+            fill(&mut self.a, col(0), c64::new(1.0, 0.0));
+            fill(&mut self.ad, col(1), k);
+            fill(&mut self.at, col(2), k);
+            fill(&mut self.ap, col(3), k);
             for v in self.a2.iter_mut() {
                 proj.apply(m, v);
             }
@@ -1206,6 +1188,34 @@ fn accumulate(
     }
 }
 
+/// [`accumulate`] into the form's (`k = 0`, weight `t.r`) and the projected norm's (`k = 2`,
+/// weight `t.n`) harmonics in one pass: `conj(F_s)F_t` is formed once for both, with the
+/// operations of two separate passes, so the bits are theirs.
+#[inline(always)]
+fn accumulate_both(
+    harmonics: &mut [f64],
+    (seg_re, seg_im): (&[f64], &[f64]),
+    (p, lo, len): (usize, usize, usize),
+    t: &PairTerm,
+) {
+    let (s0, t0) = (t.s * p + lo, t.t * p + lo);
+    let (ar, ai) = (&seg_re[s0..s0 + len], &seg_im[s0..s0 + len]);
+    let (br, bi) = (&seg_re[t0..t0 + len], &seg_im[t0..t0 + len]);
+    let h0 = t.delta * 6 * RING_BLOCK;
+    let (q, n) = harmonics[h0..h0 + 4 * RING_BLOCK].split_at_mut(2 * RING_BLOCK);
+    let ((qr, qi), (nr, ni)) = (q.split_at_mut(RING_BLOCK), n.split_at_mut(RING_BLOCK));
+    let (wq, wn) = (t.r, t.n);
+    let sums = qr.iter_mut().zip(qi).zip(nr.iter_mut().zip(ni));
+    for ((((qr, qi), (nr, ni)), (&ar, &ai)), (&br, &bi)) in sums.zip(ar.iter().zip(ai)).zip(br.iter().zip(bi))
+    {
+        let (xr, xi) = (ar * br + ai * bi, ar * bi - ai * br);
+        *qr += xr * wq.re - xi * wq.im;
+        *qi += xr * wq.im + xi * wq.re;
+        *nr += xr * wn.re - xi * wn.im;
+        *ni += xr * wn.im + xi * wn.re;
+    }
+}
+
 impl pulp::WithSimd for RingForms<'_> {
     type Output = ();
 
@@ -1220,9 +1230,10 @@ impl pulp::WithSimd for RingForms<'_> {
             let len = RING_BLOCK.min(p - lo);
             harmonics.fill(0.0);
             for t in &terms.pairs {
-                accumulate(harmonics, (seg_re, seg_im), (p, lo, len), t, 0, t.r);
                 if terms.projected {
-                    accumulate(harmonics, (seg_re, seg_im), (p, lo, len), t, 2, t.n);
+                    accumulate_both(harmonics, (seg_re, seg_im), (p, lo, len), t);
+                } else {
+                    accumulate(harmonics, (seg_re, seg_im), (p, lo, len), t, 0, t.r);
                 }
             }
             for t in &terms.chain {

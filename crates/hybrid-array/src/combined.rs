@@ -259,7 +259,7 @@ fn chain_sums<S: pulp::Simd, const C: usize, const MS: usize>(
 /// `v ← w ∘ exp(−j k e)` lane by lane (complex, split planes): the exact seed of the phasor
 /// recurrence (`w = Q_m[i(n), n]`, `k = k_m`) and its multiplier (`w` = the TTD step, `k = Δk`).
 #[inline(always)]
-fn rotate<S: pulp::Simd>(simd: S, k: f64, e: &[f64], w: [&[f64]; 2], v: [&mut [f64]; 2]) {
+pub(crate) fn rotate<S: pulp::Simd>(simd: S, k: f64, e: &[f64], w: [&[f64]; 2], v: [&mut [f64]; 2]) {
     use nf_channel::phasor::sin_cos_simd;
     let ([wr, wi], [vr, vi]) = (w, v);
     let (eh, et) = S::as_simd_f64s(e);

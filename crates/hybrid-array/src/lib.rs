@@ -29,6 +29,7 @@ mod partition;
 pub mod planar;
 pub mod presets;
 pub mod quant;
+mod weighted;
 
 pub use analog::AnalogConfig;
 pub use combined::{CombineScratch, CombinedSteering, RESYNC_EVERY, RangeColumn};
@@ -38,3 +39,4 @@ pub use orth::{OrthoError, orthonormalize, project_out};
 pub use partition::Partition;
 pub use planar::PlanarCombinedSteering;
 pub use quant::{GRID_TOLERANCE, MAX_PHASE_BITS, Quantisation};
+pub use weighted::{WeightedScratch, WeightedSteering};

@@ -190,3 +190,71 @@ fn combined_steering_is_the_element_order_reference_loop() {
     }
     assert!(compared >= 6 * 4 * 2 * 4);
 }
+
+/// `Combiner::combine_weighted` (the weighted chain sums of the planar Hessian, up to fifteen
+/// planes in passes of four and six) gives the bits of pulp's scalar fallback on every
+/// instruction set, for chain counts with and without vector tails, plane counts that fill and
+/// do not fill a pass, and subcarrier counts across the re-seed period; its column 0 is
+/// `combine_user`'s `q0` there too.
+#[test]
+fn weighted_sums_are_bit_identical_across_instruction_sets() {
+    use hybrid_array::{WeightedScratch, WeightedSteering};
+    let isas = Isa::vector_choices();
+    let mut compared = 0usize;
+    for (i, &(n, nd, nt)) in [(15, 3, 5), (64, 16, 4), (27, 9, 3), (33, 33, 1), (64, 8, 8)].iter().enumerate()
+    {
+        let p = Partition::new(n, nd, nt).unwrap();
+        let mut rng = trial_rng(79, i as u64);
+        let a = AnalogConfig::random(p, 5e-9, &mut rng).unwrap();
+        let ula = Ula::new(n, 5e-4).unwrap();
+        let geom = UserGeometry::new(&ula, Polar::new(0.7, -0.4));
+        let planes: Vec<Vec<f64>> =
+            (0..15).map(|c| (0..n).map(|e| ((c * 31 + e * 7) % 13) as f64 / 6.5 - 1.0).collect()).collect();
+        for &mm in &[1, 12, 17] {
+            let band = Band::new(300e9, 30e9, mm).unwrap();
+            let comb = Combiner::new(&a, &band);
+            for count in [0, 3, 4, 10, 15] {
+                let refs: Vec<&[f64]> = planes[..count].iter().map(Vec::as_slice).collect();
+                let run = |isa| {
+                    with_isa(isa, || {
+                        let (mut out, mut scratch) =
+                            (WeightedSteering::default(), WeightedScratch::default());
+                        comb.combine_weighted(&geom.excess_m, &refs, &mut out, &mut scratch);
+                        let mut bits = Vec::new();
+                        for m in 0..mm {
+                            for col in 0..out.columns() {
+                                bits.extend(
+                                    out.column(m, col).iter().flat_map(|z| [z.re.to_bits(), z.im.to_bits()]),
+                                );
+                            }
+                        }
+                        bits
+                    })
+                    .expect("available")
+                };
+                let scalar = run(Isa::Scalar);
+                assert_eq!(scalar.len(), 2 * nd * mm * (1 + count));
+                assert!(scalar.iter().all(|b| f64::from_bits(*b).is_finite()));
+                let (mut steer, mut cs) = (CombinedSteering::default(), CombineScratch::default());
+                comb.combine_user(&geom, RangeColumn::None, &mut steer, &mut cs);
+                for m in 0..mm {
+                    let lo = m * (1 + count) * 2 * nd;
+                    let q0: Vec<u64> =
+                        steer.phasor(m).iter().flat_map(|z| [z.re.to_bits(), z.im.to_bits()]).collect();
+                    assert_eq!(scalar[lo..lo + 2 * nd], q0[..], "N_d = {nd}, M = {mm}, m = {m}: column 0");
+                }
+                for &isa in &isas {
+                    let got = run(isa);
+                    let first = got.iter().zip(&scalar).position(|(a, b)| a != b);
+                    assert!(
+                        first.is_none(),
+                        "N = {n}, N_d = {nd}, M = {mm}, {count} planes: {} differs from scalar at output {first:?}",
+                        isa.name()
+                    );
+                    compared += 1;
+                }
+            }
+        }
+    }
+    assert!(compared >= 5 * 3 * 5 * isas.len());
+}
