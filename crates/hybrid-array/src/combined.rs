@@ -259,7 +259,7 @@ fn chain_sums<S: pulp::Simd, const C: usize, const MS: usize>(
 /// `v ← w ∘ exp(−j k e)` lane by lane (complex, split planes): the exact seed of the phasor
 /// recurrence (`w = Q_m[i(n), n]`, `k = k_m`) and its multiplier (`w` = the TTD step, `k = Δk`).
 #[inline(always)]
-pub(crate) fn rotate<S: pulp::Simd>(simd: S, k: f64, e: &[f64], w: [&[f64]; 2], v: [&mut [f64]; 2]) {
+fn rotate<S: pulp::Simd>(simd: S, k: f64, e: &[f64], w: [&[f64]; 2], v: [&mut [f64]; 2]) {
     use nf_channel::phasor::sin_cos_simd;
     let ([wr, wi], [vr, vi]) = (w, v);
     let (eh, et) = S::as_simd_f64s(e);
@@ -275,6 +275,24 @@ pub(crate) fn rotate<S: pulp::Simd>(simd: S, k: f64, e: &[f64], w: [&[f64]; 2], 
         // The tail runs the same code at width one (see `chain_sums`).
         rotate(pulp::Scalar::new(), k, et, [wrt, wit], [vrt, vit]);
     }
+}
+
+/// The exact seed of the phasor recurrence at subcarrier `m`, in lane order:
+/// `v ← Q_m[i(n), n] exp(−jk_m e_n)`, `k_m = 2πf_m/c`, `e` the lane-ordered excesses.
+#[inline(always)]
+pub(crate) fn seed<S: pulp::Simd>(simd: S, comb: &Combiner, m: usize, e: &[f64], v: [&mut [f64]; 2]) {
+    let k = std::f64::consts::TAU * comb.frequencies_hz()[m] / SPEED_OF_LIGHT_M_PER_S;
+    let (qr, qi) = comb.element_weights(m);
+    rotate(simd, k, e, [&qr, &qi], v);
+}
+
+/// The recurrence's per-lane multiplier `μ = exp(−jΔk e_n) · exp(+j2πΔf t_{g(n)})` from one
+/// subcarrier to the next (`Δk = 2πΔf/c`).
+#[inline(always)]
+pub(crate) fn multiplier<S: pulp::Simd>(simd: S, comb: &Combiner, e: &[f64], mu: [&mut [f64]; 2]) {
+    let dk = std::f64::consts::TAU * comb.spacing_hz() / SPEED_OF_LIGHT_M_PER_S;
+    let (tr, ti) = comb.ttd_steps();
+    rotate(simd, dk, e, [tr, ti], mu);
 }
 
 impl Combiner {
@@ -387,14 +405,9 @@ impl pulp::WithSimd for Kernel<'_> {
             }
         }
         let mm = comb.subcarriers();
-        let k = |m: usize| std::f64::consts::TAU * comb.frequencies_hz()[m] / SPEED_OF_LIGHT_M_PER_S;
-        let (q0r, q0i) = comb.element_weights(0);
-        rotate(simd, k(0), excess, [&q0r, &q0i], [vr, vi]);
+        seed(simd, comb, 0, excess, [vr, vi]);
         if mm > 1 {
-            // Multiplier: exp(−jΔk e_n) · exp(+j2πΔf t_{g(n)}).
-            let dk = std::f64::consts::TAU * comb.spacing_hz() / SPEED_OF_LIGHT_M_PER_S;
-            let (tr, ti) = comb.ttd_steps();
-            rotate(simd, dk, excess, [tr, ti], [mr, mi]);
+            multiplier(simd, comb, excess, [mr, mi]);
         }
         let half = sums.len() / 2;
         let (sr, si) = sums.split_at_mut(half);
@@ -404,8 +417,7 @@ impl pulp::WithSimd for Kernel<'_> {
         while m < mm {
             let step0 = m > 0 && m % RESYNC_EVERY != 0;
             if m > 0 && !step0 {
-                let (qr, qi) = comb.element_weights(m);
-                rotate(simd, k(m), excess, [&qr, &qi], [vr, vi]);
+                seed(simd, comb, m, excess, [vr, vi]);
             }
             let ms = if m + 1 < mm && (m + 1) % RESYNC_EVERY != 0 { 2 } else { 1 };
             let mut pl = Planes { vr, vi, mr, mi, w1, w2 };

@@ -16,10 +16,9 @@
 //! does; tested in `tests/isa.rs`).
 
 use faer::c64;
-use nf_channel::SPEED_OF_LIGHT_M_PER_S;
 
 use crate::Combiner;
-use crate::combined::{RESYNC_EVERY, rotate};
+use crate::combined::{RESYNC_EVERY, multiplier, seed};
 
 /// Weighted columns per pass over the rows besides the step: 2 accumulators each, within the 16
 /// vector registers of AVX2 together with the phasor, the multiplier and a weight.
@@ -140,21 +139,15 @@ impl pulp::WithSimd for WeightedKernel<'_> {
         let WeightedKernel { comb, scratch, out } = self;
         let WeightedScratch { vr, vi, mr, mi, excess, planes, sr, si } = scratch;
         let (n, nd, mm, cols) = (excess.len(), out.rf_chains, out.subcarriers, out.columns);
-        let k = |m: usize| std::f64::consts::TAU * comb.frequencies_hz()[m] / SPEED_OF_LIGHT_M_PER_S;
-        let (q0r, q0i) = comb.element_weights(0);
-        rotate(simd, k(0), excess, [&q0r, &q0i], [vr, vi]);
+        seed(simd, comb, 0, excess, [vr, vi]);
         if mm > 1 {
-            // Multiplier: exp(−jΔk e_n) · exp(+j2πΔf t_{g(n)}), as in `combine_user`.
-            let dk = std::f64::consts::TAU * comb.spacing_hz() / SPEED_OF_LIGHT_M_PER_S;
-            let (tr, ti) = comb.ttd_steps();
-            rotate(simd, dk, excess, [tr, ti], [mr, mi]);
+            multiplier(simd, comb, excess, [mr, mi]);
         }
         let planes: Vec<&[f64]> = planes.chunks_exact(n.max(1)).take(cols - 1).collect();
         for m in 0..mm {
             let step = m > 0 && m % RESYNC_EVERY != 0;
             if m > 0 && !step {
-                let (qr, qi) = comb.element_weights(m);
-                rotate(simd, k(m), excess, [&qr, &qi], [vr, vi]);
+                seed(simd, comb, m, excess, [vr, vi]);
             }
             let first = planes.len().min(FIRST_PASS);
             let mut rows = Rows { vr, vi, mr, mi, nd, sr, si };
@@ -271,6 +264,7 @@ fn block<S: pulp::Simd, const U: usize, const W: usize>(
 mod tests {
     use super::*;
     use crate::{AnalogConfig, CombineScratch, CombinedSteering, Partition, RangeColumn};
+    use nf_channel::SPEED_OF_LIGHT_M_PER_S;
     use nf_channel::{Band, Polar, Ula, UserGeometry, trial_rng};
     use rand::RngExt;
 
