@@ -537,7 +537,8 @@ impl PlanarLikelihood {
         // Q_m b_m and Q_m(b_m ∘ w) for the fifteen planes in one kernel (hybrid_array's
         // weighted chain sums, the phasor recurrence of the combined steering).
         {
-            let planes: Vec<&[f64]> = self.planes.chunks_exact(n_el).collect();
+            let planes: [&[f64]; HESSIAN_PLANES] =
+                std::array::from_fn(|k| &self.planes[k * n_el..(k + 1) * n_el]);
             comb.combine_weighted(self.geom.excess_m(), &planes, &mut self.weighted, &mut self.wscratch);
         }
         let nd = comb.partition().rf_chains();

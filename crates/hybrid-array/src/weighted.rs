@@ -143,19 +143,19 @@ impl pulp::WithSimd for WeightedKernel<'_> {
         if mm > 1 {
             multiplier(simd, comb, excess, [mr, mi]);
         }
-        let planes: Vec<&[f64]> = planes.chunks_exact(n.max(1)).take(cols - 1).collect();
+        let count = cols - 1;
         for m in 0..mm {
             let step = m > 0 && m % RESYNC_EVERY != 0;
             if m > 0 && !step {
                 seed(simd, comb, m, excess, [vr, vi]);
             }
-            let first = planes.len().min(FIRST_PASS);
+            let first = count.min(FIRST_PASS);
             let mut rows = Rows { vr, vi, mr, mi, nd, sr, si };
-            pass::<S, 1>(simd, &mut rows, step, &planes[..first], 1);
+            pass::<S, 1>(simd, &mut rows, step, (planes, n), 0..first);
             let mut c = first;
-            while c < planes.len() {
-                let w = (planes.len() - c).min(LATER_PASS);
-                pass::<S, 0>(simd, &mut rows, false, &planes[c..c + w], 1 + c);
+            while c < count {
+                let w = (count - c).min(LATER_PASS);
+                pass::<S, 0>(simd, &mut rows, false, (planes, n), c..c + w);
                 c += w;
             }
             let block = &mut out.data[m * cols * nd..(m + 1) * cols * nd];
@@ -178,15 +178,23 @@ struct Rows<'a> {
     si: &'a mut [f64],
 }
 
-/// One pass over the rows for the weight planes `w` (at most [`LATER_PASS`]), written to columns
-/// `col0 ..` (and, when `U = 1`, the unweighted sum to column 0); `step` advances the phasor
-/// `v ← v ∘ μ` first.
+/// One pass over the rows for the weight planes `range` (at most [`LATER_PASS`]) of the
+/// lane-ordered planes `(planes, N)`, plane `c` written to column `1 + c` (and, when `U = 1`, the
+/// unweighted sum to column 0); `step` advances the phasor `v ← v ∘ μ` first.
 #[inline(always)]
-fn pass<S: pulp::Simd, const U: usize>(simd: S, rows: &mut Rows<'_>, step: bool, w: &[&[f64]], col0: usize) {
+fn pass<S: pulp::Simd, const U: usize>(
+    simd: S,
+    rows: &mut Rows<'_>,
+    step: bool,
+    (planes, n): (&[f64], usize),
+    range: std::ops::Range<usize>,
+) {
+    let plane = |c: usize| &planes[c * n..(c + 1) * n];
+    let (c0, col0) = (range.start, 1 + range.start);
     macro_rules! with_width {
         ($($k:literal),*) => {
-            match w.len() {
-                $($k => lanes::<S, U, $k>(simd, rows, step, w.try_into().expect("the length matched"), col0),)*
+            match range.len() {
+                $($k => lanes::<S, U, $k>(simd, rows, step, std::array::from_fn(|k| plane(c0 + k)), col0),)*
                 other => unreachable!("{other} weight planes in one pass"),
             }
         };
