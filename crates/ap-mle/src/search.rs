@@ -643,16 +643,14 @@ fn probe_pairs(
     proj: &Projector,
     out: &mut Vec<(f64, [f64; 2])>,
 ) {
-    let pair = |e: &mut UserLikelihood, p: &[Polar]| {
-        p.iter().map(|&u| e.value_grad(ula, comb, obs, u, proj)).collect::<Vec<_>>()
-    };
+    let pair = |e: &mut UserLikelihood, p: [Polar; 2]| p.map(|u| e.value_grad(ula, comb, obs, u, proj));
     let (first, second) = rayon::join(
-        || pair(ev, &probes[..2]),
+        || pair(ev, [probes[0], probes[1]]),
         || {
             PROBE_EVALUATOR.with(|cell| match cell.try_borrow_mut() {
-                Ok(mut e) => pair(&mut e, &probes[2..]),
+                Ok(mut e) => pair(&mut e, [probes[2], probes[3]]),
                 // Taken by an enclosing call on this thread: a fresh evaluator, the same values.
-                Err(_) => pair(&mut UserLikelihood::new(), &probes[2..]),
+                Err(_) => pair(&mut UserLikelihood::new(), [probes[2], probes[3]]),
             })
         },
     );
