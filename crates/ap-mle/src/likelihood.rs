@@ -240,11 +240,20 @@ impl UserLikelihood {
     }
 }
 
+thread_local! {
+    /// The second evaluator of [`UserLikelihood::value_grad_many`] on each thread (its buffers
+    /// kept between calls).
+    static SECOND_EVALUATOR: std::cell::RefCell<UserLikelihood> = std::cell::RefCell::new(UserLikelihood::new());
+}
+
 impl UserLikelihood {
     /// [`UserLikelihood::value_grad`] at each of `users` (the same projector), into `out`.
     ///
-    /// For `N_d ≤` [`SMALL_MATVEC`] a loop of [`UserLikelihood::value_grad`] (the same bits).
-    /// Beyond, the products `R_m s̄` of all points are one matrix product `R_m [s̄_1 … s̄_P]` per
+    /// For `N_d ≤` [`SMALL_MATVEC`] [`UserLikelihood::value_grad`] per point, the first half of
+    /// the points with this evaluator and the second with this thread's second one, the two
+    /// halves joined on rayon (a value and gradient depend on the point alone, not on an
+    /// evaluator's buffers, so these are a sequential loop's bits whatever the thread count, and
+    /// a sequential refinement's probes use both cores; docs/decisions.md entry 82). Beyond, the products `R_m s̄` of all points are one matrix product `R_m [s̄_1 … s̄_P]` per
     /// subcarrier, which reads `R_m` once instead of `P` times (docs/decisions.md entry 63); the
     /// formulas are those of [`UserLikelihood::value_grad`] (docs/model.md §6), so the results
     /// equal its own up to the rounding of the product (tested to 1e-12 relative).
@@ -259,8 +268,29 @@ impl UserLikelihood {
     ) {
         out.clear();
         let (mm, nd, np) = (comb.subcarriers(), comb.partition().rf_chains(), users.len());
-        if nd <= SMALL_MATVEC || np < 2 {
+        if np < 2 {
             out.extend(users.iter().map(|&u| self.value_grad(ula, comb, obs, u, proj)));
+            return;
+        }
+        if nd <= SMALL_MATVEC {
+            out.resize(np, (0.0, [0.0; 2]));
+            let (first, second) = out.split_at_mut(np / 2);
+            let (us1, us2) = users.split_at(np / 2);
+            let fill = |ev: &mut UserLikelihood, us: &[Polar], out: &mut [(f64, [f64; 2])]| {
+                for (o, &u) in out.iter_mut().zip(us) {
+                    *o = ev.value_grad(ula, comb, obs, u, proj);
+                }
+            };
+            rayon::join(
+                || fill(self, us1, first),
+                || {
+                    SECOND_EVALUATOR.with(|cell| match cell.try_borrow_mut() {
+                        Ok(mut ev) => fill(&mut ev, us2, second),
+                        // Taken by an enclosing call on this thread: a fresh one, the same values.
+                        Err(_) => fill(&mut UserLikelihood::new(), us2, second),
+                    })
+                },
+            );
             return;
         }
         // Every entry is written below (copies, weighted copies, the product with Replace).
@@ -584,7 +614,16 @@ mod tests {
                 Projector::complement_of(sc.ula(), &comb, &sc.users()[1..]).unwrap(),
             ] {
                 let (mut ev, mut many) = (UserLikelihood::new(), Vec::new());
-                ev.value_grad_many(sc.ula(), &comb, &obs, &pts, &proj, &mut many);
+                // Twice on one thread and on two (the small-N_d halves on rayon, warm evaluators).
+                let mut runs = Vec::new();
+                for threads in [1, 1, 2, 2] {
+                    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                    pool.install(|| ev.value_grad_many(sc.ula(), &comb, &obs, &pts, &proj, &mut many));
+                    runs.push(
+                        many.iter().map(|(f, g)| (f.to_bits(), g.map(f64::to_bits))).collect::<Vec<_>>(),
+                    );
+                }
+                assert!(runs.iter().all(|r| *r == runs[0]), "N_d = {nd}: the thread count changed bits");
                 assert_eq!(many.len(), pts.len());
                 for (&p, &(f, g)) in pts.iter().zip(&many) {
                     let (f1, g1) = UserLikelihood::new().value_grad(sc.ula(), &comb, &obs, p, &proj);

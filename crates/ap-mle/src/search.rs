@@ -563,19 +563,15 @@ pub fn refine(
         let hw = 1e-4 * w;
         let ht = 1e-3 * beam;
         let at = |w: f64, t: f64| region.clamp(Polar::new(1.0 / w, t));
-        // The four probes in one batch (one product per subcarrier for large N_d), or, for small
-        // N_d, in two pairs on rayon (`probe_pairs`).
+        // The four probes in one batch (one product per subcarrier for large N_d, two pairs on
+        // rayon for small N_d).
         let probes = [
             at(w + hw, x.angle_rad),
             at(w - hw, x.angle_rad),
             at(w, x.angle_rad + ht),
             at(w, x.angle_rad - ht),
         ];
-        if comb.partition().rf_chains() <= crate::likelihood::SMALL_MATVEC {
-            probe_pairs(ev, ula, comb, obs, &probes, proj, &mut batch);
-        } else {
-            ev.value_grad_many(ula, comb, obs, &probes, proj, &mut batch);
-        }
+        ev.value_grad_many(ula, comb, obs, &probes, proj, &mut batch);
         let g_wt = |i: usize| [-probes[i].range_m * probes[i].range_m * batch[i].1[0], batch[i].1[1]];
         let (gwp, gwm, gtp, gtm) = (g_wt(0), g_wt(1), g_wt(2), g_wt(3));
         let hww = (gwp[0] - gwm[0]) / (2.0 * hw);
@@ -621,42 +617,6 @@ pub fn refine(
         }
     }
     Refined { position: x, value: f, iterations: it }
-}
-
-thread_local! {
-    /// The second evaluator of [`probe_pairs`] on each thread (its buffers kept between calls).
-    static PROBE_EVALUATOR: std::cell::RefCell<UserLikelihood> = std::cell::RefCell::new(UserLikelihood::new());
-}
-
-/// [`UserLikelihood::value_grad`] at the four probes of [`refine`]'s finite-difference Hessian,
-/// into `out` in probe order: the first two with `ev`, the last two with this thread's second
-/// evaluator, the two pairs joined on rayon. A value and gradient depend on the point alone, not
-/// on the evaluator's buffers, so `out` has the bits of a sequential loop whatever the thread
-/// count (a sequential refinement's probes then use both cores).
-#[allow(clippy::too_many_arguments)]
-fn probe_pairs(
-    ev: &mut UserLikelihood,
-    ula: &Ula,
-    comb: &Combiner,
-    obs: &Observation,
-    probes: &[Polar; 4],
-    proj: &Projector,
-    out: &mut Vec<(f64, [f64; 2])>,
-) {
-    let pair = |e: &mut UserLikelihood, p: [Polar; 2]| p.map(|u| e.value_grad(ula, comb, obs, u, proj));
-    let (first, second) = rayon::join(
-        || pair(ev, [probes[0], probes[1]]),
-        || {
-            PROBE_EVALUATOR.with(|cell| match cell.try_borrow_mut() {
-                Ok(mut e) => pair(&mut e, [probes[2], probes[3]]),
-                // Taken by an enclosing call on this thread: a fresh evaluator, the same values.
-                Err(_) => pair(&mut UserLikelihood::new(), [probes[2], probes[3]]),
-            })
-        },
-    );
-    out.clear();
-    out.extend(first);
-    out.extend(second);
 }
 
 /// [`refine`] for the fully digital (dense, diagonal `Q_m`) path: the same damped Newton
@@ -774,38 +734,6 @@ mod tests {
             let one = run(1);
             assert!(!one.is_empty());
             assert_eq!(run(4), one, "rank {}", proj.rank());
-        }
-    }
-
-    /// [`probe_pairs`] gives, in probe order, the bits of a sequential loop of
-    /// `UserLikelihood::value_grad` at each probe, on one thread and on two, with a warm and a
-    /// fresh evaluator (a swapped pair or a stale buffer would show as different bits).
-    #[test]
-    fn probe_pairs_are_the_sequential_probes_bit_for_bit() {
-        use hybrid_array::{AnalogConfig, Partition};
-        use nf_channel::{Scenario, trial_rng};
-        let sc = Scenario::table_i();
-        let a =
-            AnalogConfig::random(Partition::new(256, 8, 16).unwrap(), 5e-9, &mut trial_rng(5, 0)).unwrap();
-        let comb = Combiner::new(&a, sc.band());
-        let obs = crate::synthesize(&sc, &comb, &mut trial_rng(6, 0));
-        let proj = Projector::complement_of(sc.ula(), &comb, &sc.users()[1..]).unwrap();
-        let probes =
-            [Polar::new(7.9, 1.04), Polar::new(8.1, 1.04), Polar::new(8.0, 1.05), Polar::new(8.0, 1.03)];
-        let bits = |v: &[(f64, [f64; 2])]| -> Vec<[u64; 3]> {
-            v.iter().map(|(f, g)| [f.to_bits(), g[0].to_bits(), g[1].to_bits()]).collect()
-        };
-        let mut ev = UserLikelihood::new();
-        let want: Vec<(f64, [f64; 2])> =
-            probes.iter().map(|&p| ev.value_grad(sc.ula(), &comb, &obs, p, &proj)).collect();
-        assert!(want.windows(2).all(|w| w[0].0 != w[1].0), "distinct probes give distinct values");
-        for threads in [1, 2] {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            for _ in 0..2 {
-                let mut out = Vec::new();
-                pool.install(|| probe_pairs(&mut ev, sc.ula(), &comb, &obs, &probes, &proj, &mut out));
-                assert_eq!(bits(&out), bits(&want), "{threads} thread(s)");
-            }
         }
     }
 
