@@ -277,6 +277,17 @@ fn rotate<S: pulp::Simd>(simd: S, k: f64, e: &[f64], w: [&[f64]; 2], v: [&mut [f
     }
 }
 
+/// `dst ← src` in the combiner's lane order (lane `j N_d + i` holds element `i N_t N_s + j`): a
+/// transpose of the `N_d × N_t N_s` chain-major array `src`.
+pub(crate) fn to_lane_order(comb: &Combiner, src: &[f64], dst: &mut [f64]) {
+    let (nd, per_chain) = (comb.partition().rf_chains(), comb.partition().elements_per_chain());
+    for (i, chain) in src.chunks_exact(per_chain).enumerate() {
+        for (x, &v) in dst[i..].iter_mut().step_by(nd).zip(chain) {
+            *x = v;
+        }
+    }
+}
+
 /// The exact seed of the phasor recurrence at subcarrier `m`, in lane order:
 /// `v ← Q_m[i(n), n] exp(−jk_m e_n)`, `k_m = 2πf_m/c`, `e` the lane-ordered excesses.
 #[inline(always)]
@@ -386,23 +397,11 @@ impl pulp::WithSimd for Kernel<'_> {
     fn with_simd<S: pulp::Simd>(self, simd: S) -> Returned {
         let Kernel { comb, e, wrng, wt, derivs, mut scratch, out } = self;
         let CombineScratch { vr, vi, mr, mi, excess, w1, w2, sums } = &mut scratch;
-        // Into the combiner's lane order (lane `j N_d + i` holds element
-        // `i N_t N_s + j`): a transpose of the `N_d × N_t N_s` chain-major arrays.
         let nd = comb.partition().rf_chains();
-        let per_chain = comb.partition().elements_per_chain();
-        for (i, chain) in e.chunks_exact(per_chain).enumerate() {
-            for (x, &v) in excess[i..].iter_mut().step_by(nd).zip(chain) {
-                *x = v;
-            }
-        }
+        to_lane_order(comb, e, excess);
         if derivs {
-            let chains = wrng.chunks_exact(per_chain).zip(wt.chunks_exact(per_chain));
-            for (i, (cr, ct)) in chains.enumerate() {
-                let lanes = w1[i..].iter_mut().step_by(nd).zip(w2[i..].iter_mut().step_by(nd));
-                for ((a, b), (&r, &t)) in lanes.zip(cr.iter().zip(ct)) {
-                    (*a, *b) = (r, t);
-                }
-            }
+            to_lane_order(comb, wrng, w1);
+            to_lane_order(comb, wt, w2);
         }
         let mm = comb.subcarriers();
         seed(simd, comb, 0, excess, [vr, vi]);

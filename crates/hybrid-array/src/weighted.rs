@@ -18,7 +18,7 @@
 use faer::c64;
 
 use crate::Combiner;
-use crate::combined::{RESYNC_EVERY, multiplier, seed};
+use crate::combined::{RESYNC_EVERY, multiplier, seed, to_lane_order};
 
 /// Weighted columns per pass over the rows besides the step: 2 accumulators each, within the 16
 /// vector registers of AVX2 together with the phasor, the multiplier and a weight.
@@ -94,7 +94,7 @@ impl Combiner {
         scratch: &mut WeightedScratch,
     ) {
         let p = self.partition();
-        let (n, nd, per_chain) = (p.elements(), p.rf_chains(), p.elements_per_chain());
+        let (n, nd) = (p.elements(), p.rf_chains());
         assert_eq!(excess_m.len(), n, "excesses and partition disagree on N");
         assert!(weights.iter().all(|w| w.len() == n), "every weight plane needs N entries");
         let (mm, cols) = (self.subcarriers(), 1 + weights.len());
@@ -109,15 +109,9 @@ impl Combiner {
         planes.resize(weights.len() * n, 0.0);
         sr.resize(cols * nd, 0.0);
         si.resize(cols * nd, 0.0);
-        // Into lane order (lane `j N_d + i` holds element `i N_t N_s + j`).
-        let sources = std::iter::once(excess_m).chain(weights.iter().copied());
-        let targets = std::iter::once(&mut excess[..]).chain(planes.chunks_exact_mut(n));
-        for (src, dst) in sources.zip(targets) {
-            for (i, chain) in src.chunks_exact(per_chain).enumerate() {
-                for (x, &v) in dst[i..].iter_mut().step_by(nd).zip(chain) {
-                    *x = v;
-                }
-            }
+        to_lane_order(self, excess_m, excess);
+        for (src, dst) in weights.iter().zip(planes.chunks_exact_mut(n)) {
+            to_lane_order(self, src, dst);
         }
         nf_channel::simd::arch().dispatch(WeightedKernel { comb: self, scratch, out });
     }
