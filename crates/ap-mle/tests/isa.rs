@@ -38,9 +38,15 @@ fn env_choice_is_honoured() {
     eprintln!("{ENV_VAR}={value}: kernels on {}", active());
 }
 
-/// `f` on `isa`.
-fn on<R>(isa: Isa, f: impl FnOnce() -> R) -> R {
-    with_isa(isa, f).expect("available")
+/// `f` on `isa`, inside a one-thread rayon pool. `with_isa` sets the calling thread only, and
+/// the estimator hands work to rayon (the screenings of a search, the refinement's probes:
+/// docs/decisions.md entry 82); on a pool of one thread that work runs on the thread that `f`
+/// runs on, so every kernel of the run is on `isa` (on the global pool, half of the refinement's
+/// probes would run on a worker with the process-wide choice, and a comparison with scalar would
+/// partly compare native with itself).
+fn on<R: Send>(isa: Isa, f: impl FnOnce() -> R + Send) -> R {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("a one-thread pool");
+    pool.install(|| with_isa(isa, f).expect("available"))
 }
 
 fn polar_bits(p: &[Polar]) -> Vec<[u64; 2]> {

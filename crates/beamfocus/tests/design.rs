@@ -95,6 +95,49 @@ fn designs_are_deterministic() {
     assert_eq!(ps.analog.max_delay_s(), 5e-9);
 }
 
+/// `design_best_of` runs its starts in parallel (docs/decisions.md entry 83) and must choose what
+/// the sequential loop chooses, the first best start in order, bit for bit on any thread count.
+/// The starts are the default ones, three random ones and a copy of the second (a tie, which the
+/// first of the two must win; both give the same design, so the check is on the others).
+#[test]
+fn best_of_parallel_starts_is_the_sequential_choice_on_any_thread_count() {
+    let (ula, ctx) = small();
+    let o = DesignOptions { max_alternations: 4, ..Default::default() };
+    for obj in [Objective::PebConditional, Objective::Paper] {
+        let mut starts = default_starts(&ula, &ctx, obj).unwrap();
+        for seed in 0..3u64 {
+            starts.push(
+                AnalogConfig::random(
+                    ctx.partition(),
+                    5e-9,
+                    &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+                )
+                .unwrap(),
+            );
+        }
+        starts.push(starts[1].clone());
+        // The loop the parallel version replaces: every start in order, the first strictly best kept.
+        let mut want: Option<beamfocus::Design> = None;
+        for s in &starts {
+            let d = design(&ctx, obj, &o, s).unwrap();
+            if want.as_ref().is_none_or(|w| loss(obj, d.info.value()) < loss(obj, w.info.value())) {
+                want = Some(d);
+            }
+        }
+        let want = want.unwrap();
+        // The best is not the first start, so that choosing the wrong one shows.
+        let first = design(&ctx, obj, &o, &starts[0]).unwrap();
+        assert!(first.analog != want.analog, "{obj}: the first start is already the best");
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let got = pool.install(|| beamfocus::design_best_of(&ctx, obj, &o, &starts)).unwrap();
+            assert!(got.analog == want.analog, "{obj}, {threads} threads: another setting");
+            assert!(got.info.values == want.info.values, "{obj}, {threads} threads: other values");
+            assert_eq!(got.info.ttd_accepted, want.info.ttd_accepted, "{obj}, {threads} threads");
+        }
+    }
+}
+
 #[test]
 fn scheme_errors_are_typed() {
     let sc = Scenario::table_i();

@@ -26,6 +26,7 @@ use std::time::Instant;
 use faer::c64;
 use hybrid_array::AnalogConfig;
 use manifold_opt::{Armijo, BetaRule, ConjugateGradient, StoppingCriteria};
+use rayon::prelude::*;
 
 use crate::context::{Point, Undefined, Workspace};
 use crate::{DesignContext, DesignError, Objective};
@@ -238,7 +239,13 @@ pub fn design(
     Ok(Design { analog, info })
 }
 
-/// Runs [`design`] from every start whose objective is defined and keeps the best result.
+/// Runs [`design`] from every start whose objective is defined and keeps the best result (the
+/// first of equal ones, in the order of `starts`).
+///
+/// The starts run in parallel on rayon (docs/decisions.md entry 83). Each design depends only on
+/// its start, and the best is chosen in the order of `starts` after all have finished, so the
+/// result is the sequential loop's, bit for bit, whatever the thread count. An error other than
+/// an undefined start is returned as the loop would have met it: the first in that order.
 pub fn design_best_of(
     ctx: &DesignContext,
     objective: Objective,
@@ -246,10 +253,12 @@ pub fn design_best_of(
     starts: &[AnalogConfig],
 ) -> Result<Design, DesignError> {
     let t0 = Instant::now();
+    let runs: Vec<Result<Design, DesignError>> =
+        starts.par_iter().map(|s| design(ctx, objective, options, s)).collect();
     let mut best: Option<Design> = None;
     let mut last_err = None;
-    for s in starts {
-        match design(ctx, objective, options, s) {
+    for run in runs {
+        match run {
             Ok(d) => {
                 let better = best
                     .as_ref()
