@@ -38,6 +38,22 @@ fn env_choice_is_honoured() {
     eprintln!("{ENV_VAR}={value}: kernels on {}", active());
 }
 
+/// The helper's premise: inside [`on`], work handed to rayon (a join, as the refinement's probes
+/// do, and a parallel iterator, as the screenings do) runs on the chosen instruction set, so the
+/// end-to-end comparisons below compare every kernel of a run. On the global pool, from the test
+/// thread, neither would.
+#[test]
+fn the_choice_reaches_the_estimators_rayon_work() {
+    use rayon::prelude::*;
+    let on_scalar = on(Isa::Scalar, || {
+        let (a, b) = rayon::join(nf_channel::simd::active, nf_channel::simd::active);
+        let many: Vec<&str> = (0..64).into_par_iter().map(|_| nf_channel::simd::active()).collect();
+        (a, b, many)
+    });
+    assert_eq!((on_scalar.0, on_scalar.1), ("scalar", "scalar"));
+    assert!(on_scalar.2.iter().all(|&a| a == "scalar"), "{:?}", on_scalar.2);
+}
+
 /// `f` on `isa`, inside a one-thread rayon pool. `with_isa` sets the calling thread only, and
 /// the estimator hands work to rayon (the screenings of a search, the refinement's probes:
 /// docs/decisions.md entry 82); on a pool of one thread that work runs on the thread that `f`
