@@ -7,6 +7,8 @@
 //! `b_n = exp(−jk_m(d_{k,n} − d_k))` is used, with `∂b/∂d = −jk_m (∂d_{k,n}/∂d − 1) b` and
 //! `∂b/∂θ = −jk_m (∂d_{k,n}/∂θ) b`.
 
+use std::cell::RefCell;
+
 use faer::{Mat, c64};
 use hybrid_array::{CombineScratch, CombinedSteering, Combiner, RangeColumn, orthonormalize, project_out};
 use nf_channel::steering::wavenumber;
@@ -243,7 +245,7 @@ impl UserLikelihood {
 thread_local! {
     /// The second evaluator of [`UserLikelihood::value_grad_many`] on each thread (its buffers
     /// kept between calls).
-    static SECOND_EVALUATOR: std::cell::RefCell<UserLikelihood> = std::cell::RefCell::new(UserLikelihood::new());
+    static SECOND_EVALUATOR: RefCell<UserLikelihood> = RefCell::new(UserLikelihood::new());
 }
 
 impl UserLikelihood {
@@ -253,7 +255,9 @@ impl UserLikelihood {
     /// the points with this evaluator and the second with this thread's second one, the two
     /// halves joined on rayon (a value and gradient depend on the point alone, not on an
     /// evaluator's buffers, so these are a sequential loop's bits whatever the thread count, and
-    /// a sequential refinement's probes use both cores; docs/decisions.md entry 82). Beyond, the products `R_m s̄` of all points are one matrix product `R_m [s̄_1 … s̄_P]` per
+    /// a sequential refinement's probes use both cores; docs/decisions.md entry 82).
+    ///
+    /// Beyond, the products `R_m s̄` of all points are one matrix product `R_m [s̄_1 … s̄_P]` per
     /// subcarrier, which reads `R_m` once instead of `P` times (docs/decisions.md entry 63); the
     /// formulas are those of [`UserLikelihood::value_grad`] (docs/model.md §6), so the results
     /// equal its own up to the rounding of the product (tested to 1e-12 relative).
