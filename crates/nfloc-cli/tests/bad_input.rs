@@ -378,6 +378,18 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         2,
         "NFLOC_MAX_WORK",
     );
+    // 16 users: 256 · 16! · 16 ≈ 8.6e16 operations of matching; with `K! K` alone (before it
+    // was calibrated) this estimate was 11.6 h and the run was accepted, to take weeks.
+    let many: String =
+        (0..16).map(|k| format!("[[users]]\nrange_m = {}\nangle_rad = 0.1\n", 4.0 + k as f64)).collect();
+    let p =
+        write(&dir, "sixteen-users.toml", &format!("[hybrid]\nrf_chains = 32\nttds_per_chain = 8\n{many}"));
+    add(
+        "locate 16 users (16! matchings, work limit)",
+        args(&["locate", "--config", &p, "--trials", "1"]),
+        2,
+        "NFLOC_MAX_WORK",
+    );
     let many: String = (0..30000)
         .map(|k| format!("[[users]]\nrange_m = {}\nangle_rad = 0.1\n", 4.0 + k as f64 * 1e-3))
         .collect();
@@ -601,6 +613,27 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         2,
         "NFLOC_MAX_WORK",
     );
+    for (class, samples) in [
+        ("design --prior-samples 2^64 − 1 (memory limit)", "18446744073709551615"),
+        ("design --prior-samples 1e4 (memory limit)", "10000"),
+    ] {
+        add(
+            class,
+            args(&[
+                "design",
+                "--objective",
+                "robust-peb-known",
+                "--prior-sigma",
+                "0.1",
+                "--prior-samples",
+                samples,
+                "--out",
+                &out,
+            ]),
+            2,
+            "NFLOC_MAX_MEMORY_GIB",
+        );
+    }
     let fig_out = d("figs");
     for (class, shard) in [
         ("--shard 0/2", "0/2"),

@@ -1166,8 +1166,9 @@ fn design(
     prior_samples: usize,
     round_only: bool,
 ) -> PyResult<Analog> {
-    check_limits(&scenario.config, Workload::Design { rounds: max_rounds })?;
     let objective = parse_objective(objective).py()?;
+    let samples = if objective.is_robust() { prior_samples } else { 1 };
+    check_limits(&scenario.config, Workload::Design { rounds: max_rounds, prior_samples: samples })?;
     check_max_rounds(max_rounds).py()?;
     let req = DesignRequest {
         objective,

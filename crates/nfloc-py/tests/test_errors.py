@@ -122,6 +122,19 @@ def test_size_limit_before_anything_is_built(cli_error, tmp_path, monkeypatch):
         nfloc.Scenario.table_i()
 
 
+def test_robust_design_counts_its_prior_samples(cli_error, sc, tmp_path):
+    # 2**64 - 1 samples per user: refused by the size limit, as the CLI refuses it, before any
+    # sample is built (it used to abort on a capacity overflow).
+    same(
+        cli_error,
+        ValueError,
+        2,
+        lambda: nfloc.design(sc, "robust-peb-known", prior_sigma=0.1, prior_samples=2**64 - 1),
+        "design", "--objective", "robust-peb-known", "--prior-sigma", "0.1",
+        "--prior-samples", str(2**64 - 1), "--out", tmp_path / "d.json",
+    )
+
+
 def test_bad_bound_and_snr(cli_error, sc, unit):
     # The CLI refuses an unknown name while parsing its arguments (clap lists the values); the
     # library says the same list in its own words.

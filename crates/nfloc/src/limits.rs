@@ -124,6 +124,9 @@ pub enum Workload {
     Design {
         /// Largest number of PS + TTD rounds.
         rounds: usize,
+        /// Prior samples per user of a robust objective (docs/model.md §8): each holds its own
+        /// design columns and costs its own evaluations. `1` for a point objective.
+        prior_samples: usize,
     },
     /// `nfloc map`: a single-user PEB map of `points` cells.
     Map {
@@ -247,6 +250,18 @@ fn design_terms(s: &Sizes) -> Vec<(&'static str, u64)> {
     ]
 }
 
+/// Memory of a robust design over `samples` joint prior samples: per sample the design's columns
+/// and per-TTD sums of [`design_terms`] and as much again for the buffers of its gradient
+/// (`2·(64 K M N + 64 K M N_d N_t)` bytes; measured at Table I: 1.11 MB per sample at 500, 1000
+/// and 2000 samples, the formula 1.18 MB).
+fn robust_design_term(s: &Sizes, samples: u64) -> (&'static str, u64) {
+    let per_sample = mul(&[64, s.k, s.m, s.n]).saturating_add(mul(&[64, s.k, s.m, s.nd, s.nt]));
+    (
+        "the robust design's columns for every prior sample, 2·(64·K·M·N + 64·K·M·N_d·N_t) bytes per sample",
+        mul(&[2, per_sample, samples]),
+    )
+}
+
 /// Operations of one bound: `64 K M N` (the fused kernel over every element and subcarrier)
 /// and `80 K³` (the eigendecomposition of the `2K × 2K` FIM).
 fn bound_ops(s: &Sizes) -> f64 {
@@ -254,15 +269,17 @@ fn bound_ops(s: &Sizes) -> f64 {
     64.0 * k * (s.m as f64) * (s.n as f64) + 80.0 * k * k * k
 }
 
-/// `K! · K`: the matching of estimates to users tries every permutation (docs/decisions.md 18).
+/// `256 · K! · K`: the matching of estimates to users tries every permutation (docs/decisions.md
+/// 18). The factor is measured: `nfloc locate --trials 1` with 10 and 11 users (32 chains) took
+/// the time of 290 and 260 operations per permutation and user beyond the other terms.
 fn matching_ops(k: u64) -> f64 {
-    (1..=k).fold(k as f64, |a, i| a * i as f64)
+    (1..=k).fold(256.0 * k as f64, |a, i| a * i as f64)
 }
 
 /// Operations of one Monte Carlo trial: per user the coarse stage (`4` subcarriers × `R` rings ×
 /// `N_d` FFTs of length `P`, `5 P log₂P` each) and the refinement (about 200 likelihood and
 /// gradient evaluations of `64 M N`), plus synthesis and covariances (`8 M N_d L (K + N_d)`) and
-/// the matching of estimates to users (`K! · K`).
+/// the matching of estimates to users (`256 · K! · K`).
 fn trial_ops(s: &Sizes) -> f64 {
     let (n, m, nd, k, l) = (s.n as f64, s.m as f64, s.nd as f64, s.k as f64, s.l as f64);
     let (r, p) = (s.rings as f64, s.p as f64);
@@ -301,11 +318,16 @@ impl Config {
                 terms.extend(locate_terms(&s, threads_or_available(threads)));
                 work = snrs as f64 * (trials as f64 * trial_ops(&s) + 2.0 * bound_ops(&s));
             }
-            Workload::Design { rounds } => {
+            Workload::Design { rounds, prior_samples } => {
                 let s = Sizes::of(self, self.band.subcarriers);
                 terms = base_terms(&s);
-                terms.extend(design_terms(&s));
-                work = design_ops(&s, rounds) + 2.0 * bound_ops(&s);
+                let samples = prior_samples.max(1) as u64;
+                if samples == 1 {
+                    terms.extend(design_terms(&s));
+                } else {
+                    terms.push(robust_design_term(&s, samples));
+                }
+                work = samples as f64 * design_ops(&s, rounds) + 2.0 * bound_ops(&s);
             }
             Workload::Map { points } => {
                 let s = Sizes::of(self, self.band.subcarriers);
@@ -426,7 +448,7 @@ mod tests {
         // 64·256 + 16·8·16 + 2·48·256 + 2·64·8·12 + 128·2² bytes.
         assert_eq!(e.memory_bytes, 64 * 256 + 16 * 8 * 16 + 2 * 48 * 256 + 2 * 64 * 8 * 12 + 128 * 4);
         assert_eq!(e.work_ops, 64.0 * 2.0 * 12.0 * 256.0 + 80.0 * 8.0);
-        assert_eq!(matching_ops(4), 96.0);
+        assert_eq!(matching_ops(4), 256.0 * 96.0);
         // The coarse search at Table I: k_c D²/π = 6287.6 · 0.1275²/π = 32.5 -> 34 rings of 256.
         let s = Sizes::of(&c, 12);
         assert_eq!((s.rings, s.p), (34, 256));
@@ -445,6 +467,31 @@ mod tests {
         let big = Limits { max_memory_bytes: u64::MAX, max_work_ops: f64::MAX };
         let err = c.check_limits(&Workload::Bounds { rows: 1 }, &big).unwrap_err();
         assert!(err.to_string().starts_with("this scenario needs more than 16 EiB;"), "{err}");
+    }
+
+    /// A robust design's samples multiply its design memory and work; a point objective's
+    /// estimate is the design's; a sample count beyond memory saturates and is refused (the
+    /// count that made `nfloc design` abort on a capacity overflow before it was counted).
+    #[test]
+    fn robust_designs_count_their_prior_samples() {
+        let c = Config::default();
+        let point = c.estimate(&Workload::Design { rounds: 30, prior_samples: 1 });
+        let s = Sizes::of(&c, 12);
+        let design_bytes: u64 = design_terms(&s).iter().map(|t| t.1).sum();
+        let base_bytes: u64 = base_terms(&s).iter().map(|t| t.1).sum();
+        assert_eq!(point.memory_bytes, base_bytes + design_bytes);
+        // 64·2·12·256 + 64·2·12·16·8 = 589 824 bytes of design columns per sample at Table I.
+        assert_eq!(design_bytes, 589_824);
+        let robust = c.estimate(&Workload::Design { rounds: 30, prior_samples: 1000 });
+        assert_eq!(robust.memory_bytes, base_bytes + 2 * 1000 * design_bytes);
+        assert!(robust.largest_part.contains("prior sample"), "{}", robust.largest_part);
+        let (pw, rw) = (point.work_ops - 2.0 * bound_ops(&s), robust.work_ops - 2.0 * bound_ops(&s));
+        assert!((rw / pw - 1000.0).abs() < 1e-9, "{rw:e} / {pw:e}");
+        // 10 000 samples: 11.8 GB, above the default 8 GiB; usize::MAX saturates.
+        let err = c.check_limits(&Workload::Design { rounds: 30, prior_samples: 10_000 }, &Limits::default());
+        assert!(err.unwrap_err().to_string().contains("NFLOC_MAX_MEMORY_GIB"));
+        let huge = c.estimate(&Workload::Design { rounds: 30, prior_samples: usize::MAX });
+        assert_eq!(huge.memory_bytes, u64::MAX);
     }
 
     #[test]
