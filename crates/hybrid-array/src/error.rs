@@ -81,6 +81,19 @@ pub enum HybridError {
         /// `t_max`.
         max_delay_s: f64,
     },
+    /// `hybrid.max_delay_s / hybrid.ttd_step_s` exceeds [`crate::quant::MAX_DELAY_LEVELS`]: the
+    /// delay indices would no longer be exact integers in `f64` (docs/model.md §12).
+    #[error(
+        "hybrid.ttd_step_s = {step_s:.3e} s is too fine for hybrid.max_delay_s = {max_delay_s:.3e} s: {levels:.3e} delay steps, at most 2^53 (use 0 for continuous delays)"
+    )]
+    TtdStepTooFine {
+        /// `Δt`.
+        step_s: f64,
+        /// `t_max`.
+        max_delay_s: f64,
+        /// `t_max / Δt`.
+        levels: f64,
+    },
     /// A phase is not on the `b`-bit grid (docs/model.md §12).
     #[error(
         "phase of element {element} (chain {chain}) is {phase_rad:.3e} rad: not on the {bits}-bit grid (multiples of 2π/2^{bits} within 1e-12 relative)"
@@ -146,6 +159,7 @@ impl HybridError {
             | HybridError::InvalidPhaseBits { .. }
             | HybridError::InvalidTtdStep { .. }
             | HybridError::TtdStepAboveMaxDelay { .. }
+            | HybridError::TtdStepTooFine { .. }
             | HybridError::PhaseOffGrid { .. }
             | HybridError::DelayOffGrid { .. }
             | HybridError::NotQuantised

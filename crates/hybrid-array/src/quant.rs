@@ -21,6 +21,10 @@ pub const MAX_PHASE_BITS: u32 = 16;
 /// Relative distance within which a value counts as on the grid (docs/model.md §12).
 pub const GRID_TOLERANCE: f64 = 1e-12;
 
+/// The most delay steps `t_max/Δt` a grid may have: `2^53`, so that every index `j ≤ t_max/Δt`
+/// and every product `jΔt/Δt` is an exact integer in `f64`.
+pub const MAX_DELAY_LEVELS: f64 = 9_007_199_254_740_992.0;
+
 /// A quantisation of the analog hardware: phase bits `b ∈ 0..=16` (`0`: continuous) and the
 /// delay step `Δt ≥ 0` in seconds (`0`: continuous), docs/model.md §12.
 ///
@@ -58,10 +62,16 @@ impl Quantisation {
     }
 
     /// Checks that the delay step fits the delay limit: `Δt ≤ t_max` (a step beyond `t_max`
-    /// would leave `0` as the only delay, which is what `t_max = 0` says).
+    /// would leave `0` as the only delay, which is what `t_max = 0` says), and
+    /// `t_max/Δt ≤` [`MAX_DELAY_LEVELS`] (beyond, the indices `jΔt` are not exact integers in
+    /// `f64`, and beyond `2^64` they saturate: every rounded delay would collapse).
     pub fn validate_for(&self, max_delay_s: f64) -> Result<(), HybridError> {
         if self.ttd_step_s > max_delay_s {
             return Err(HybridError::TtdStepAboveMaxDelay { step_s: self.ttd_step_s, max_delay_s });
+        }
+        let levels = max_delay_s / self.ttd_step_s;
+        if self.ttd_step_s > 0.0 && !(levels <= MAX_DELAY_LEVELS) {
+            return Err(HybridError::TtdStepTooFine { step_s: self.ttd_step_s, max_delay_s, levels });
         }
         Ok(())
     }
@@ -343,5 +353,17 @@ mod tests {
         assert!(Quantisation::new(0, f64::INFINITY).is_err());
         assert!(Quantisation::new(0, 6e-9).unwrap().validate_for(5e-9).is_err());
         assert!(Quantisation::new(0, 5e-9).unwrap().validate_for(5e-9).is_ok());
+        // At most 2^53 delay steps: exactly 2^53 passes, the next power of two and the step of
+        // 1e-100 s (whose indices saturated at 2^64, collapsing every rounded delay) do not.
+        let t = 5e-9;
+        assert!(Quantisation::new(0, t / MAX_DELAY_LEVELS).unwrap().validate_for(t).is_ok());
+        for step in [t / (2.0 * MAX_DELAY_LEVELS), 1e-100] {
+            match Quantisation::new(0, step).unwrap().validate_for(t) {
+                Err(HybridError::TtdStepTooFine { levels, .. }) => assert!(levels > MAX_DELAY_LEVELS),
+                other => panic!("step {step:e}: {other:?}"),
+            }
+        }
+        // Continuous delays (step 0) have no grid to overflow.
+        assert!(Quantisation::new(0, 0.0).unwrap().validate_for(t).is_ok());
     }
 }

@@ -267,6 +267,14 @@ fn run_crb(args: &CrbArgs) -> Result<String, NflocError> {
     let s = &args.scenario;
     let config = load_config(&s.config)?;
     if args.print_config {
+        // Only a configuration the commands accept is printed (the same checks as a run's).
+        config.check_limits(&Workload::Bounds { rows: 1 }, &Limits::from_env()?)?;
+        if config.is_planar() {
+            config.planar_setup()?;
+        } else {
+            config.setup()?;
+        }
+        config.quantisation()?;
         return config.to_toml();
     }
     let bounds = &args.bound;

@@ -340,6 +340,25 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         "--focus-user",
     );
 
+    // A delay grid of more than 2^53 steps (its indices saturated: every rounded delay collapsed).
+    let p = write(&dir, "ttd-step-tiny.toml", "[hybrid]\nttd_step_s = 1e-100\n");
+    add("hybrid.ttd_step_s = 1e-100 (too fine)", args(&["crb", "--config", &p]), 2, "hybrid.ttd_step_s");
+    add(
+        "hybrid.ttd_step_s = 1e-100 (design)",
+        args(&["design", "--config", &p, "--out", &d("tiny-step.json")]),
+        2,
+        "hybrid.ttd_step_s",
+    );
+
+    // `--print-config` prints only a configuration the commands accept.
+    let p = write(&dir, "elements-zero.toml", "[array]\nelements = 0\n");
+    add(
+        "crb --print-config of elements = 0",
+        args(&["crb", "--config", &p, "--print-config"]),
+        2,
+        "array.elements",
+    );
+
     // --- sizes beyond the documented limits (docs/decisions.md, "Size limits") ---
     let p = write(&dir, "m-huge.toml", "[band]\nsubcarriers = 100000000\n");
     add("subcarriers = 1e8 (memory limit)", args(&["crb", "--config", &p]), 2, "NFLOC_MAX_MEMORY_GIB");
@@ -451,6 +470,8 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
             "missing field",
         ),
         ("analog file phase of the wrong type", broken(&|v| v["phases_rad"][3] = "x".into()), "invalid type"),
+        // Unknown keys are refused, as in configuration files (free text belongs in `metadata`).
+        ("analog file unknown key", broken(&|v| v["phase_rad"] = 1.into()), "unknown field `phase_rad`"),
         (
             "analog file phases_rad too short",
             broken(&|v| drop(v["phases_rad"].as_array_mut().unwrap().pop())),

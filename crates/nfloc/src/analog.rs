@@ -134,8 +134,9 @@ pub fn preset_on_grid(
 }
 
 /// The analog file (JSON): the partition, `N` phases and `N_d` rows of `N_t` delays, plus free
-/// metadata.
+/// metadata. Any other key is refused (a misspelt key would otherwise be dropped in silence).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct AnalogFile {
     /// `N_d`.
     pub rf_chains: usize,
