@@ -628,6 +628,10 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
     );
     add("design --max-rounds 0", args(&["design", "--max-rounds", "0", "--out", &out]), 2, "--max-rounds");
     add("design without --out", args(&["design"]), 2, "--out");
+    // An --out that is a FIFO (or a device): refused, not replaced by a regular file.
+    let fifo = d("out-fifo");
+    assert!(std::process::Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    add("design --out a FIFO", args(&["design", "--out", &fifo]), 1, "not a regular file");
     add(
         "design --max-rounds 1e15 (work limit)",
         args(&["design", "--max-rounds", "1000000000000000", "--out", &out]),

@@ -176,16 +176,10 @@ pub fn npz_bytes(cols: &[(String, Column)]) -> Result<Vec<u8>, NflocError> {
     Ok(zip.finish().map_err(output_err)?.into_inner())
 }
 
-/// Writes `path` with the `.npz` of a table's header and records, atomically (a temporary file
-/// beside it, then a rename, as `nfloc::design::write_atomic` writes text).
+/// Writes `path` with the `.npz` of a table's header and records, atomically
+/// (`nfloc::design::write_atomic_bytes`).
 pub fn write_npz(path: &Path, header: &[&str], records: &[Vec<String>]) -> Result<(), NflocError> {
-    let bytes = npz_bytes(&columns(header, records))?;
-    let err = |source| NflocError::Write { path: path.display().to_string(), source };
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    std::fs::write(&tmp, bytes).map_err(err)?;
-    std::fs::rename(&tmp, path).map_err(err)
+    nfloc::design::write_atomic_bytes(path, &npz_bytes(&columns(header, records))?)
 }
 
 #[cfg(test)]

@@ -444,14 +444,57 @@ pub fn parse_ttd_update(s: &str) -> Result<TtdUpdate, NflocError> {
     })
 }
 
-/// Writes `text` to `path` atomically (a temporary file in the same directory, then a rename).
+/// Writes `text` to `path` atomically ([`write_atomic_bytes`]).
 pub fn write_atomic(path: &Path, text: &str) -> Result<(), NflocError> {
+    write_atomic_bytes(path, text.as_bytes())
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same directory, then a rename
+/// over `path`, so that a reader sees the old file or the whole new one. The temporary file is
+/// removed if anything fails. A symbolic link at `path` is followed (its target is replaced, the
+/// link kept); a `path` that exists and is not a regular file (a device, a FIFO, a directory) is
+/// refused, since the rename would replace it by a file. New files get the mode `0666` less the
+/// umask, as `std::fs::write` gives them.
+pub fn write_atomic_bytes(path: &Path, bytes: &[u8]) -> Result<(), NflocError> {
+    use std::io::Write;
     let err = |source| NflocError::Write { path: path.display().to_string(), source };
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    std::fs::write(&tmp, text).map_err(err)?;
-    std::fs::rename(&tmp, path).map_err(err)
+    let target = follow_links(path).map_err(err)?;
+    if let Ok(m) = std::fs::metadata(&target)
+        && !m.is_file()
+    {
+        return Err(err(std::io::Error::other(
+            "it exists and is not a regular file (a device, a FIFO or a directory); nothing was written",
+        )));
+    }
+    let dir = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = target.file_name().map(|n| format!(".{}.", n.to_string_lossy())).unwrap_or_default();
+    let mut b = tempfile::Builder::new();
+    b.prefix(&name).suffix(".tmp");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        b.permissions(std::fs::Permissions::from_mode(0o666));
+    }
+    let mut tmp = b.tempfile_in(dir).map_err(err)?;
+    tmp.write_all(bytes).and_then(|()| tmp.flush()).map_err(err)?;
+    tmp.persist(&target).map_err(|e| err(e.error))?;
+    Ok(())
+}
+
+/// `path` with every symbolic link of its last component followed (relative targets are taken
+/// from the link's directory); at most 40 links, as the kernel allows.
+fn follow_links(path: &Path) -> std::io::Result<std::path::PathBuf> {
+    let mut p = path.to_path_buf();
+    for _ in 0..40 {
+        match std::fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let t = std::fs::read_link(&p)?;
+                p = if t.is_absolute() { t } else { p.parent().unwrap_or(Path::new("")).join(t) };
+            }
+            _ => return Ok(p),
+        }
+    }
+    Err(std::io::Error::other("too many levels of symbolic links"))
 }
 
 /// The prior arguments of a design request, linear or planar: a robust objective needs
