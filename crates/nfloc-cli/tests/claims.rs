@@ -442,11 +442,17 @@ fn unparsable_csv_is_a_problem_not_a_silent_drop() {
     }
     // A row with a missing field, a missing column, NaN, an interval that is not ± 1.96 se.
     type Edit = fn(&str) -> String;
-    let bad: [(&str, Edit); 4] = [
+    // Also ±inf and negative lengths, which no figure writes.
+    let bad: [(&str, Edit); 7] = [
         ("short", |t| t.replacen("\n4,", "\n4,Optimal\n4,", 1)),
         ("column", |t| t.replacen("rmse_ci95_hi_m", "rmse_ci_hi", 1)),
         ("nan", |t| set_field(t, "1,Optimal (-5 dB),", 3, "NaN")),
         ("interval", |t| set_field(t, "1,Optimal (-5 dB),", 4, "0.9")),
+        ("inf", |t| set_field(t, "1,Optimal (-5 dB),", 5, "inf")),
+        ("minus-inf", |t| set_field(t, "1,Optimal (-5 dB),", 3, "-inf")),
+        ("negative", |t| {
+            set_rmse(&set_field(t, "1,Optimal (-5 dB),", 4, "-3e-3"), "1,Optimal (-5 dB),", -1e-3, 1e-3)
+        }),
     ];
     for (name, edit) in bad {
         let rep = check(&edited(name, "rmse-vs-m", edit));
@@ -456,6 +462,38 @@ fn unparsable_csv_is_a_problem_not_a_silent_drop() {
             "{name}: {:?}",
             rep.problems
         );
+    }
+}
+
+/// A ratio whose denominator is 0 (Random's RMSE of 0 m in `convergence.csv`) is not checkable,
+/// with the reason, and its text carries no `inf` or `NaN`.
+#[test]
+fn a_ratio_over_zero_is_not_checkable() {
+    let dir = edited("ratio-zero", "convergence", |t| {
+        t.lines()
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                if f.get(1) == Some(&"Random") {
+                    let mut g: Vec<String> = f.iter().map(|s| s.to_string()).collect();
+                    (3..6).for_each(|i| g[i] = "0e0".into());
+                    g.join(",")
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
+            + "\n"
+    });
+    let rep = check(&dir);
+    assert!(rep.problems.is_empty(), "{:?}", rep.problems);
+    let c3 = claim(&rep, "C3");
+    assert_eq!(c3.verdict(), Verdict::NotCheckable, "{}", c3.ours());
+    assert!(c3.ours().contains("is not a finite number"), "{}", c3.ours());
+    for c in &rep.claims {
+        for word in ["inf", "NaN"] {
+            assert!(!c.ours().contains(word), "{}: {}", c.id, c.ours());
+        }
     }
 }
 

@@ -309,6 +309,24 @@ fn damaged_lines_are_refused_then_repaired_to_the_same_bytes() {
     fails(&run(&d, &["--resume", "--repair"]), 2, &["line 1", "remove the file"]);
 }
 
+/// Finished units whose numbers overflow (two squared errors of 1e308 m², finite each, written
+/// into a parts file by hand) make the RMSE infinite: the resumed figure fails with status 1,
+/// names the column, and writes no CSV with `inf` or `NaN` in it.
+#[test]
+fn an_overflowing_parts_file_writes_no_infinite_rmse() {
+    let reference = dir("overflow-ref");
+    ok(&run(&reference, &["--threads", "2"]));
+    let mut l = lines(&parts(&reference, NAME));
+    let mut v: serde_json::Value = serde_json::from_str(&l[1]).unwrap();
+    for t in v["rows"][0]["sq_err"].as_array_mut().unwrap().iter_mut().take(2) {
+        t[0] = 1e308.into();
+    }
+    l[1] = v.to_string() + "\n";
+    let d = with_parts("overflow", &l.concat());
+    fails(&run(&d, &["--resume"]), 1, &["rmse_m of table row", "is inf", "nothing was written"]);
+    assert!(!d.join(format!("{NAME}.csv")).exists());
+}
+
 #[test]
 fn merge_refuses_mixed_specifications_empty_unreadable_and_damaged_folders() {
     let shard = |name: &str, s: &str, seed: &str| {

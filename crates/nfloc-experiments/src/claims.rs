@@ -469,7 +469,7 @@ impl Csv {
     }
 
     /// A numeric cell: empty is `None` (not applicable or singular, docs/figures.md); anything
-    /// else must parse as a number that is not NaN.
+    /// else must parse as a finite number (the figures never write NaN or ±inf).
     pub(crate) fn number(
         &self,
         line: u64,
@@ -481,8 +481,8 @@ impl Csv {
             return Ok(None);
         }
         match s.parse::<f64>() {
-            Ok(v) if !v.is_nan() => Ok(Some(v)),
-            _ => Err(self.bad(line, format!("{col} = \"{s}\" is not a number"))),
+            Ok(v) if v.is_finite() => Ok(Some(v)),
+            _ => Err(self.bad(line, format!("{col} = \"{s}\" is not a finite number"))),
         }
     }
 
@@ -496,7 +496,11 @@ pub(crate) fn read_tidy(path: &Path) -> Result<Vec<TidyRow>, ClaimsError> {
     let mut rows = Vec::new();
     for (line, rec) in &csv.records {
         let line = *line;
-        let n = |c| csv.number(line, rec, c);
+        // RMSEs, their intervals and the bounds are lengths: a negative one is not a figure's.
+        let n = |c: &str| match csv.number(line, rec, c)? {
+            Some(v) if v < 0.0 => Err(csv.bad(line, format!("{c} = {v:e} m is negative"))),
+            v => Ok(v),
+        };
         let x = csv.required(line, rec, "x")?;
         let rmse = n("rmse_m")?;
         let (lo, hi) = (n("rmse_ci95_lo_m")?, n("rmse_ci95_hi_m")?);
@@ -640,8 +644,19 @@ pub(crate) fn ratio_of(
     b: &Result<Estimate, String>,
 ) -> Result<Estimate, String> {
     match (a, b) {
-        (Ok(a), Ok(b)) => Ok(Estimate::ratio(*a, *b)),
+        (Ok(a), Ok(b)) => finite_ratio(*a, *b),
         (Err(e), _) | (_, Err(e)) => Err(e.clone()),
+    }
+}
+
+/// [`Estimate::ratio`], or why it cannot be checked: a ratio or a standard error that is not
+/// finite (a zero denominator) is not a number a claim can be decided on.
+pub(crate) fn finite_ratio(a: Estimate, b: Estimate) -> Result<Estimate, String> {
+    let r = Estimate::ratio(a, b);
+    if r.value.is_finite() && r.se().is_finite() {
+        Ok(r)
+    } else {
+        Err(format!("the ratio of {} to {} is not a finite number", fmt_sig(a.value, 3), fmt_sig(b.value, 3)))
     }
 }
 

@@ -870,6 +870,19 @@ fn write_outputs(
     let name = spec.figure.name();
     let finished = Finished { spec, plan, done };
     let table = experiment.table(&finished)?;
+    // Every number a figure writes is finite; one that is not can only come from finished units
+    // whose numbers overflow (a parts file edited by hand), and is refused before anything is
+    // written.
+    for (i, r) in table.records.iter().enumerate() {
+        for (col, cell) in table.header.iter().zip(r) {
+            if cell.parse::<f64>().is_ok_and(|v| !v.is_finite()) {
+                return Err(ExperimentError::from(output_err(format!(
+                    "{name}: {col} of table row {} is {cell}: the finished units' numbers overflow (a parts file edited by hand?); nothing was written",
+                    i + 1
+                ))));
+            }
+        }
+    }
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record(&table.header).map_err(output_err)?;
     for r in &table.records {

@@ -104,7 +104,7 @@ fn claim_c12(cx: &mut Ctx) -> ClaimResult {
                     let hi = v.iter().copied().fold(v[0], |a, b| if b.1.value >= a.1.value { b } else { a });
                     let lo = v.iter().copied().fold(v[0], |a, b| if b.1.value < a.1.value { b } else { a });
                     (
-                        Ok(Estimate::ratio(hi.1, lo.1)),
+                        finite_ratio(hi.1, lo.1),
                         format!("Phase-only at {} / at {}", fmt_x(f, hi.0), fmt_x(f, lo.0)),
                     )
                 }
