@@ -25,7 +25,7 @@ pub enum MleError {
     /// subcarrier (two users at one position, or a combiner that cannot tell them apart), so
     /// they cannot be projected out (docs/model.md §6).
     #[error(
-        "the users' combined steering vectors are linearly dependent on subcarrier {subcarrier}: they cannot be projected out (two users at one position?)"
+        "the users' combined steering vectors are linearly dependent on subcarrier {subcarrier}: they cannot be projected out (two users at one position, or an analog setting that cannot tell them apart?)"
     )]
     DependentSteering {
         /// Subcarrier index (0-based).

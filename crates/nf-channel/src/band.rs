@@ -26,7 +26,7 @@ impl Band {
         positive_finite("band.carrier_hz", carrier_hz)?;
         crate::geometry::finite("band.bandwidth_hz", bandwidth_hz)?;
         if bandwidth_hz < 0.0 {
-            return Err(ChannelError::NotPositive { name: "band.bandwidth_hz", value: bandwidth_hz });
+            return Err(ChannelError::Negative { name: "band.bandwidth_hz", value: bandwidth_hz });
         }
         if subcarriers < 1 {
             return Err(ChannelError::CountTooSmall { name: "band.subcarriers", min: 1, value: subcarriers });

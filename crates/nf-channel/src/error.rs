@@ -25,6 +25,14 @@ pub enum ChannelError {
         /// The value given.
         value: f64,
     },
+    /// A parameter that must be zero or positive is negative.
+    #[error("{name} must be >= 0, got {value}")]
+    Negative {
+        /// Name of the parameter.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+    },
     /// A count that must be at least `min` is smaller.
     #[error("{name} must be at least {min}, got {value}")]
     CountTooSmall {
@@ -112,6 +120,7 @@ impl ChannelError {
         match self {
             ChannelError::NonFinite { .. }
             | ChannelError::NotPositive { .. }
+            | ChannelError::Negative { .. }
             | ChannelError::CountTooSmall { .. }
             | ChannelError::UserNotInFront { .. }
             | ChannelError::UserOnElement { .. }

@@ -72,7 +72,7 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         ("array.spacing_m NaN", "[array]\nspacing_m = nan\n", "array.spacing_m"),
         ("band.carrier_hz = 0", "[band]\ncarrier_hz = 0.0\n", "band.carrier_hz"),
         ("band.carrier_hz NaN", "[band]\ncarrier_hz = nan\n", "band.carrier_hz"),
-        ("band.bandwidth_hz negative", "[band]\nbandwidth_hz = -1.0\n", "band.bandwidth_hz"),
+        ("band.bandwidth_hz negative", "[band]\nbandwidth_hz = -1.0\n", "band.bandwidth_hz must be >= 0"),
         (
             "band.bandwidth_hz wider than the carrier",
             "[band]\nbandwidth_hz = 1e12\n",
