@@ -559,6 +559,10 @@ fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
         let b = &m["bounds_at_true_positions"];
         let sig =
             |v: &serde_json::Value| v.as_f64().map_or_else(|| "n/a".to_string(), nfloc::limits::format_sig);
+        // A length with its unit, or `n/a` (a bound that does not exist) without one.
+        let metres = |v: &serde_json::Value| {
+            v.as_f64().map_or_else(|| "n/a".to_string(), |x| format!("{} m", nfloc::limits::format_sig(x)))
+        };
         let objective = m["objective"].as_str().unwrap_or("");
         // PEB objectives are in metres, the Cartesian FIM traces in 1/m²; the paper's objective
         // adds 1/m to 1/rad (docs/model.md §13.8) and has no unit.
@@ -571,7 +575,7 @@ fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
         };
         format!(
             "wrote {}\nobjective {objective} ({}): {}{unit} after {} rounds ({}), {:.3} s\n\
-             at the true positions, SNR {} dB: KnownPilot PEB {} m, Conditional PEB {} m (total)\n",
+             at the true positions, SNR {} dB: KnownPilot PEB {}, Conditional PEB {} (total)\n",
             args.out.display(),
             m["scheme"].as_str().unwrap_or(""),
             sig(&m["value"]),
@@ -579,8 +583,8 @@ fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
             if m["converged"] == serde_json::Value::Bool(true) { "converged" } else { "round limit" },
             m["design_seconds"].as_f64().unwrap_or(f64::NAN),
             m["snr_db"],
-            sig(&b["peb_known_pilot_m"]),
-            sig(&b["peb_conditional_m"]),
+            metres(&b["peb_known_pilot_m"]),
+            metres(&b["peb_conditional_m"]),
         ) + &planar_summary(b)
             + &grid_summary(m, unit)
     })

@@ -278,6 +278,33 @@ fn design_writes_an_analog_file_that_crb_reads_back() {
 /// `nfloc design --perturb-sigma` (one perturbed draw, the `prior(σ)` scheme): the record's `positions_used` moves away from the true positions
 /// (by a plausible multiple of σ), the same seed reproduces the design exactly, another seed moves
 /// the positions elsewhere, and σ = 0 designs at the true positions as without the flag.
+/// A bound that does not exist at the true positions (two users at one position: no
+/// Conditional PEB) is printed `n/a`, without a unit; the one that exists keeps its metres.
+#[test]
+fn design_prints_a_missing_bound_as_n_a_without_a_unit() {
+    let p = tmp(
+        "same-users.toml",
+        "[[users]]\nrange_m = 6.0\nangle_rad = 0.3\n[[users]]\nrange_m = 6.0\nangle_rad = 0.3\n",
+    );
+    let out_file = std::env::temp_dir().join(format!("nfloc-cli-na-{}.json", std::process::id()));
+    let out = nfloc(&[
+        "design",
+        "--config",
+        p.to_str().unwrap(),
+        "--objective",
+        "peb-known",
+        "--at",
+        "4,1;5,-1",
+        "--out",
+        out_file.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    let line = text.lines().find(|l| l.starts_with("at the true positions")).unwrap();
+    assert!(line.contains("Conditional PEB n/a (total)"), "{line}");
+    assert!(line.contains("KnownPilot PEB ") && line.contains(" m, Conditional"), "{line}");
+}
+
 #[test]
 fn prior_sigma_moves_the_assumed_positions_reproducibly() {
     let dir = std::env::temp_dir().join(format!("nfloc-cli-prior-{}", std::process::id()));
