@@ -136,7 +136,10 @@ pub fn preset_on_grid(
 /// The analog file (JSON): the partition, `N` phases and `N_d` rows of `N_t` delays, plus free
 /// metadata. Any other key is refused (a misspelt key would otherwise be dropped in silence).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(
+    deny_unknown_fields,
+    expecting = "an analog file: an object of rf_chains, ttds_per_chain, elements_per_ttd, phases_rad, delays_s and metadata"
+)]
 pub struct AnalogFile {
     /// `N_d`.
     pub rf_chains: usize,

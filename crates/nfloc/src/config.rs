@@ -30,7 +30,7 @@ pub struct ArrayConfig {
 
 /// `[array]` as read: `row_spacing_m` may be absent.
 #[derive(Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(deny_unknown_fields, default, expecting = "a table of [array] keys")]
 struct ArrayConfigToml {
     elements: usize,
     spacing_m: f64,
@@ -58,7 +58,7 @@ impl From<ArrayConfigToml> for ArrayConfig {
 
 /// `[band]`: the OFDM band.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(deny_unknown_fields, default, expecting = "a table of [band] keys")]
 pub struct BandConfig {
     /// `f_c`, Hz.
     pub carrier_hz: f64,
@@ -70,7 +70,7 @@ pub struct BandConfig {
 
 /// `[hybrid]`: the TTD + PS partition.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(deny_unknown_fields, default, expecting = "a table of [hybrid] keys")]
 pub struct HybridConfig {
     /// `N_d`.
     pub rf_chains: usize,
@@ -86,7 +86,7 @@ pub struct HybridConfig {
 
 /// `[signal]`: snapshots and SNR.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(deny_unknown_fields, default, expecting = "a table of [signal] keys")]
 pub struct SignalConfig {
     /// `L`.
     pub snapshots: usize,
@@ -97,7 +97,7 @@ pub struct SignalConfig {
 /// `[[users]]`: one user in polar coordinates (docs/model.md §1), with an elevation on a planar
 /// array (docs/model.md §10).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, expecting = "a [[users]] table of range_m, angle_rad and elevation_rad")]
 pub struct UserConfig {
     /// Range `d`, metres.
     pub range_m: f64,
@@ -117,7 +117,11 @@ impl UserConfig {
 
 /// The whole configuration; `Config::default()` is Table I.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(
+    deny_unknown_fields,
+    default,
+    expecting = "a configuration of [array], [band], [hybrid], [signal] and [[users]] tables"
+)]
 pub struct Config {
     /// `[array]`.
     pub array: ArrayConfig,
