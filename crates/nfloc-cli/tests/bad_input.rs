@@ -149,6 +149,8 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
         ("unknown key in a section", "[array]\nelemnts = 3\n", "elemnts"),
         ("unknown section", "[antenna]\nelements = 3\n", "antenna"),
         ("unknown top-level key", "seed = 3\n", "seed"),
+        // A value where a table belongs: what was expected, in the file's words.
+        ("a section as a number", "array = 3\n", "expected a table of [array] keys"),
         ("duplicate key", "[array]\nelements = 256\nelements = 128\n", "duplicate"),
         ("duplicate section", "[array]\nelements = 256\n[array]\nspacing_m = 5e-4\n", "duplicate"),
         ("TOML syntax error", "[array\n", "invalid config"),
