@@ -75,11 +75,19 @@ pub enum ChannelError {
         /// Bandwidth in hertz.
         bandwidth_hz: f64,
     },
-    /// A linear SNR must be positive and finite.
-    #[error("linear SNR must be > 0 and finite, got {value}")]
+    /// A linear SNR must lie in `[1e-30, 1e30]`.
+    #[error("linear SNR must be in [1e-30, 1e30] (±300 dB), got {value:.3e}")]
     InvalidSnr {
         /// The value given.
         value: f64,
+    },
+    /// An SNR in dB beyond `±Snr::MAX_ABS_DB`.
+    #[error(
+        "SNR = {db} dB (signal.snr_db or --snr-db) is outside [-300, 300] dB: beyond a power ratio of 1e±30 the noise variances or the Fisher information leave the range of f64"
+    )]
+    SnrOutOfRange {
+        /// The value given, dB.
+        db: f64,
     },
     /// A scenario with no users.
     #[error("a scenario needs at least one user")]
@@ -126,6 +134,7 @@ impl ChannelError {
             | ChannelError::UserOnElement { .. }
             | ChannelError::BandTooWide { .. }
             | ChannelError::InvalidSnr { .. }
+            | ChannelError::SnrOutOfRange { .. }
             | ChannelError::NoUsers
             | ChannelError::ArrayTooLarge { .. }
             | ChannelError::ElevationOutOfRange { .. }

@@ -29,17 +29,25 @@ pub struct Snr {
 }
 
 impl Snr {
-    /// From decibels: `SNR_lin = 10^(dB/10)`; any finite dB value is valid.
+    /// From decibels: `SNR_lin = 10^(dB/10)`, for `|dB| ≤` [`Snr::MAX_ABS_DB`].
     pub fn from_db(db: f64) -> Result<Self, ChannelError> {
         if !db.is_finite() {
             return Err(ChannelError::NonFinite { name: "snr_db", value: db });
         }
+        if db.abs() > Self::MAX_ABS_DB {
+            return Err(ChannelError::SnrOutOfRange { db });
+        }
         Self::from_linear(10f64.powf(db / 10.0))
     }
 
-    /// From a linear ratio, which must be `> 0` and finite.
+    /// The largest `|SNR|` in dB: a power ratio of `10^±30`. Beyond it the noise variances
+    /// (`σ² = α²/SNR`) or the Fisher information (`∝ SNR k² N³`) leave the range of `f64` for
+    /// some arrays and bands (3000 dB made Table I's FIM infinite); no receiver is near it.
+    pub const MAX_ABS_DB: f64 = 300.0;
+
+    /// From a linear ratio in `[1e-30, 1e30]` (the dB range of [`Snr::MAX_ABS_DB`]).
     pub fn from_linear(linear: f64) -> Result<Self, ChannelError> {
-        if linear.is_finite() && linear > 0.0 {
+        if (1e-30..=1e30).contains(&linear) {
             Ok(Self { linear })
         } else {
             Err(ChannelError::InvalidSnr { value: linear })

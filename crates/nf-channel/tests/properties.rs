@@ -125,3 +125,23 @@ fn complex_gaussian_has_the_requested_variance() {
     assert!((v / nf - 2.0).abs() < 0.03);
     assert!((r / nf - 1.0).abs() < 0.02, "circular: half the variance in the real part");
 }
+
+/// The SNR's range (docs/model.md §5): ±300 dB and the linear `[1e-30, 1e30]` pass, anything
+/// beyond is a typed input error (3000 dB made Table I's Fisher information infinite).
+#[test]
+fn snr_within_300_db_only() {
+    use nf_channel::{ChannelError, Snr};
+    for db in [-300.0, -10.0, 0.0, 299.99, 300.0] {
+        let s = Snr::from_db(db).unwrap();
+        assert!((s.db() - db).abs() <= 1e-9 * db.abs().max(1.0), "{db}");
+    }
+    for db in [300.001, -300.001, 3000.0, -3200.0, 1e308] {
+        let e = Snr::from_db(db).unwrap_err();
+        assert!(matches!(e, ChannelError::SnrOutOfRange { .. }) && e.is_input_error(), "{db}: {e}");
+        assert!(e.to_string().contains(&format!("SNR = {db} dB")), "{e}");
+    }
+    assert!(Snr::from_linear(1e30).is_ok() && Snr::from_linear(1e-30).is_ok());
+    for lin in [1.0001e30, 0.9999e-30, 0.0, -1.0, f64::INFINITY, f64::NAN] {
+        assert!(matches!(Snr::from_linear(lin), Err(ChannelError::InvalidSnr { .. })), "{lin}");
+    }
+}

@@ -559,7 +559,17 @@ fn every_class_of_bad_input_has_its_exit_code_and_message() {
     );
     add("--snr-db inf", args(&["crb", "--snr-db", "inf"]), 2, "snr_db");
     add("--snr-db NaN", args(&["crb", "--snr-db", "NaN"]), 2, "snr_db");
-    add("--snr-db 1e308 (linear SNR overflows)", args(&["crb", "--snr-db", "1e308"]), 2, "linear SNR");
+    add("--snr-db 1e308 (linear SNR overflows)", args(&["crb", "--snr-db", "1e308"]), 2, "--snr-db");
+    // Beyond ±300 dB the noise variance or the FIM leaves f64 (3000 dB gave an infinite FIM, exit 1).
+    for x in ["300.5", "-300.5", "3000", "-3200"] {
+        add("--snr-db beyond ±300 dB", args(&["crb", "--snr-db", x]), 2, "is outside [-300, 300] dB");
+    }
+    add(
+        "signal.snr_db beyond ±300 dB",
+        args(&["crb", "--config", &write(&dir, "snr-3000.toml", "[signal]\nsnr_db = 3000.0\n")]),
+        2,
+        "signal.snr_db",
+    );
     add("--snr-db not a number", args(&["crb", "--snr-db", "loud"]), 2, "invalid value");
     add("--snr-db without a value", args(&["crb", "--snr-db"]), 2, "value is required");
     add("locate --trials 0", args(&["locate", "--trials", "0"]), 2, "--trials");
