@@ -509,9 +509,8 @@ fn run_locate_planar(args: &LocateArgs, config: &Config, snrs: &[f64]) -> Result
 fn run_design(args: &DesignArgs) -> Result<String, NflocError> {
     use nfloc::design::{DesignPositions, DesignRequest, design, design_planar, write_atomic};
     let config = load_config(&args.config)?;
-    let prior_samples = if args.objective.is_robust() { args.prior_samples } else { 1 };
-    config
-        .check_limits(&Workload::Design { rounds: args.max_rounds, prior_samples }, &Limits::from_env()?)?;
+    let work = Workload::design(args.objective, args.max_rounds, args.prior_samples);
+    config.check_limits(&work, &Limits::from_env()?)?;
     // `--at` first: its form (X,Y or X,Y,Z) follows the array's.
     let at = DesignPositions::parse_for(&args.at, config.is_planar())?;
     // A planar array (`array.rows ≥ 2`) designs with three parameters per user (docs/model.md §10).

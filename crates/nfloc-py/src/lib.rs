@@ -1167,8 +1167,7 @@ fn design(
     round_only: bool,
 ) -> PyResult<Analog> {
     let objective = parse_objective(objective).py()?;
-    let samples = if objective.is_robust() { prior_samples } else { 1 };
-    check_limits(&scenario.config, Workload::Design { rounds: max_rounds, prior_samples: samples })?;
+    check_limits(&scenario.config, Workload::design(objective, max_rounds, prior_samples))?;
     check_max_rounds(max_rounds).py()?;
     let req = DesignRequest {
         objective,

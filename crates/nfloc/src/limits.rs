@@ -147,6 +147,14 @@ pub enum Workload {
     },
 }
 
+impl Workload {
+    /// The [`Workload::Design`] of a design for `objective` of at most `rounds` rounds: a robust
+    /// objective counts its `prior_samples`, a point objective one (its samples are not used).
+    pub fn design(objective: beamfocus::Objective, rounds: usize, prior_samples: usize) -> Self {
+        Workload::Design { rounds, prior_samples: if objective.is_robust() { prior_samples } else { 1 } }
+    }
+}
+
 /// An estimate of a run's memory and work.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Estimate {
@@ -255,7 +263,7 @@ fn design_terms(s: &Sizes) -> Vec<(&'static str, u64)> {
 /// (`2·(64 K M N + 64 K M N_d N_t)` bytes; measured at Table I: 1.11 MB per sample at 500, 1000
 /// and 2000 samples, the formula 1.18 MB).
 fn robust_design_term(s: &Sizes, samples: u64) -> (&'static str, u64) {
-    let per_sample = mul(&[64, s.k, s.m, s.n]).saturating_add(mul(&[64, s.k, s.m, s.nd, s.nt]));
+    let per_sample = design_terms(s).iter().fold(0u64, |a, t| a.saturating_add(t.1));
     (
         "the robust design's columns for every prior sample, 2·(64·K·M·N + 64·K·M·N_d·N_t) bytes per sample",
         mul(&[2, per_sample, samples]),
